@@ -1,0 +1,32 @@
+/* Command-line helpers shared by the node mains: the common options
+ * (--lcm-url, --channel-prefix, --source-id) and strict number parsing. */
+#ifndef PEA_CLI_H
+#define PEA_CLI_H
+
+#include <getopt.h>
+#include <stdint.h>
+
+#include "pea_node.h"
+#include "pea_parse.h"
+
+enum { PEA_OPT_LCM_URL = 0x100, PEA_OPT_CHANNEL_PREFIX, PEA_OPT_SOURCE_ID, PEA_OPT_FIRST_FREE };
+
+#define PEA_CLI_COMMON_OPTIONS                                             \
+    {"lcm-url", required_argument, NULL, PEA_OPT_LCM_URL},                 \
+    {"channel-prefix", required_argument, NULL, PEA_OPT_CHANNEL_PREFIX},   \
+    {"source-id", required_argument, NULL, PEA_OPT_SOURCE_ID}
+
+#define PEA_CLI_COMMON_HELP                                                              \
+    "  --lcm-url URL          LCM provider (default: $LCM_DEFAULT_URL, then LCM's own\n" \
+    "                         default udpm://239.255.76.67:7667?ttl=0; across hosts\n"  \
+    "                         use ...?ttl=1)\n"                                          \
+    "  --channel-prefix P     channel names are P + SENSOR, COMMAND, ... (default PEA_;\n" \
+    "                         several rigs on one network use one prefix each)\n"      \
+    "  --source-id N          sender id put in every message (default: per node)\n"
+
+/* Applies a common option to cfg. Returns 1 when opt was a common option, 0 when it
+ * is not, negative (after printing why on stderr) when its value is bad. */
+int pea_cli_common(int opt, const char *arg, pea_node_config_t *cfg);
+
+
+#endif

@@ -1,0 +1,109 @@
+/* pea_node: what every pea-hil node shares: clock, channel names, publishing with
+ * seq and source_id from a buffer allocated once, heartbeats and events.
+ *
+ * Ownership: pea_node_create allocates every buffer; publishing never allocates.
+ * Return codes: 0 ok, negative pea_node_error_t. */
+#ifndef PEA_NODE_H
+#define PEA_NODE_H
+
+#include <stdbool.h>
+#include <stdint.h>
+#include <lcm/lcm.h>
+
+typedef enum {
+    PEA_NODE_OK = 0,
+    PEA_NODE_E_ARG = -1,      /* bad argument or config */
+    PEA_NODE_E_NOMEM = -2,
+    PEA_NODE_E_LCM = -3,      /* lcm_create or lcm_publish failed */
+    PEA_NODE_E_ENCODE = -4,   /* message larger than the channel's buffer */
+} pea_node_error_t;
+
+/* Well-known sender ids (lcmtypes/README.md). */
+enum { PEA_SOURCE_PLANT = 1, PEA_SOURCE_CONTROLLER = 2, PEA_SOURCE_BRIDGE = 3,
+       PEA_SOURCE_LOGGER = 4, PEA_SOURCE_TOOL = 5 };
+
+/* Heartbeat states (heartbeat_t.state). */
+enum { PEA_STATE_STARTING = 0, PEA_STATE_READY = 1, PEA_STATE_RUNNING = 2,
+       PEA_STATE_STOPPING = 3, PEA_STATE_FAULT = 4 };
+
+/* Event severities (event_t.severity). */
+enum { PEA_SEV_INFO = 0, PEA_SEV_WARNING = 1, PEA_SEV_ERROR = 2, PEA_SEV_FATAL = 3 };
+
+/* The channels of ARCHITECTURE.md, named prefix + suffix (default prefix "PEA_"). */
+typedef enum {
+    PEA_CH_SENSOR, PEA_CH_COMMAND, PEA_CH_REFERENCE, PEA_CH_TRUTH,
+    PEA_CH_CONTROLLER_STATUS, PEA_CH_BRIDGE_STATUS, PEA_CH_HEARTBEAT, PEA_CH_PARAM,
+    PEA_CH_EVENT, PEA_CH_LOGGER_STATUS, PEA_CH_COUNT
+} pea_channel_t;
+
+#define PEA_CHANNEL_NAME_MAX 96
+#define PEA_NODE_NAME_MAX 32
+
+typedef struct {
+    const char *node_name;      /* e.g. "plant_sim"; copied */
+    int32_t source_id;
+    const char *lcm_url;        /* NULL: LCM_DEFAULT_URL, then LCM's own default */
+    const char *channel_prefix; /* NULL: "PEA_" */
+    int publish_buffer_bytes;   /* per channel; 0: 64 KiB */
+    int recv_buffer_bytes;      /* udpm socket receive buffer; 0: LCM's default. Added to
+                                   the URL as recv_buf_size unless the URL sets it. The
+                                   kernel caps it at net.core.rmem_max. */
+} pea_node_config_t;
+
+typedef struct pea_node pea_node_t;
+
+void pea_node_config_default(pea_node_config_t *cfg);
+/* Creates the LCM handle. Returns NULL and prints nothing on failure; *err says why. */
+pea_node_t *pea_node_create(const pea_node_config_t *cfg, int *err);
+void pea_node_destroy(pea_node_t *node);
+
+lcm_t *pea_node_lcm(pea_node_t *node);
+const char *pea_node_channel(const pea_node_t *node, pea_channel_t ch);
+const char *pea_node_name(const pea_node_t *node);
+int32_t pea_node_source_id(const pea_node_t *node);
+
+/* The per-channel encode buffer, its capacity and the next seq (post-incremented by
+ * pea_node_send). Used through PEA_NODE_PUBLISH. */
+void *pea_node_buffer(pea_node_t *node, pea_channel_t ch, int *capacity_bytes);
+int64_t pea_node_next_seq(pea_node_t *node, pea_channel_t ch);
+/* Publishes encoded_bytes of the channel's buffer; negative encoded_bytes -> E_ENCODE. */
+int pea_node_send(pea_node_t *node, pea_channel_t ch, int encoded_bytes);
+
+/* Fills utime, seq and source_id, encodes into the channel buffer and publishes.
+ * No allocation. Evaluates to an int return code. */
+#define PEA_NODE_PUBLISH(node, ch, type, msg, utime_us)                              \
+    __extension__({                                                                  \
+        int pea_cap_;                                                                \
+        void *pea_buf_ = pea_node_buffer((node), (ch), &pea_cap_);                   \
+        (msg)->utime = (utime_us);                                                   \
+        (msg)->seq = pea_node_next_seq((node), (ch));                                \
+        (msg)->source_id = pea_node_source_id(node);                                 \
+        pea_node_send((node), (ch), type##_encode(pea_buf_, 0, pea_cap_, (msg)));    \
+    })
+
+/* Wall clock in microseconds (CLOCK_REALTIME) and monotonic microseconds. */
+int64_t pea_wall_us(void);
+int64_t pea_monotonic_us(void);
+
+/* Heartbeat and event publishing (wall-clock utime). */
+int pea_node_heartbeat(pea_node_t *node, int8_t state);
+int pea_node_event(pea_node_t *node, int8_t severity, const char *code,
+                   int64_t sample_index, const char *fmt, ...)
+    __attribute__((format(printf, 5, 6)));
+
+/* Peers: the node records the newest heartbeat state of every node it hears and
+ * answers a peer's STARTING heartbeat at once, so a starting node learns who is up
+ * without waiting a heartbeat period. Call pea_node_track_peers once after create. */
+int pea_node_track_peers(pea_node_t *node);
+/* True when a heartbeat from `name` in a state >= READY has been received. */
+bool pea_node_peer_ready(const pea_node_t *node, const char *name);
+/* Sets the state this node reports in its heartbeats. */
+void pea_node_set_state(pea_node_t *node, int8_t state);
+/* Publishes a heartbeat when period_us has passed since the last one. */
+int pea_node_heartbeat_tick(pea_node_t *node, int64_t period_us);
+
+/* Waits up to timeout_us for LCM traffic and dispatches it. Returns 1 when
+ * messages were handled, 0 on timeout, negative on error. Retries EINTR. */
+int pea_node_handle_timeout(pea_node_t *node, int64_t timeout_us);
+
+#endif

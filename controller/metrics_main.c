@@ -1,0 +1,181 @@
+/* pea_metrics: tracking indicators of a logged run (seed 004, Table 5), from the
+ * PEA_SENSOR and PEA_REFERENCE events of an LCM event log, paired by sample index. */
+#include <getopt.h>
+#include <math.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <lcm/eventlog.h>
+#include <pea/pea_reference_t.h>
+#include <pea/pea_sensor_t.h>
+
+#include "metrics.h"
+#include "pea_parse.h"
+
+static const char usage[] =
+    "Usage: pea_metrics [OPTIONS] LOG\n"
+    "Prints RMSE, max |e|, IAE, MIAE, RRMSE (seed 004, Table 5) and errors as % of the\n"
+    "reference range for the run in the LCM event log LOG, pairing PEA_SENSOR and\n"
+    "PEA_REFERENCE samples by sample_index.\n"
+    "\n"
+    "  --channel-prefix P   channel prefix of the run (default PEA_)\n"
+    "  --from-s S           only samples at t >= S seconds (default 0)\n"
+    "  --json               one JSON object instead of the table\n"
+    "  -h, --help           this text\n";
+
+typedef struct {
+    double *y_m, *r_m, *t_s;
+    unsigned char *have;  /* bit 1: sensor, bit 2: reference */
+    int64_t n;
+} samples_t;
+
+static int grow(samples_t *s, int64_t index)
+{
+    if (index < s->n)
+        return 0;
+    int64_t n = s->n ? s->n : 1024;
+    while (n <= index)
+        n *= 2;
+    double *y = realloc(s->y_m, (size_t)n * sizeof *y);
+    if (y) s->y_m = y;
+    double *r = realloc(s->r_m, (size_t)n * sizeof *r);
+    if (r) s->r_m = r;
+    double *t = realloc(s->t_s, (size_t)n * sizeof *t);
+    if (t) s->t_s = t;
+    unsigned char *h = realloc(s->have, (size_t)n);
+    if (h) s->have = h;
+    if (!y || !r || !t || !h)
+        return -1;
+    memset(s->have + s->n, 0, (size_t)(n - s->n));
+    s->n = n;
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    static const struct option options[] = {
+        {"channel-prefix", required_argument, NULL, 'p'},
+        {"from-s", required_argument, NULL, 'f'},
+        {"json", no_argument, NULL, 'j'},
+        {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0},
+    };
+    const char *prefix = "PEA_";
+    double from_s = 0.0;
+    bool json = false;
+    int opt;
+    while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
+        switch (opt) {
+        case 'p': prefix = optarg; break;
+        case 'f':
+            if (pea_parse_double(optarg, &from_s) != 0) {
+                fprintf(stderr, "pea_metrics: --from-s: expected a number, got '%s'\n", optarg);
+                return 2;
+            }
+            break;
+        case 'j': json = true; break;
+        case 'h': fputs(usage, stdout); return 0;
+        default: fputs(usage, stderr); return 2;
+        }
+    }
+    if (optind + 1 != argc) {
+        fputs(usage, stderr);
+        return 2;
+    }
+    const char *path = argv[optind];
+    char sensor_channel[128], reference_channel[128];
+    snprintf(sensor_channel, sizeof sensor_channel, "%sSENSOR", prefix);
+    snprintf(reference_channel, sizeof reference_channel, "%sREFERENCE", prefix);
+
+    lcm_eventlog_t *log = lcm_eventlog_create(path, "r");
+    if (!log) {
+        fprintf(stderr, "pea_metrics: cannot open event log '%s'\n", path);
+        return 2;
+    }
+    samples_t s = {0};
+    int64_t max_index = -1, undecodable = 0;
+    lcm_eventlog_event_t *ev;
+    while ((ev = lcm_eventlog_read_next_event(log)) != NULL) {
+        bool is_sensor = strcmp(ev->channel, sensor_channel) == 0;
+        bool is_reference = strcmp(ev->channel, reference_channel) == 0;
+        if (is_sensor) {
+            pea_sensor_t m;
+            if (pea_sensor_t_decode(ev->data, 0, ev->datalen, &m) < 0 || m.sample_index < 0 || grow(&s, m.sample_index) != 0)
+                undecodable++;
+            else {
+                s.y_m[m.sample_index] = m.position_m;
+                s.t_s[m.sample_index] = m.t_s;
+                s.have[m.sample_index] |= 1;
+                max_index = m.sample_index > max_index ? m.sample_index : max_index;
+            }
+        } else if (is_reference) {
+            pea_reference_t m;
+            if (pea_reference_t_decode(ev->data, 0, ev->datalen, &m) < 0 || m.sample_index < 0 || grow(&s, m.sample_index) != 0)
+                undecodable++;
+            else {
+                s.r_m[m.sample_index] = m.position_m;
+                s.have[m.sample_index] |= 2;
+                max_index = m.sample_index > max_index ? m.sample_index : max_index;
+            }
+        }
+        lcm_eventlog_free_event(ev);
+    }
+    lcm_eventlog_destroy(log);
+
+    int64_t first = -1, last = -1, unpaired = 0;
+    for (int64_t k = 0; k <= max_index; k++) {
+        if (s.have[k] == 3) {
+            if (first < 0)
+                first = k;
+            last = k;
+        } else if (s.have[k]) {
+            unpaired++;
+        }
+    }
+    if (first < 0 || last == first) {
+        fprintf(stderr, "pea_metrics: '%s' holds no paired %s/%s samples\n", path, sensor_channel, reference_channel);
+        return 1;
+    }
+    double period_s = (s.t_s[last] - s.t_s[first]) / (double)(last - first);
+    metrics_t acc;
+    metrics_init(&acc, period_s);
+    int64_t missing = 0;
+    for (int64_t k = first; k <= last; k++) {
+        if (s.have[k] != 3) {
+            missing++;
+            continue;
+        }
+        if (s.t_s[k] >= from_s)
+            metrics_add(&acc, s.r_m[k], s.y_m[k]);
+    }
+    metrics_result_t r = metrics_result(&acc);
+    if (json) {
+        printf("{\"samples\": %lld, \"sample_period_s\": %.9g, \"missing_pairs\": %lld, \"unpaired\": %lld, "
+               "\"rmse_m\": %.9g, \"max_abs_error_m\": %.9g, \"iae_m_s\": %.9g, \"miae_m_s\": %.9g, "
+               "\"rrmse_percent\": %.9g, \"range_m\": %.9g, \"rmse_percent_of_range\": %.9g, "
+               "\"max_abs_error_percent_of_range\": %.9g}\n",
+               (long long)r.n, period_s, (long long)missing, (long long)unpaired, r.rmse_m, r.max_abs_error_m,
+               r.iae_m_s, r.miae_m_s, r.rrmse_percent, r.range_m, r.rmse_percent_of_range,
+               r.max_abs_error_percent_of_range);
+    } else {
+        printf("Tracking metrics: %lld samples at %.1f us from t = %.3f s (%s)\n", (long long)r.n,
+               period_s * 1e6, from_s, path);
+        printf("  %-10s %16s %14s\n", "indicator", "value", "% of range");
+        printf("  %-10s %13.4f um %13.3f %%\n", "RMSE", r.rmse_m * 1e6, r.rmse_percent_of_range);
+        printf("  %-10s %13.4f um %13.3f %%\n", "max |e|", r.max_abs_error_m * 1e6, r.max_abs_error_percent_of_range);
+        printf("  %-10s %11.4f um s\n", "IAE", r.iae_m_s * 1e6);
+        printf("  %-10s %11.4g um s\n", "MIAE", r.miae_m_s * 1e6);
+        printf("  %-10s %14.4f %%\n", "RRMSE", r.rrmse_percent);
+        printf("  %-10s %13.4f um\n", "range", r.range_m * 1e6);
+        if (missing || unpaired || undecodable)
+            printf("  warning: %lld samples without a sensor/reference pair, %lld undecodable\n",
+                   (long long)(missing + unpaired), (long long)undecodable);
+    }
+    free(s.y_m);
+    free(s.r_m);
+    free(s.t_s);
+    free(s.have);
+    return 0;
+}

@@ -1,0 +1,49 @@
+/* Bouc-Wen hysteresis in the form of seed 000 (MODELS.md), with the general
+ * exponent n of the classical model:
+ *
+ *   h' = alpha d u' - beta |u'| |h|^(n-1) h - gamma u' |h|^n
+ *
+ * u: voltage across the stack [V], h: hysteresis state [m] (same unit as d u).
+ * n = 1 gives seed 000's equation exactly. Pure functions: no allocation, no state. */
+#ifndef PEA_BOUC_WEN_H
+#define PEA_BOUC_WEN_H
+
+typedef struct {
+    double d_m_per_V;     /* piezoelectric coefficient d */
+    double alpha;         /* [-] */
+    double beta_per_V;    /* [1/V] (for n = 1) */
+    double gamma_per_V;   /* [1/V] (for n = 1) */
+    double n;             /* [-] exponent, >= 1 */
+} bouc_wen_params_t;
+
+/* Seed 000, Table 1 (APA230L identified parameters). */
+void bouc_wen_params_apa230l(bouc_wen_params_t *p);
+
+/* 0 when the parameters are usable (finite, d > 0, n >= 1), -1 otherwise. */
+int bouc_wen_params_check(const bouc_wen_params_t *p);
+
+/* h' [m/s] for input rate du_V_per_s and state h_m. */
+double bouc_wen_rate(const bouc_wen_params_t *p, double du_V_per_s, double h_m);
+
+/* Partial derivatives of h' with respect to u' and to h (for an analytic Jacobian). */
+void bouc_wen_partials(const bouc_wen_params_t *p, double du_V_per_s, double h_m,
+                       double *dhdot_ddu, double *dhdot_dh);
+
+/* For n = 1, the bound of |h| reached on a long monotone input:
+ * alpha d / (beta + gamma) [m] (seed 000). */
+double bouc_wen_h_bound_m(const bouc_wen_params_t *p);
+
+/* Discrete observer for feedforward (seed 000): the state h after an input increment
+ * du_V, from the rate-independent form of the same equation,
+ *
+ *   dh/du = alpha d - beta sgn(du) |h|^(n-1) h - gamma |h|^n,
+ *
+ * integrated over u from u to u + du_V. For n = 1 this is a linear ODE on each side
+ * of h = 0 and is solved exactly (piecewise exponential, splitting at the sign change
+ * of h); for n > 1 it takes fixed RK4 substeps sized so that the local decay rate
+ * times the substep stays below 0.05 (at most BOUC_WEN_MAX_SUBSTEPS).
+ * Pure function: no allocation, no state. Returns the new h [m]. */
+#define BOUC_WEN_MAX_SUBSTEPS 1000
+double bouc_wen_observe(const bouc_wen_params_t *p, double h_m, double du_V);
+
+#endif

@@ -1,0 +1,11 @@
+# The CVODE actuator model (a library, reused by board emulation) and its LCM node.
+add_library(pea_plant STATIC plant.c plant_config.c)
+target_include_directories(pea_plant PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(pea_plant PUBLIC pea_hysteresis pea_util
+  SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
+  SUNDIALS::sunlinsoldense_shared SUNDIALS::sunmatrixdense_shared ${MATH_LIBRARY})
+pea_warnings(pea_plant)
+
+add_executable(plant_sim plant_node.c plant_main.c)
+target_link_libraries(plant_sim PRIVATE pea_plant pea_node)
+pea_warnings(plant_sim)

@@ -1,0 +1,5 @@
+add_subdirectory(unit)
+add_subdirectory(integration)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/vcan/CMakeLists.txt)
+  add_subdirectory(vcan)
+endif()

@@ -1,0 +1,70 @@
+# Integration tests: real processes over udpm on loopback, in lockstep. Each test
+# has a multicast port of its own, so ctest -j runs them side by side.
+set(out ${CMAKE_CURRENT_BINARY_DIR}/out)
+file(MAKE_DIRECTORY ${out})
+set(py env PYTHONPATH=${PROJECT_BINARY_DIR}/python ${PEA_PYTHON})
+set(here ${CMAKE_CURRENT_SOURCE_DIR})
+set(run_loop ${PROJECT_SOURCE_DIR}/tools/run_loop.py)
+get_filename_component(lcm_prefix "${lcm_DIR}/../../.." ABSOLUTE)
+set(logplayer ${lcm_prefix}/bin/lcm-logplayer)
+macro(url port)
+  set(lcm_url "udpm://239.255.76.67:${port}?ttl=0")
+endmacro()
+
+# One 2 s closed-loop run (plant_sim, controller, logger) whose log several checks read.
+url(7711)
+add_test(NAME loop_run COMMAND ${PEA_PYTHON} ${run_loop} --build ${PROJECT_BINARY_DIR}
+  --log ${out}/loop.lcmlog --duration-s 2 --lcm-url ${lcm_url} --quiet)
+set_tests_properties(loop_run PROPERTIES FIXTURES_SETUP loop_log LABELS integration TIMEOUT 300)
+
+# Every channel, contiguous samples, no seq gaps; max error after the first period
+# within 1 um, 0.5 % of the 200 um range (the demo measures ~0.45 um).
+add_test(NAME loop_log_complete COMMAND ${py} ${here}/check_log.py ${out}/loop.lcmlog
+  --max-error-um 1.0 --settle-s 1.0 --samples 20000)
+add_test(NAME loop_metrics_match_numpy COMMAND ${py} ${here}/check_metrics.py
+  --metrics $<TARGET_FILE:pea_metrics> --log ${out}/loop.lcmlog)
+url(7712)
+add_test(NAME loop_log_replays_with_lcm_logplayer COMMAND ${py} ${here}/check_replay.py
+  --build ${PROJECT_BINARY_DIR} --logplayer ${logplayer} --log ${out}/loop.lcmlog --out ${out} --port 7712)
+add_test(NAME loop_plot_written COMMAND ${CMAKE_COMMAND}
+  -DPY=${PEA_PYTHON} -DPYTHONPATH=${PROJECT_BINARY_DIR}/python -DSCRIPT=${PROJECT_SOURCE_DIR}/tools/plot_run.py
+  -DLOG=${out}/loop.lcmlog -DPNG=${out}/loop.png -P ${here}/check_plot.cmake)
+set_tests_properties(loop_log_complete loop_metrics_match_numpy loop_log_replays_with_lcm_logplayer
+  loop_plot_written PROPERTIES FIXTURES_REQUIRED loop_log LABELS integration TIMEOUT 300)
+
+add_test(NAME lockstep_is_deterministic COMMAND ${py} ${here}/check_determinism.py
+  --build ${PROJECT_BINARY_DIR} --out ${out} --ports 7713 7714)
+set_tests_properties(lockstep_is_deterministic PROPERTIES LABELS integration TIMEOUT 300)
+
+# Command-line behaviour a user meets first: help, bad values, bad files.
+function(cli_test name regex)
+  add_test(NAME ${name} COMMAND ${ARGN})
+  set_tests_properties(${name} PROPERTIES PASS_REGULAR_EXPRESSION "${regex}" LABELS integration)
+endfunction()
+cli_test(cli_plant_help "Usage: plant_sim" $<TARGET_FILE:plant_sim> --help)
+cli_test(cli_controller_help "Usage: controller" $<TARGET_FILE:controller> --help)
+cli_test(cli_logger_help "Usage: logger" $<TARGET_FILE:logger> --help)
+cli_test(cli_plant_bad_duration "--duration-s: expected a positive number, got '-1'"
+  $<TARGET_FILE:plant_sim> --duration-s -1)
+cli_test(cli_plant_unknown_key "unknown key 'mas_kg'"
+  $<TARGET_FILE:plant_sim> --config ${here}/bad_key.ini)
+cli_test(cli_plant_invalid_value "invalid plant configuration: dynamics"
+  $<TARGET_FILE:plant_sim> --config ${here}/bad_value.ini)
+cli_test(cli_logger_unwritable "logger: cannot (create|open)"
+  $<TARGET_FILE:logger> -o /proc/no/such/dir/x.lcmlog)
+# The exit codes too, not only the messages.
+add_test(NAME cli_exit_codes COMMAND sh -c
+  "$<TARGET_FILE:plant_sim> --duration-s -1 2>/dev/null; test $? -eq 2 && $<TARGET_FILE:controller> --bogus 2>/dev/null; test $? -eq 2")
+set_tests_properties(cli_exit_codes PROPERTIES LABELS integration)
+
+# The types jar lcm-spy loads holds every message class.
+if(PEA_TYPES_JAR)
+  add_test(NAME types_jar_has_every_type COMMAND ${CMAKE_COMMAND} -DJAR=${Java_JAR_EXECUTABLE}
+    -DFILE=${PEA_TYPES_JAR} "-DTYPES=${PEA_LCM_TYPES}" -P ${here}/check_jar.cmake)
+  set_tests_properties(types_jar_has_every_type PROPERTIES LABELS integration)
+endif()
+
+# The preset and demo experiment files describe exactly the embedded default.
+add_test(NAME presets_equal_embedded_default COMMAND bash -c
+  "cmp <($<TARGET_FILE:plant_sim> --print-config) <($<TARGET_FILE:plant_sim> --config ${PROJECT_SOURCE_DIR}/config/actuators/apa230l.ini --config ${PROJECT_SOURCE_DIR}/config/experiments/seed000_pi_demo.ini --print-config)")
+set_tests_properties(presets_equal_embedded_default PROPERTIES LABELS integration)

@@ -1,0 +1,13 @@
+# The types jar lists a class for every .lcm type.
+execute_process(COMMAND ${JAR} tf ${FILE} OUTPUT_VARIABLE listing RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "jar tf ${FILE} failed")
+endif()
+foreach(type IN LISTS TYPES)
+  string(FIND "${listing}" "pea/${type}.class" at)
+  if(at EQUAL -1)
+    message(FATAL_ERROR "pea/${type}.class missing from ${FILE}")
+  endif()
+endforeach()
+list(LENGTH TYPES n)
+message(STATUS "${FILE}: all ${n} types present")

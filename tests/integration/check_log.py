@@ -1,0 +1,93 @@
+#!/usr/bin/env python3
+"""Checks an LCM event log of a closed-loop run, independently of the C code:
+decodes it with the stock Python lcm.EventLog and the lcm-gen Python types.
+
+- every channel of the loop present (and heartbeats, events, logger status)
+- per (channel, source_id): seq contiguous from 0, no gaps
+- sensor sample indices contiguous 0..N, one command answering each of 0..N-1
+- the run completed (plant_sim's run_complete event)
+- the tracking error |r(k) - y(k)|, after --settle-s, below --max-error-um
+
+Exit 0 when every check passes; prints one line per check."""
+import argparse
+import collections
+import math
+import sys
+
+import lcm
+
+LOOP_CHANNELS = ["SENSOR", "COMMAND", "REFERENCE", "TRUTH", "CONTROLLER_STATUS"]
+OTHER_CHANNELS = ["HEARTBEAT", "EVENT", "LOGGER_STATUS"]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("log")
+    ap.add_argument("--prefix", default="PEA_")
+    ap.add_argument("--max-error-um", type=float, required=True)
+    ap.add_argument("--settle-s", type=float, default=0.0)
+    ap.add_argument("--samples", type=int, help="expected number of answered samples")
+    args = ap.parse_args()
+
+    import pea  # the generated package, on PYTHONPATH
+
+    types = {
+        "SENSOR": pea.sensor_t, "COMMAND": pea.command_t, "REFERENCE": pea.reference_t,
+        "TRUTH": pea.plant_truth_t, "CONTROLLER_STATUS": pea.controller_status_t,
+        "HEARTBEAT": pea.heartbeat_t, "EVENT": pea.event_t, "LOGGER_STATUS": pea.logger_status_t,
+    }
+    seqs = collections.defaultdict(list)
+    sensor, command, reference, events = {}, {}, {}, []
+    for ev in lcm.EventLog(args.log, "r"):
+        if not ev.channel.startswith(args.prefix):
+            continue
+        name = ev.channel[len(args.prefix):]
+        if name not in types:
+            continue
+        msg = types[name].decode(ev.data)
+        seqs[(name, msg.source_id)].append(msg.seq)
+        if name == "SENSOR":
+            sensor[msg.sample_index] = msg
+        elif name == "COMMAND":
+            command.setdefault(msg.sample_index, msg)
+        elif name == "REFERENCE":
+            reference[msg.sample_index] = msg
+        elif name == "EVENT":
+            events.append(msg)
+
+    failures = []
+
+    def check(ok, text):
+        print(("ok   " if ok else "FAIL ") + text)
+        if not ok:
+            failures.append(text)
+
+    present = {name for name, _ in seqs}
+    for name in LOOP_CHANNELS + OTHER_CHANNELS:
+        check(name in present, f"channel {args.prefix}{name} present")
+    for (name, source), s in sorted(seqs.items()):
+        gaps = sum(b - a - 1 for a, b in zip(s, s[1:]) if b > a + 1)
+        ordered = all(b > a for a, b in zip(s, s[1:]))
+        check(s[0] == 0 and gaps == 0 and ordered,
+              f"{name} from source {source}: {len(s)} messages, seq from {s[0]}, {gaps} missing, "
+              f"{'in order' if ordered else 'OUT OF ORDER'}")
+    n = max(sensor) if sensor else -1
+    check(sorted(sensor) == list(range(n + 1)), f"sensor sample indices contiguous 0..{n}")
+    check(all(k in command for k in range(n)), f"a command answers every sample 0..{n - 1}")
+    if args.samples is not None:
+        check(n == args.samples, f"{args.samples} samples answered (got {n})")
+    complete = [e for e in events if e.node == "plant_sim" and e.code == "run_complete"]
+    check(len(complete) == 1, "plant_sim reported run_complete once")
+    faults = [f"{e.node}:{e.code}" for e in events if e.severity >= 2]
+    check(not faults, f"no error events ({', '.join(faults) or 'none'})")
+    errors = [abs(reference[k].position_m - sensor[k].position_m) for k in range(n)
+              if k in reference and sensor[k].t_s >= args.settle_s]
+    worst_um = max(errors) * 1e6 if errors else math.inf
+    check(worst_um <= args.max_error_um,
+          f"max |r - y| after {args.settle_s} s = {worst_um:.3f} um (bound {args.max_error_um} um)")
+    print(f"{len(failures)} failed" if failures else "all checks passed")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

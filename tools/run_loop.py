@@ -1,0 +1,79 @@
+#!/usr/bin/env python3
+"""Runs one closed-loop experiment as three real processes over LCM: logger,
+controller and plant_sim (lockstep), each given the same config files. Waits for
+the run to complete, checks every exit code, and prints the path of the log.
+
+Used by `./hil demo` and the integration tests."""
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--build", required=True, help="CMake build folder with the node binaries")
+    ap.add_argument("--log", required=True, help="event log to write")
+    ap.add_argument("--config", action="append", default=[], help="INI file for every node (repeatable)")
+    ap.add_argument("--plant-config", action="append", default=[], help="INI file for plant_sim only")
+    ap.add_argument("--duration-s", type=float, help="simulated time (default: the config's, else 5 s)")
+    ap.add_argument("--lcm-url", help="LCM URL for all three nodes (default: LCM's)")
+    ap.add_argument("--channel-prefix", help="channel prefix for all three nodes")
+    ap.add_argument("--timeout-s", type=float, default=600.0, help="wall-time limit of the run")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+
+    common = []
+    if args.lcm_url:
+        common += ["--lcm-url", args.lcm_url]
+    if args.channel_prefix:
+        common += ["--channel-prefix", args.channel_prefix]
+    configs = [a for c in args.config for a in ("--config", c)]
+    plant_configs = [a for c in args.plant_config for a in ("--config", c)]
+    b = args.build
+    os.makedirs(os.path.dirname(os.path.abspath(args.log)), exist_ok=True)
+    if os.path.exists(args.log):
+        os.remove(args.log)
+
+    procs = {}
+    def start(name, cmd):
+        procs[name] = subprocess.Popen(cmd, stdout=subprocess.DEVNULL if args.quiet else None)
+
+    start("logger", [f"{b}/logger/logger", "-o", args.log, "--exit-after-run"] + common)
+    start("controller", [f"{b}/controller/controller", "--exit-after-run"] + configs + common)
+    plant_cmd = [f"{b}/plant_sim/plant_sim", "--wait-for", "controller,logger"] + plant_configs + configs + common
+    if args.duration_s:
+        plant_cmd += ["--duration-s", str(args.duration_s)]
+    t0 = time.monotonic()
+    start("plant_sim", plant_cmd)
+
+    codes = {}
+    try:
+        codes["plant_sim"] = procs["plant_sim"].wait(timeout=args.timeout_s)
+        for name in ("controller", "logger"):
+            codes[name] = procs[name].wait(timeout=15)
+    except subprocess.TimeoutExpired:
+        print(f"run_loop: timed out after {time.monotonic() - t0:.0f} s", file=sys.stderr)
+    finally:
+        for name, p in procs.items():
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+                try:
+                    codes[name] = p.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    codes[name] = "killed"
+    wall_s = time.monotonic() - t0
+    bad = {n: c for n, c in codes.items() if c != 0}
+    if bad or len(codes) < 3:
+        print(f"run_loop: nodes failed: {bad or 'not all exited'} (exit codes {codes})", file=sys.stderr)
+        return 1
+    if not args.quiet:
+        print(f"run_loop: run complete in {wall_s:.1f} s wall; log {args.log}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
