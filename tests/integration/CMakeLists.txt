@@ -7,12 +7,15 @@ set(here ${CMAKE_CURRENT_SOURCE_DIR})
 set(run_loop ${PROJECT_SOURCE_DIR}/tools/run_loop.py)
 get_filename_component(lcm_prefix "${lcm_DIR}/../../.." ABSOLUTE)
 set(logplayer ${lcm_prefix}/bin/lcm-logplayer)
-macro(url port)
-  set(lcm_url "udpm://239.255.76.67:${port}?ttl=0")
+# Ports PEA_TEST_PORT_BASE + 1.. : give two build trees tested at once distinct bases.
+set(PEA_TEST_PORT_BASE 7710 CACHE STRING "first multicast port of the integration tests")
+macro(port offset)
+  math(EXPR test_port "${PEA_TEST_PORT_BASE} + ${offset}")
+  set(lcm_url "udpm://239.255.76.67:${test_port}?ttl=0")
 endmacro()
 
 # One 2 s closed-loop run (plant_sim, controller, logger) whose log several checks read.
-url(7711)
+port(1)
 add_test(NAME loop_run COMMAND ${PEA_PYTHON} ${run_loop} --build ${PROJECT_BINARY_DIR}
   --log ${out}/loop.lcmlog --duration-s 2 --lcm-url ${lcm_url} --quiet)
 set_tests_properties(loop_run PROPERTIES FIXTURES_SETUP loop_log LABELS integration TIMEOUT 300)
@@ -23,17 +26,20 @@ add_test(NAME loop_log_complete COMMAND ${py} ${here}/check_log.py ${out}/loop.l
   --max-error-um 1.0 --settle-s 1.0 --samples 20000)
 add_test(NAME loop_metrics_match_numpy COMMAND ${py} ${here}/check_metrics.py
   --metrics $<TARGET_FILE:pea_metrics> --log ${out}/loop.lcmlog)
-url(7712)
+port(2)
 add_test(NAME loop_log_replays_with_lcm_logplayer COMMAND ${py} ${here}/check_replay.py
-  --build ${PROJECT_BINARY_DIR} --logplayer ${logplayer} --log ${out}/loop.lcmlog --out ${out} --port 7712)
+  --build ${PROJECT_BINARY_DIR} --logplayer ${logplayer} --log ${out}/loop.lcmlog --out ${out} --port ${test_port})
 add_test(NAME loop_plot_written COMMAND ${CMAKE_COMMAND}
   -DPY=${PEA_PYTHON} -DPYTHONPATH=${PROJECT_BINARY_DIR}/python -DSCRIPT=${PROJECT_SOURCE_DIR}/tools/plot_run.py
   -DLOG=${out}/loop.lcmlog -DPNG=${out}/loop.png -P ${here}/check_plot.cmake)
 set_tests_properties(loop_log_complete loop_metrics_match_numpy loop_log_replays_with_lcm_logplayer
   loop_plot_written PROPERTIES FIXTURES_REQUIRED loop_log LABELS integration TIMEOUT 300)
 
+port(3)
+set(port_a ${test_port})
+port(4)
 add_test(NAME lockstep_is_deterministic COMMAND ${py} ${here}/check_determinism.py
-  --build ${PROJECT_BINARY_DIR} --out ${out} --ports 7713 7714)
+  --build ${PROJECT_BINARY_DIR} --out ${out} --ports ${port_a} ${test_port})
 set_tests_properties(lockstep_is_deterministic PROPERTIES LABELS integration TIMEOUT 300)
 
 # Command-line behaviour a user meets first: help, bad values, bad files.
