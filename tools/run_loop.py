@@ -12,6 +12,27 @@ import sys
 import time
 
 
+def wait_for_heartbeat(url, channel, node, timeout_s):
+    """True once a heartbeat of `node` is heard on `channel` (LCM over `url`)."""
+    import lcm
+    seen = []
+    lc = lcm.LCM(url) if url else lcm.LCM()
+
+    def handler(_channel, data):
+        # heartbeat_t: fingerprint, utime, seq, source_id, then the node name as an
+        # LCM string (int32 length incl. NUL, bytes): decoded here without the types.
+        n = int.from_bytes(data[28:32], "big")
+        if data[32:32 + n - 1].decode(errors="replace") == node:
+            seen.append(True)
+
+    sub = lc.subscribe(channel, handler)
+    deadline = time.monotonic() + timeout_s
+    while not seen and time.monotonic() < deadline:
+        lc.handle_timeout(100)
+    lc.unsubscribe(sub)
+    return bool(seen)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--build", required=True, help="CMake build folder with the node binaries")
@@ -41,7 +62,13 @@ def main(argv=None):
     def start(name, cmd):
         procs[name] = subprocess.Popen(cmd, stdout=subprocess.DEVNULL if args.quiet else None)
 
+    # The logger first, and only then the others: it records every message from
+    # each node's first heartbeat on (the seq check of the tests relies on it).
     start("logger", [f"{b}/logger/logger", "-o", args.log, "--exit-after-run"] + common)
+    if not wait_for_heartbeat(args.lcm_url, (args.channel_prefix or "PEA_") + "HEARTBEAT", "logger", 15.0):
+        procs["logger"].kill()
+        print("run_loop: the logger did not come up within 15 s", file=sys.stderr)
+        return 1
     start("controller", [f"{b}/controller/controller", "--exit-after-run"] + configs + common)
     plant_cmd = [f"{b}/plant_sim/plant_sim", "--wait-for", "controller,logger"] + plant_configs + configs + common
     if args.duration_s:
