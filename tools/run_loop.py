@@ -43,8 +43,15 @@ def main(argv=None):
     ap.add_argument("--lcm-url", help="LCM URL for all three nodes (default: LCM's)")
     ap.add_argument("--channel-prefix", help="channel prefix for all three nodes")
     ap.add_argument("--timeout-s", type=float, default=600.0, help="wall-time limit of the run")
+    ap.add_argument("--netns", nargs=3, metavar=("PLANT", "CONTROLLER", "LOGGER"),
+                    help="run each node in this network namespace (ip netns exec): separate hosts")
     ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--wait-heartbeat", metavar="NODE", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    ns = dict(zip(("plant_sim", "controller", "logger"), args.netns)) if args.netns else {}
+    if args.wait_heartbeat:
+        return 0 if wait_for_heartbeat(args.lcm_url, (args.channel_prefix or "PEA_") + "HEARTBEAT",
+                                       args.wait_heartbeat, 15.0) else 1
 
     common = []
     if args.lcm_url:
@@ -59,13 +66,26 @@ def main(argv=None):
         os.remove(args.log)
 
     procs = {}
+
+    def in_ns(name, cmd):
+        return ["ip", "netns", "exec", ns[name]] + cmd if name in ns else cmd
+
     def start(name, cmd):
-        procs[name] = subprocess.Popen(cmd, stdout=subprocess.DEVNULL if args.quiet else None)
+        procs[name] = subprocess.Popen(in_ns(name, cmd), stdout=subprocess.DEVNULL if args.quiet else None)
 
     # The logger first, and only then the others: it records every message from
     # each node's first heartbeat on (the seq check of the tests relies on it).
     start("logger", [f"{b}/logger/logger", "-o", args.log, "--exit-after-run"] + common)
-    if not wait_for_heartbeat(args.lcm_url, (args.channel_prefix or "PEA_") + "HEARTBEAT", "logger", 15.0):
+    heartbeat_channel = (args.channel_prefix or "PEA_") + "HEARTBEAT"
+    if "logger" in ns:  # listen where the logger is
+        waited = subprocess.run(in_ns("logger", [sys.executable, os.path.abspath(__file__), "--wait-heartbeat",
+                                                 "logger", "--build", b, "--log", "-"]
+                                      + (["--lcm-url", args.lcm_url] if args.lcm_url else [])
+                                      + (["--channel-prefix", args.channel_prefix] if args.channel_prefix else [])))
+        logger_up = waited.returncode == 0
+    else:
+        logger_up = wait_for_heartbeat(args.lcm_url, heartbeat_channel, "logger", 15.0)
+    if not logger_up:
         procs["logger"].kill()
         print("run_loop: the logger did not come up within 15 s", file=sys.stderr)
         return 1
@@ -79,19 +99,26 @@ def main(argv=None):
     codes = {}
     try:
         codes["plant_sim"] = procs["plant_sim"].wait(timeout=args.timeout_s)
+        # The others exit on the plant's run_complete event; on a lossy network that
+        # one event may be lost, so after a grace period they get SIGTERM, on which
+        # they drain and close cleanly (exit 0) all the same.
         for name in ("controller", "logger"):
-            codes[name] = procs[name].wait(timeout=15)
+            try:
+                procs[name].wait(timeout=3)
+            except subprocess.TimeoutExpired:
+                print(f"run_loop: {name} missed the end of the run; stopping it", file=sys.stderr)
+                procs[name].send_signal(signal.SIGTERM)
     except subprocess.TimeoutExpired:
         print(f"run_loop: timed out after {time.monotonic() - t0:.0f} s", file=sys.stderr)
     finally:
         for name, p in procs.items():
             if p.poll() is None:
                 p.send_signal(signal.SIGTERM)
-                try:
-                    codes[name] = p.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    codes[name] = "killed"
+            try:
+                codes[name] = p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                codes[name] = "killed"
     wall_s = time.monotonic() - t0
     bad = {n: c for n, c in codes.items() if c != 0}
     if bad or len(codes) < 3:

@@ -8,6 +8,12 @@ decodes it with the stock Python lcm.EventLog and the lcm-gen Python types.
 - the run completed (plant_sim's run_complete event)
 - the tracking error |r(k) - y(k)|, after --settle-s, below --max-error-um
 
+With --lossy (a network that drops packets): gaps are expected, so instead of "no
+gaps" it checks that the logger's own final PEA_LOGGER_STATUS counts, per stream,
+exactly the messages missing from the log up to that status, that some were lost,
+and that the plant had to re-send samples; sample contiguity is not required of the
+log (the logger itself may have lost samples).
+
 Exit 0 when every check passes; prints one line per check."""
 import argparse
 import collections
@@ -27,6 +33,7 @@ def main():
     ap.add_argument("--max-error-um", type=float, required=True)
     ap.add_argument("--settle-s", type=float, default=0.0)
     ap.add_argument("--samples", type=int, help="expected number of answered samples")
+    ap.add_argument("--lossy", action="store_true", help="the network dropped packets on purpose")
     args = ap.parse_args()
 
     import pea  # the generated package, on PYTHONPATH
@@ -38,6 +45,8 @@ def main():
     }
     seqs = collections.defaultdict(list)
     sensor, command, reference, events = {}, {}, {}, []
+    logger_status = None   # the last one, and the seqs seen before it
+    seqs_at_status = {}
     for ev in lcm.EventLog(args.log, "r"):
         if not ev.channel.startswith(args.prefix):
             continue
@@ -54,6 +63,9 @@ def main():
             reference[msg.sample_index] = msg
         elif name == "EVENT":
             events.append(msg)
+        elif name == "LOGGER_STATUS":
+            logger_status = msg
+            seqs_at_status = {key: list(v) for key, v in seqs.items()}
 
     failures = []
 
@@ -65,15 +77,30 @@ def main():
     present = {name for name, _ in seqs}
     for name in LOOP_CHANNELS + OTHER_CHANNELS:
         check(name in present, f"channel {args.prefix}{name} present")
+    def gaps_of(s):
+        return sum(b - a - 1 for a, b in zip(s, s[1:]) if b > a + 1)
+
     for (name, source), s in sorted(seqs.items()):
-        gaps = sum(b - a - 1 for a, b in zip(s, s[1:]) if b > a + 1)
+        gaps = gaps_of(s)
         ordered = all(b > a for a, b in zip(s, s[1:]))
-        check(s[0] == 0 and gaps == 0 and ordered,
+        check(s[0] == 0 and (gaps == 0 or args.lossy) and ordered,
               f"{name} from source {source}: {len(s)} messages, seq from {s[0]}, {gaps} missing, "
               f"{'in order' if ordered else 'OUT OF ORDER'}")
     n = max(sensor) if sensor else -1
-    check(sorted(sensor) == list(range(n + 1)), f"sensor sample indices contiguous 0..{n}")
-    check(all(k in command for k in range(n)), f"a command answers every sample 0..{n - 1}")
+    if args.lossy:
+        counted = {(c[len(args.prefix):], sid): g for c, sid, g in
+                   zip(logger_status.channel, logger_status.stream_source_id, logger_status.gaps)}
+        for key, s in sorted(seqs_at_status.items()):
+            check(counted.get(key, 0) == gaps_of(s),
+                  f"logger counted {counted.get(key, 0)} missing on {key[0]} from {key[1]}; "
+                  f"the log lacks {gaps_of(s)}")
+        total = sum(counted.values())
+        check(total > 0, f"the lossy network lost messages at the logger ({total})")
+        resent = [e.text for e in events if e.code == "run_complete"]
+        check(bool(resent) and " 0 re-sends" not in resent[0], f"the plant re-sent lost samples ({resent})")
+    else:
+        check(sorted(sensor) == list(range(n + 1)), f"sensor sample indices contiguous 0..{n}")
+        check(all(k in command for k in range(n)), f"a command answers every sample 0..{n - 1}")
     if args.samples is not None:
         check(n == args.samples, f"{args.samples} samples answered (got {n})")
     complete = [e for e in events if e.node == "plant_sim" and e.code == "run_complete"]
@@ -81,7 +108,7 @@ def main():
     faults = [f"{e.node}:{e.code}" for e in events if e.severity >= 2]
     check(not faults, f"no error events ({', '.join(faults) or 'none'})")
     errors = [abs(reference[k].position_m - sensor[k].position_m) for k in range(n)
-              if k in reference and sensor[k].t_s >= args.settle_s]
+              if k in reference and k in sensor and sensor[k].t_s >= args.settle_s]
     worst_um = max(errors) * 1e6 if errors else math.inf
     check(worst_um <= args.max_error_um,
           f"max |r - y| after {args.settle_s} s = {worst_um:.3f} um (bound {args.max_error_um} um)")

@@ -1,0 +1,75 @@
+#!/usr/bin/env bash
+# plant_sim, controller and logger on three "hosts": network namespaces joined by a
+# Linux bridge (in a fourth namespace, so the host's own network is untouched), LCM
+# over udpm with ttl=1 as across real machines. With --loss P, nftables drops P % of
+# the packets arriving at the controller's and the logger's hosts: the loop must
+# complete (lost samples are re-sent), stay within its error bound, and the logger
+# must count exactly the messages missing from its log.
+#
+#   three_hosts.sh BUILD_DIR OUT_DIR PORT [--loss PERCENT]
+# Exit 77 (ctest: skipped) when network namespaces cannot be made here, with why.
+set -euo pipefail
+build=$1 out=$2 port=$3
+loss=0
+[ "${4:-}" = "--loss" ] && loss=$5
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+root=$(cd "$here/../.." && pwd)
+py="$root/.venv/bin/python"
+tag="pea$$"
+sw="$tag-sw"
+hosts=(plant ctrl log)
+
+skip() { printf '\n*** SKIPPED: %s ***\n\n' "$*" >&2; exit 77; }
+[ "$(id -u)" -eq 0 ] || skip "network namespaces need root (run as root, as CI does)"
+ip netns add "$sw" 2>/dev/null || skip "'ip netns add' is not permitted here"
+
+cleanup() {
+  for h in "${hosts[@]}"; do ip netns del "$tag-$h" 2>/dev/null || true; done
+  ip netns del "$sw" 2>/dev/null || true
+}
+trap cleanup EXIT
+
+ip -n "$sw" link add br0 type bridge
+# Multicast must flood to every port: no IGMP snooping on this bridge.
+ip -n "$sw" link set br0 type bridge mcast_snooping 0
+ip -n "$sw" link set br0 up
+i=1
+for h in "${hosts[@]}"; do
+  ns="$tag-$h"
+  ip netns add "$ns"
+  ip link add "$tag$i" netns "$ns" type veth peer name "p$i" netns "$sw"
+  ip -n "$sw" link set "p$i" master br0 up
+  ip -n "$ns" link set lo up
+  ip -n "$ns" link set "$tag$i" name eth0
+  ip -n "$ns" addr add "10.231.0.$i/24" dev eth0
+  ip -n "$ns" link set eth0 up
+  # LCM's multicast leaves through the LAN interface, not lo.
+  ip -n "$ns" route add 224.0.0.0/4 dev eth0
+  i=$((i + 1))
+done
+if [ "$loss" != 0 ]; then
+  for h in ctrl log; do
+    ip netns exec "$tag-$h" nft -f - <<NFT || skip "nftables is not usable here"
+table inet pea_loss {
+  chain input {
+    type filter hook input priority 0; policy accept;
+    iifname "eth0" udp dport $port numgen random mod 100 < $loss drop
+  }
+}
+NFT
+  done
+fi
+echo "distributed: hosts ${hosts[*]} on bridge br0 (namespaces $tag-*), loss ${loss} %"
+
+mkdir -p "$out"
+log="$out/distributed-loss$loss.lcmlog"
+cfg="$out/distributed-loss$loss.ini"
+# A lost sample is re-sent after 5 ms instead of 200 ms: 5 % loss at 10 kHz means
+# hundreds of re-sends a second.
+printf '[run]\nlockstep_timeout_s = 0.005\nlockstep_max_retries = 400\n' >"$cfg"
+PYTHONPATH="$build/python" "$py" "$root/tools/run_loop.py" --build "$build" --log "$log" --quiet \
+  --duration-s 1.5 --lcm-url "udpm://239.255.76.67:$port?ttl=1" --plant-config "$cfg" \
+  --netns "$tag-plant" "$tag-ctrl" "$tag-log"
+check=(--max-error-um 1.0 --settle-s 1.0)
+[ "$loss" != 0 ] && check+=(--lossy)
+PYTHONPATH="$build/python" "$py" "$root/tests/integration/check_log.py" "$log" "${check[@]}"
