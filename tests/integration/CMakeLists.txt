@@ -74,3 +74,8 @@ endif()
 add_test(NAME presets_equal_embedded_default COMMAND bash -c
   "cmp <($<TARGET_FILE:plant_sim> --print-config) <($<TARGET_FILE:plant_sim> --config ${PROJECT_SOURCE_DIR}/config/actuators/apa230l.ini --config ${PROJECT_SOURCE_DIR}/config/experiments/seed000_pi_demo.ini --print-config)")
 set_tests_properties(presets_equal_embedded_default PROPERTIES LABELS integration)
+
+# ./hil doctor on this machine: every check runs and none fails (warnings allowed).
+add_test(NAME doctor_reports_no_failure COMMAND ${py} ${PROJECT_SOURCE_DIR}/tools/doctor.py)
+set_tests_properties(doctor_reports_no_failure PROPERTIES LABELS integration
+  PASS_REGULAR_EXPRESSION "multicast route.*socket receive buffer.*CAN.*clock source.*real-time scheduling.*[0-9]+ ok, [0-9]+ warnings, 0 failures")
