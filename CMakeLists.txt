@@ -27,6 +27,12 @@ pkg_check_modules(INIH REQUIRED IMPORTED_TARGET inih)
 pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
 find_library(MATH_LIBRARY m REQUIRED)
 
+include(GNUInstallDirs)
+# Installed binaries keep finding liblcm where it is (the project venv, which CMake's
+# link-path rpath would skip, being inside the source tree).
+get_target_property(lcm_library lcm IMPORTED_LOCATION_RELEASE)
+get_filename_component(lcm_library_dir "${lcm_library}" DIRECTORY)
+set(CMAKE_INSTALL_RPATH "${lcm_library_dir}")
 enable_testing()
 
 add_subdirectory(lcmtypes)
@@ -40,3 +46,22 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/daq_bridge/CMakeLists.txt)
 endif()
 add_subdirectory(tests)
 add_subdirectory(bench)
+
+# cmake --install: the node binaries, the message library and node plumbing for
+# downstream projects (find_package(pea_hil) -> pea::lcmtypes, pea::node), the
+# types jar and Python package, the presets and the DBC.
+install(TARGETS plant_sim controller logger pea_metrics RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+set_target_properties(pea_lcmtypes PROPERTIES EXPORT_NAME lcmtypes)
+set_target_properties(pea_node PROPERTIES EXPORT_NAME node)
+set_target_properties(pea_util PROPERTIES EXPORT_NAME util)
+install(TARGETS pea_lcmtypes pea_node pea_util EXPORT pea_hil_targets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(EXPORT pea_hil_targets NAMESPACE pea:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/pea_hil)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/pea_hilConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/pea_hilConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/pea_hil)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/pea_hilConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/pea_hilConfig.cmake ${PROJECT_BINARY_DIR}/pea_hilConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/pea_hil)
+install(DIRECTORY config/ DESTINATION ${CMAKE_INSTALL_DATADIR}/pea_hil/config)

@@ -1,12 +1,16 @@
 # pea_util: strict number parsing and table-driven INI loading (no LCM).
 add_library(pea_util STATIC pea_parse.c pea_ini.c)
-target_include_directories(pea_util PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(pea_util PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/pea>)
 target_link_libraries(pea_util PUBLIC PkgConfig::INIH ${MATH_LIBRARY})
 pea_warnings(pea_util)
 
 # pea_node: what every process shares: clock, channel names, allocation-free
 # publishing with seq/source_id, heartbeats, events, peer discovery, common options.
 add_library(pea_node STATIC pea_node.c pea_cli.c)
-target_include_directories(pea_node PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(pea_node PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/pea>)
 target_link_libraries(pea_node PUBLIC pea_util pea_lcmtypes lcm)
 pea_warnings(pea_node)
+
+install(FILES pea_node.h pea_cli.h pea_parse.h pea_ini.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/pea)

@@ -26,7 +26,8 @@ add_custom_command(
   COMMENT "lcm-gen: C types")
 
 add_library(pea_lcmtypes STATIC ${c_sources})
-target_include_directories(pea_lcmtypes SYSTEM PUBLIC $<BUILD_INTERFACE:${gen_dir}/c>)
+target_include_directories(pea_lcmtypes SYSTEM PUBLIC $<BUILD_INTERFACE:${gen_dir}/c>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(pea_lcmtypes PUBLIC lcm)
 set_target_properties(pea_lcmtypes PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
@@ -55,3 +56,11 @@ else()
   message(WARNING "No Java 17 JDK found: pea_types.jar (for lcm-spy) is not built")
 endif()
 add_custom_target(pea_lcmtypes_python ALL DEPENDS ${python_sources})
+
+# Installed: headers <pea/pea_*_t.h>, the jar in share/java, the Python package in
+# the interpreter-neutral lib/python3/dist-packages/pea (add it to PYTHONPATH).
+install(FILES ${c_headers} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/pea)
+install(DIRECTORY ${PROJECT_BINARY_DIR}/python/pea DESTINATION ${CMAKE_INSTALL_LIBDIR}/python3/dist-packages)
+if(Java_FOUND)
+  install(FILES ${PEA_TYPES_JAR} DESTINATION ${CMAKE_INSTALL_DATADIR}/java)
+endif()

@@ -83,7 +83,8 @@ def main():
     for (name, source), s in sorted(seqs.items()):
         gaps = gaps_of(s)
         ordered = all(b > a for a, b in zip(s, s[1:]))
-        check(s[0] == 0 and (gaps == 0 or args.lossy) and ordered,
+        # On a lossy network even a stream's first message may be lost.
+        check((s[0] == 0 or args.lossy) and (gaps == 0 or args.lossy) and ordered,
               f"{name} from source {source}: {len(s)} messages, seq from {s[0]}, {gaps} missing, "
               f"{'in order' if ordered else 'OUT OF ORDER'}")
     n = max(sensor) if sensor else -1
