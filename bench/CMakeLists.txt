@@ -2,3 +2,10 @@
 add_executable(bench_plant_speed plant_speed.c)
 target_link_libraries(bench_plant_speed PRIVATE pea_plant pea_control)
 pea_warnings(bench_plant_speed)
+
+add_executable(bench_loop_latency loop_latency.c)
+target_link_libraries(bench_loop_latency PRIVATE pea_lcmtypes lcm)
+pea_warnings(bench_loop_latency)
+
+add_executable(bench_rt_jitter rt_jitter.c)
+pea_warnings(bench_rt_jitter)

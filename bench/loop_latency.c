@@ -1,0 +1,218 @@
+/* loop_latency: the sensor -> controller -> command round trip over LCM udpm on
+ * loopback, against a raw UDP multicast ping-pong of the same message sizes (the
+ * floor), measured in the same run, as distributions and their ratio.
+ *
+ *   bench_loop_latency CONTROLLER_BINARY [SAMPLES]
+ *
+ * LCM: this program plays the plant: publishes PEA_SENSOR(k) and waits for the
+ * PEA_COMMAND answering k from the real controller process.
+ * Floor: a forked echo process answers each datagram of sensor size with one of
+ * command size, over two multicast groups, with plain sockets. */
+#include <arpa/inet.h>
+#include <errno.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <lcm/lcm.h>
+#include <pea/pea_command_t.h>
+#include <pea/pea_sensor_t.h>
+
+#include "bench_stats.h"
+
+static double now_us(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec * 1e6 + (double)ts.tv_nsec * 1e-3;
+}
+
+static const char *const group_ping = "239.255.76.91", *const group_pong = "239.255.76.92";
+enum { PORT_PING = 7891, PORT_PONG = 7892 };
+
+static int mcast_receiver(const char *group, int port)
+{
+    int fd = socket(AF_INET, SOCK_DGRAM, 0);
+    int one = 1;
+    setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+    struct sockaddr_in addr = {.sin_family = AF_INET, .sin_port = htons((uint16_t)port),
+                               .sin_addr.s_addr = htonl(INADDR_ANY)};
+    if (bind(fd, (struct sockaddr *)&addr, sizeof addr) != 0)
+        return -1;
+    struct ip_mreq mreq = {.imr_interface.s_addr = htonl(INADDR_ANY)};
+    inet_pton(AF_INET, group, &mreq.imr_multiaddr);
+    if (setsockopt(fd, IPPROTO_IP, IP_ADD_MEMBERSHIP, &mreq, sizeof mreq) != 0)
+        return -1;
+    return fd;
+}
+
+static int mcast_sender(void)
+{
+    int fd = socket(AF_INET, SOCK_DGRAM, 0);
+    unsigned char ttl = 0, loop = 1;
+    setsockopt(fd, IPPROTO_IP, IP_MULTICAST_TTL, &ttl, sizeof ttl);
+    setsockopt(fd, IPPROTO_IP, IP_MULTICAST_LOOP, &loop, sizeof loop);
+    return fd;
+}
+
+static struct sockaddr_in group_addr(const char *group, int port)
+{
+    struct sockaddr_in a = {.sin_family = AF_INET, .sin_port = htons((uint16_t)port)};
+    inet_pton(AF_INET, group, &a.sin_addr);
+    return a;
+}
+
+/* Message sizes as LCM sends them: header + channel + payload. */
+static size_t sensor_bytes, command_bytes;
+
+static void echo_process(void)
+{
+    int rx = mcast_receiver(group_ping, PORT_PING), tx = mcast_sender();
+    struct sockaddr_in to = group_addr(group_pong, PORT_PONG);
+    char buf[2048] = {0};
+    for (;;) {
+        ssize_t n = recv(rx, buf, sizeof buf, 0);
+        if (n <= 0)
+            continue;
+        if (buf[0] == 'q')
+            _exit(0);
+        sendto(tx, buf, command_bytes, 0, (struct sockaddr *)&to, sizeof to);
+    }
+}
+
+static int udp_floor(double *rtt_us, int n)
+{
+    pid_t child = fork();
+    if (child == 0)
+        echo_process();
+    int rx = mcast_receiver(group_pong, PORT_PONG), tx = mcast_sender();
+    struct sockaddr_in to = group_addr(group_ping, PORT_PING);
+    char buf[2048] = {0};
+    usleep(200000);
+    int got = 0;
+    for (int i = 0; i < n + 100; i++) {
+        buf[0] = 'p';
+        double t0 = now_us();
+        sendto(tx, buf, sensor_bytes, 0, (struct sockaddr *)&to, sizeof to);
+        struct pollfd pfd = {.fd = rx, .events = POLLIN};
+        if (poll(&pfd, 1, 1000) != 1)
+            continue; /* lost: not counted */
+        recv(rx, buf, sizeof buf, 0);
+        if (i >= 100) /* warm-up */
+            rtt_us[got++] = now_us() - t0;
+    }
+    buf[0] = 'q';
+    sendto(tx, buf, 1, 0, (struct sockaddr *)&to, sizeof to);
+    waitpid(child, NULL, 0);
+    return got;
+}
+
+typedef struct {
+    int64_t awaited;
+    int answered;
+} inbox_t;
+
+static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, const pea_command_t *msg, void *user)
+{
+    (void)rbuf;
+    (void)channel;
+    inbox_t *in = user;
+    if (msg->sample_index == in->awaited)
+        in->answered = 1;
+}
+
+static int lcm_round_trip(const char *controller, double *rtt_us, int n)
+{
+    const char *url = "udpm://239.255.76.93:7893?ttl=0";
+    pid_t child = fork();
+    if (child == 0) {
+        execl(controller, controller, "--lcm-url", url, (char *)NULL);
+        _exit(127);
+    }
+    lcm_t *lcm = lcm_create(url);
+    if (!lcm)
+        return -1;
+    inbox_t in = {0};
+    pea_command_t_subscribe(lcm, "PEA_COMMAND", on_command, &in);
+    usleep(500000);
+    uint8_t buf[256];
+    int got = 0;
+    for (int64_t k = 0; k < n + 100; k++) {
+        pea_sensor_t s = {.seq = k, .source_id = 1, .sample_index = k, .t_s = (double)k * 1e-4,
+                          .position_m = 20e-6, .utime = k * 100};
+        int bytes = pea_sensor_t_encode(buf, 0, sizeof buf, &s);
+        in.awaited = k;
+        in.answered = 0;
+        double t0 = now_us();
+        lcm_publish(lcm, "PEA_SENSOR", buf, (unsigned)bytes);
+        double deadline = t0 + 1e6;
+        while (!in.answered && now_us() < deadline) {
+            struct pollfd pfd = {.fd = lcm_get_fileno(lcm), .events = POLLIN};
+            if (poll(&pfd, 1, 100) == 1)
+                lcm_handle(lcm);
+        }
+        if (in.answered && k >= 100)
+            rtt_us[got++] = now_us() - t0;
+    }
+    lcm_destroy(lcm);
+    kill(child, SIGTERM);
+    waitpid(child, NULL, 0);
+    return got;
+}
+
+static void print_row(const char *name, double *v, int n, double floor_p50)
+{
+    bench_sort(v, (size_t)n);
+    double p50 = bench_percentile(v, (size_t)n, 50);
+    printf("| %-34s | %6d | %8.1f | %8.1f | %8.1f | %8.1f | %5.2fx |\n", name, n, p50,
+           bench_percentile(v, (size_t)n, 99), bench_percentile(v, (size_t)n, 99.9), v[n - 1],
+           floor_p50 > 0 ? p50 / floor_p50 : 1.0);
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2) {
+        fprintf(stderr, "usage: %s CONTROLLER_BINARY [SAMPLES]\n", argv[0]);
+        return 2;
+    }
+    int n = argc > 2 ? atoi(argv[2]) : 20000;
+    if (n < 100) {
+        fprintf(stderr, "SAMPLES must be >= 100\n");
+        return 2;
+    }
+    /* LCM short message: 8-byte header + channel + NUL + payload. */
+    pea_sensor_t s = {0};
+    pea_command_t c = {0};
+    sensor_bytes = 8 + strlen("PEA_SENSOR") + 1 + (size_t)pea_sensor_t_encoded_size(&s);
+    command_bytes = 8 + strlen("PEA_COMMAND") + 1 + (size_t)pea_command_t_encoded_size(&c);
+    double *floor_us = calloc((size_t)n + 100, sizeof *floor_us);
+    double *lcm_us = calloc((size_t)n + 100, sizeof *lcm_us);
+    int n_floor = udp_floor(floor_us, n);
+    int n_lcm = lcm_round_trip(argv[1], lcm_us, n);
+    if (n_floor < 100 || n_lcm < 100) {
+        fprintf(stderr, "too few round trips (floor %d, lcm %d)\n", n_floor, n_lcm);
+        return 1;
+    }
+    printf("Loop round trip on loopback, %zu-byte sensor / %zu-byte command datagrams [us]\n",
+           sensor_bytes, command_bytes);
+    printf("| %-34s | %6s | %8s | %8s | %8s | %8s | %6s |\n", "path", "n", "p50", "p99", "p99.9", "max",
+           "p50/floor");
+    printf("|%s|\n", "------------------------------------|--------|----------|----------|----------|----------|--------");
+    bench_sort(floor_us, (size_t)n_floor);
+    double floor_p50 = bench_percentile(floor_us, (size_t)n_floor, 50);
+    print_row("raw UDP multicast ping-pong (floor)", floor_us, n_floor, floor_p50);
+    print_row("sensor -> controller -> command (LCM)", lcm_us, n_lcm, floor_p50);
+    double lcm_p50 = bench_percentile(lcm_us, (size_t)n_lcm, 50);
+    printf("summary: loop round trip p50 / UDP floor | %.1f us / %.1f us = %.2fx | <= 1.5x | %s\n", lcm_p50,
+           floor_p50, lcm_p50 / floor_p50, lcm_p50 <= 1.5 * floor_p50 ? "met" : "MISSED");
+    free(floor_us);
+    free(lcm_us);
+    return 0;
+}
