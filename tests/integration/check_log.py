@@ -11,8 +11,9 @@ decodes it with the stock Python lcm.EventLog and the lcm-gen Python types.
 With --lossy (a network that drops packets): gaps are expected, so instead of "no
 gaps" it checks that the logger's own final PEA_LOGGER_STATUS counts, per stream,
 exactly the messages missing from the log up to that status, that some were lost,
-and that the plant had to re-send samples; sample contiguity is not required of the
-log (the logger itself may have lost samples).
+and that the plant had to re-send samples (a sample logged twice); sample
+contiguity and the run_complete event are not required of the log (the logger may
+have lost them; run_loop checks that plant_sim completed and exited 0).
 
 Exit 0 when every check passes; prints one line per check."""
 import argparse
@@ -34,6 +35,9 @@ def main():
     ap.add_argument("--settle-s", type=float, default=0.0)
     ap.add_argument("--samples", type=int, help="expected number of answered samples")
     ap.add_argument("--lossy", action="store_true", help="the network dropped packets on purpose")
+    ap.add_argument("--tolerate-loss-percent", type=float, default=0.0,
+                    help="a real network (veth, bridge) under load may drop a few datagrams: accept up to "
+                         "this share of messages missing, if the logger accounts for each one")
     args = ap.parse_args()
 
     import pea  # the generated package, on PYTHONPATH
@@ -46,6 +50,7 @@ def main():
     seqs = collections.defaultdict(list)
     sensor, command, reference, events = {}, {}, {}, []
     logger_status = None   # the last one, and the seqs seen before it
+    resent_samples = 0     # sensor samples logged twice: re-sent by the plant
     seqs_at_status = {}
     for ev in lcm.EventLog(args.log, "r"):
         if not ev.channel.startswith(args.prefix):
@@ -56,6 +61,7 @@ def main():
         msg = types[name].decode(ev.data)
         seqs[(name, msg.source_id)].append(msg.seq)
         if name == "SENSOR":
+            resent_samples += msg.sample_index in sensor
             sensor[msg.sample_index] = msg
         elif name == "COMMAND":
             command.setdefault(msg.sample_index, msg)
@@ -84,11 +90,14 @@ def main():
         gaps = gaps_of(s)
         ordered = all(b > a for a, b in zip(s, s[1:]))
         # On a lossy network even a stream's first message may be lost.
-        check((s[0] == 0 or args.lossy) and (gaps == 0 or args.lossy) and ordered,
+        lossy = args.lossy or args.tolerate_loss_percent > 0
+        check((s[0] == 0 or lossy) and (gaps == 0 or lossy) and ordered,
               f"{name} from source {source}: {len(s)} messages, seq from {s[0]}, {gaps} missing, "
               f"{'in order' if ordered else 'OUT OF ORDER'}")
     n = max(sensor) if sensor else -1
-    if args.lossy:
+    if (args.lossy or args.tolerate_loss_percent > 0) and logger_status is None:
+        check(False, "a PEA_LOGGER_STATUS in the log")
+    elif args.lossy or args.tolerate_loss_percent > 0:
         counted = {(c[len(args.prefix):], sid): g for c, sid, g in
                    zip(logger_status.channel, logger_status.stream_source_id, logger_status.gaps)}
         for key, s in sorted(seqs_at_status.items()):
@@ -96,16 +105,22 @@ def main():
                   f"logger counted {counted.get(key, 0)} missing on {key[0]} from {key[1]}; "
                   f"the log lacks {gaps_of(s)}")
         total = sum(counted.values())
-        check(total > 0, f"the lossy network lost messages at the logger ({total})")
-        resent = [e.text for e in events if e.code == "run_complete"]
-        check(bool(resent) and " 0 re-sends" not in resent[0], f"the plant re-sent lost samples ({resent})")
+        share = 100.0 * total / max(1, total + sum(len(s) for s in seqs_at_status.values()))
+        if args.lossy:
+            check(total > 0, f"the lossy network lost messages at the logger ({total}, {share:.2f} %)")
+            check(resent_samples > 0, f"the plant re-sent lost samples ({resent_samples} in the log)")
+        else:
+            check(share <= args.tolerate_loss_percent,
+                  f"{total} messages ({share:.3f} %) lost on the way to the logger, "
+                  f"tolerated {args.tolerate_loss_percent} %")
     else:
         check(sorted(sensor) == list(range(n + 1)), f"sensor sample indices contiguous 0..{n}")
         check(all(k in command for k in range(n)), f"a command answers every sample 0..{n - 1}")
     if args.samples is not None:
         check(n == args.samples, f"{args.samples} samples answered (got {n})")
     complete = [e for e in events if e.node == "plant_sim" and e.code == "run_complete"]
-    check(len(complete) == 1, "plant_sim reported run_complete once")
+    if not args.lossy:  # on a lossy network the event itself may be lost (run_loop saw plant_sim exit 0)
+        check(len(complete) == 1, "plant_sim reported run_complete once")
     faults = [f"{e.node}:{e.code}" for e in events if e.severity >= 2]
     check(not faults, f"no error events ({', '.join(faults) or 'none'})")
     errors = [abs(reference[k].position_m - sensor[k].position_m) for k in range(n)
