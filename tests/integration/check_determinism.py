@@ -2,10 +2,12 @@
 """Lockstep determinism: two runs of the same experiment give identical payloads
 on the loop channels.
 
-Compared, message by message in log order per channel: SENSOR, COMMAND, REFERENCE,
-TRUTH (whole payloads, byte for byte, but for the seq field, which counts publishes
-and so would differ only if a lost sample had been re-sent) and CONTROLLER_STATUS
-(every field but seq and step_time_us, the measured wall time of the step).
+Compared, sample by sample on each channel: SENSOR, COMMAND, REFERENCE, TRUTH (whole
+payloads, byte for byte, but for the seq field, which counts publishes) and
+CONTROLLER_STATUS (every field but seq and step_time_us, the measured wall time of
+the step). A sample the plant re-sent (its answer took longer than the lockstep
+timeout on a busy machine) appears twice in a log; the repeat must equal the first
+copy, and is then compared once.
 Heartbeats, events and logger status carry wall-clock times and are not compared."""
 import argparse
 import os
@@ -18,16 +20,26 @@ EXACT = ["SENSOR", "COMMAND", "REFERENCE", "TRUTH"]
 
 
 def payloads(path, prefix):
+    """{channel: [payload per sample index, in order]}, and the repeats that differ."""
     import pea
-    out = {name: [] for name in EXACT + ["CONTROLLER_STATUS"]}
+    out = {name: {} for name in EXACT + ["CONTROLLER_STATUS"]}
+    bad_repeats = []
     for ev in lcm.EventLog(path, "r"):
         name = ev.channel[len(prefix):] if ev.channel.startswith(prefix) else None
         if name in EXACT:
-            out[name].append(ev.data[:16] + ev.data[24:])  # bytes 16..24: seq
+            payload = ev.data[:16] + ev.data[24:]  # bytes 16..24: seq
         elif name == "CONTROLLER_STATUS":
             m = pea.controller_status_t.decode(ev.data)
-            out[name].append(tuple(getattr(m, f) for f in m.__slots__ if f not in ("seq", "step_time_us")))
-    return out
+            payload = tuple(getattr(m, f) for f in m.__slots__ if f not in ("seq", "step_time_us"))
+        else:
+            continue
+        k = int.from_bytes(ev.data[28:36], "big", signed=True)  # sample_index, after source_id
+        if k in out[name]:
+            if out[name][k] != payload:
+                bad_repeats.append(f"{name} sample {k}")
+            continue
+        out[name][k] = payload
+    return {name: [d[k] for k in sorted(d)] for name, d in out.items()}, bad_repeats
 
 
 def main():
@@ -40,18 +52,22 @@ def main():
     here = os.path.dirname(os.path.abspath(__file__))
     run_loop = os.path.join(here, "..", "..", "tools", "run_loop.py")
     logs = []
+    failures = 0
     for i, port in enumerate(args.ports):
         log = os.path.join(args.out, f"determinism-{i}.lcmlog")
         subprocess.run([sys.executable, run_loop, "--build", args.build, "--log", log, "--quiet",
                         "--duration-s", str(args.duration_s),
                         "--lcm-url", f"udpm://239.255.76.67:{port}?ttl=0"], check=True)
-        logs.append(payloads(log, "PEA_"))
-    failures = 0
+        loop, bad_repeats = payloads(log, "PEA_")
+        logs.append(loop)
+        if bad_repeats:
+            print(f"FAIL run {i}: re-sent samples differ from their first copy: {bad_repeats[:5]}")
+            failures += 1
     for name in EXACT + ["CONTROLLER_STATUS"]:
         a, b = logs[0][name], logs[1][name]
         first_diff = next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), None)
         same = len(a) == len(b) and first_diff is None and len(a) > 0
-        print(f"{'ok  ' if same else 'FAIL'} {name}: {len(a)} vs {len(b)} messages"
+        print(f"{'ok  ' if same else 'FAIL'} {name}: {len(a)} vs {len(b)} samples"
               + ("" if first_diff is None else f", first difference at message {first_diff}"))
         failures += not same
     print("1 passed, 0 failed" if not failures else "0 passed, 1 failed")
