@@ -93,10 +93,13 @@ static double observe_increasing_n1(double a_m_per_V, double beta_per_V, double 
  * bouc_wen_rate with u' = du (the rate form is homogeneous of degree 1 in u'). */
 static double observe_substeps(const bouc_wen_params_t *p, double h_m, double du_V)
 {
-    double h_scale_m = fmax(fabs(h_m), pow(fabs(p->alpha * p->d_m_per_V) /
-                                           fmax(p->beta_per_V + p->gamma_per_V, 1e-300), 1.0 / p->n));
-    double decay = p->n * (fabs(p->beta_per_V) + fabs(p->gamma_per_V)) * pow(h_scale_m, p->n - 1.0) * fabs(du_V);
-    double steps = fmin(ceil(decay / 0.05), (double)BOUC_WEN_MAX_SUBSTEPS);
+    /* Local decay rate of the |h|^n terms, at the larger of |h| and the bound
+     * (alpha d / (beta + gamma))^(1/n) that |h| approaches. */
+    double bound_m = pow(fabs(p->alpha * p->d_m_per_V) / fmax(p->beta_per_V + p->gamma_per_V, 1e-300),
+                         1.0 / p->n);
+    double rate_per_V = p->n * (fabs(p->beta_per_V) + fabs(p->gamma_per_V)) *
+                        pow(fmax(fabs(h_m), bound_m), p->n - 1.0);
+    double steps = fmin(ceil(rate_per_V * fabs(du_V) / 0.05), (double)BOUC_WEN_MAX_SUBSTEPS);
     int n_steps = steps > 1.0 ? (int)steps : 1;
     double ds = 1.0 / n_steps;
     for (int i = 0; i < n_steps; ++i) {

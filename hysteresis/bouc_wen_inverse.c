@@ -1,0 +1,99 @@
+#include "bouc_wen_inverse.h"
+
+#include <math.h>
+#include <stdlib.h>
+
+struct bouc_wen_inverse {
+    bouc_wen_inverse_config_t cfg;
+    double u_V; /* last applied voltage */
+    double h_m; /* observer state at u_V */
+    bouc_wen_inverse_counters_t counters;
+};
+
+void bouc_wen_inverse_config_default(bouc_wen_inverse_config_t *cfg)
+{
+    bouc_wen_params_apa230l(&cfg->model); /* seed 000, Table 1 */
+    cfg->amplification = 10.7;            /* seed 000: 230 um / (d * 150 V) (MODELS.md) */
+    cfg->u0_V = 0.0;
+    cfg->h0_m = 0.0;
+    cfg->min_V = -HUGE_VAL;
+    cfg->max_V = HUGE_VAL;
+    cfg->max_iterations = 100;
+    cfg->tolerance_V = 1e-12;
+}
+
+bouc_wen_inverse_t *bouc_wen_inverse_create(const bouc_wen_inverse_config_t *cfg, int *err)
+{
+    int e = BOUC_WEN_INVERSE_E_CONFIG;
+    bouc_wen_inverse_t *ff = NULL;
+    if (!cfg || bouc_wen_params_check(&cfg->model) != 0 || !(cfg->amplification > 0.0) ||
+        !isfinite(cfg->amplification) || !isfinite(cfg->u0_V) || !isfinite(cfg->h0_m) ||
+        !(cfg->min_V < cfg->max_V) || cfg->max_iterations < 1 || !(cfg->tolerance_V > 0.0))
+        goto fail;
+    e = BOUC_WEN_INVERSE_E_NOMEM;
+    ff = calloc(1, sizeof *ff);
+    if (!ff)
+        goto fail;
+    ff->cfg = *cfg;
+    ff->u_V = cfg->u0_V;
+    ff->h_m = cfg->h0_m;
+    if (err)
+        *err = BOUC_WEN_INVERSE_OK;
+    return ff;
+fail:
+    bouc_wen_inverse_destroy(ff);
+    if (err)
+        *err = e;
+    return NULL;
+}
+
+void bouc_wen_inverse_destroy(bouc_wen_inverse_t *ff)
+{
+    free(ff);
+}
+
+static double clamp(double x, double lo, double hi)
+{
+    return x < lo ? lo : x > hi ? hi : x;
+}
+
+int bouc_wen_inverse_step(bouc_wen_inverse_t *ff, double y_d_m, double *u_ff_V)
+{
+    const bouc_wen_inverse_config_t *c = &ff->cfg;
+    if (!isfinite(y_d_m)) {
+        *u_ff_V = ff->u_V;
+        return BOUC_WEN_INVERSE_E_INPUT;
+    }
+    double x_d_m = y_d_m / c->amplification; /* desired stack displacement d u - h */
+    double u_V = ff->u_V;                    /* start from the previous voltage */
+    double h_m = ff->h_m;
+    int it = 0;
+    for (; it < c->max_iterations; ++it) {
+        h_m = bouc_wen_observe(&c->model, ff->h_m, u_V - ff->u_V);
+        double next_V = clamp((x_d_m + h_m) / c->model.d_m_per_V, c->min_V, c->max_V);
+        double moved_V = fabs(next_V - u_V);
+        u_V = next_V;
+        if (moved_V < c->tolerance_V)
+            break;
+    }
+    h_m = bouc_wen_observe(&c->model, ff->h_m, u_V - ff->u_V); /* h at the returned u */
+    if (it == c->max_iterations)
+        ff->counters.not_converged++;
+    if (u_V <= c->min_V || u_V >= c->max_V)
+        ff->counters.clamped++;
+    ff->counters.steps++;
+    ff->u_V = u_V;
+    ff->h_m = h_m;
+    *u_ff_V = u_V;
+    return BOUC_WEN_INVERSE_OK;
+}
+
+double bouc_wen_inverse_h_m(const bouc_wen_inverse_t *ff)
+{
+    return ff->h_m;
+}
+
+void bouc_wen_inverse_counters(const bouc_wen_inverse_t *ff, bouc_wen_inverse_counters_t *out)
+{
+    *out = ff->counters;
+}
