@@ -32,8 +32,11 @@ add_test(NAME loop_log_replays_with_lcm_logplayer COMMAND ${py} ${here}/check_re
 add_test(NAME loop_plot_written COMMAND ${CMAKE_COMMAND}
   -DPY=${PEA_PYTHON} -DPYTHONPATH=${PROJECT_BINARY_DIR}/python -DSCRIPT=${PROJECT_SOURCE_DIR}/tools/plot_run.py
   -DLOG=${out}/loop.lcmlog -DPNG=${out}/loop.png -P ${here}/check_plot.cmake)
+# Bouc-Wen parameters identified from the logged run match the simulated ones.
+add_test(NAME identify_bouc_wen_from_loop_log COMMAND ${py} ${here}/check_identify.py
+  --identify $<TARGET_FILE:pea_identify> --log ${out}/loop.lcmlog --out ${out})
 set_tests_properties(loop_log_complete loop_metrics_match_numpy loop_log_replays_with_lcm_logplayer
-  loop_plot_written PROPERTIES FIXTURES_REQUIRED loop_log LABELS integration TIMEOUT 300)
+  loop_plot_written identify_bouc_wen_from_loop_log PROPERTIES FIXTURES_REQUIRED loop_log LABELS integration TIMEOUT 300)
 
 port(3)
 set(port_a ${test_port})

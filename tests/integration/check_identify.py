@@ -1,0 +1,52 @@
+#!/usr/bin/env python3
+"""Identification from a logged closed-loop run recovers the simulated actuator:
+log -> (u, y) CSV (tools/log_to_uy.py) -> pea_identify --model bouc-wen -> INI, whose
+values must be close to the seed-000 Table 1 parameters the plant simulated.
+Tolerances reflect what the data can tell: d is fixed by the gain; alpha and beta
+by the loop's width and shape; gamma alone is the least determined (reported, not
+judged), but the loop bound alpha d / (beta + gamma) it enters is judged."""
+import argparse
+import configparser
+import os
+import subprocess
+import sys
+
+# Seed 000, Table 1 (what plant_sim simulates; config/actuators/apa230l.ini).
+TRUE = {"d_m_per_V": 1.4310e-7, "alpha": 0.2220, "beta_per_V": 0.0150, "gamma_per_V": 0.0045}
+TOLERANCE = {"d_m_per_V": 0.01, "alpha": 0.05, "beta_per_V": 0.05, "gamma_per_V": None, "bound_m": 0.05}
+
+
+def bound_m(p):
+    return p["alpha"] * p["d_m_per_V"] / (p["beta_per_V"] + p["gamma_per_V"])
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--identify", required=True)
+    ap.add_argument("--log", required=True)
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args()
+    here = os.path.dirname(os.path.abspath(__file__))
+    csv, ini = os.path.join(args.out, "identify.csv"), os.path.join(args.out, "identified.ini")
+    subprocess.run([sys.executable, os.path.join(here, "..", "..", "tools", "log_to_uy.py"), args.log, "-o", csv],
+                   check=True)
+    subprocess.run([args.identify, "--model", "bouc-wen", "--csv", csv, "--out", ini, "--amplification", "11.5"],
+                   check=True, stdout=subprocess.DEVNULL)
+    cfg = configparser.ConfigParser(inline_comment_prefixes=(";", "#"))
+    cfg.read(ini)
+    failures = 0
+    got = {key: float(cfg["hysteresis"][key]) for key in TRUE}
+    got["bound_m"], want_all = bound_m(got), dict(TRUE, bound_m=bound_m(TRUE))
+    for key, want in want_all.items():
+        tol = TOLERANCE[key]
+        ok = tol is None or abs(got[key] - want) <= tol * abs(want)
+        print(f"{'ok  ' if ok else 'FAIL'} {key}: identified {got[key]:.6g}, simulated {want:.6g} "
+              f"({100 * (got[key] - want) / want:+.2f} %, "
+              f"{'tolerance %.0f %%' % (100 * tol) if tol else 'reported only'})")
+        failures += not ok
+    print("1 passed, 0 failed" if not failures else "0 passed, 1 failed")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
