@@ -11,6 +11,11 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 add_compile_definitions(_GNU_SOURCE)
 
 option(PEA_WERROR "Treat compiler warnings as errors (CI)" OFF)
+option(PEA_FUZZ "Build the libFuzzer targets (clang) with ASan and UBSan" OFF)
+if(PEA_FUZZ)
+  add_compile_options(-fsanitize=address,undefined,fuzzer-no-link -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 set(PEA_PYTHON "python3" CACHE FILEPATH "Python of the project venv (has the lcm module)")
 
 # The warning set of STYLE.md, applied to the project's own targets only.

@@ -110,19 +110,34 @@ static int on_key(void *user, const char *section, const char *name, const char 
     return 1; /* another node's section */
 }
 
+/* rc of ini_parse*: 0 ok, -1 cannot open, else the first bad line. */
+static int report(int rc, const char *name, const char *detail, char *why, size_t why_bytes)
+{
+    if (rc == 0)
+        return 0;
+    if (rc == -1)
+        snprintf(why, why_bytes, "%s: cannot open: %s", name, strerror(errno));
+    else if (rc == -2)
+        snprintf(why, why_bytes, "%s: out of memory", name);
+    else if (detail[0])
+        snprintf(why, why_bytes, "%s:%d: %s", name, rc, detail);
+    else
+        snprintf(why, why_bytes, "%s:%d: not valid INI syntax", name, rc);
+    return -1;
+}
+
 int pea_ini_load(const char *path, const pea_ini_key_t *keys, size_t n_keys, void *base,
                  char *why, size_t why_bytes)
 {
     char detail[300] = "";
     load_ctx_t ctx = {keys, n_keys, base, detail, sizeof detail, path, 0};
-    int rc = ini_parse(path, on_key, &ctx);
-    if (rc == 0)
-        return 0;
-    if (rc == -1)
-        snprintf(why, why_bytes, "%s: cannot open: %s", path, strerror(errno));
-    else if (detail[0])
-        snprintf(why, why_bytes, "%s:%d: %s", path, rc, detail);
-    else
-        snprintf(why, why_bytes, "%s:%d: not valid INI syntax", path, rc);
-    return -1;
+    return report(ini_parse(path, on_key, &ctx), path, detail, why, why_bytes);
+}
+
+int pea_ini_load_string(const char *text, const char *name, const pea_ini_key_t *keys, size_t n_keys,
+                        void *base, char *why, size_t why_bytes)
+{
+    char detail[300] = "";
+    load_ctx_t ctx = {keys, n_keys, base, detail, sizeof detail, name, 0};
+    return report(ini_parse_string(text, on_key, &ctx), name, detail, why, why_bytes);
 }

@@ -29,5 +29,8 @@ typedef struct {
 /* Loads path into base. 0 ok; -1 with a message "file:line: why" in why. */
 int pea_ini_load(const char *path, const pea_ini_key_t *keys, size_t n_keys, void *base,
                  char *why, size_t why_bytes);
+/* The same from a NUL-terminated string; name stands for the file in messages. */
+int pea_ini_load_string(const char *text, const char *name, const pea_ini_key_t *keys, size_t n_keys,
+                        void *base, char *why, size_t why_bytes);
 
 #endif

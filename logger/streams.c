@@ -96,14 +96,18 @@ int stream_table_observe(stream_table_t *t, const char *channel, const void *dat
         snprintf(s->channel, sizeof s->channel, "%s", channel);
         s->source_id = source_id;
         s->received = 1;
-        s->last_seq = seq;
+        s->last_seq = seq < 0 ? -1 : seq;
         return 0;
     }
     s->received++;
-    if (seq > s->last_seq + 1)
-        s->gaps += seq - s->last_seq - 1;
-    else if (seq <= s->last_seq)
+    /* Senders count seq from 0 up; a negative seq is forged or corrupt: out of order.
+     * Both seqs are then >= 0, so the difference cannot overflow; the total saturates. */
+    if (seq < 0 || seq <= s->last_seq) {
         s->out_of_order++;
+        return 0;
+    }
+    int64_t missing = seq - s->last_seq - 1;
+    s->gaps = missing > INT64_MAX - s->gaps ? INT64_MAX : s->gaps + missing;
     s->last_seq = seq;
     return 0;
 }

@@ -10,3 +10,14 @@ foreach(component plant controller logger daq_bridge distributed spy)
     add_subdirectory(${component})
   endif()
 endforeach()
+
+# Fuzzing: the targets live in a clang build of their own (-DPEA_FUZZ=ON); this
+# build runs them for a bounded time through run_fuzz.sh (label fuzz).
+if(PEA_FUZZ)
+  add_subdirectory(fuzz)
+else()
+  set(PEA_FUZZ_SECONDS 10 CACHE STRING "seconds per fuzz target in the ctest run")
+  add_test(NAME fuzz_bounded COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzz.sh
+    ${PROJECT_BINARY_DIR}/fuzz-build ${PEA_FUZZ_SECONDS} ${lcm_DIR})
+  set_tests_properties(fuzz_bounded PROPERTIES LABELS fuzz TIMEOUT 1200 SKIP_RETURN_CODE 77)
+endif()

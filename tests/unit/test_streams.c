@@ -41,6 +41,18 @@ static void counts_gaps_exactly(void **state)
     stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
     assert_int_equal(a->out_of_order, 1);
     assert_int_equal(a->gaps, 4);
+    /* Forged extremes (found by fuzz_streams): a negative seq is out of order, not a
+     * gap of ~2^63; a huge seq after it saturates instead of overflowing. */
+    n = encode_sensor(buf, INT64_MIN + 2, 1);
+    stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
+    assert_int_equal(a->out_of_order, 2);
+    assert_int_equal(a->gaps, 4);
+    n = encode_sensor(buf, INT64_MAX, 1);
+    stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
+    assert_int_equal(a->gaps, 4 + (INT64_MAX - 9 - 1));
+    n = encode_sensor(buf, 5, 7);  /* source 7: 2 -> 5 */
+    stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
+    assert_int_equal(b->gaps, 2);
     stream_table_destroy(t);
 }
 

@@ -1,0 +1,57 @@
+#!/usr/bin/env python3
+"""Writes the seed corpora of the fuzz targets (tests/fuzz/corpus/), from messages
+encoded by the lcm-gen Python types: valid inputs the fuzzer then mutates.
+  PYTHONPATH=build/python .venv/bin/python tests/fuzz/make_corpus.py"""
+import os
+import struct
+
+import lcm
+import pea
+
+here = os.path.dirname(os.path.abspath(__file__))
+
+
+def write(target, name, data):
+    os.makedirs(os.path.join(here, "corpus", target), exist_ok=True)
+    with open(os.path.join(here, "corpus", target, name), "wb") as f:
+        f.write(data)
+
+
+def messages():
+    s = pea.sensor_t(); s.seq, s.source_id, s.sample_index, s.t_s, s.position_m = 3, 1, 3, 3e-4, 2.1e-5
+    c = pea.command_t(); c.seq, c.source_id, c.sample_index, c.voltage_V, c.enable = 3, 2, 3, 42.0, True
+    r = pea.reference_t(); r.sample_index, r.position_m = 3, 2e-5
+    t = pea.plant_truth_t(); t.sample_index, t.amplifier_V = 3, 41.9
+    cs = pea.controller_status_t(); cs.u_V, cs.mode = 42.0, 1
+    b = pea.bridge_status_t(); b.can_state, b.setpoint_V = 2, 10.0
+    h = pea.heartbeat_t(); h.node, h.state = "plant_sim", 2
+    p = pea.param_t(); p.target_node, p.name, p.value = "controller", "kp_V_per_m", 3.3e4
+    e = pea.event_t(); e.node, e.code, e.text, e.sample_index = "plant_sim", "run_complete", "50000 samples", 50000
+    ls = pea.logger_status_t(); ls.file_name = "run.lcmlog"; ls.n_streams = 2
+    ls.channel = ["PEA_SENSOR", "PEA_COMMAND"]; ls.stream_source_id = [1, 2]; ls.received = [10, 10]; ls.gaps = [0, 1]
+    return [s, c, r, t, cs, b, h, p, e, ls]
+
+
+def main():
+    msgs = messages()
+    for i, m in enumerate(msgs[:6]):  # fuzz_lcm_decode (fixed-size types): selector byte, payload
+        write("fuzz_lcm_decode", f"{type(m).__name__}.bin", bytes([i]) + m.encode())
+    stream = b""
+    for seq in (0, 1, 2, 5):  # fuzz_streams: length-prefixed payloads
+        s = msgs[0]; s.seq = seq
+        data = s.encode()
+        stream += bytes([len(data)]) + data
+    write("fuzz_streams", "sensor_seqs.bin", stream)
+    write("fuzz_ini", "plant.ini", open(os.path.join(here, "..", "..", "config", "actuators", "apa230l.ini"), "rb").read())
+    write("fuzz_ini", "types.ini", b"[a]\nd = 1e-3\ni = 7\nb = yes\n[b]\nu = 0x10\ns = hello\nc = mpi\n")
+    path = os.path.join(here, "corpus", "fuzz_eventlog", "small.lcmlog")
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    log = lcm.EventLog(path, "w", overwrite=True)
+    for i, m in enumerate(msgs[:4]):
+        log.write_event(1000 + i, "PEA_" + ["SENSOR", "COMMAND", "REFERENCE", "TRUTH"][i], m.encode())
+    log.close()
+    print("corpora written under", os.path.join(here, "corpus"))
+
+
+if __name__ == "__main__":
+    main()
