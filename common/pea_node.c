@@ -11,6 +11,8 @@
 #include <pea/pea_event_t.h>
 #include <pea/pea_heartbeat_t.h>
 
+#include "pea_wire.h"
+
 #define PEA_MAX_PEERS 16
 
 static const char *const channel_suffix[PEA_CH_COUNT] = {
@@ -30,6 +32,8 @@ typedef struct {
     char name[PEA_NODE_NAME_MAX];
     int8_t state;
 } peer_t;
+
+static void handle_heartbeat(pea_node_t *node, const pea_heartbeat_t *msg);
 
 struct pea_node {
     lcm_t *lcm;
@@ -183,12 +187,20 @@ int pea_node_event(pea_node_t *node, int8_t severity, const char *code, int64_t 
     return PEA_NODE_PUBLISH(node, PEA_CH_EVENT, pea_event_t, &msg, pea_wall_us());
 }
 
-static void on_heartbeat(const lcm_recv_buf_t *rbuf, const char *channel,
-                         const pea_heartbeat_t *msg, void *user)
+static void on_heartbeat(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
 {
-    (void)rbuf;
     (void)channel;
     pea_node_t *node = user;
+    pea_heartbeat_t decoded;
+    if (PEA_WIRE_DECODE(pea_heartbeat_t, rbuf->data, (int)rbuf->data_size, &decoded) < 0)
+        return; /* malformed: never handed to the decoder's mallocs */
+    const pea_heartbeat_t *msg = &decoded;
+    handle_heartbeat(node, msg);
+    pea_heartbeat_t_decode_cleanup(&decoded);
+}
+
+static void handle_heartbeat(pea_node_t *node, const pea_heartbeat_t *msg)
+{
     if (strcmp(msg->node, node->name) == 0 && msg->source_id == node->source_id)
         return; /* our own heartbeat, looped back */
     int i = 0;
@@ -210,8 +222,8 @@ static void on_heartbeat(const lcm_recv_buf_t *rbuf, const char *channel,
 
 int pea_node_track_peers(pea_node_t *node)
 {
-    return pea_heartbeat_t_subscribe(node->lcm, node->channel[PEA_CH_HEARTBEAT], on_heartbeat,
-                                     node) ? PEA_NODE_OK : PEA_NODE_E_LCM;
+    return lcm_subscribe(node->lcm, node->channel[PEA_CH_HEARTBEAT], on_heartbeat, node)
+               ? PEA_NODE_OK : PEA_NODE_E_LCM;
 }
 
 bool pea_node_peer_ready(const pea_node_t *node, const char *name)

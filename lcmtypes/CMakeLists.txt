@@ -25,9 +25,21 @@ add_custom_command(
   DEPENDS ${lcm_files}
   COMMENT "lcm-gen: C types")
 
-add_library(pea_lcmtypes STATIC ${c_sources})
+# The wire-format checker run before every decode of untrusted input (pea_wire.h).
+add_custom_command(
+  OUTPUT ${gen_dir}/c/pea_wire_schema.c
+  COMMAND ${PEA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/gen_wire_schema.py ${gen_dir}/c/pea_wire_schema.c ${lcm_files}
+  DEPENDS ${lcm_files} ${CMAKE_CURRENT_SOURCE_DIR}/gen_wire_schema.py
+  COMMENT "pea_wire schema from the .lcm files")
+
+add_library(pea_wire_check OBJECT pea_wire.c)
+pea_warnings(pea_wire_check)
+set_target_properties(pea_wire_check PROPERTIES POSITION_INDEPENDENT_CODE ON)
+add_library(pea_lcmtypes STATIC ${c_sources} ${gen_dir}/c/pea_wire_schema.c $<TARGET_OBJECTS:pea_wire_check>)
 target_include_directories(pea_lcmtypes SYSTEM PUBLIC $<BUILD_INTERFACE:${gen_dir}/c>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_include_directories(pea_lcmtypes PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/pea>)
 target_link_libraries(pea_lcmtypes PUBLIC lcm)
 set_target_properties(pea_lcmtypes PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
@@ -59,7 +71,7 @@ add_custom_target(pea_lcmtypes_python ALL DEPENDS ${python_sources})
 
 # Installed: headers <pea/pea_*_t.h>, the jar in share/java, the Python package in
 # the interpreter-neutral lib/python3/dist-packages/pea (add it to PYTHONPATH).
-install(FILES ${c_headers} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/pea)
+install(FILES ${c_headers} pea_wire.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/pea)
 install(DIRECTORY ${PROJECT_BINARY_DIR}/python/pea DESTINATION ${CMAKE_INSTALL_LIBDIR}/python3/dist-packages)
 if(Java_FOUND)
   install(FILES ${PEA_TYPES_JAR} DESTINATION ${CMAKE_INSTALL_DATADIR}/java)

@@ -34,7 +34,7 @@ def messages():
 
 def main():
     msgs = messages()
-    for i, m in enumerate(msgs[:6]):  # fuzz_lcm_decode (fixed-size types): selector byte, payload
+    for i, m in enumerate(msgs):  # fuzz_lcm_decode: selector byte, then the payload
         write("fuzz_lcm_decode", f"{type(m).__name__}.bin", bytes([i]) + m.encode())
     stream = b""
     for seq in (0, 1, 2, 5):  # fuzz_streams: length-prefixed payloads
