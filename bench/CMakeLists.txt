@@ -9,3 +9,9 @@ pea_warnings(bench_loop_latency)
 
 add_executable(bench_rt_jitter rt_jitter.c)
 pea_warnings(bench_rt_jitter)
+
+if(TARGET pea_emulator)
+  add_executable(bench_bridge_emulator_speed bridge_emulator_speed.c)
+  target_link_libraries(bench_bridge_emulator_speed PRIVATE pea_emulator ${MATH_LIBRARY})
+  pea_warnings(bench_bridge_emulator_speed)
+endif()

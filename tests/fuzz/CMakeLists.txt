@@ -1,6 +1,6 @@
 # libFuzzer targets (clang, -DPEA_FUZZ=ON; tests/fuzz/run_fuzz.sh builds and runs
 # them). Every LCM decode path of the nodes, the logger's seq reader, the config
-# parser and the event-log reader. Seed corpora: tests/fuzz/corpus/<target>/.
+# parser, the event-log reader and the CAN bridge's frame handling. Seed corpora: tests/fuzz/corpus/<target>/.
 function(pea_fuzz_target name)
   add_executable(${name} ${name}.c)
   target_link_libraries(${name} PRIVATE ${ARGN})
@@ -10,6 +10,4 @@ pea_fuzz_target(fuzz_lcm_decode pea_lcmtypes)
 pea_fuzz_target(fuzz_streams pea_logger)
 pea_fuzz_target(fuzz_ini pea_util)
 pea_fuzz_target(fuzz_eventlog lcm)
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_can_frames.c AND TARGET pea_can_protocol)
-  pea_fuzz_target(fuzz_can_frames pea_can_protocol)
-endif()
+pea_fuzz_target(fuzz_can_frames pea_bridge)

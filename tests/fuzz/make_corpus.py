@@ -44,6 +44,11 @@ def main():
     write("fuzz_streams", "sensor_seqs.bin", stream)
     write("fuzz_ini", "plant.ini", open(os.path.join(here, "..", "..", "config", "actuators", "apa230l.ini"), "rb").read())
     write("fuzz_ini", "types.ini", b"[a]\nd = 1e-3\ni = 7\nb = yes\n[b]\nu = 0x10\ns = hello\nc = mpi\n")
+    # fuzz_can_frames: records id(4, little-endian) dlc(1) data(8) action(1): a sample
+    # frame (id 0x110), an error frame (bus-off), a setpoint echo, with commands and ticks.
+    frames = [(0x110, 8, bytes.fromhex("15CD5B07D2040000"), 0x31), (0x20000040, 8, bytes(8), 0x01),
+              (0x100, 8, bytes.fromhex("0000000001000000"), 0x51), (0x111, 8, bytes(8), 0xC1)]
+    write("fuzz_can_frames", "frames.bin", b"".join(struct.pack("<IB", i, d) + p + bytes([a]) for i, d, p, a in frames))
     path = os.path.join(here, "corpus", "fuzz_eventlog", "small.lcmlog")
     os.makedirs(os.path.dirname(path), exist_ok=True)
     log = lcm.EventLog(path, "w", overwrite=True)

@@ -1,0 +1,347 @@
+#include "bridge.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <linux/can/error.h>
+
+enum { SEV_INFO = 0, SEV_WARNING = 1, SEV_ERROR = 2 };
+enum { BOARD_AMP = 0, BOARD_SENSOR = 1, N_BOARDS = 2 };
+
+struct bridge {
+    bridge_config_t cfg;
+    bridge_io_t io;
+    bridge_output_t out;
+    supervisor_t *sup;
+    int64_t period_us;
+    double sample_period_s;
+    /* bus */
+    int8_t can_state;
+    int32_t tx_error_count, rx_error_count;
+    int64_t tx_frames, rx_frames, rx_overflows, tx_enobufs, error_frames, unknown_frames;
+    bool tx_full_reported;
+    bool tx_error_reported;
+    /* setpoints */
+    uint8_t setpoint_counter;
+    int64_t last_send_us;
+    double sent_V;
+    /* samples */
+    bool have_sample;
+    uint16_t last_counter;
+    int64_t sample_index;
+    int64_t sample_gaps, sample_repeats;
+    /* amplifier and boards */
+    double amplifier_V;
+    uint8_t amp_faults;
+    int64_t amp_event_us;        /* last amplifier_faults event: at most one a second */
+    int64_t board_seen_us[N_BOARDS];
+    bool board_silent[N_BOARDS];
+};
+
+void bridge_config_default(bridge_config_t *cfg)
+{
+    memset(cfg, 0, sizeof *cfg);
+    can_protocol_config_default(&cfg->can);
+    supervisor_config_default(&cfg->supervisor);
+    cfg->board_timeout_s = 3.0;   /* three missed 1 Hz heartbeats */
+}
+
+int bridge_config_check(const bridge_config_t *cfg, char *why, size_t why_bytes)
+{
+    int rc = can_protocol_config_check(&cfg->can, why, why_bytes);
+    if (rc != 0)
+        return BRIDGE_E_CONFIG;
+    supervisor_config_t s = cfg->supervisor;
+    s.period_s = 1.0 / cfg->can.rate_Hz[CAN_MSG_SETPOINT];
+    if (supervisor_config_check(&s, why, why_bytes) != 0)
+        return BRIDGE_E_CONFIG;
+    if (!(cfg->board_timeout_s > 0.0))
+        return snprintf(why, why_bytes, "[bridge] board_timeout_s must be > 0"), BRIDGE_E_CONFIG;
+    return BRIDGE_OK;
+}
+
+static void event(bridge_t *b, int severity, const char *code, const char *text)
+{
+    if (b->out.event)
+        b->out.event(b->out.ctx, severity, code, b->have_sample ? b->sample_index : -1, text);
+}
+
+static void on_supervisor_event(void *ctx, int severity, const char *code, const char *text)
+{
+    event(ctx, severity, code, text);
+}
+
+bridge_t *bridge_create(const bridge_config_t *cfg, const bridge_io_t *io, const bridge_output_t *out, int *err)
+{
+    bridge_t *b = NULL;
+    int rc = BRIDGE_E_CONFIG;
+    if (!io || !io->now_us || !io->send || bridge_config_check(cfg, NULL, 0) != 0)
+        goto fail;
+    rc = BRIDGE_E_NOMEM;
+    b = calloc(1, sizeof *b);
+    if (!b)
+        goto fail;
+    b->cfg = *cfg;
+    b->io = *io;
+    if (out)
+        b->out = *out;
+    supervisor_config_t s = cfg->supervisor;
+    s.period_s = 1.0 / cfg->can.rate_Hz[CAN_MSG_SETPOINT];
+    s.on_event = on_supervisor_event;
+    s.event_ctx = b;
+    const int64_t now_us = io->now_us(io->ctx);
+    b->sup = supervisor_create(&s, now_us, &rc);
+    if (!b->sup) {
+        rc = rc == SUP_E_NOMEM ? BRIDGE_E_NOMEM : BRIDGE_E_CONFIG;
+        goto fail;
+    }
+    b->period_us = llround(s.period_s * 1e6);
+    b->sample_period_s = 1.0 / cfg->can.rate_Hz[CAN_MSG_SAMPLE];
+    b->last_send_us = now_us - b->period_us;
+    b->sent_V = cfg->supervisor.safe_V;
+    b->amplifier_V = NAN;
+    b->amp_event_us = now_us - 1000000;
+    for (int i = 0; i < N_BOARDS; i++)
+        b->board_seen_us[i] = now_us;
+    if (err)
+        *err = BRIDGE_OK;
+    return b;
+fail:
+    bridge_destroy(b);
+    if (err)
+        *err = rc;
+    return NULL;
+}
+
+void bridge_destroy(bridge_t *b)
+{
+    if (!b)
+        return;
+    supervisor_destroy(b->sup);
+    free(b);
+}
+
+static void send_setpoint(bridge_t *b, int64_t now_us)
+{
+    const supervisor_status_t *st = supervisor_status(b->sup);
+    can_setpoint_t sp = {.voltage_V = st->setpoint_V, .counter = b->setpoint_counter, .enable = st->enable};
+    struct can_frame f;
+    if (can_pack_setpoint(&b->cfg.can, &sp, &f) != 0)
+        return; /* unreachable: the supervisor's output is finite and within limits */
+    b->last_send_us = now_us;
+    b->setpoint_counter++;   /* per attempt: a frame lost here shows as a Counter gap */
+    const int rc = b->io.send(b->io.ctx, &f);
+    if (rc == BRIDGE_TX_FULL) {
+        b->tx_enobufs++;
+        if (!b->tx_full_reported)
+            event(b, SEV_WARNING, "tx_queue_full", "CAN transmit queue full (ENOBUFS): setpoint frames "
+                                                   "dropped until it drains (counted in tx_enobufs)");
+        b->tx_full_reported = true;
+        return;
+    }
+    if (rc < 0) {
+        if (!b->tx_error_reported)
+            event(b, SEV_ERROR, "tx_error", "CAN transmit failed (is the interface up?)");
+        b->tx_error_reported = true;
+        return;
+    }
+    b->tx_full_reported = b->tx_error_reported = false;
+    b->tx_frames++;
+    b->sent_V = sp.voltage_V;
+}
+
+int bridge_on_command(bridge_t *b, double voltage_V, bool enable)
+{
+    const int64_t now_us = b->io.now_us(b->io.ctx);
+    int rc = supervisor_command(b->sup, now_us, voltage_V, enable);
+    if (rc != SUP_IGNORED)
+        send_setpoint(b, now_us);   /* applied, limited, or the fault's first ramp frame */
+    return rc < 0 ? rc : BRIDGE_OK;
+}
+
+static void set_can_state(bridge_t *b, int8_t state)
+{
+    static const char *const names[] = {"error-active", "error-warning", "error-passive", "bus-off"};
+    if (state == b->can_state)
+        return;
+    char text[160];
+    snprintf(text, sizeof text, "CAN %s -> %s (tx errors %d, rx errors %d)", names[b->can_state],
+             names[state], b->tx_error_count, b->rx_error_count);
+    b->can_state = state;
+    static const char *const codes[] = {"can_error_active", "can_error_warning", "can_error_passive", "bus_off"};
+    event(b, state == BRIDGE_CAN_ACTIVE ? SEV_INFO : state == BRIDGE_CAN_BUS_OFF ? SEV_ERROR : SEV_WARNING,
+          codes[state], text);
+    if (state == BRIDGE_CAN_BUS_OFF)
+        supervisor_fault(b->sup, "bus_off_fault", "CAN bus-off: setpoints cannot reach the amplifier; "
+                                                  "ramping to safe, re-arm needed after the bus recovers");
+}
+
+static void on_error_frame(bridge_t *b, const struct can_frame *f)
+{
+    b->error_frames++;
+    const canid_t e = f->can_id & CAN_ERR_MASK;
+    if ((e & (CAN_ERR_CRTL | CAN_ERR_CNT)) && f->len >= 8) {
+        b->tx_error_count = f->data[6];
+        b->rx_error_count = f->data[7];
+    }
+    if (e & CAN_ERR_BUSOFF) {
+        set_can_state(b, BRIDGE_CAN_BUS_OFF);
+        return;
+    }
+    if (e & CAN_ERR_RESTARTED) {
+        set_can_state(b, BRIDGE_CAN_ACTIVE);
+        return;
+    }
+    if ((e & CAN_ERR_CRTL) && f->len >= 2) {
+        const uint8_t c = f->data[1];
+        if (c & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE))
+            set_can_state(b, BRIDGE_CAN_PASSIVE);
+        else if (c & (CAN_ERR_CRTL_RX_WARNING | CAN_ERR_CRTL_TX_WARNING))
+            set_can_state(b, BRIDGE_CAN_WARNING);
+        else if (c & CAN_ERR_CRTL_ACTIVE)
+            set_can_state(b, BRIDGE_CAN_ACTIVE);
+    }
+}
+
+static void on_sample(bridge_t *b, const struct can_frame *f, int64_t rx_utime_us, int64_t now_us)
+{
+    can_sample_t s;
+    if (can_unpack_sample(&b->cfg.can, f, &s) != 0) {
+        b->unknown_frames++;
+        return;
+    }
+    if (b->have_sample) {
+        const uint16_t delta = (uint16_t)(s.counter - b->last_counter);
+        if (delta == 0) {
+            b->sample_repeats++;
+            return;
+        }
+        b->sample_gaps += delta - 1;
+        b->sample_index += delta;
+    }
+    b->have_sample = true;
+    b->last_counter = s.counter;
+    b->board_seen_us[BOARD_SENSOR] = now_us;
+    supervisor_sensor(b->sup, now_us);
+    if (!b->out.sensor)
+        return;
+    int32_t status = 0;
+    if (s.status & CAN_SAMPLE_SATURATED)
+        status |= 1;
+    if (s.status & CAN_SAMPLE_LATE)
+        status |= 2;
+    if (supervisor_status(b->sup)->state == SUP_RAMPING)
+        status |= 4;   /* sensor_t: command timeout */
+    pea_sensor_t msg = {
+        .utime = rx_utime_us,
+        .sample_index = b->sample_index,
+        .t_s = (double)b->sample_index * b->sample_period_s,
+        .position_m = s.displacement_m,
+        .status = status,
+    };
+    b->out.sensor(b->out.ctx, &msg);
+}
+
+void bridge_on_frame(bridge_t *b, const struct can_frame *f, int64_t rx_utime_us)
+{
+    const int64_t now_us = b->io.now_us(b->io.ctx);
+    if (f->can_id & CAN_ERR_FLAG) {
+        on_error_frame(b, f);
+        return;
+    }
+    b->rx_frames++;
+    switch (can_protocol_classify(&b->cfg.can, f)) {
+    case CAN_MSG_SAMPLE:
+        on_sample(b, f, rx_utime_us, now_us);
+        break;
+    case CAN_MSG_AMP_STATUS: {
+        can_amp_status_t a;
+        if (can_unpack_amp_status(&b->cfg.can, f, &a) != 0) {
+            b->unknown_frames++;
+            break;
+        }
+        b->amplifier_V = a.output_V;
+        b->board_seen_us[BOARD_AMP] = now_us;
+        if (a.faults != b->amp_faults && now_us - b->amp_event_us >= 1000000) {
+            b->amp_event_us = now_us;
+            char text[160];
+            snprintf(text, sizeof text, "amplifier faults 0x%02X -> 0x%02X (1 over-temperature, "
+                     "2 over-current, 4 setpoint timeout, 8 disabled)", b->amp_faults, a.faults);
+            event(b, a.faults ? SEV_WARNING : SEV_INFO, "amplifier_faults", text);
+            b->amp_faults = a.faults;
+        }
+        break;
+    }
+    case CAN_MSG_AMP_HEARTBEAT:
+        b->board_seen_us[BOARD_AMP] = now_us;
+        break;
+    case CAN_MSG_SENSOR_HEARTBEAT:
+        b->board_seen_us[BOARD_SENSOR] = now_us;
+        break;
+    default:
+        b->unknown_frames++;
+        break;
+    }
+}
+
+void bridge_on_rx_overflow(bridge_t *b, uint32_t dropped_total)
+{
+    if ((int64_t)dropped_total > b->rx_overflows) {
+        if (b->rx_overflows == 0)
+            event(b, SEV_WARNING, "rx_overflow", "the CAN socket dropped received frames (SO_RXQ_OVFL); "
+                                                 "counted in rx_overflows");
+        b->rx_overflows = dropped_total;
+    }
+}
+
+int bridge_tick(bridge_t *b)
+{
+    const int64_t now_us = b->io.now_us(b->io.ctx);
+    const int state = supervisor_tick(b->sup, now_us);
+    if (now_us - b->last_send_us >= b->period_us - b->period_us / 10)
+        send_setpoint(b, now_us);
+    static const char *const board_name[N_BOARDS] = {"amplifier", "sensor"};
+    const int64_t timeout_us = llround(b->cfg.board_timeout_s * 1e6);
+    for (int i = 0; i < N_BOARDS; i++) {
+        const bool silent = now_us - b->board_seen_us[i] > timeout_us;
+        if (silent != b->board_silent[i]) {
+            char text[120];
+            snprintf(text, sizeof text, "%s board %s", board_name[i],
+                     silent ? "silent (no frame within board_timeout_s)" : "heard again");
+            event(b, silent ? SEV_WARNING : SEV_INFO, silent ? "board_silent" : "board_back", text);
+            b->board_silent[i] = silent;
+        }
+    }
+    return state;
+}
+
+int bridge_arm(bridge_t *b, bool arm)
+{
+    if (arm && b->can_state == BRIDGE_CAN_BUS_OFF) {
+        event(b, SEV_WARNING, "arm_refused", "arm refused: the CAN bus is off");
+        return BRIDGE_E_IO;
+    }
+    return supervisor_arm(b->sup, b->io.now_us(b->io.ctx), arm);
+}
+
+void bridge_status(const bridge_t *b, pea_bridge_status_t *st)
+{
+    const supervisor_status_t *s = supervisor_status(b->sup);
+    st->can_state = b->can_state;
+    st->tx_error_count = b->tx_error_count;
+    st->rx_error_count = b->rx_error_count;
+    st->tx_frames = b->tx_frames;
+    st->rx_frames = b->rx_frames;
+    st->rx_overflows = b->rx_overflows;
+    st->tx_enobufs = b->tx_enobufs;
+    st->error_frames = b->error_frames;
+    st->safety_state = (int8_t)s->state;
+    st->setpoint_V = b->sent_V;
+    st->amplifier_V = b->amplifier_V;
+    st->clamps = s->limited;
+}
+
+const supervisor_status_t *bridge_supervisor(const bridge_t *b) { return supervisor_status(b->sup); }
+int64_t bridge_sample_gaps(const bridge_t *b) { return b->sample_gaps; }

@@ -1,0 +1,86 @@
+/* bridge: daq_bridge's logic without sockets. Commands in, setpoint frames out
+ * through the supervisor; sample frames in, sensor messages out; amplifier status,
+ * heartbeats and error frames into the bus and board state published as
+ * bridge_status_t. CAN transmit, the clock and the outputs are injected (bridge_io_t,
+ * bridge_output_t), so tests drive it with a fake bus and simulated time.
+ *
+ * Setpoint frames: one for every command (after the supervisor), and one at every
+ * tick in which none was sent (keep-alive, the watchdog ramp, Enable 0 while
+ * disarmed). A full transmit queue (ENOBUFS) drops that frame, is counted, and the
+ * next period sends the newest value: the loop never waits for the bus.
+ *
+ * Sample frames: the 16-bit Counter is extended to sample_index (the first frame
+ * received is 0); gaps and repeats are counted; t_s = sample_index x sample period;
+ * utime is the frame's receive time (kernel timestamp).
+ *
+ * Allocation only in bridge_create. Return codes: 0 ok, negative bridge_error_t. */
+#ifndef PEA_BRIDGE_H
+#define PEA_BRIDGE_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <linux/can.h>
+
+#include <pea/pea_bridge_status_t.h>
+#include <pea/pea_sensor_t.h>
+
+#include "can_protocol.h"
+#include "supervisor.h"
+
+typedef enum {
+    BRIDGE_OK = 0,
+    BRIDGE_TX_FULL = 1,        /* io.send: the transmit queue is full (ENOBUFS): dropped */
+    BRIDGE_E_CONFIG = -1,
+    BRIDGE_E_NOMEM = -2,
+    BRIDGE_E_IO = -3,
+} bridge_error_t;
+
+/* bridge_status_t.can_state */
+enum { BRIDGE_CAN_ACTIVE = 0, BRIDGE_CAN_WARNING = 1, BRIDGE_CAN_PASSIVE = 2, BRIDGE_CAN_BUS_OFF = 3 };
+
+typedef struct {
+    void *ctx;
+    int64_t (*now_us)(void *ctx);                                 /* monotonic */
+    int (*send)(void *ctx, const struct can_frame *f);            /* 0, BRIDGE_TX_FULL, or < 0 */
+} bridge_io_t;
+
+typedef struct {
+    void *ctx;
+    void (*sensor)(void *ctx, pea_sensor_t *msg);                 /* publish PEA_SENSOR */
+    void (*event)(void *ctx, int severity, const char *code, int64_t sample_index, const char *text);
+} bridge_output_t;
+
+typedef struct {
+    can_protocol_config_t can;
+    supervisor_config_t supervisor;   /* period_s is set from can.rate_Hz[SETPOINT]; on_event by the bridge */
+    double board_timeout_s;           /* a board's heartbeat older than this: event */
+} bridge_config_t;
+
+void bridge_config_default(bridge_config_t *cfg);
+int bridge_config_check(const bridge_config_t *cfg, char *why, size_t why_bytes);
+
+typedef struct bridge bridge_t;
+
+bridge_t *bridge_create(const bridge_config_t *cfg, const bridge_io_t *io, const bridge_output_t *out,
+                        int *err);
+void bridge_destroy(bridge_t *b);
+
+/* A command from the controller (PEA_COMMAND): through the supervisor, then a frame. */
+int bridge_on_command(bridge_t *b, double voltage_V, bool enable);
+/* A received CAN frame (data or error frame) and its receive time (wall clock, us). */
+void bridge_on_frame(bridge_t *b, const struct can_frame *f, int64_t rx_utime_us);
+/* Frames the socket dropped so far (SO_RXQ_OVFL's running count). */
+void bridge_on_rx_overflow(bridge_t *b, uint32_t dropped_total);
+/* Once per setpoint period: supervisor watchdogs and ramp, keep-alive frame, boards. */
+int bridge_tick(bridge_t *b);
+/* The arming handshake (supervisor_arm); also refused while the bus is off. */
+int bridge_arm(bridge_t *b, bool arm);
+
+/* Fills every field except utime, seq and source_id. */
+void bridge_status(const bridge_t *b, pea_bridge_status_t *st);
+const supervisor_status_t *bridge_supervisor(const bridge_t *b);
+int64_t bridge_sample_gaps(const bridge_t *b);
+
+#endif

@@ -1,0 +1,288 @@
+/* daq_bridge: LCM <-> SocketCAN, through the safety supervisor. Options and wiring;
+ * the logic is bridge.c, the socket can_socket.c. */
+#include <errno.h>
+#include <math.h>
+#include <poll.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include <pea/pea_bridge_status_t.h>
+#include <pea/pea_command_t.h>
+#include <pea/pea_param_t.h>
+#include <pea/pea_sensor_t.h>
+
+#include "bridge.h"
+#include "can_socket.h"
+#include "node_config.h"
+#include "pea_cli.h"
+
+static volatile sig_atomic_t stop_requested;
+static void on_signal(int sig) { (void)sig; stop_requested = 1; }
+
+static const char usage[] =
+    "Usage: daq_bridge [OPTIONS]\n"
+    "Bridges the control loop to CAN boards: PEA_COMMAND -> safety supervisor -> SETPOINT\n"
+    "frames; SAMPLE frames -> PEA_SENSOR; amplifier status, error frames and counters ->\n"
+    "PEA_BRIDGE_STATUS. The frame layout is config/can/pea.dbc; see daq_bridge/README.md.\n"
+    "\n"
+    "Arming: the bridge starts disarmed (Enable 0, safe voltage). Publish PEA_PARAM with\n"
+    "target_node \"daq_bridge\", name \"arm\", value 1 (0 disarms); it answers with an\n"
+    "acknowledgement (is_ack, result 0 armed, negative refused) and a PEA_EVENT. After a\n"
+    "watchdog trip or a fault it stays disarmed until armed again ([supervisor] auto_arm\n"
+    "arms once at start).\n"
+    "\n"
+    "  --config FILE          INI file (sections can, supervisor, bridge); repeatable\n"
+    "  --interface IF         CAN interface (default: [can] interface, can0)\n"
+    "  --print-dbc            write the DBC of the configuration to stdout and exit\n"
+    "  --check-config         print the bus load of the configuration and exit\n"
+    PEA_CLI_COMMON_HELP
+    "  -h, --help             this text\n"
+    "\n"
+    "Exit status: 0 stopped by a signal, 2 bad usage or config (e.g. bus load above\n"
+    "max_bus_load), 3 CAN or LCM failure.\n";
+
+enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_INTERFACE, OPT_PRINT_DBC, OPT_CHECK_CONFIG };
+
+typedef struct {
+    pea_node_t *node;
+    bridge_t *bridge;
+    can_socket_t *can;
+} app_t;
+
+static int64_t io_now_us(void *ctx) { (void)ctx; return pea_monotonic_us(); }
+
+static int io_send(void *ctx, const struct can_frame *f)
+{
+    app_t *app = ctx;
+    const int rc = can_socket_send(app->can, f);
+    return rc == CAN_SOCKET_TX_FULL ? BRIDGE_TX_FULL : rc < 0 ? BRIDGE_E_IO : BRIDGE_OK;
+}
+
+static void out_sensor(void *ctx, pea_sensor_t *msg)
+{
+    app_t *app = ctx;
+    PEA_NODE_PUBLISH(app->node, PEA_CH_SENSOR, pea_sensor_t, msg, msg->utime);
+}
+
+static void out_event(void *ctx, int severity, const char *code, int64_t sample_index, const char *text)
+{
+    app_t *app = ctx;
+    pea_node_event(app->node, (int8_t)severity, code, sample_index, "%s", text);
+}
+
+static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
+{
+    (void)channel;
+    app_t *app = user;
+    pea_command_t cmd; /* fixed-size type: decoding does not allocate */
+    if (pea_command_t_decode(rbuf->data, 0, (int)rbuf->data_size, &cmd) < 0)
+        return;
+    bridge_on_command(app->bridge, cmd.voltage_V, cmd.enable != 0);
+}
+
+static void on_param(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
+{
+    (void)channel;
+    app_t *app = user;
+    pea_param_t p;
+    if (pea_param_t_decode(rbuf->data, 0, (int)rbuf->data_size, &p) < 0)
+        return;
+    if (!p.is_ack && strcmp(p.target_node, pea_node_name(app->node)) == 0 && strcmp(p.name, "arm") == 0) {
+        const int rc = bridge_arm(app->bridge, p.value > 0.5);
+        pea_param_t ack = {.target_node = p.target_node, .name = p.name, .value = p.value,
+                           .request_id = p.request_id, .is_ack = 1, .result = rc < 0 ? rc : 0};
+        PEA_NODE_PUBLISH(app->node, PEA_CH_PARAM, pea_param_t, &ack, pea_wall_us());
+    }
+    pea_param_t_decode_cleanup(&p);
+}
+
+static int publish_status(app_t *app)
+{
+    pea_bridge_status_t st;
+    memset(&st, 0, sizeof st);
+    bridge_status(app->bridge, &st);
+    return PEA_NODE_PUBLISH(app->node, PEA_CH_BRIDGE_STATUS, pea_bridge_status_t, &st, pea_wall_us());
+}
+
+static int run(const node_config_t *cfg, app_t *app)
+{
+    lcm_t *lcm = pea_node_lcm(app->node);
+    lcm_subscription_t *cmd_sub = lcm_subscribe(lcm, pea_node_channel(app->node, PEA_CH_COMMAND), on_command, app);
+    lcm_subscription_t *param_sub = lcm_subscribe(lcm, pea_node_channel(app->node, PEA_CH_PARAM), on_param, app);
+    if (!cmd_sub || !param_sub || pea_node_track_peers(app->node) != 0)
+        return -1;
+    pea_node_set_state(app->node, PEA_STATE_RUNNING);
+    pea_node_heartbeat(app->node, PEA_STATE_RUNNING);
+    pea_node_event(app->node, PEA_SEV_INFO, "bridge_start", -1,
+                   "on %s: bus load %.1f %% (limit %.0f %%), setpoints %g Hz, disarmed",
+                   cfg->interface, 100.0 * can_protocol_bus_load(&cfg->bridge.can),
+                   100.0 * cfg->bridge.can.max_bus_load, cfg->bridge.can.rate_Hz[CAN_MSG_SETPOINT]);
+    const int64_t period_us = llround(1e6 / cfg->bridge.can.rate_Hz[CAN_MSG_SETPOINT]);
+    const int64_t status_period_us = llround(1e6 / cfg->status_rate_Hz);
+    int64_t next_tick_us = pea_monotonic_us() + period_us;
+    int64_t next_status_us = pea_monotonic_us();
+    int8_t last_can_state = -1, last_safety = -1;
+    int rc = 0;
+    while (!stop_requested) {
+        struct pollfd pfd[2] = {{.fd = can_socket_fd(app->can), .events = POLLIN},
+                                {.fd = lcm_get_fileno(lcm), .events = POLLIN}};
+        int64_t wait_us = next_tick_us - pea_monotonic_us();
+        if (wait_us < 0)
+            wait_us = 0;
+        const struct timespec timeout = {.tv_sec = wait_us / 1000000, .tv_nsec = (wait_us % 1000000) * 1000};
+        const int n = ppoll(pfd, 2, &timeout, NULL);
+        if (n < 0 && errno != EINTR) {
+            rc = -1;
+            break;
+        }
+        if (n > 0 && (pfd[0].revents & POLLIN)) {
+            for (int i = 0; i < 256; i++) { /* drain, bounded so LCM gets its turn */
+                struct can_frame f;
+                int64_t rx_us;
+                uint32_t dropped;
+                const int got = can_socket_recv(app->can, &f, &rx_us, &dropped);
+                if (got != CAN_SOCKET_FRAME)
+                    break;
+                bridge_on_frame(app->bridge, &f, rx_us);
+                bridge_on_rx_overflow(app->bridge, dropped);
+            }
+        }
+        if (n > 0 && (pfd[1].revents & POLLIN) && lcm_handle(lcm) != 0) {
+            rc = -1;
+            break;
+        }
+        const int64_t now_us = pea_monotonic_us();
+        if (now_us >= next_tick_us) {
+            bridge_tick(app->bridge);
+            next_tick_us += period_us;
+            if (now_us - next_tick_us > 10 * period_us)
+                next_tick_us = now_us + period_us; /* stalled: re-anchor rather than burst */
+        }
+        pea_bridge_status_t st;
+        bridge_status(app->bridge, &st);
+        if (now_us >= next_status_us || st.can_state != last_can_state || st.safety_state != last_safety) {
+            publish_status(app);
+            last_can_state = st.can_state;
+            last_safety = st.safety_state;
+            next_status_us = now_us + status_period_us;
+        }
+        pea_node_heartbeat_tick(app->node, 1000000);
+    }
+    publish_status(app);
+    pea_node_heartbeat(app->node, PEA_STATE_STOPPING);
+    lcm_unsubscribe(lcm, cmd_sub);
+    lcm_unsubscribe(lcm, param_sub);
+    return rc;
+}
+
+int main(int argc, char **argv)
+{
+    static const struct option options[] = {
+        {"config", required_argument, NULL, OPT_CONFIG},
+        {"interface", required_argument, NULL, OPT_INTERFACE},
+        {"print-dbc", no_argument, NULL, OPT_PRINT_DBC},
+        {"check-config", no_argument, NULL, OPT_CHECK_CONFIG},
+        {"help", no_argument, NULL, 'h'},
+        PEA_CLI_COMMON_OPTIONS,
+        {NULL, 0, NULL, 0},
+    };
+    node_config_t cfg;
+    node_config_default(&cfg);
+    pea_node_config_t node_cfg;
+    pea_node_config_default(&node_cfg);
+    node_cfg.node_name = "daq_bridge";
+    node_cfg.source_id = PEA_SOURCE_BRIDGE;
+    const char *interface = NULL;
+    bool print_dbc = false, check_only = false;
+    char why[768];
+    int opt, common;
+    while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
+        if ((common = pea_cli_common(opt, optarg, &node_cfg)) != 0) {
+            if (common < 0)
+                return 2;
+            continue;
+        }
+        switch (opt) {
+        case OPT_CONFIG:
+            if (node_config_load(optarg, &cfg, why, sizeof why) != 0) {
+                fprintf(stderr, "daq_bridge: %s\n", why);
+                return 2;
+            }
+            break;
+        case OPT_INTERFACE:
+            interface = optarg;
+            break;
+        case OPT_PRINT_DBC:
+            print_dbc = true;
+            break;
+        case OPT_CHECK_CONFIG:
+            check_only = true;
+            break;
+        case 'h':
+            fputs(usage, stdout);
+            return 0;
+        default:
+            fputs(usage, stderr);
+            return 2;
+        }
+    }
+    if (optind < argc) {
+        fprintf(stderr, "daq_bridge: unexpected argument '%s'\n%s", argv[optind], usage);
+        return 2;
+    }
+    if (interface) {
+        if (strlen(interface) >= sizeof cfg.interface) {
+            fprintf(stderr, "daq_bridge: --interface: name too long\n");
+            return 2;
+        }
+        snprintf(cfg.interface, sizeof cfg.interface, "%s", interface);
+    }
+    if (node_config_resolve(&cfg, why, sizeof why) != 0) {
+        fprintf(stderr, "daq_bridge: invalid configuration: %s\n", why);
+        return 2;
+    }
+    if (print_dbc)
+        return can_protocol_write_dbc(&cfg.bridge.can, stdout) == 0 ? 0 : 3;
+    if (check_only) {
+        printf("daq_bridge: configuration ok: bus load %.1f %% of %.0f bit/s (limit %.0f %%)\n",
+               100.0 * can_protocol_bus_load(&cfg.bridge.can), cfg.bridge.can.bitrate_bps,
+               100.0 * cfg.bridge.can.max_bus_load);
+        return 0;
+    }
+
+    app_t app = {0};
+    int rc = 3, err = 0;
+    const can_protocol_config_t *pc = &cfg.bridge.can;
+    const uint32_t rx_ids[] = {pc->id[CAN_MSG_SAMPLE], pc->id[CAN_MSG_AMP_STATUS],
+                               pc->id[CAN_MSG_AMP_HEARTBEAT], pc->id[CAN_MSG_SENSOR_HEARTBEAT]};
+    app.can = can_socket_open(cfg.interface, rx_ids, 4, pc->extended_ids, why, sizeof why);
+    if (!app.can) {
+        fprintf(stderr, "daq_bridge: cannot open CAN: %s (set it up: daq_bridge/README.md)\n", why);
+        goto done;
+    }
+    app.node = pea_node_create(&node_cfg, &err);
+    if (!app.node) {
+        fprintf(stderr, "daq_bridge: cannot start LCM (%s): error %d; is there a multicast route?\n",
+                node_cfg.lcm_url ? node_cfg.lcm_url : "default URL", err);
+        goto done;
+    }
+    const bridge_io_t io = {.ctx = &app, .now_us = io_now_us, .send = io_send};
+    const bridge_output_t out = {.ctx = &app, .sensor = out_sensor, .event = out_event};
+    app.bridge = bridge_create(&cfg.bridge, &io, &out, &err);
+    if (!app.bridge) {
+        fprintf(stderr, "daq_bridge: bridge_create failed (%d)\n", err);
+        goto done;
+    }
+    struct sigaction sa = {.sa_handler = on_signal};
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+    rc = run(&cfg, &app) < 0 ? 3 : 0;
+done:
+    bridge_destroy(app.bridge);
+    pea_node_destroy(app.node);
+    can_socket_close(app.can);
+    return rc;
+}

@@ -1,0 +1,105 @@
+/* can_protocol: the frames between daq_bridge and the amplifier and sensor boards,
+ * packed and unpacked by hand. config/can/pea.dbc describes the same layout for
+ * cantools and SavvyCAN; can_protocol_write_dbc() writes it from a configuration,
+ * and the tests check the committed file and cantools' decoding against this code.
+ *
+ * Classic CAN, 8 data bytes, Intel (little-endian) signals:
+ *
+ *   SETPOINT   bridge -> amplifier   Voltage   0|24 signed  x voltage_scale_V   [V]
+ *                                    Counter  24|8  rolling, +1 per frame
+ *                                    Enable   32|1  0: the amplifier drives its safe output
+ *   SAMPLE     sensor -> bridge      Displacement 0|32 signed x displacement_scale_m [m]
+ *                                    Counter  32|16 sample counter, +1 per sample
+ *                                    Status   48|8  1 saturated, 2 late (overrun)
+ *   AMP_STATUS amplifier -> bridge   OutputVoltage 0|24 signed x voltage_scale_V [V]
+ *                                    Counter  24|8
+ *                                    Faults   32|8  1 over-temperature, 2 over-current,
+ *                                                   4 setpoint timeout, 8 disabled
+ *   HEARTBEAT  each board            State 0|8 (pea heartbeat states), Counter 8|8,
+ *                                    Uptime 16|16 [s]
+ *
+ * IDs, scales, rates and the bit rate are configuration (real boards differ).
+ * Pure functions over a value-type config: no allocation, no I/O.
+ * Return codes: 0 ok, negative can_protocol_error_t. */
+#ifndef PEA_CAN_PROTOCOL_H
+#define PEA_CAN_PROTOCOL_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include <linux/can.h>
+
+typedef enum {
+    CAN_PROTO_OK = 0,
+    CAN_PROTO_E_RANGE = -1,    /* value not finite or outside the signal's raw range */
+    CAN_PROTO_E_FRAME = -2,    /* wrong ID, DLC, or an RTR/error frame */
+    CAN_PROTO_E_CONFIG = -3,
+} can_protocol_error_t;
+
+typedef enum {
+    CAN_MSG_UNKNOWN = 0, CAN_MSG_SETPOINT, CAN_MSG_SAMPLE, CAN_MSG_AMP_STATUS,
+    CAN_MSG_AMP_HEARTBEAT, CAN_MSG_SENSOR_HEARTBEAT, CAN_MSG_COUNT
+} can_msg_kind_t;
+
+/* Sample status bits (SAMPLE.Status) and amplifier faults (AMP_STATUS.Faults). */
+enum { CAN_SAMPLE_SATURATED = 1, CAN_SAMPLE_LATE = 2 };
+enum { CAN_AMP_OVERTEMP = 1, CAN_AMP_OVERCURRENT = 2, CAN_AMP_SETPOINT_TIMEOUT = 4,
+       CAN_AMP_DISABLED = 8 };
+
+#define CAN_SIGNED24_MAX 8388607
+#define CAN_SIGNED24_MIN (-8388608)
+
+typedef struct {
+    uint32_t id[CAN_MSG_COUNT];      /* indexed by can_msg_kind_t; [0] unused */
+    bool extended_ids;               /* 29-bit IDs (flag CAN_EFF_FLAG on the wire) */
+    double voltage_scale_V;          /* V per LSB of Voltage and OutputVoltage */
+    double displacement_scale_m;     /* m per LSB of Displacement */
+    double rate_Hz[CAN_MSG_COUNT];   /* frames per second of each message, for the bus load */
+    double bitrate_bps;              /* nominal bit rate of the bus */
+    double max_bus_load;             /* [-] refuse configurations above this fraction */
+} can_protocol_config_t;
+
+typedef struct { double voltage_V; uint8_t counter; bool enable; } can_setpoint_t;
+typedef struct { double displacement_m; uint16_t counter; uint8_t status; } can_sample_t;
+typedef struct { double output_V; uint8_t counter; uint8_t faults; } can_amp_status_t;
+typedef struct { uint8_t state; uint8_t counter; uint16_t uptime_s; } can_heartbeat_t;
+
+/* Defaults (config/can/bridge.ini): IDs 0x100 setpoint, 0x110 sample, 0x120 amplifier
+ * status, 0x701/0x702 heartbeats (CANopen's 0x700 + node id convention), 20 uV and
+ * 1 nm per LSB, 1 kHz loop, 100 Hz amplifier status, 1 Hz heartbeats, 1 Mbit/s,
+ * limit 60 % bus load. */
+void can_protocol_config_default(can_protocol_config_t *cfg);
+
+/* 0 when usable; else CAN_PROTO_E_CONFIG with one line in why: IDs in range and
+ * distinct, scales and rates positive, and the worst-case bus load within the limit. */
+int can_protocol_config_check(const can_protocol_config_t *cfg, char *why, size_t why_bytes);
+
+/* Worst-case bits on the wire of a classic data frame with dlc bytes, including bit
+ * stuffing and the 3-bit interframe space: Davis, Burns, Bril, Lukkien, "Controller
+ * Area Network (CAN) schedulability analysis: refuted, revisited and revised",
+ * Real-Time Systems 35 (2007), eq. (1): C = (g + 8 s + 13 + floor((g + 8 s - 1) / 4)) bits,
+ * g = 34 (11-bit ID) or 54 (29-bit ID). 8 bytes, 11-bit: 135 bits -> 7,407 frames/s at 1 Mbit/s. */
+int can_frame_worst_case_bits(int dlc, bool extended_id);
+/* Worst-case fraction of the bus the configured rates occupy. */
+double can_protocol_bus_load(const can_protocol_config_t *cfg);
+
+/* Which message a received frame is (CAN_MSG_UNKNOWN for other IDs, RTR, error frames). */
+can_msg_kind_t can_protocol_classify(const can_protocol_config_t *cfg, const struct can_frame *f);
+
+int can_pack_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *m, struct can_frame *f);
+int can_pack_sample(const can_protocol_config_t *cfg, const can_sample_t *m, struct can_frame *f);
+int can_pack_amp_status(const can_protocol_config_t *cfg, const can_amp_status_t *m, struct can_frame *f);
+int can_pack_heartbeat(const can_protocol_config_t *cfg, can_msg_kind_t which, const can_heartbeat_t *m,
+                       struct can_frame *f);
+
+int can_unpack_setpoint(const can_protocol_config_t *cfg, const struct can_frame *f, can_setpoint_t *m);
+int can_unpack_sample(const can_protocol_config_t *cfg, const struct can_frame *f, can_sample_t *m);
+int can_unpack_amp_status(const can_protocol_config_t *cfg, const struct can_frame *f, can_amp_status_t *m);
+int can_unpack_heartbeat(const can_protocol_config_t *cfg, const struct can_frame *f, can_heartbeat_t *m);
+
+/* Writes the DBC of this configuration (config/can/pea.dbc is the default's). */
+int can_protocol_write_dbc(const can_protocol_config_t *cfg, FILE *out);
+
+#endif

@@ -1,0 +1,39 @@
+/* can_socket: a SocketCAN raw socket as the bridge and the board emulator use it.
+ *
+ * Open: non-blocking, bound to one interface, receive filters for the given IDs only,
+ * every error class enabled (CAN_RAW_ERR_FILTER = CAN_ERR_MASK), dropped-frame count
+ * (SO_RXQ_OVFL) and kernel receive timestamps (SO_TIMESTAMP) in each recvmsg.
+ * Send never blocks: a full queue (ENOBUFS, or EAGAIN) returns CAN_SOCKET_TX_FULL.
+ *
+ * Allocation only in can_socket_open. Return codes: 0 ok, positive informational,
+ * negative error (errno at the failing call is kept in can_socket_errno). */
+#ifndef PEA_CAN_SOCKET_H
+#define PEA_CAN_SOCKET_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <linux/can.h>
+
+enum { CAN_SOCKET_OK = 0, CAN_SOCKET_TX_FULL = 1, CAN_SOCKET_NONE = 0, CAN_SOCKET_FRAME = 1,
+       CAN_SOCKET_E_SYS = -1, CAN_SOCKET_E_ARG = -2 };
+
+typedef struct can_socket can_socket_t;
+
+/* ids: the 11- or 29-bit IDs to receive (extended: 29-bit). n_ids = 0: receive all.
+ * Returns NULL with "why" filled on failure. */
+can_socket_t *can_socket_open(const char *ifname, const uint32_t *ids, int n_ids, bool extended,
+                              char *why, size_t why_bytes);
+void can_socket_close(can_socket_t *s);
+int can_socket_fd(const can_socket_t *s);
+
+/* 0 sent, CAN_SOCKET_TX_FULL (dropped: queue full), CAN_SOCKET_E_SYS. Retries EINTR. */
+int can_socket_send(can_socket_t *s, const struct can_frame *f);
+/* CAN_SOCKET_FRAME with *f, *rx_utime_us (kernel receive time, wall clock) and
+ * *dropped_total (SO_RXQ_OVFL's running count) filled; CAN_SOCKET_NONE when nothing is
+ * waiting; CAN_SOCKET_E_SYS. Retries EINTR. */
+int can_socket_recv(can_socket_t *s, struct can_frame *f, int64_t *rx_utime_us, uint32_t *dropped_total);
+int can_socket_errno(const can_socket_t *s);
+
+#endif

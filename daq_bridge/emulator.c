@@ -1,0 +1,125 @@
+#include "emulator.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+
+enum { HB_STATE_RUNNING = 2 };   /* heartbeat_t states (pea_node.h) */
+
+struct emulator {
+    emulator_config_t cfg;
+    plant_t *plant;
+    emulator_stats_t stats;
+    bool have_setpoint;
+    uint8_t last_counter;
+    double setpoint_V;
+    bool enable;
+    int64_t setpoint_us;
+    int64_t amp_every, hb_every;   /* in ticks */
+    uint8_t amp_counter, hb_counter[2];
+};
+
+emulator_t *emulator_create(const emulator_config_t *cfg, int *err)
+{
+    emulator_t *e = NULL;
+    int rc = EMULATOR_E_CONFIG;
+    const double T = 1.0 / cfg->can.rate_Hz[CAN_MSG_SAMPLE];
+    if (can_protocol_config_check(&cfg->can, NULL, 0) != 0 || !(cfg->setpoint_timeout_s > 0.0) ||
+        fabs(cfg->plant.sample_period_s - T) > 1e-9 * T)
+        goto fail;
+    rc = EMULATOR_E_NOMEM;
+    e = calloc(1, sizeof *e);
+    if (!e)
+        goto fail;
+    e->cfg = *cfg;
+    e->plant = plant_create(&cfg->plant, &rc);
+    if (!e->plant) {
+        rc = rc == PLANT_E_NOMEM ? EMULATOR_E_NOMEM : EMULATOR_E_CONFIG;
+        goto fail;
+    }
+    e->setpoint_V = cfg->plant.amplifier_min_V;
+    e->amp_every = llround(cfg->can.rate_Hz[CAN_MSG_SAMPLE] / cfg->can.rate_Hz[CAN_MSG_AMP_STATUS]);
+    e->hb_every = llround(cfg->can.rate_Hz[CAN_MSG_SAMPLE] / cfg->can.rate_Hz[CAN_MSG_AMP_HEARTBEAT]);
+    if (e->amp_every < 1)
+        e->amp_every = 1;
+    if (e->hb_every < 1)
+        e->hb_every = 1;
+    if (err)
+        *err = 0;
+    return e;
+fail:
+    emulator_destroy(e);
+    if (err)
+        *err = rc;
+    return NULL;
+}
+
+void emulator_destroy(emulator_t *e)
+{
+    if (!e)
+        return;
+    plant_destroy(e->plant);
+    free(e);
+}
+
+const emulator_stats_t *emulator_stats(const emulator_t *e) { return &e->stats; }
+const plant_state_t *emulator_plant_state(const emulator_t *e) { return plant_state(e->plant); }
+
+void emulator_on_frame(emulator_t *e, const struct can_frame *f, int64_t now_us)
+{
+    can_setpoint_t sp;
+    if (can_unpack_setpoint(&e->cfg.can, f, &sp) != 0)
+        return;
+    if (e->have_setpoint)
+        e->stats.setpoint_gaps += (uint8_t)(sp.counter - e->last_counter - 1);
+    e->have_setpoint = true;
+    e->last_counter = sp.counter;
+    e->setpoint_V = sp.voltage_V;
+    e->enable = sp.enable;
+    e->setpoint_us = now_us;
+    e->stats.setpoints++;
+}
+
+int emulator_tick(emulator_t *e, int64_t now_us, bool late, struct can_frame out[EMULATOR_MAX_FRAMES])
+{
+    const int64_t k = e->stats.ticks;
+    const double input_V = e->enable ? e->setpoint_V : e->cfg.plant.amplifier_min_V;
+    if (k > 0 && plant_step(e->plant, input_V) != PLANT_OK)
+        return EMULATOR_E_PLANT;
+    e->stats.input_V = input_V;
+    e->stats.enabled = e->enable;
+    if (late)
+        e->stats.late_ticks++;
+    const plant_state_t *ps = plant_state(e->plant);
+    int n = 0;
+    can_sample_t s = {.displacement_m = ps->measured_m, .counter = (uint16_t)k,
+                      .status = late ? CAN_SAMPLE_LATE : 0};
+    if (can_pack_sample(&e->cfg.can, &s, &out[n]) != 0) {
+        s.displacement_m = 0.0;
+        s.status |= CAN_SAMPLE_SATURATED;
+        can_pack_sample(&e->cfg.can, &s, &out[n]);
+    }
+    n++;
+    if (k % e->amp_every == 0) {
+        uint8_t faults = 0;
+        if (!e->enable)
+            faults |= CAN_AMP_DISABLED;
+        if (e->have_setpoint && (double)(now_us - e->setpoint_us) > 1e6 * e->cfg.setpoint_timeout_s)
+            faults |= CAN_AMP_SETPOINT_TIMEOUT;
+        can_amp_status_t a = {.output_V = ps->amplifier_V, .counter = e->amp_counter++, .faults = faults};
+        if (can_pack_amp_status(&e->cfg.can, &a, &out[n]) == 0)
+            n++;
+    }
+    if (k % e->hb_every == 0) {
+        const uint16_t uptime_s = (uint16_t)((double)k / e->cfg.can.rate_Hz[CAN_MSG_SAMPLE]);
+        for (int b = 0; b < 2; b++) {
+            can_heartbeat_t h = {.state = HB_STATE_RUNNING, .counter = e->hb_counter[b]++, .uptime_s = uptime_s};
+            if (can_pack_heartbeat(&e->cfg.can, b == 0 ? CAN_MSG_AMP_HEARTBEAT : CAN_MSG_SENSOR_HEARTBEAT, &h,
+                                   &out[n]) == 0)
+                n++;
+        }
+    }
+    e->stats.ticks++;
+    return n;
+}

@@ -1,0 +1,81 @@
+#include "node_config.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "pea_ini.h"
+
+void node_config_default(node_config_t *cfg)
+{
+    memset(cfg, 0, sizeof *cfg);
+    bridge_config_default(&cfg->bridge);
+    snprintf(cfg->interface, sizeof cfg->interface, "can0");
+    for (int k = 1; k < CAN_MSG_COUNT; k++)
+        snprintf(cfg->id_text[k], sizeof cfg->id_text[k], "0x%X", cfg->bridge.can.id[k]);
+    cfg->heartbeat_rate_Hz = cfg->bridge.can.rate_Hz[CAN_MSG_AMP_HEARTBEAT];
+    cfg->status_rate_Hz = 10.0;
+    cfg->emulator_setpoint_timeout_s = 0.1;
+}
+
+#define CAN_KEY(name, type, field) PEA_INI_KEY("can", name, type, node_config_t, field)
+#define SUP_KEY(name, type, field) PEA_INI_KEY("supervisor", name, type, node_config_t, bridge.supervisor.field)
+static const pea_ini_key_t keys[] = {
+    CAN_KEY("interface", PEA_INI_STRING, interface),
+    CAN_KEY("bitrate_bps", PEA_INI_DOUBLE, bridge.can.bitrate_bps),
+    CAN_KEY("max_bus_load", PEA_INI_DOUBLE, bridge.can.max_bus_load),
+    CAN_KEY("extended_ids", PEA_INI_BOOL, bridge.can.extended_ids),
+    CAN_KEY("setpoint_id", PEA_INI_STRING, id_text[CAN_MSG_SETPOINT]),
+    CAN_KEY("sample_id", PEA_INI_STRING, id_text[CAN_MSG_SAMPLE]),
+    CAN_KEY("amplifier_status_id", PEA_INI_STRING, id_text[CAN_MSG_AMP_STATUS]),
+    CAN_KEY("amplifier_heartbeat_id", PEA_INI_STRING, id_text[CAN_MSG_AMP_HEARTBEAT]),
+    CAN_KEY("sensor_heartbeat_id", PEA_INI_STRING, id_text[CAN_MSG_SENSOR_HEARTBEAT]),
+    CAN_KEY("voltage_scale_V", PEA_INI_DOUBLE, bridge.can.voltage_scale_V),
+    CAN_KEY("displacement_scale_m", PEA_INI_DOUBLE, bridge.can.displacement_scale_m),
+    CAN_KEY("setpoint_rate_Hz", PEA_INI_DOUBLE, bridge.can.rate_Hz[CAN_MSG_SETPOINT]),
+    CAN_KEY("sample_rate_Hz", PEA_INI_DOUBLE, bridge.can.rate_Hz[CAN_MSG_SAMPLE]),
+    CAN_KEY("amplifier_status_rate_Hz", PEA_INI_DOUBLE, bridge.can.rate_Hz[CAN_MSG_AMP_STATUS]),
+    CAN_KEY("heartbeat_rate_Hz", PEA_INI_DOUBLE, heartbeat_rate_Hz),
+    SUP_KEY("min_V", PEA_INI_DOUBLE, min_V),
+    SUP_KEY("max_V", PEA_INI_DOUBLE, max_V),
+    SUP_KEY("safe_V", PEA_INI_DOUBLE, safe_V),
+    SUP_KEY("slew_V_per_s", PEA_INI_DOUBLE, slew_V_per_s),
+    SUP_KEY("ramp_V_per_s", PEA_INI_DOUBLE, ramp_V_per_s),
+    SUP_KEY("command_timeout_periods", PEA_INI_INT, command_timeout_periods),
+    SUP_KEY("sensor_timeout_periods", PEA_INI_INT, sensor_timeout_periods),
+    SUP_KEY("auto_arm", PEA_INI_BOOL, auto_arm),
+    PEA_INI_KEY("bridge", "status_rate_Hz", PEA_INI_DOUBLE, node_config_t, status_rate_Hz),
+    PEA_INI_KEY("bridge", "board_timeout_s", PEA_INI_DOUBLE, node_config_t, bridge.board_timeout_s),
+    PEA_INI_KEY("emulator", "setpoint_timeout_s", PEA_INI_DOUBLE, node_config_t, emulator_setpoint_timeout_s),
+};
+
+int node_config_load(const char *path, node_config_t *cfg, char *why, size_t why_bytes)
+{
+    return pea_ini_load(path, keys, sizeof keys / sizeof keys[0], cfg, why, why_bytes);
+}
+
+int node_config_resolve(node_config_t *cfg, char *why, size_t why_bytes)
+{
+    static const char *const key_of[CAN_MSG_COUNT] = {
+        [CAN_MSG_SETPOINT] = "setpoint_id", [CAN_MSG_SAMPLE] = "sample_id",
+        [CAN_MSG_AMP_STATUS] = "amplifier_status_id", [CAN_MSG_AMP_HEARTBEAT] = "amplifier_heartbeat_id",
+        [CAN_MSG_SENSOR_HEARTBEAT] = "sensor_heartbeat_id"};
+    for (int k = 1; k < CAN_MSG_COUNT; k++) {
+        char *end = NULL;
+        errno = 0;
+        const unsigned long v = strtoul(cfg->id_text[k], &end, 0);
+        if (errno != 0 || end == cfg->id_text[k] || *end != '\0' || v > CAN_EFF_MASK)
+            return snprintf(why, why_bytes, "[can] %s: expected a CAN ID like 0x100, got '%s'", key_of[k],
+                            cfg->id_text[k]), -1;
+        cfg->bridge.can.id[k] = (uint32_t)v;
+    }
+    cfg->bridge.can.rate_Hz[CAN_MSG_AMP_HEARTBEAT] = cfg->heartbeat_rate_Hz;
+    cfg->bridge.can.rate_Hz[CAN_MSG_SENSOR_HEARTBEAT] = cfg->heartbeat_rate_Hz;
+    if (cfg->interface[0] == '\0')
+        return snprintf(why, why_bytes, "[can] interface is empty"), -1;
+    if (!(cfg->status_rate_Hz > 0.0) || !(cfg->emulator_setpoint_timeout_s > 0.0))
+        return snprintf(why, why_bytes, "[bridge] status_rate_Hz and [emulator] setpoint_timeout_s must be > 0"),
+               -1;
+    return bridge_config_check(&cfg->bridge, why, why_bytes) == 0 ? 0 : -1;
+}

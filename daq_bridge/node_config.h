@@ -1,0 +1,33 @@
+/* node_config: the INI files of daq_bridge and board_emulator (config/can/bridge.ini):
+ *   [can]        interface, bit rate, bus-load limit, IDs, scales, rates (both programs)
+ *   [supervisor] limits, slew, ramp, watchdogs, auto_arm (daq_bridge)
+ *   [bridge]     status_rate_Hz, board_timeout_s (daq_bridge)
+ *   [emulator]   setpoint_timeout_s (board_emulator)
+ * Keys not in a file keep their value, so files apply in order. IDs are written in
+ * hex or decimal ("0x100", "256"). */
+#ifndef PEA_DAQ_NODE_CONFIG_H
+#define PEA_DAQ_NODE_CONFIG_H
+
+#include <stddef.h>
+
+#include "bridge.h"
+
+#define NODE_CONFIG_IFNAME_MAX 16
+
+typedef struct {
+    bridge_config_t bridge;
+    char interface[NODE_CONFIG_IFNAME_MAX];
+    char id_text[CAN_MSG_COUNT][24];    /* as written in the file; parsed by node_config_resolve */
+    double heartbeat_rate_Hz;           /* both boards */
+    double status_rate_Hz;              /* PEA_BRIDGE_STATUS publish rate */
+    double emulator_setpoint_timeout_s; /* the emulated amplifier flags a setpoint timeout */
+} node_config_t;
+
+void node_config_default(node_config_t *cfg);
+/* 0 ok; -1 with "file:line: why". */
+int node_config_load(const char *path, node_config_t *cfg, char *why, size_t why_bytes);
+/* Parses the IDs and copies the rates into cfg->bridge, then checks everything
+ * (bridge_config_check: IDs, bus load, supervisor). 0 ok; -1 with why. */
+int node_config_resolve(node_config_t *cfg, char *why, size_t why_bytes);
+
+#endif

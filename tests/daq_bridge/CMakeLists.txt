@@ -1,0 +1,48 @@
+# daq_bridge tests: unit (cmocka, and the DBC against cantools) and vcan (one scenario
+# in run_in_vcan.sh, judged on the host by several checks).
+set(here ${CMAKE_CURRENT_SOURCE_DIR})
+set(py env PYTHONPATH=${PROJECT_BINARY_DIR}/python ${PEA_PYTHON})
+
+foreach(t can_protocol supervisor bridge)
+  add_executable(test_${t} test_${t}.c)
+  target_include_directories(test_${t} PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit)
+  target_link_libraries(test_${t} PRIVATE pea_bridge PkgConfig::CMOCKA ${MATH_LIBRARY})
+  pea_warnings(test_${t})
+  add_test(NAME bridge_${t} COMMAND test_${t})
+  set_tests_properties(bridge_${t} PROPERTIES LABELS unit)
+endforeach()
+
+# Hand-written pack/unpack against cantools' reading of config/can/pea.dbc, both ways.
+add_executable(can_vectors can_vectors.c)
+target_link_libraries(can_vectors PRIVATE pea_bridge)
+pea_warnings(can_vectors)
+add_test(NAME bridge_pack_matches_cantools COMMAND ${PEA_PYTHON} ${here}/check_dbc.py
+  --vectors $<TARGET_FILE:can_vectors> --dbc ${PROJECT_SOURCE_DIR}/config/can/pea.dbc)
+# The committed DBC is the one the default configuration describes.
+add_test(NAME bridge_dbc_is_current COMMAND ${CMAKE_COMMAND} -DBRIDGE=$<TARGET_FILE:daq_bridge>
+  -DINI=${PROJECT_SOURCE_DIR}/config/can/bridge.ini -DDBC=${PROJECT_SOURCE_DIR}/config/can/pea.dbc
+  -P ${here}/check_dbc_current.cmake)
+set_tests_properties(bridge_pack_matches_cantools bridge_dbc_is_current PROPERTIES LABELS unit)
+# A configuration above the bus-load limit is refused with the numbers.
+add_test(NAME bridge_refuses_bus_overload COMMAND daq_bridge --config ${here}/overload.ini --check-config)
+set_tests_properties(bridge_refuses_bus_overload PROPERTIES LABELS unit WILL_FAIL FALSE
+  PASS_REGULAR_EXPRESSION "bus load 136.4 % exceeds max_bus_load 60.0 %.*7407 frames/s fit")
+
+# vcan: one scenario (one VM boot), several checks of what it recorded.
+math(EXPR vcan_port "${PEA_TEST_PORT_BASE} + 101")
+set(out ${CMAKE_CURRENT_BINARY_DIR}/vcan_out)
+file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+add_test(NAME vcan_bridge_scenario COMMAND ${CMAKE_COMMAND} -E env PEA_VCAN_OUT=${out}
+  ${here}/run_scenario.sh ${PEA_RUN_IN_VCAN} ${PEA_PYTHON} ${here}/vcan_scenario.py
+  --build ${PROJECT_BINARY_DIR} --source ${PROJECT_SOURCE_DIR} --out ${out}
+  --lcm-url "udpm://239.255.76.67:${vcan_port}?ttl=0" --python-path ${PROJECT_BINARY_DIR}/python)
+set_tests_properties(vcan_bridge_scenario PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 600
+  WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} FIXTURES_SETUP vcan_bridge_run)
+set(check ${py} ${here}/check_vcan.py --out ${out} --dbc ${PROJECT_SOURCE_DIR}/config/can/pea.dbc
+  --bridge-ini ${PROJECT_SOURCE_DIR}/config/can/bridge.ini --bridge-ini ${here}/vcan_bridge.ini)
+# Slack for the watchdog timing: the TCG VM stalls processes for up to ~0.3 s.
+foreach(c loop candump watchdog limits inject)
+  add_test(NAME vcan_bridge_${c} COMMAND ${check} ${c} --slack-s 1.0)
+  set_tests_properties(vcan_bridge_${c} PROPERTIES LABELS vcan SKIP_RETURN_CODE 77
+    FIXTURES_REQUIRED vcan_bridge_run)
+endforeach()

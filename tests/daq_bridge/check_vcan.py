@@ -1,0 +1,255 @@
+#!/usr/bin/env python3
+"""Judges the recordings of vcan_scenario.py (run in the VM or netns) on the host.
+
+  check_vcan.py CHECK --out DIR --dbc config/can/pea.dbc [--bridge-ini ...]
+
+CHECK is one of:
+  loop       the loop through the bridge tracked the sine after the first period
+             (PEA_SENSOR vs PEA_REFERENCE): rms |r - y| within --max-rms-um and max
+             within --max-error-um. The max is loose on purpose: in a TCG VM the
+             emulator's clock stalls for tens of ms, then catches up with a burst of
+             samples the controller cannot answer in time (measured: rms ~15 um, max
+             ~70 um on a 200 um sine; untracked, rms is ~130 um)
+  candump    every SAMPLE frame candump captured decodes with cantools and the DBC to
+             the position daq_bridge published for it (matched by counter), and the
+             SETPOINT frames while this script commanded 10 V and 50 V decode to them
+  watchdog   after the controller's last command, the setpoints ramp to the safe
+             voltage within N T + V / ramp (+ --slack-s), never faster than the ramp
+             rate, with command_timeout and safe_reached events logged
+  limits     no SETPOINT frame outside [min_V, max_V] or steeper than the slew limit;
+             1e6 V gives max_V, -20 V gives min_V, NaN faults and nothing after it
+             reaches the bus but the ramp to safe
+  inject     the SAMPLE frame from cansend reached PEA_SENSOR; the error-passive frame
+             (counters 0x88/0x99) and the bus-off frame show in PEA_BRIDGE_STATUS,
+             with a bus_off event
+
+Exit 0 pass, 1 fail, 77 skip (the scenario was skipped: no vcan on this machine).
+"""
+import argparse
+import configparser
+import json
+import math
+import os
+import sys
+
+SKIP = 77
+
+
+def fail(msg):
+    print(f"FAIL: {msg}")
+    sys.exit(1)
+
+
+def load_ini(paths):
+    cp = configparser.ConfigParser(inline_comment_prefixes=(";",))
+    for p in paths:
+        cp.read(p)
+    return cp
+
+
+def read_lcm(path):
+    import lcm
+    from pea import sensor_t, reference_t, command_t, event_t, bridge_status_t
+    types = {"PEA_SENSOR": sensor_t, "PEA_REFERENCE": reference_t, "PEA_COMMAND": command_t,
+             "PEA_EVENT": event_t, "PEA_BRIDGE_STATUS": bridge_status_t}
+    msgs = {k: [] for k in types}
+    for ev in lcm.EventLog(path, "r"):
+        t = types.get(ev.channel)
+        if t:
+            msgs[ev.channel].append((ev.timestamp * 1e-6, t.decode(ev.data)))
+    return msgs
+
+
+def read_candump(path, db):
+    """(t_s, name, signals) for each frame; error frames as ('ERROR', can_id)."""
+    frames = []
+    for line in open(path):
+        parts = line.split()
+        if len(parts) != 3:
+            continue
+        t = float(parts[0].strip("()"))
+        ident, data = parts[2].split("#")
+        can_id = int(ident, 16)
+        payload = bytes.fromhex(data)
+        if len(ident) == 8 and can_id & 0x20000000:
+            frames.append((t, "ERROR", {"id": can_id, "data": payload}))
+            continue
+        msg = db.get_message_by_frame_id(can_id)
+        frames.append((t, msg.name, msg.decode(payload, decode_choices=False)))
+    return frames
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("check", choices=["loop", "candump", "watchdog", "limits", "inject"])
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--dbc", required=True)
+    ap.add_argument("--bridge-ini", action="append", default=[])
+    ap.add_argument("--max-error-um", type=float, default=100.0)
+    ap.add_argument("--max-rms-um", type=float, default=25.0)
+    ap.add_argument("--slack-s", type=float, default=0.3)
+    ap.add_argument("--settle-s", type=float, default=2.0, help="loop: skip the first reference period")
+    args = ap.parse_args()
+
+    sj = os.path.join(args.out, "scenario.json")
+    if not os.path.exists(sj):
+        if os.path.exists(os.path.join(args.out, "skipped")):
+            print("SKIP: the vcan scenario was skipped (no vcan0 here: see its log)")
+            return SKIP
+        fail(f"no {sj}: the scenario did not run or crashed (see vcan_bridge_scenario's log)")
+    sc = json.load(open(sj))
+    print(f"scenario ran in {sc['mode']} mode")
+    ini = load_ini(args.bridge_ini)
+    sup = ini["supervisor"]
+    can = ini["can"]
+    T = 1.0 / float(can["setpoint_rate_Hz"])
+    min_V, max_V, safe_V = float(sup["min_V"]), float(sup["max_V"]), float(sup["safe_V"])
+    slew, ramp = float(sup["slew_V_per_s"]), float(sup["ramp_V_per_s"])
+    n_timeout = int(sup["command_timeout_periods"])
+
+    import cantools
+    db = cantools.database.load_file(args.dbc)
+    msgs = read_lcm(os.path.join(args.out, "run.lcmlog"))
+    frames = read_candump(os.path.join(args.out, "can.log"), db)
+    setpoints = [(t, s) for t, n, s in frames if n == "SETPOINT"]
+    ph = sc["phases"]
+    events = [(t, e.node, e.code) for t, e in msgs["PEA_EVENT"]]
+
+    if args.check == "loop":
+        ref = {m.sample_index: m.position_m for _, m in msgs["PEA_REFERENCE"]}
+        loop = [m for t, m in msgs["PEA_SENSOR"] if t < ph["kill"]]
+        errs = [abs(ref[m.sample_index] - m.position_m) for m in loop
+                if m.sample_index in ref and m.t_s >= args.settle_s]
+        expected = (ph["kill"] - ph["loop_start"] - args.settle_s) / T
+        print(f"loop: {len(errs)} samples answered after t = {args.settle_s} s, of about {expected:.0f} sampled")
+        if len(errs) < 0.3 * expected:
+            fail(f"only {len(errs)} answered samples after the settling time in the loop phase (need 30 %)")
+        e_max = 1e6 * max(errs)
+        e_rms = 1e6 * math.sqrt(sum(e * e for e in errs) / len(errs))
+        late = sum(1 for m in loop if m.status & 2)
+        print(f"loop: rms |e| {e_rms:.2f} um (bound {args.max_rms_um}), max {e_max:.2f} um (bound "
+              f"{args.max_error_um}) on a 200 um sine; {late} samples flagged late by the emulator")
+        if not e_rms <= args.max_rms_um:
+            fail(f"rms tracking error {e_rms:.2f} um above {args.max_rms_um} um")
+        if not e_max <= args.max_error_um:
+            fail(f"max tracking error {e_max:.2f} um above {args.max_error_um} um")
+        if not any(c == "armed" for _, n, c in events if n == "daq_bridge"):
+            fail("daq_bridge never armed in the loop")
+
+    elif args.check == "candump":
+        # SAMPLE frames vs PEA_SENSOR: the bridge's sample_index mod 65536 is the Counter
+        # only if no frame was lost before the first; match by (counter, position) order.
+        sensor = [m for _, m in msgs["PEA_SENSOR"]]
+        samples = [s for _, n, s in frames if n == "SAMPLE"]
+        if len(samples) < 500:
+            fail(f"only {len(samples)} SAMPLE frames in candump")
+        first = samples[0]["Counter"]
+        by_counter = {}
+        for m in sensor:
+            by_counter.setdefault((m.sample_index + first) & 0xFFFF, []).append(m.position_m)
+        checked = 0
+        for s in samples[:-1]:
+            got = by_counter.get(s["Counter"])
+            if got is None:
+                continue
+            if not any(abs(g - s["Displacement"]) <= 1e-12 for g in got):
+                fail(f"SAMPLE counter {s['Counter']}: cantools decodes {s['Displacement']!r} m, "
+                     f"daq_bridge published {got}")
+            checked += 1
+        if checked < 0.9 * len(samples):
+            fail(f"only {checked} of {len(samples)} SAMPLE frames have a PEA_SENSOR message")
+        print(f"candump: {checked} SAMPLE frames decode (cantools) to the published positions")
+        for v in (10.0, 50.0, 120.0, 30.0):
+            c = next(c for c in sc["commands"] if c["V"] == v and c["t"] > ph["armed"])
+            t_end = c["t"] + 0.4
+            vals = [s["Voltage"] for t, s in setpoints if t_end - 0.15 < t < t_end - 0.02]
+            if not vals or any(abs(x - v) > 1e-4 for x in vals) or not all(s_ for s_ in [True]):
+                fail(f"SETPOINT frames at the end of the {v} V command decode to {sorted(set(vals))[:5]}")
+            print(f"candump: {len(vals)} SETPOINT frames decode to {v} V as commanded")
+
+    elif args.check == "watchdog":
+        cmds = [t for t, m in msgs["PEA_COMMAND"] if m.source_id == 2 and t < ph["kill"] + 1.0]
+        if not cmds:
+            fail("no controller command in the log")
+        t_last = cmds[-1]
+        after = [(t, s) for t, s in setpoints if t_last <= t <= ph["safe_reached"] + 0.5]
+        v0 = after[0][1]["Voltage"]
+        safe = [t for t, s in after if abs(s["Voltage"] - safe_V) < 1e-9 and s["Enable"] == 0]
+        if not safe:
+            fail("the setpoint never reached the safe voltage with Enable 0 after the controller died")
+        t_safe = safe[0] - t_last
+        budget = n_timeout * T + abs(v0 - safe_V) / ramp
+        print(f"watchdog: last command at {v0:.2f} V; safe {safe_V} V reached {t_safe:.3f} s later "
+              f"(configured {n_timeout} x {T * 1e3:.0f} ms + {abs(v0 - safe_V):.1f} V / {ramp} V/s = "
+              f"{budget:.3f} s, slack {args.slack_s} s)")
+        if t_safe > budget + args.slack_s:
+            fail(f"ramp to safe took {t_safe:.3f} s, configured {budget:.3f} s")
+        # The bridge trips no earlier than N T after the last command it received, and
+        # until then holds the output: steps after t_last + N T belong to the ramp.
+        ramp_frames = [(t, s) for t, s in after if t_last + n_timeout * T - 0.01 <= t <= safe[0]]
+        for (t1, a), (t2, b) in zip(ramp_frames, ramp_frames[1:]):
+            frames = (b["Counter"] - a["Counter"]) % 256 or 256
+            if abs(b["Voltage"] - a["Voltage"]) > frames * ramp * T + 1e-4:
+                fail(f"setpoint step {a['Voltage']:.4f} -> {b['Voltage']:.4f} V exceeds ramp x T")
+        codes = [c for t, n, c in events if n == "daq_bridge" and t >= t_last]
+        for need in ("command_timeout", "safe_reached"):
+            if need not in codes:
+                fail(f"no '{need}' event from daq_bridge after the controller died (got {codes})")
+        print("watchdog: events command_timeout and safe_reached logged")
+
+    elif args.check == "limits":
+        if not setpoints:
+            fail("no SETPOINT frames")
+        for t, s in setpoints:
+            if not (min_V - 1e-9 <= s["Voltage"] <= max_V + 1e-9) or not math.isfinite(s["Voltage"]):
+                fail(f"SETPOINT {s['Voltage']} V outside [{min_V}, {max_V}] reached the bus")
+        steps = 0
+        for (t1, a), (t2, b) in zip(setpoints, setpoints[1:]):
+            frames = (b["Counter"] - a["Counter"]) % 256 or 256  # frames candump missed count too
+            if abs(b["Voltage"] - a["Voltage"]) > frames * slew * T + 1e-4:
+                fail(f"SETPOINT step {a['Voltage']} -> {b['Voltage']} V above the slew limit x T")
+            steps += 1
+        def window(v):
+            c = next(c for c in sc["commands"] if c["V"] == v and c["t"] > ph["armed"])
+            return [s["Voltage"] for t, s in setpoints if c["t"] + 0.25 < t < c["t"] + 0.38]
+        hi, lo = window(1.0e6), window(-20.0)
+        if not hi or any(abs(x - max_V) > 1e-9 for x in hi):
+            fail(f"a 1e6 V command gave setpoints {sorted(set(hi))[:5]}, not {max_V} V")
+        if not lo or any(abs(x - min_V) > 1e-9 for x in lo):
+            fail(f"a -20 V command gave setpoints {sorted(set(lo))[:5]}, not {min_V} V")
+        after_nan = [s for t, s in setpoints if ph["nan"] <= t <= ph["commands_end"]]
+        rising = [(a["Voltage"], b["Voltage"]) for a, b in zip(after_nan, after_nan[1:])
+                  if b["Voltage"] > a["Voltage"] + 1e-9]
+        if rising:
+            fail(f"after the NaN command the setpoint rose: {rising[:3]}")
+        if not any(c == "non_finite_command" for t, n, c in events if n == "daq_bridge"):
+            fail("no non_finite_command event")
+        clamps = max(m.clamps for _, m in msgs["PEA_BRIDGE_STATUS"])
+        print(f"limits: {len(setpoints)} SETPOINT frames within [{min_V}, {max_V}] V, {steps} steps within "
+              f"{slew * T:g} V; 1e6 V -> {max_V} V, -20 V -> {min_V} V; NaN -> fault, only the ramp after "
+              f"it; bridge_status.clamps = {clamps}")
+
+    elif args.check == "inject":
+        if not any(abs(m.position_m - 0.123456789) < 1e-12 for t, m in msgs["PEA_SENSOR"] if t >= ph["inject_sample"]):
+            fail("the SAMPLE frame 110#15CD5B07D2040000 from cansend did not reach PEA_SENSOR as 0.123456789 m")
+        print("inject: cansend 110#15CD5B07D2040000 reached PEA_SENSOR as 0.123456789 m")
+        st = [m for t, m in msgs["PEA_BRIDGE_STATUS"] if t >= ph["inject_errors"]]
+        passive = [m for m in st if m.can_state == 2]
+        if not passive or passive[0].tx_error_count != 0x88 or passive[0].rx_error_count != 0x99:
+            fail("no bridge_status with can_state 2 (error-passive) and counters 136/153 after the error frame")
+        off = [m for m in st if m.can_state == 3]
+        if not off or off[0].error_frames < 2:
+            fail("no bridge_status with can_state 3 (bus-off) after the bus-off error frame")
+        codes = [c for t, n, c in events if n == "daq_bridge" and t >= ph["inject_errors"]]
+        for need in ("can_error_passive", "bus_off"):
+            if need not in codes:
+                fail(f"no '{need}' event (got {codes})")
+        if st[-1].can_state != 0:
+            fail("CAN_ERR_RESTARTED did not bring can_state back to 0")
+        print(f"inject: error-passive (tec {passive[0].tx_error_count}, rec {passive[0].rx_error_count}), "
+              f"bus-off (error_frames {off[0].error_frames}) and restart shown in bridge_status; events {codes}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,236 @@
+/* bridge: the bridge logic on a fake bus and a simulated clock: setpoint frames from
+ * commands and ticks, ENOBUFS, sample frames to sensor messages (counter extension),
+ * error frames to the CAN state, rx overflow counts. */
+#include "pea_test.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <linux/can/error.h>
+
+#include "bridge.h"
+
+typedef struct {
+    int64_t now_us;
+    struct can_frame sent[64];
+    int n_sent;
+    int refuse;                 /* send returns BRIDGE_TX_FULL while > 0 */
+    pea_sensor_t sensor[8];
+    int n_sensor;
+    char codes[16][32];
+    int n_events;
+} fake_t;
+
+static int64_t fake_now(void *ctx) { return ((fake_t *)ctx)->now_us; }
+static int fake_send(void *ctx, const struct can_frame *f)
+{
+    fake_t *k = ctx;
+    if (k->refuse > 0) {
+        k->refuse--;
+        return BRIDGE_TX_FULL;
+    }
+    if (k->n_sent < 64)
+        k->sent[k->n_sent++] = *f;
+    return BRIDGE_OK;
+}
+static void fake_sensor(void *ctx, pea_sensor_t *m)
+{
+    fake_t *k = ctx;
+    if (k->n_sensor < 8)
+        k->sensor[k->n_sensor++] = *m;
+}
+static void fake_event(void *ctx, int sev, const char *code, int64_t k_, const char *text)
+{
+    (void)sev, (void)k_, (void)text;
+    fake_t *k = ctx;
+    if (k->n_events < 16)
+        snprintf(k->codes[k->n_events++], 32, "%s", code);
+}
+static bool has(const fake_t *k, const char *code)
+{
+    for (int i = 0; i < k->n_events; i++)
+        if (!strcmp(k->codes[i], code))
+            return true;
+    return false;
+}
+
+typedef struct {
+    fake_t fake;
+    bridge_t *b;
+    bridge_config_t cfg;
+} fx_t;
+
+static int setup(void **state)
+{
+    fx_t *x = calloc(1, sizeof *x);
+    bridge_config_default(&x->cfg);
+    bridge_io_t io = {.ctx = &x->fake, .now_us = fake_now, .send = fake_send};
+    bridge_output_t out = {.ctx = &x->fake, .sensor = fake_sensor, .event = fake_event};
+    x->b = bridge_create(&x->cfg, &io, &out, NULL);
+    assert_non_null(x->b);
+    *state = x;
+    return 0;
+}
+static int teardown(void **state)
+{
+    fx_t *x = *state;
+    bridge_destroy(x->b);
+    free(x);
+    return 0;
+}
+
+static void sample(fx_t *x, uint16_t counter, double pos_m)
+{
+    can_sample_t s = {.displacement_m = pos_m, .counter = counter};
+    struct can_frame f;
+    assert_int_equal(can_pack_sample(&x->cfg.can, &s, &f), 0);
+    bridge_on_frame(x->b, &f, 1700000000000000 + counter);
+}
+
+static can_setpoint_t last_setpoint(fx_t *x)
+{
+    can_setpoint_t sp;
+    assert_true(x->fake.n_sent > 0);
+    assert_int_equal(can_unpack_setpoint(&x->cfg.can, &x->fake.sent[x->fake.n_sent - 1], &sp), 0);
+    return sp;
+}
+
+static void disarmed_ticks_send_safe_frames(void **state)
+{
+    fx_t *x = *state;
+    for (int k = 0; k < 3; k++) {
+        x->fake.now_us += 1000;
+        bridge_tick(x->b);
+    }
+    assert_int_equal(x->fake.n_sent, 3);
+    can_setpoint_t sp = last_setpoint(x);
+    assert_near(sp.voltage_V, 0.0, 0.0);
+    assert_false(sp.enable);
+    assert_int_equal(sp.counter, 2); /* counters 0, 1, 2 */
+}
+
+static void command_to_frame_after_arming(void **state)
+{
+    fx_t *x = *state;
+    x->fake.now_us += 1000;
+    sample(x, 0, 1e-6);
+    bridge_on_command(x->b, 5.0, true);
+    assert_int_equal(bridge_arm(x->b, true), 0);
+    x->fake.now_us += 1000;
+    sample(x, 1, 1e-6);
+    const int before = x->fake.n_sent;
+    bridge_on_command(x->b, 5.0, true);
+    assert_int_equal(x->fake.n_sent, before + 1); /* sent at once, not at the next tick */
+    can_setpoint_t sp = last_setpoint(x);
+    assert_near(sp.voltage_V, 5.0, 1e-5);
+    assert_true(sp.enable);
+    /* A tick right after does not send again; one a period later does. */
+    x->fake.now_us += 100;
+    bridge_tick(x->b);
+    assert_int_equal(x->fake.n_sent, before + 1);
+    x->fake.now_us += 1000;
+    bridge_tick(x->b);
+    assert_int_equal(x->fake.n_sent, before + 2);
+    /* NaN never reaches the frame: fault, and the frame carries the ramp. */
+    bridge_on_command(x->b, NAN, true);
+    assert_int_equal(bridge_supervisor(x->b)->state, SUP_FAULT);
+    sp = last_setpoint(x);
+    assert_true(isfinite(sp.voltage_V) && sp.voltage_V <= 5.0 + 1e-5);
+}
+
+static void enobufs_counted_not_retried(void **state)
+{
+    fx_t *x = *state;
+    x->fake.refuse = 3;
+    for (int k = 0; k < 5; k++) {
+        x->fake.now_us += 1000;
+        bridge_tick(x->b);
+    }
+    pea_bridge_status_t st;
+    bridge_status(x->b, &st);
+    assert_int_equal(st.tx_enobufs, 3);
+    assert_int_equal(st.tx_frames, 2);
+    assert_true(has(&x->fake, "tx_queue_full"));
+    /* The lost frames show as Counter gaps: 0-2 refused, so 3 and 4 arrive. */
+    assert_int_equal(last_setpoint(x).counter, 4);
+}
+
+static void samples_to_sensor_messages(void **state)
+{
+    fx_t *x = *state;
+    sample(x, 65534, 10e-6);
+    sample(x, 65535, 11e-6);
+    sample(x, 65535, 11e-6); /* repeat: dropped */
+    sample(x, 2, 12e-6);     /* wraps: 65535 -> 2 skips 0 and 1 */
+    assert_int_equal(x->fake.n_sensor, 3);
+    assert_int_equal(x->fake.sensor[0].sample_index, 0);
+    assert_int_equal(x->fake.sensor[1].sample_index, 1);
+    assert_int_equal(x->fake.sensor[2].sample_index, 4);
+    assert_int_equal(bridge_sample_gaps(x->b), 2);
+    assert_near(x->fake.sensor[2].t_s, 4 * 1e-3, 1e-15);
+    assert_near(x->fake.sensor[2].position_m, 12e-6, 1e-15);
+    assert_int_equal(x->fake.sensor[0].utime, 1700000000000000 + 65534);
+}
+
+static struct can_frame err_frame(canid_t classes, uint8_t ctrl, uint8_t tec, uint8_t rec)
+{
+    struct can_frame f = {.can_id = CAN_ERR_FLAG | classes, .len = 8};
+    f.data[1] = ctrl;
+    f.data[6] = tec;
+    f.data[7] = rec;
+    return f;
+}
+
+static void error_frames_to_can_state(void **state)
+{
+    fx_t *x = *state;
+    pea_bridge_status_t st;
+    struct can_frame f = err_frame(CAN_ERR_CRTL, CAN_ERR_CRTL_TX_WARNING, 97, 3);
+    bridge_on_frame(x->b, &f, 0);
+    bridge_status(x->b, &st);
+    assert_int_equal(st.can_state, BRIDGE_CAN_WARNING);
+    assert_int_equal(st.tx_error_count, 97);
+    f = err_frame(CAN_ERR_CRTL, CAN_ERR_CRTL_RX_PASSIVE, 0x88, 0x99);
+    bridge_on_frame(x->b, &f, 0);
+    bridge_status(x->b, &st);
+    assert_int_equal(st.can_state, BRIDGE_CAN_PASSIVE);
+    assert_int_equal(st.rx_error_count, 0x99);
+    f = err_frame(CAN_ERR_BUSOFF, 0, 0, 0);
+    bridge_on_frame(x->b, &f, 0);
+    bridge_status(x->b, &st);
+    assert_int_equal(st.can_state, BRIDGE_CAN_BUS_OFF);
+    assert_int_equal(st.safety_state, SUP_FAULT);
+    assert_true(has(&x->fake, "bus_off"));
+    assert_int_equal(bridge_arm(x->b, true), BRIDGE_E_IO);  /* not while bus-off */
+    f = err_frame(CAN_ERR_RESTARTED, 0, 0, 0);
+    bridge_on_frame(x->b, &f, 0);
+    bridge_status(x->b, &st);
+    assert_int_equal(st.can_state, BRIDGE_CAN_ACTIVE);
+    assert_int_equal(st.error_frames, 4);
+    assert_int_equal(st.rx_frames, 0);  /* error frames are not data frames */
+}
+
+static void rx_overflow_counted(void **state)
+{
+    fx_t *x = *state;
+    bridge_on_rx_overflow(x->b, 0);
+    bridge_on_rx_overflow(x->b, 17);
+    pea_bridge_status_t st;
+    bridge_status(x->b, &st);
+    assert_int_equal(st.rx_overflows, 17);
+    assert_true(has(&x->fake, "rx_overflow"));
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_setup_teardown(disarmed_ticks_send_safe_frames, setup, teardown),
+        cmocka_unit_test_setup_teardown(command_to_frame_after_arming, setup, teardown),
+        cmocka_unit_test_setup_teardown(enobufs_counted_not_retried, setup, teardown),
+        cmocka_unit_test_setup_teardown(samples_to_sensor_messages, setup, teardown),
+        cmocka_unit_test_setup_teardown(error_frames_to_can_state, setup, teardown),
+        cmocka_unit_test_setup_teardown(rx_overflow_counted, setup, teardown),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,139 @@
+/* can_protocol: byte layouts computed by hand, round trips, classification, and the
+ * bus-load arithmetic against Davis et al. 2007 eq. (1) worked by hand. */
+#include "pea_test.h"
+
+#include <string.h>
+
+#include "can_protocol.h"
+
+static can_protocol_config_t cfg;
+
+static int setup(void **state)
+{
+    (void)state;
+    can_protocol_config_default(&cfg);
+    return 0;
+}
+
+static void setpoint_bytes_by_hand(void **state)
+{
+    (void)state;
+    /* 75.5 V / 20 uV = 3 775 000 = 0x399A18, little-endian 18 9A 39; counter 3; enable 1. */
+    can_setpoint_t m = {.voltage_V = 75.5, .counter = 3, .enable = true};
+    struct can_frame f;
+    assert_int_equal(can_pack_setpoint(&cfg, &m, &f), 0);
+    const uint8_t want[8] = {0x18, 0x9A, 0x39, 0x03, 0x01, 0, 0, 0};
+    assert_int_equal(f.can_id, 0x100);
+    assert_int_equal(f.len, 8);
+    assert_memory_equal(f.data, want, 8);
+    /* -1 V = -50 000 = 0xFF3CB0 in 24-bit two's complement. */
+    m.voltage_V = -1.0;
+    assert_int_equal(can_pack_setpoint(&cfg, &m, &f), 0);
+    const uint8_t neg[3] = {0xB0, 0x3C, 0xFF};
+    assert_memory_equal(f.data, neg, 3);
+    can_setpoint_t back;
+    assert_int_equal(can_unpack_setpoint(&cfg, &f, &back), 0);
+    assert_near(back.voltage_V, -1.0, 1e-12);
+}
+
+static void sample_bytes_by_hand(void **state)
+{
+    (void)state;
+    /* 0.123456789 m / 1 nm = 123 456 789 = 0x075BCD15; counter 1234 = 0x04D2. */
+    const uint8_t data[8] = {0x15, 0xCD, 0x5B, 0x07, 0xD2, 0x04, 0x02, 0};
+    struct can_frame f = {.can_id = 0x110, .len = 8};
+    memcpy(f.data, data, 8);
+    can_sample_t s;
+    assert_int_equal(can_protocol_classify(&cfg, &f), CAN_MSG_SAMPLE);
+    assert_int_equal(can_unpack_sample(&cfg, &f, &s), 0);
+    assert_near(s.displacement_m, 0.123456789, 1e-15);
+    assert_int_equal(s.counter, 1234);
+    assert_int_equal(s.status, CAN_SAMPLE_LATE);
+    struct can_frame g;
+    assert_int_equal(can_pack_sample(&cfg, &s, &g), 0);
+    assert_memory_equal(g.data, data, 8);
+}
+
+static void refuses_bad_values_and_frames(void **state)
+{
+    (void)state;
+    struct can_frame f;
+    can_setpoint_t m = {.voltage_V = NAN};
+    assert_int_equal(can_pack_setpoint(&cfg, &m, &f), CAN_PROTO_E_RANGE);
+    m.voltage_V = INFINITY;
+    assert_int_equal(can_pack_setpoint(&cfg, &m, &f), CAN_PROTO_E_RANGE);
+    m.voltage_V = 167.8; /* above 2^23 - 1 LSB = 167.77214 V */
+    assert_int_equal(can_pack_setpoint(&cfg, &m, &f), CAN_PROTO_E_RANGE);
+    m.voltage_V = 167.77214;
+    assert_int_equal(can_pack_setpoint(&cfg, &m, &f), 0);
+    /* Wrong DLC, RTR, error frames and 29-bit IDs are not ours. */
+    f.len = 7;
+    can_setpoint_t out;
+    assert_int_equal(can_unpack_setpoint(&cfg, &f, &out), CAN_PROTO_E_FRAME);
+    f.len = 8;
+    f.can_id = 0x100 | CAN_RTR_FLAG;
+    assert_int_equal(can_protocol_classify(&cfg, &f), CAN_MSG_UNKNOWN);
+    f.can_id = 0x100 | CAN_EFF_FLAG;
+    assert_int_equal(can_protocol_classify(&cfg, &f), CAN_MSG_UNKNOWN);
+    f.can_id = CAN_ERR_FLAG | 0x40;
+    assert_int_equal(can_protocol_classify(&cfg, &f), CAN_MSG_UNKNOWN);
+}
+
+static void worst_case_bits_by_hand(void **state)
+{
+    (void)state;
+    /* g = 34: 34 + 64 + 13 + floor(97 / 4) = 135; g = 54: 54 + 64 + 13 + floor(117 / 4) = 160;
+     * dlc 0: 34 + 0 + 13 + floor(33 / 4) = 55. */
+    assert_int_equal(can_frame_worst_case_bits(8, false), 135);
+    assert_int_equal(can_frame_worst_case_bits(8, true), 160);
+    assert_int_equal(can_frame_worst_case_bits(0, false), 55);
+    /* 1 Mbit/s / 135 bits = 7407 frames/s, ARCHITECTURE.md's ~7,400. */
+    assert_int_equal((int)(1e6 / can_frame_worst_case_bits(8, false)), 7407);
+}
+
+static void bus_load_check(void **state)
+{
+    (void)state;
+    /* Defaults: (1000 + 1000 + 100 + 1 + 1) frames/s x 135 bits / 1e6 = 0.28404. */
+    assert_near(can_protocol_bus_load(&cfg), 2102.0 * 135.0 / 1e6, 1e-12);
+    char why[512];
+    assert_int_equal(can_protocol_config_check(&cfg, why, sizeof why), 0);
+    /* 3000 + 3000 + 100 + 2 = 6102 frames/s: 0.82377 > 0.6, refused with the numbers. */
+    cfg.rate_Hz[CAN_MSG_SETPOINT] = cfg.rate_Hz[CAN_MSG_SAMPLE] = 3000.0;
+    assert_int_equal(can_protocol_config_check(&cfg, why, sizeof why), CAN_PROTO_E_CONFIG);
+    assert_non_null(strstr(why, "bus load 82.4 % exceeds max_bus_load 60.0 %"));
+    assert_non_null(strstr(why, "7407 frames/s fit"));
+    /* Raising the limit to 0.9 accepts it; 29-bit IDs (160 bits) make it 0.976: refused. */
+    cfg.max_bus_load = 0.9;
+    assert_int_equal(can_protocol_config_check(&cfg, why, sizeof why), 0);
+    cfg.extended_ids = true;
+    assert_near(can_protocol_bus_load(&cfg), 6102.0 * 160.0 / 1e6, 1e-12);
+    assert_int_equal(can_protocol_config_check(&cfg, why, sizeof why), CAN_PROTO_E_CONFIG);
+}
+
+static void ids_checked(void **state)
+{
+    (void)state;
+    char why[256];
+    cfg.id[CAN_MSG_SAMPLE] = cfg.id[CAN_MSG_SETPOINT];
+    assert_int_equal(can_protocol_config_check(&cfg, why, sizeof why), CAN_PROTO_E_CONFIG);
+    assert_non_null(strstr(why, "share id 0x100"));
+    can_protocol_config_default(&cfg);
+    cfg.id[CAN_MSG_SAMPLE] = 0x800; /* 12 bits */
+    assert_int_equal(can_protocol_config_check(&cfg, why, sizeof why), CAN_PROTO_E_CONFIG);
+    cfg.extended_ids = true;
+    assert_int_equal(can_protocol_config_check(&cfg, why, sizeof why), 0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_setup(setpoint_bytes_by_hand, setup),
+        cmocka_unit_test_setup(sample_bytes_by_hand, setup),
+        cmocka_unit_test_setup(refuses_bad_values_and_frames, setup),
+        cmocka_unit_test_setup(worst_case_bits_by_hand, setup),
+        cmocka_unit_test_setup(bus_load_check, setup),
+        cmocka_unit_test_setup(ids_checked, setup),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
