@@ -185,8 +185,17 @@ def main():
         if t_safe > budget + args.slack_s:
             fail(f"ramp to safe took {t_safe:.3f} s, configured {budget:.3f} s")
         # The bridge trips no earlier than N T after the last command it received, and
-        # until then holds the output: steps after t_last + N T belong to the ramp.
-        ramp_frames = [(t, s) for t, s in after if t_last + n_timeout * T - 0.01 <= t <= safe[0]]
+        # until then holds the output. Under a stalled VM it may receive (and track)
+        # that last command well after the logger did, so the ramp is taken to start
+        # no earlier than the logger's copy of the bridge's own command_timeout event:
+        # every frame after it belongs to the ramp.
+        trips = [t for t, n, c in events if n == "daq_bridge" and c == "command_timeout" and t >= t_last]
+        if not trips:
+            fail("no command_timeout event from daq_bridge after the controller died")
+        ramp_start = max(t_last + n_timeout * T - 0.01, trips[0])
+        ramp_frames = [(t, s) for t, s in after if ramp_start <= t <= safe[0]]
+        if len(ramp_frames) < 2 and abs(v0 - safe_V) > ramp * T:
+            fail(f"no ramp frames between the trip and the safe voltage ({len(ramp_frames)})")
         for (t1, a), (t2, b) in zip(ramp_frames, ramp_frames[1:]):
             frames = (b["Counter"] - a["Counter"]) % 256 or 256
             if abs(b["Voltage"] - a["Voltage"]) > frames * ramp * T + 1e-4:
