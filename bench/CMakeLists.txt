@@ -1,7 +1,15 @@
 # Benchmarks: they print figures and ratios; they are not timed tests.
 add_executable(bench_plant_speed plant_speed.c)
 target_link_libraries(bench_plant_speed PRIVATE pea_plant pea_control)
+target_include_directories(bench_plant_speed PRIVATE ${PROJECT_SOURCE_DIR}/tests/plant)
 pea_warnings(bench_plant_speed)
+# plant_sim + controller over LCM in lockstep (spawns both): bench_plant_lockstep [PORT]
+add_executable(bench_plant_lockstep plant_lockstep.c)
+target_compile_definitions(bench_plant_lockstep PRIVATE
+  PLANT_SIM="$<TARGET_FILE:plant_sim>" CONTROLLER="$<TARGET_FILE:controller>")
+target_link_libraries(bench_plant_lockstep PRIVATE pea_plant pea_control)
+add_dependencies(bench_plant_lockstep plant_sim controller)
+pea_warnings(bench_plant_lockstep)
 
 add_executable(bench_loop_latency loop_latency.c)
 target_link_libraries(bench_loop_latency PRIVATE pea_lcmtypes lcm)

@@ -1,57 +1,187 @@
-/* plant_speed: real-time factor of the plant core in-process (no LCM), driven by
- * the demo's PI loop so the solver sees the same inputs as in a closed-loop run.
- * Prints simulated seconds per wall second and CVODE steps per sample. */
+/* plant_speed: how fast the plant core runs in-process (no LCM), and what each CVODE
+ * strategy costs and gets right.
+ *
+ * 1. The defaults, driven by the demo's PI loop (seed 000's 1 Hz, 200 um sine at
+ *    10 kHz), and a held command: real-time factor (wall and CPU), CVODE steps/sample.
+ * 2. Each solver strategy: steps per sample, CPU us per sample, the error against the
+ *    closed-form ZOH response (hysteresis off, 1 Hz 0-150 V sine, tests/plant/
+ *    closed_form.h), and how far halving its tolerances moves the output (closed loop,
+ *    Bouc-Wen on). A strategy is only as good as both numbers.
+ * Timing is best of three (the machine may be shared); steps are deterministic. */
 #include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
 #include <time.h>
+#include <unistd.h>
 
+#include "closed_form.h"
 #include "pid.h"
 #include "plant.h"
 #include "reference.h"
 
-static double now_s(void)
+enum { N_LOOP = 20000, N_FORM = 2500 };
+
+static double clock_s(clockid_t id)
 {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(id, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-int main(void)
+typedef struct {
+    double wall_s, cpu_s;
+    plant_solver_stats_t stats;
+} timing_t;
+
+/* closed_loop: the demo's PI on the sensor; otherwise 100 V held. out: position. */
+static int run(const plant_config_t *cfg, bool closed_loop, int n, double *out_m, timing_t *t)
 {
-    plant_config_t cfg;
-    plant_config_default(&cfg);
     int err;
-    plant_t *plant = plant_create(&cfg, &err);
-    if (!plant) {
-        fprintf(stderr, "plant_create failed: %d\n", err);
-        return 1;
-    }
+    plant_t *plant = plant_create(cfg, &err);
+    if (!plant)
+        return fprintf(stderr, "plant_create failed: %d\n", err), -1;
     pid_config_t pc;
     pid_config_default(&pc);
-    pc.kp_V_per_m = 3.3e4;
+    pc.kp_V_per_m = 3.3e4;            /* the demo's gains (controller_node.c) */
     pc.ki_V_per_m_s = 9.8e8;
-    pc.sample_period_s = cfg.sample_period_s;
+    pc.sample_period_s = cfg->sample_period_s;
     pid_controller_t pid;
     pid_init(&pid, &pc);
     reference_config_t ref;
     reference_config_default(&ref);
-    const double duration_s = 2.0;
-    const long n = (long)(duration_s / cfg.sample_period_s);
-    double t0 = now_s();
-    for (long k = 0; k < n; k++) {
+    double w0 = clock_s(CLOCK_MONOTONIC), c0 = clock_s(CLOCK_PROCESS_CPUTIME_ID);
+    for (int k = 0; k < n; k++) {
         const plant_state_t *st = plant_state(plant);
-        double r, dr;
-        reference_eval(&ref, st->t_s, &r, &dr);
-        pid_output_t out = pid_step(&pid, r - st->measured_m, 0.0);
-        if (plant_step(plant, out.u_V) != 0) {
-            fprintf(stderr, "plant_step failed at %ld\n", k);
-            return 1;
+        double r, dr, u = 100.0;
+        if (closed_loop) {
+            reference_eval(&ref, st->t_s, &r, &dr);
+            u = pid_step(&pid, r - st->measured_m, 0.0).u_V;
         }
+        if (plant_step(plant, u) != 0)
+            return fprintf(stderr, "plant_step failed at %d\n", k), plant_destroy(plant), -1;
+        if (out_m)
+            out_m[k] = plant_state(plant)->position_m;
     }
-    double wall_s = now_s() - t0;
-    printf("plant in-process: %.2f s simulated at %.0f Hz in %.3f s wall: real-time factor %.1fx; "
-           "%.2f CVODE steps per sample; %.2f us per sample\n",
-           duration_s, 1.0 / cfg.sample_period_s, wall_s, duration_s / wall_s,
-           (double)plant_state(plant)->solver_steps / (double)n, 1e6 * wall_s / (double)n);
+    t->wall_s = clock_s(CLOCK_MONOTONIC) - w0;
+    t->cpu_s = clock_s(CLOCK_PROCESS_CPUTIME_ID) - c0;
+    plant_solver_stats(plant, &t->stats);
     plant_destroy(plant);
+    return 0;
+}
+
+static int best_of_3(const plant_config_t *cfg, bool closed_loop, int n, double *out_m, timing_t *best)
+{
+    for (int i = 0; i < 3; i++) {
+        timing_t t;
+        if (run(cfg, closed_loop, n, out_m, &t) != 0)
+            return -1;
+        if (i == 0 || t.cpu_s < best->cpu_s)
+            *best = t;
+    }
+    return 0;
+}
+
+/* Max |output - closed form| [m] on the fastest quarter of a 1 Hz, 0-150 V sine. */
+static double closed_form_error(plant_config_t cfg, double *u)
+{
+    cfg.hysteresis_enabled = false;
+    closed_form_t f = closed_form(cfg.mass_kg, cfg.damping_N_s_per_m, cfg.stiffness_N_per_m,
+                                  2.0 * M_PI * cfg.amplifier_bandwidth_Hz);
+    int err;
+    plant_t *p = plant_create(&cfg, &err);
+    if (!p)
+        return NAN;
+    double worst = 0.0, scale = cfg.bouc_wen.d_m_per_V * cfg.amplifier_gain * cfg.amplification;
+    for (int k = 0; k < N_FORM; k++)
+        u[k] = 75.0 * (1.0 - cos(2.0 * M_PI * k * cfg.sample_period_s));
+    for (int k = 1; k <= N_FORM; k++) {
+        plant_step(p, u[k - 1]);
+        worst = fmax(worst, fabs(plant_state(p)->position_m - scale * closed_form_zoh(&f, u, k, cfg.sample_period_s)));
+    }
+    plant_destroy(p);
+    return worst;
+}
+
+typedef struct {
+    const char *name;
+    void (*apply)(plant_config_t *);
+} variant_t;
+
+static void v_skeleton(plant_config_t *c)
+{
+    c->solver_restart = PLANT_RESTART_EVERY_SAMPLE;
+    c->absolute_tolerance_m = 0.0;
+}
+static void v_every(plant_config_t *c) { c->solver_restart = PLANT_RESTART_EVERY_SAMPLE; }
+static void v_init(plant_config_t *c) { c->initial_step_from_previous = true; }
+static void v_stab(plant_config_t *c) { c->stability_limit_detection = true; }
+static void v_default(plant_config_t *c) { (void)c; }
+static void v_never(plant_config_t *c) { c->solver_restart = PLANT_RESTART_NEVER; }
+static void v_ord2(plant_config_t *c) { c->max_order = 2; }
+static void v_ord3(plant_config_t *c) { c->max_order = 3; }
+static void v_adams(plant_config_t *c) { c->solver_method = PLANT_METHOD_ADAMS; c->max_order = 12; }
+static void v_loose(plant_config_t *c) { c->relative_tolerance = 1e-5; c->absolute_tolerance_m = 1e-9; }
+
+int main(void)
+{
+    plant_config_t def;
+    plant_config_default(&def);
+    char host[128] = "?";
+    gethostname(host, sizeof host);
+    double load[1] = {0};
+    if (getloadavg(load, 1) < 1)
+        load[0] = -1.0;
+    printf("plant_speed on %s, %ld CPUs, load average %.2f\n", host, sysconf(_SC_NPROCESSORS_ONLN), load[0]);
+
+    timing_t t;
+    const double sim_s = N_LOOP * def.sample_period_s;
+    if (best_of_3(&def, true, N_LOOP, NULL, &t) != 0)
+        return 1;
+    printf("plant in-process, defaults, PI tracking the 1 Hz 200 um sine at %.0f Hz: real-time factor %.1fx "
+           "(wall) %.1fx (CPU); %.2f CVODE steps per sample; %.2f us CPU per sample; %.2f restarts per sample\n",
+           1.0 / def.sample_period_s, sim_s / t.wall_s, sim_s / t.cpu_s, (double)t.stats.steps / N_LOOP,
+           1e6 * t.cpu_s / N_LOOP, (double)t.stats.restarts / N_LOOP);
+    if (best_of_3(&def, false, N_LOOP, NULL, &t) != 0)
+        return 1;
+    printf("plant in-process, defaults, 100 V step then held: real-time factor %.1fx (wall) %.1fx (CPU); "
+           "%.2f CVODE steps per sample\n", sim_s / t.wall_s, sim_s / t.cpu_s, (double)t.stats.steps / N_LOOP);
+
+    static const variant_t variants[] = {
+        {"skeleton: restart every sample, range tol.", v_skeleton},
+        {"restart every sample, per-state tolerances", v_every},
+        {"default + initial step from previous restart", v_init},
+        {"default + stability limit detection", v_stab},
+        {"default: restart on change, per-state tol.", v_default},
+        {"default, never restart (stop time only)", v_never},
+        {"default, max order 2", v_ord2},
+        {"default, max order 3", v_ord3},
+        {"default, Adams max order 12 (Newton, dense)", v_adams},
+        {"default, looser: rtol 1e-5, atol 1 nm", v_loose},
+    };
+    double *u = malloc(N_FORM * sizeof *u);
+    double *a = malloc(2 * N_LOOP * sizeof *a);
+    if (!u || !a)
+        return 1;
+    printf("\n%-50s %8s %8s %7s %10s %10s\n", "CVODE strategy (closed loop, 10 kHz)", "steps/k", "us/k CPU",
+           "RT CPU", "err vs cf", "halving");
+    for (size_t i = 0; i < sizeof variants / sizeof variants[0]; i++) {
+        plant_config_t c = def;
+        variants[i].apply(&c);
+        plant_config_t half = c;
+        half.relative_tolerance /= 2.0;
+        half.absolute_tolerance_m /= 2.0;
+        timing_t th;
+        if (best_of_3(&c, true, N_LOOP, a, &t) != 0 || run(&half, true, N_LOOP, a + N_LOOP, &th) != 0)
+            return 1;
+        double halving = 0.0;
+        for (int k = 0; k < N_LOOP; k++)
+            halving = fmax(halving, fabs(a[k] - a[N_LOOP + k]));
+        printf("%-50s %8.2f %8.2f %6.1fx %7.2f nm %7.2f nm\n", variants[i].name, (double)t.stats.steps / N_LOOP,
+               1e6 * t.cpu_s / N_LOOP, sim_s / t.cpu_s, 1e9 * closed_form_error(c, u), 1e9 * halving);
+    }
+    printf("(err vs cf: max |output - closed-form ZOH response|, 1 Hz 0-150 V sine, hysteresis off;\n"
+           " halving: max output change when rtol and atol are halved, closed loop, Bouc-Wen on)\n");
+    free(u);
+    free(a);
     return 0;
 }

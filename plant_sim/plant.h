@@ -1,13 +1,19 @@
 /* plant: the simulated piezoelectric actuator, integrated with SUNDIALS CVODE.
  *
  *   command u (held over one sample, ZOH)
- *     -> amplifier: first-order, bandwidth f_a, output limits   va' = 2 pi f_a (u - va)
+ *     -> amplifier: gain g, first-order bandwidth f_a, output saturation
+ *                   va' = 2 pi f_a (sat(g u) - va)
  *     -> hysteresis: Bouc-Wen (seed 000)                          h' = BW(va', h)
  *     -> stack: m x'' + b x' + k x = k (d va - h)                 (seed 000, eq. of motion)
- *     -> output y = AF x -> sensor: offset, white noise, quantisation
+ *     -> output y = AF x
+ *     -> sensor: first-order bandwidth f_s  ys' = 2 pi f_s (y - ys), then offset,
+ *                white noise, quantisation (at the sample instants)
  *
- * State [va, x, x', h] in SI units. The command changes only at sample instants, and
- * the solver is re-initialised there, so it never integrates across a discontinuity.
+ * State [va, x, x', h (, ys)] in SI units; ys only when the sensor has a bandwidth.
+ * The command changes only at sample instants, and every CVODE call stops exactly at
+ * the next one (CVodeSetStopTime), so no step straddles an input change. Whether the
+ * BDF history is restarted there (CVodeReInit) is plant_config_t.solver_restart;
+ * bench/plant_speed.c measures each option.
  *
  * Allocation only in plant_create. plant_step does not allocate, print or block.
  * Returns: 0 ok, negative plant_error_t. */
@@ -27,11 +33,29 @@ typedef enum {
     PLANT_E_INPUT = -4,    /* non-finite command: refused, not integrated */
 } plant_error_t;
 
+/* When CVODE's multistep history is restarted (CVodeReInit: order 1, new step). */
+typedef enum {
+    PLANT_RESTART_EVERY_SAMPLE = 0, /* at every sample instant */
+    PLANT_RESTART_ON_CHANGE = 1,    /* only where the held command changes (the RHS jumps);
+                                       a constant command continues the history */
+    PLANT_RESTART_NEVER = 2,        /* stop at each sample but keep the history across the
+                                       jump; a state jump (ideal amplifier) still restarts.
+                                       Measured wrong: see bench/plant_speed.c */
+} plant_restart_t;
+
+/* CVODE's linear multistep family. */
+typedef enum {
+    PLANT_METHOD_BDF = 0,           /* backward differentiation, orders 1..5 (stiff) */
+    PLANT_METHOD_ADAMS = 1,         /* Adams-Moulton, orders 1..12 (non-stiff) */
+} plant_method_t;
+
 typedef struct {
     double sample_period_s;          /* command and sensor period T */
     /* amplifier */
+    double amplifier_gain;           /* [V/V] output per command volt (1: the command is the
+                                        output setpoint, as in command_t.voltage_V) */
     double amplifier_bandwidth_Hz;   /* first-order; <= 0: ideal (only without hysteresis) */
-    double amplifier_min_V;          /* output limits; commands outside are clamped */
+    double amplifier_min_V;          /* output saturation: g u is clamped to [min, max] */
     double amplifier_max_V;
     /* hysteresis */
     bool hysteresis_enabled;
@@ -42,13 +66,24 @@ typedef struct {
     double stiffness_N_per_m;
     double amplification;            /* [m/m] output displacement per stack displacement */
     /* sensor */
+    double sensor_bandwidth_Hz;      /* first-order, on the output displacement; <= 0: ideal */
     double sensor_offset_m;
     double sensor_noise_rms_m;       /* white, Gaussian; 0: none */
     double sensor_resolution_m;      /* quantisation step; 0: none */
     uint64_t noise_seed;             /* same seed, same noise: runs are reproducible */
     /* solver */
-    double relative_tolerance;       /* CVODE rtol; absolute tolerances scale with it */
-    int max_order;                   /* BDF order limit 1..5 */
+    double relative_tolerance;       /* CVODE rtol */
+    double absolute_tolerance_m;     /* error allowed per step on the output displacement
+                                        AF x; the other states' absolute tolerances are this
+                                        one carried through the model's gains (plant.c).
+                                        Each state takes the tighter of this and rtol times
+                                        its full range; <= 0: the latter only */
+    plant_method_t solver_method;    /* Newton iteration, dense analytic Jacobian, either way */
+    int max_order;                   /* order limit: BDF 1..5, Adams 1..12 */
+    bool stability_limit_detection;  /* CVodeSetStabLimDet */
+    plant_restart_t solver_restart;
+    bool initial_step_from_previous; /* after a restart, start with the first step that
+                                        the previous restart took (CVodeSetInitStep) */
 } plant_config_t;
 
 /* The true state after the last step. */
@@ -60,11 +95,30 @@ typedef struct {
     double stack_velocity_m_per_s;
     double hysteresis_m;
     double position_m;               /* AF x, before the sensor */
+    double sensor_filtered_m;        /* the sensor's low-passed displacement (position_m
+                                        for an ideal sensor), before offset/noise/quantisation */
     double measured_m;               /* sensor output at t */
     double command_V;                /* command held over the last sample, after clamping */
     int64_t solver_steps;            /* CVODE internal steps since create */
-    int64_t clamped_commands;        /* commands outside the amplifier limits */
+    int64_t clamped_commands;        /* commands whose g u was outside the amplifier limits */
 } plant_state_t;
+
+/* CVODE statistics, summed over every call since create (CVodeReInit resets CVODE's
+ * own counters; these are not reset). */
+typedef struct {
+    int64_t samples;                 /* plant_step calls that integrated */
+    int64_t steps;                   /* internal steps */
+    int64_t rhs_evals;
+    int64_t jacobian_evals;
+    int64_t linear_setups;           /* LU factorisations */
+    int64_t error_test_failures;
+    int64_t nonlinear_failures;      /* corrector convergence failures */
+    int64_t restarts;                /* CVodeReInit calls */
+    int64_t order_reductions;        /* by the stability limit detection */
+    double last_step_s;              /* size of the last internal step */
+    int last_order;                  /* BDF order of the last internal step */
+    int max_steps_in_a_sample;
+} plant_solver_stats_t;
 
 /* Defaults: the APA230L of seed 000 with its LA75 amplifier, sampled at 10 kHz. */
 void plant_config_default(plant_config_t *cfg);
@@ -77,10 +131,16 @@ typedef struct plant plant_t;
 plant_t *plant_create(const plant_config_t *cfg, int *err);
 void plant_destroy(plant_t *plant);
 
-/* Integrates one sample period with the command u_V held, clamped to the amplifier
- * limits. A NaN or infinite u_V returns PLANT_E_INPUT and integrates nothing. */
+/* Integrates one sample period with the command u_V held; g u_V is clamped to the
+ * amplifier limits (counted in clamped_commands). A NaN or infinite u_V returns
+ * PLANT_E_INPUT and integrates nothing. */
 int plant_step(plant_t *plant, double u_V);
 
 const plant_state_t *plant_state(const plant_t *plant);
+void plant_solver_stats(const plant_t *plant, plant_solver_stats_t *stats);
+
+/* Names of plant_restart_t values, NULL-terminated, in enum order ("every_sample", ...). */
+extern const char *const plant_restart_names[];
+extern const char *const plant_method_names[];
 
 #endif

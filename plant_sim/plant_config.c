@@ -8,12 +8,15 @@ static const char *const hysteresis_models[] = {"none", "bouc-wen", NULL};
 
 typedef struct {
     plant_config_t plant;
-    int hysteresis_model;
+    int hysteresis_model;            /* index into hysteresis_models */
+    int solver_method;               /* index into plant_method_names */
+    int solver_restart;              /* index into plant_restart_names */
 } plant_ini_t;
 
 #define K(sec, name, type, field) PEA_INI_KEY(sec, name, type, plant_ini_t, plant.field)
 static const pea_ini_key_t plant_keys[] = {
     K("plant", "sample_period_s", PEA_INI_DOUBLE, sample_period_s),
+    K("amplifier", "gain", PEA_INI_DOUBLE, amplifier_gain),
     K("amplifier", "bandwidth_Hz", PEA_INI_DOUBLE, amplifier_bandwidth_Hz),
     K("amplifier", "min_V", PEA_INI_DOUBLE, amplifier_min_V),
     K("amplifier", "max_V", PEA_INI_DOUBLE, amplifier_max_V),
@@ -27,21 +30,57 @@ static const pea_ini_key_t plant_keys[] = {
     K("dynamics", "damping_N_s_per_m", PEA_INI_DOUBLE, damping_N_s_per_m),
     K("dynamics", "stiffness_N_per_m", PEA_INI_DOUBLE, stiffness_N_per_m),
     K("dynamics", "amplification", PEA_INI_DOUBLE, amplification),
+    K("sensor", "bandwidth_Hz", PEA_INI_DOUBLE, sensor_bandwidth_Hz),
     K("sensor", "offset_m", PEA_INI_DOUBLE, sensor_offset_m),
     K("sensor", "noise_rms_m", PEA_INI_DOUBLE, sensor_noise_rms_m),
     K("sensor", "resolution_m", PEA_INI_DOUBLE, sensor_resolution_m),
     K("sensor", "noise_seed", PEA_INI_UINT64, noise_seed),
     K("solver", "relative_tolerance", PEA_INI_DOUBLE, relative_tolerance),
+    K("solver", "absolute_tolerance_m", PEA_INI_DOUBLE, absolute_tolerance_m),
+    PEA_INI_CHOICE_KEY("solver", "method", plant_ini_t, solver_method, plant_method_names),
     K("solver", "max_order", PEA_INI_INT, max_order),
+    K("solver", "stability_limit_detection", PEA_INI_BOOL, stability_limit_detection),
+    PEA_INI_CHOICE_KEY("solver", "restart", plant_ini_t, solver_restart, plant_restart_names),
+    K("solver", "initial_step_from_previous", PEA_INI_BOOL, initial_step_from_previous),
 };
 #undef K
 
 int plant_config_load(const char *path, plant_config_t *cfg, char *why, size_t why_bytes)
 {
-    plant_ini_t ini = {.plant = *cfg, .hysteresis_model = cfg->hysteresis_enabled ? 1 : 0};
+    plant_ini_t ini = {
+        .plant = *cfg,
+        .hysteresis_model = cfg->hysteresis_enabled ? 1 : 0,
+        .solver_method = (int)cfg->solver_method,
+        .solver_restart = (int)cfg->solver_restart,
+    };
     if (pea_ini_load(path, plant_keys, sizeof plant_keys / sizeof plant_keys[0], &ini, why, why_bytes) != 0)
         return PLANT_E_CONFIG;
     ini.plant.hysteresis_enabled = ini.hysteresis_model == 1;
+    ini.plant.solver_method = (plant_method_t)ini.solver_method;
+    ini.plant.solver_restart = (plant_restart_t)ini.solver_restart;
     *cfg = ini.plant;
     return PLANT_OK;
+}
+
+void plant_config_print(FILE *out, const plant_config_t *c)
+{
+    fprintf(out, "[plant]\nsample_period_s = %.9g\n", c->sample_period_s);
+    fprintf(out, "[amplifier]\ngain = %.9g\nbandwidth_Hz = %.9g\nmin_V = %.9g\nmax_V = %.9g\n",
+            c->amplifier_gain, c->amplifier_bandwidth_Hz, c->amplifier_min_V, c->amplifier_max_V);
+    fprintf(out, "[hysteresis]\nmodel = %s\nd_m_per_V = %.9g\nalpha = %.9g\nbeta_per_V = %.9g\n"
+                 "gamma_per_V = %.9g\nn = %.9g\n", hysteresis_models[c->hysteresis_enabled ? 1 : 0],
+            c->bouc_wen.d_m_per_V, c->bouc_wen.alpha, c->bouc_wen.beta_per_V,
+            c->bouc_wen.gamma_per_V, c->bouc_wen.n);
+    fprintf(out, "[dynamics]\nmass_kg = %.9g\ndamping_N_s_per_m = %.9g\nstiffness_N_per_m = %.9g\n"
+                 "amplification = %.9g\n", c->mass_kg, c->damping_N_s_per_m, c->stiffness_N_per_m,
+            c->amplification);
+    fprintf(out, "[sensor]\nbandwidth_Hz = %.9g\noffset_m = %.9g\nnoise_rms_m = %.9g\nresolution_m = %.9g\n"
+                 "noise_seed = %llu\n", c->sensor_bandwidth_Hz, c->sensor_offset_m, c->sensor_noise_rms_m,
+            c->sensor_resolution_m, (unsigned long long)c->noise_seed);
+    fprintf(out, "[solver]\nrelative_tolerance = %.9g\nabsolute_tolerance_m = %.9g\nmethod = %s\n"
+                 "max_order = %d\nstability_limit_detection = %s\nrestart = %s\n"
+                 "initial_step_from_previous = %s\n",
+            c->relative_tolerance, c->absolute_tolerance_m, plant_method_names[c->solver_method],
+            c->max_order, c->stability_limit_detection ? "true" : "false",
+            plant_restart_names[c->solver_restart], c->initial_step_from_previous ? "true" : "false");
 }

@@ -14,8 +14,8 @@ static void on_signal(int sig) { (void)sig; stop_requested = 1; }
 static const char usage[] =
     "Usage: plant_sim [OPTIONS]\n"
     "Simulates a piezoelectric actuator (amplifier -> Bouc-Wen hysteresis -> stack\n"
-    "dynamics -> sensor) integrated with CVODE, in lockstep with the controller over\n"
-    "LCM: publishes PEA_SENSOR and PEA_TRUTH, answers PEA_COMMAND.\n"
+    "dynamics -> sensor) integrated with CVODE, over LCM: publishes PEA_SENSOR and\n"
+    "PEA_TRUTH, answers PEA_COMMAND, in lockstep with the controller or in real time.\n"
     "Without --config it simulates the embedded default: the APA230L of seed 000.\n"
     "\n"
     "  --config FILE          INI file (sections plant, amplifier, hysteresis, dynamics,\n"
@@ -23,41 +23,58 @@ static const char usage[] =
     "  --duration-s S         simulated time to run (default 5)\n"
     "  --wait-for LIST        nodes whose heartbeat must be seen before starting,\n"
     "                         comma-separated (default controller; \"\" for none)\n"
-    "  --mode lockstep        timing mode (lockstep is the one this version has)\n"
-    "  --print-config         print the resulting plant configuration and exit\n"
+    "  --mode MODE            lockstep (default): sensor(k) waits for the command\n"
+    "                         answering k; deterministic, as fast as the loop goes.\n"
+    "                         realtime: samples on absolute CLOCK_MONOTONIC deadlines\n"
+    "                         (clock_nanosleep TIMER_ABSTIME); a command not there by\n"
+    "                         the next deadline makes the sample late (counted, sensor\n"
+    "                         status bit 2, a late_samples event, the last command held)\n"
+    "  --command-timeout-s S  realtime: no valid command for S seconds is a command\n"
+    "                         timeout (event command_timeout, sensor status bit 4)\n"
+    "                         (default 0.1)\n"
+    "  --on-command-timeout A realtime: hold (keep the last command) or zero (drive\n"
+    "                         the amplifier to 0 V) during a command timeout (default zero)\n"
+    "  --rt-priority N        realtime: ask for SCHED_FIFO priority N (1..99); when not\n"
+    "                         permitted it says so and runs with normal scheduling\n"
+    "  --mlockall             realtime: lock memory (mlockall); says so when not permitted\n"
+    "  --print-config         print the resulting configuration and exit\n"
     PEA_CLI_COMMON_HELP
     "  -h, --help             this text\n"
+    "\n"
+    "Config keys besides the command line ([run] takes the same as above: mode,\n"
+    "command_timeout_s, command_timeout_action, realtime_priority, lock_memory):\n"
+    "  [amplifier] gain (V/V), bandwidth_Hz (first order; 0 ideal), min_V, max_V\n"
+    "              (output saturation; commands beyond are clamped and counted)\n"
+    "  [sensor]    bandwidth_Hz (first order; 0 ideal), offset_m, noise_rms_m,\n"
+    "              resolution_m, noise_seed\n"
+    "  [solver]    relative_tolerance, absolute_tolerance_m (on the output displacement;\n"
+    "              the other states' tolerances follow from it), method (bdf|adams),\n"
+    "              max_order, stability_limit_detection, restart (every_sample|\n"
+    "              on_change|never), initial_step_from_previous\n"
+    "  --print-config shows every key with its value.\n"
     "\n"
     "Exit status: 0 run complete, 1 stopped by a signal, 2 bad usage or config,\n"
     "3 fault during the run (see PEA_EVENT).\n";
 
-enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_DURATION, OPT_WAIT_FOR, OPT_MODE, OPT_PRINT };
+enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_DURATION, OPT_WAIT_FOR, OPT_MODE, OPT_TIMEOUT,
+       OPT_TIMEOUT_ACTION, OPT_PRIORITY, OPT_MLOCKALL, OPT_PRINT };
 
-static const pea_ini_key_t run_keys[] = {
-    PEA_INI_KEY("run", "duration_s", PEA_INI_DOUBLE, plant_node_config_t, duration_s),
-    PEA_INI_KEY("run", "wait_for", PEA_INI_STRING, plant_node_config_t, wait_for),
-    PEA_INI_KEY("run", "start_timeout_s", PEA_INI_DOUBLE, plant_node_config_t, start_timeout_s),
-    PEA_INI_KEY("run", "lockstep_timeout_s", PEA_INI_DOUBLE, plant_node_config_t, lockstep_timeout_s),
-    PEA_INI_KEY("run", "lockstep_max_retries", PEA_INI_INT, plant_node_config_t, lockstep_max_retries),
-};
+static int choice(const char *const *names, const char *arg)
+{
+    for (int i = 0; names[i]; i++)
+        if (strcmp(names[i], arg) == 0)
+            return i;
+    return -1;
+}
 
 static void print_config(const plant_config_t *c, const plant_node_config_t *r)
 {
-    printf("[plant]\nsample_period_s = %.9g\n", c->sample_period_s);
-    printf("[amplifier]\nbandwidth_Hz = %.9g\nmin_V = %.9g\nmax_V = %.9g\n",
-           c->amplifier_bandwidth_Hz, c->amplifier_min_V, c->amplifier_max_V);
-    printf("[hysteresis]\nmodel = %s\nd_m_per_V = %.9g\nalpha = %.9g\nbeta_per_V = %.9g\n"
-           "gamma_per_V = %.9g\nn = %.9g\n", c->hysteresis_enabled ? "bouc-wen" : "none",
-           c->bouc_wen.d_m_per_V, c->bouc_wen.alpha, c->bouc_wen.beta_per_V,
-           c->bouc_wen.gamma_per_V, c->bouc_wen.n);
-    printf("[dynamics]\nmass_kg = %.9g\ndamping_N_s_per_m = %.9g\nstiffness_N_per_m = %.9g\n"
-           "amplification = %.9g\n", c->mass_kg, c->damping_N_s_per_m, c->stiffness_N_per_m,
-           c->amplification);
-    printf("[sensor]\noffset_m = %.9g\nnoise_rms_m = %.9g\nresolution_m = %.9g\nnoise_seed = %llu\n",
-           c->sensor_offset_m, c->sensor_noise_rms_m, c->sensor_resolution_m,
-           (unsigned long long)c->noise_seed);
-    printf("[solver]\nrelative_tolerance = %.9g\nmax_order = %d\n", c->relative_tolerance, c->max_order);
-    printf("[run]\nduration_s = %.9g\nwait_for = %s\n", r->duration_s, r->wait_for);
+    plant_config_print(stdout, c);
+    printf("[run]\nduration_s = %.9g\nwait_for = %s\nmode = %s\ncommand_timeout_s = %.9g\n"
+           "command_timeout_action = %s\nrealtime_priority = %d\nlock_memory = %s\n",
+           r->duration_s, r->wait_for, plant_mode_names[r->mode], r->command_timeout_s,
+           plant_timeout_action_names[r->command_timeout_action], r->realtime_priority,
+           r->lock_memory ? "true" : "false");
 }
 
 int main(int argc, char **argv)
@@ -67,6 +84,10 @@ int main(int argc, char **argv)
         {"duration-s", required_argument, NULL, OPT_DURATION},
         {"wait-for", required_argument, NULL, OPT_WAIT_FOR},
         {"mode", required_argument, NULL, OPT_MODE},
+        {"command-timeout-s", required_argument, NULL, OPT_TIMEOUT},
+        {"on-command-timeout", required_argument, NULL, OPT_TIMEOUT_ACTION},
+        {"rt-priority", required_argument, NULL, OPT_PRIORITY},
+        {"mlockall", no_argument, NULL, OPT_MLOCKALL},
         {"print-config", no_argument, NULL, OPT_PRINT},
         {"help", no_argument, NULL, 'h'},
         PEA_CLI_COMMON_OPTIONS,
@@ -82,7 +103,7 @@ int main(int argc, char **argv)
     node_cfg.source_id = PEA_SOURCE_PLANT;
     bool print_only = false;
     char why[512];
-    int opt, common;
+    int opt, common, n;
     while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
         if ((common = pea_cli_common(opt, optarg, &node_cfg)) != 0) {
             if (common < 0)
@@ -92,17 +113,21 @@ int main(int argc, char **argv)
         switch (opt) {
         case OPT_CONFIG:
             if (plant_config_load(optarg, &plant_cfg, why, sizeof why) != 0 ||
-                pea_ini_load(optarg, run_keys, sizeof run_keys / sizeof run_keys[0], &run_cfg, why, sizeof why) != 0) {
+                plant_node_config_load(optarg, &run_cfg, why, sizeof why) != 0) {
                 fprintf(stderr, "plant_sim: %s\n", why);
                 return 2;
             }
             break;
         case OPT_DURATION:
-            if (pea_parse_double(optarg, &run_cfg.duration_s) != 0 || !(run_cfg.duration_s > 0.0)) {
-                fprintf(stderr, "plant_sim: --duration-s: expected a positive number, got '%s'\n", optarg);
+        case OPT_TIMEOUT: {
+            double *dst = opt == OPT_DURATION ? &run_cfg.duration_s : &run_cfg.command_timeout_s;
+            if (pea_parse_double(optarg, dst) != 0 || !(*dst > 0.0)) {
+                fprintf(stderr, "plant_sim: --%s: expected a positive number, got '%s'\n",
+                        opt == OPT_DURATION ? "duration-s" : "command-timeout-s", optarg);
                 return 2;
             }
             break;
+        }
         case OPT_WAIT_FOR:
             if (strlen(optarg) >= sizeof run_cfg.wait_for) {
                 fprintf(stderr, "plant_sim: --wait-for: list too long\n");
@@ -111,11 +136,27 @@ int main(int argc, char **argv)
             snprintf(run_cfg.wait_for, sizeof run_cfg.wait_for, "%s", optarg);
             break;
         case OPT_MODE:
-            if (strcmp(optarg, "lockstep") != 0) {
-                fprintf(stderr, "plant_sim: --mode %s: this version runs lockstep only "
-                                "(real time is tracked in the plant_sim issue)\n", optarg);
+        case OPT_TIMEOUT_ACTION:
+            n = choice(opt == OPT_MODE ? plant_mode_names : plant_timeout_action_names, optarg);
+            if (n < 0) {
+                fprintf(stderr, "plant_sim: %s %s: expected %s\n",
+                        opt == OPT_MODE ? "--mode" : "--on-command-timeout", optarg,
+                        opt == OPT_MODE ? "lockstep or realtime" : "hold or zero");
                 return 2;
             }
+            *(opt == OPT_MODE ? &run_cfg.mode : &run_cfg.command_timeout_action) = n;
+            break;
+        case OPT_PRIORITY: {
+            int64_t prio = 0;
+            if (pea_parse_int64(optarg, &prio) != 0 || prio < 1 || prio > 99) {
+                fprintf(stderr, "plant_sim: --rt-priority: expected 1..99, got '%s'\n", optarg);
+                return 2;
+            }
+            run_cfg.realtime_priority = (int)prio;
+            break;
+        }
+        case OPT_MLOCKALL:
+            run_cfg.lock_memory = true;
             break;
         case OPT_PRINT:
             print_only = true;
@@ -136,6 +177,10 @@ int main(int argc, char **argv)
         fprintf(stderr, "plant_sim: invalid plant configuration: %s\n", why);
         return 2;
     }
+    if (plant_node_config_check(&run_cfg, why, sizeof why) != 0) {
+        fprintf(stderr, "plant_sim: invalid run configuration: %s\n", why);
+        return 2;
+    }
     if (print_only) {
         print_config(&plant_cfg, &run_cfg);
         return 0;
@@ -151,8 +196,13 @@ int main(int argc, char **argv)
     struct sigaction sa = {.sa_handler = on_signal};
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
-    int rc = plant_node_run(&run_cfg, &plant_cfg, node, &stop_requested);
+    plant_node_stats_t stats;
+    int rc = plant_node_run(&run_cfg, &plant_cfg, node, &stop_requested, &stats);
     pea_node_destroy(node);
+    if (run_cfg.mode == PLANT_MODE_REALTIME)
+        fprintf(stderr, "plant_sim: %lld samples, %lld late, %lld overruns, %lld command timeouts\n",
+                (long long)stats.samples, (long long)stats.late_samples, (long long)stats.overruns,
+                (long long)stats.command_timeouts);
     if (rc < 0) {
         fprintf(stderr, "plant_sim: the run ended with a fault (see PEA_EVENT in the log)\n");
         return 3;

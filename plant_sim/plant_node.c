@@ -1,12 +1,21 @@
 #include "plant_node.h"
 
+#include <errno.h>
 #include <math.h>
+#include <sched.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/mman.h>
+#include <time.h>
 
 #include <pea/pea_command_t.h>
 #include <pea/pea_plant_truth_t.h>
 #include <pea/pea_sensor_t.h>
+
+#include "pea_ini.h"
+
+const char *const plant_mode_names[] = {"lockstep", "realtime", NULL};
+const char *const plant_timeout_action_names[] = {"hold", "zero", NULL};
 
 void plant_node_config_default(plant_node_config_t *cfg)
 {
@@ -14,8 +23,54 @@ void plant_node_config_default(plant_node_config_t *cfg)
     cfg->duration_s = 5.0;
     snprintf(cfg->wait_for, sizeof cfg->wait_for, "controller");
     cfg->start_timeout_s = 10.0;
+    cfg->mode = PLANT_MODE_LOCKSTEP;
     cfg->lockstep_timeout_s = 0.2;
     cfg->lockstep_max_retries = 50;
+    cfg->command_timeout_s = 0.1;
+    cfg->command_timeout_action = PLANT_TIMEOUT_ZERO;
+    cfg->realtime_priority = 0;
+    cfg->lock_memory = false;
+}
+
+#define RK(name, type, field) PEA_INI_KEY("run", name, type, plant_node_config_t, field)
+static const pea_ini_key_t run_keys[] = {
+    RK("duration_s", PEA_INI_DOUBLE, duration_s),
+    RK("wait_for", PEA_INI_STRING, wait_for),
+    RK("start_timeout_s", PEA_INI_DOUBLE, start_timeout_s),
+    PEA_INI_CHOICE_KEY("run", "mode", plant_node_config_t, mode, plant_mode_names),
+    RK("lockstep_timeout_s", PEA_INI_DOUBLE, lockstep_timeout_s),
+    RK("lockstep_max_retries", PEA_INI_INT, lockstep_max_retries),
+    RK("command_timeout_s", PEA_INI_DOUBLE, command_timeout_s),
+    PEA_INI_CHOICE_KEY("run", "command_timeout_action", plant_node_config_t, command_timeout_action,
+                       plant_timeout_action_names),
+    RK("realtime_priority", PEA_INI_INT, realtime_priority),
+    RK("lock_memory", PEA_INI_BOOL, lock_memory),
+};
+#undef RK
+
+int plant_node_config_load(const char *path, plant_node_config_t *cfg, char *why, size_t why_bytes)
+{
+    return pea_ini_load(path, run_keys, sizeof run_keys / sizeof run_keys[0], cfg, why, why_bytes);
+}
+
+int plant_node_config_check(const plant_node_config_t *c, char *why, size_t why_bytes)
+{
+    const char *bad = NULL;
+    if (!(c->duration_s > 0.0 && isfinite(c->duration_s)))
+        bad = "[run] duration_s must be > 0";
+    else if (!(c->lockstep_timeout_s > 0.0) || c->lockstep_max_retries < 1)
+        bad = "[run] lockstep_timeout_s must be > 0 and lockstep_max_retries >= 1";
+    else if (!(c->command_timeout_s > 0.0 && isfinite(c->command_timeout_s)))
+        bad = "[run] command_timeout_s must be > 0";
+    else if (c->mode < PLANT_MODE_LOCKSTEP || c->mode > PLANT_MODE_REALTIME)
+        bad = "[run] mode must be lockstep or realtime";
+    else if (c->command_timeout_action < PLANT_TIMEOUT_HOLD || c->command_timeout_action > PLANT_TIMEOUT_ZERO)
+        bad = "[run] command_timeout_action must be hold or zero";
+    else if (c->realtime_priority < 0 || c->realtime_priority > 99)
+        bad = "[run] realtime_priority must be 0 (none) or a SCHED_FIFO priority 1..99";
+    if (bad && why && why_bytes > 0)
+        snprintf(why, why_bytes, "%s", bad);
+    return bad ? -1 : 0;
 }
 
 typedef struct {
@@ -54,13 +109,14 @@ static bool peers_ready(pea_node_t *node, const char *wait_for)
     return true;
 }
 
-static int publish_sample(pea_node_t *node, const plant_state_t *st)
+static int publish_sample(pea_node_t *node, const plant_t *plant, int64_t utime, int32_t status)
 {
-    int64_t utime = llround(st->t_s * 1e6); /* simulated time: deterministic payloads */
+    const plant_state_t *st = plant_state(plant);
     pea_sensor_t sensor = {
         .sample_index = st->sample_index,
         .t_s = st->t_s,
         .position_m = st->measured_m,
+        .status = status,
     };
     pea_plant_truth_t truth = {
         .sample_index = st->sample_index,
@@ -78,25 +134,242 @@ static int publish_sample(pea_node_t *node, const plant_state_t *st)
     return rc;
 }
 
-int plant_node_run(const plant_node_config_t *cfg, const plant_config_t *plant_cfg,
-                   pea_node_t *node, volatile sig_atomic_t *stop)
-{
-    int rc = -1;
-    plant_t *plant = NULL;
-    command_inbox_t inbox = {0};
-    lcm_subscription_t *sub = NULL;
-    int err = 0;
+/* The loop state both modes share. */
+typedef struct {
+    const plant_node_config_t *cfg;
+    const plant_config_t *plant_cfg;
+    pea_node_t *node;
+    plant_t *plant;
+    command_inbox_t inbox;
+    plant_node_stats_t stats;
+    double last_valid_V;             /* last finite command, before clamping */
+    double safe_V;                   /* the command that drives the amplifier to 0 V */
+} loop_t;
 
-    if (!(cfg->duration_s > 0.0) || !(cfg->lockstep_timeout_s > 0.0) || cfg->lockstep_max_retries < 1) {
-        pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "duration_s and lockstep_timeout_s must be > 0");
+/* The command to integrate with, from the inbox: disabled -> safe, NaN -> refused. */
+static double take_command(loop_t *L, int64_t k, bool *valid)
+{
+    const pea_command_t *c = &L->inbox.command;
+    double u_V = c->enable ? c->voltage_V : L->safe_V;
+    *valid = isfinite(u_V);
+    if (!*valid) {
+        if (L->stats.refused_commands++ == 0)
+            pea_node_event(L->node, PEA_SEV_ERROR, "command_refused", k,
+                           "non-finite command refused; holding %.3f V", L->last_valid_V);
+        return L->last_valid_V;
+    }
+    double asked = L->plant_cfg->amplifier_gain * u_V;
+    if ((asked < L->plant_cfg->amplifier_min_V || asked > L->plant_cfg->amplifier_max_V) &&
+        plant_state(L->plant)->clamped_commands == 0)
+        pea_node_event(L->node, PEA_SEV_WARNING, "command_clamped", k,
+                       "command %.3f V outside the amplifier range [%g, %g] V: clamped (counted)",
+                       u_V, L->plant_cfg->amplifier_min_V, L->plant_cfg->amplifier_max_V);
+    L->last_valid_V = u_V;
+    return u_V;
+}
+
+static int step_plant(loop_t *L, double u_V, int64_t k)
+{
+    if (plant_step(L->plant, u_V) != PLANT_OK) {
+        pea_node_event(L->node, PEA_SEV_FATAL, "solver_failed", k, "CVODE failed at sample %lld", (long long)k);
         return -1;
     }
-    plant = plant_create(plant_cfg, &err);
-    if (!plant) {
+    L->stats.samples++;
+    return 0;
+}
+
+/* Lockstep: 0 done, 1 stopped, negative fault. */
+static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *stop)
+{
+    const int64_t timeout_us = (int64_t)(L->cfg->lockstep_timeout_s * 1e6);
+    for (int64_t k = 0; k < n_samples; k++) {
+        L->inbox.awaited_index = k;
+        L->inbox.have_command = false;
+        int64_t utime = llround(plant_state(L->plant)->t_s * 1e6); /* simulated: deterministic */
+        if (publish_sample(L->node, L->plant, utime, 0) != 0)
+            return -1;
+        int tries = 0;
+        int64_t sent_us = pea_monotonic_us();
+        while (!L->inbox.have_command) {
+            if (*stop)
+                return 1;
+            int64_t left_us = sent_us + timeout_us - pea_monotonic_us();
+            if (left_us <= 0) {
+                if (++tries > L->cfg->lockstep_max_retries) {
+                    pea_node_event(L->node, PEA_SEV_FATAL, "lockstep_timeout", k,
+                                   "no command for sample %lld after %d re-sends", (long long)k, tries - 1);
+                    return -1;
+                }
+                L->stats.resends++;
+                if (publish_sample(L->node, L->plant, utime, 0) != 0)
+                    return -1;
+                sent_us = pea_monotonic_us();
+                continue;
+            }
+            if (pea_node_handle_timeout(L->node, left_us) < 0)
+                return -1;
+        }
+        bool valid;
+        if (step_plant(L, take_command(L, k, &valid), k) != 0)
+            return -1;
+        pea_node_heartbeat_tick(L->node, 1000000);
+    }
+    return 0;
+}
+
+static void timespec_add_ns(struct timespec *t, int64_t ns)
+{
+    int64_t total = (int64_t)t->tv_nsec + ns;
+    t->tv_sec += (time_t)(total / 1000000000);
+    total %= 1000000000;
+    if (total < 0) {
+        total += 1000000000;
+        t->tv_sec--;
+    }
+    t->tv_nsec = (long)total;
+}
+
+static int64_t timespec_us(const struct timespec *t) { return (int64_t)t->tv_sec * 1000000 + t->tv_nsec / 1000; }
+
+/* Sleeps to an absolute CLOCK_MONOTONIC deadline; retries EINTR. */
+static void sleep_until(const struct timespec *deadline)
+{
+    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, deadline, NULL) == EINTR)
+        ;
+}
+
+/* Asks for SCHED_FIFO and locked memory as configured; says what it got. */
+static void realtime_setup(const plant_node_config_t *cfg, pea_node_t *node)
+{
+    if (cfg->realtime_priority > 0) {
+        struct sched_param sp = {.sched_priority = cfg->realtime_priority};
+        if (sched_setscheduler(0, SCHED_FIFO, &sp) == 0) {
+            pea_node_event(node, PEA_SEV_INFO, "realtime_priority", -1, "SCHED_FIFO priority %d: granted",
+                           cfg->realtime_priority);
+        } else {
+            int e = errno;
+            fprintf(stderr, "plant_sim: SCHED_FIFO priority %d: not permitted (%s); running with normal "
+                            "scheduling (needs root, CAP_SYS_NICE or an rtprio limit)\n",
+                    cfg->realtime_priority, strerror(e));
+            pea_node_event(node, PEA_SEV_WARNING, "realtime_priority", -1,
+                           "SCHED_FIFO priority %d: not permitted (%s); normal scheduling",
+                           cfg->realtime_priority, strerror(e));
+        }
+    }
+    if (cfg->lock_memory) {
+        if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {
+            pea_node_event(node, PEA_SEV_INFO, "memory_locked", -1, "mlockall: granted");
+        } else {
+            int e = errno;
+            fprintf(stderr, "plant_sim: mlockall: not permitted (%s); memory may be paged "
+                            "(raise RLIMIT_MEMLOCK: ulimit -l, or run with CAP_IPC_LOCK)\n", strerror(e));
+            pea_node_event(node, PEA_SEV_WARNING, "memory_locked", -1, "mlockall: not permitted (%s)", strerror(e));
+        }
+    }
+}
+
+/* Real time: 0 done, 1 stopped, negative fault. */
+static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *stop)
+{
+    const plant_node_config_t *cfg = L->cfg;
+    const int64_t period_ns = llround(L->plant_cfg->sample_period_s * 1e9);
+    const int64_t command_timeout_us = (int64_t)(cfg->command_timeout_s * 1e6);
+    struct timespec deadline, next;
+    clock_gettime(CLOCK_MONOTONIC, &deadline);
+    timespec_add_ns(&deadline, 1000000);     /* sample 0 one millisecond from now */
+    int64_t last_valid_us = timespec_us(&deadline);
+    int64_t last_late_event_us = 0, late_reported = 0;
+    bool late = false, timed_out = false;
+    for (int64_t k = 0; k < n_samples; k++) {
+        if (*stop)
+            return 1;
+        sleep_until(&deadline);
+        next = deadline;
+        timespec_add_ns(&next, period_ns);
+        int64_t next_us = timespec_us(&next);
+        if (pea_monotonic_us() > next_us)
+            L->stats.overruns++;          /* the plant itself is behind by a whole period */
+        int32_t status = (late ? PLANT_STATUS_LATE : 0) | (timed_out ? PLANT_STATUS_COMMAND_TIMEOUT : 0);
+        L->inbox.awaited_index = k;
+        L->inbox.have_command = false;
+        if (publish_sample(L->node, L->plant, pea_wall_us(), status) != 0)
+            return -1;
+        /* The command window closes at the next deadline, but stays open at least half
+         * a period after publishing: a plant that is itself behind (an overrun) must
+         * not count the controller late. */
+        int64_t now_us = pea_monotonic_us();
+        int64_t window_end_us = now_us + period_ns / 2000 > next_us ? now_us + period_ns / 2000 : next_us;
+        while (!L->inbox.have_command && (now_us = pea_monotonic_us()) < window_end_us)
+            if (pea_node_handle_timeout(L->node, window_end_us - now_us) < 0)
+                return -1;
+        double u_V = L->last_valid_V;        /* late or timed out: hold, unless zero below */
+        late = !L->inbox.have_command;
+        now_us = pea_monotonic_us();
+        if (!late) {
+            bool valid;
+            u_V = take_command(L, k, &valid);
+            if (valid) {
+                last_valid_us = now_us;
+                if (timed_out) {
+                    timed_out = false;
+                    pea_node_event(L->node, PEA_SEV_INFO, "command_resumed", k,
+                                   "commands are back after %lld samples of command timeout",
+                                   (long long)L->stats.timeout_samples);
+                }
+            }
+        } else {
+            L->stats.late_samples++;
+        }
+        if (!timed_out && now_us - last_valid_us >= command_timeout_us) {
+            timed_out = true;
+            L->stats.command_timeouts++;
+            pea_node_event(L->node, PEA_SEV_WARNING, "command_timeout", k,
+                           "no valid command for %.3f s: %s", cfg->command_timeout_s,
+                           cfg->command_timeout_action == PLANT_TIMEOUT_HOLD ? "holding the last command"
+                                                                             : "going to 0 V");
+        }
+        if (timed_out) {
+            L->stats.timeout_samples++;
+            if (cfg->command_timeout_action == PLANT_TIMEOUT_ZERO)
+                u_V = L->safe_V;
+        }
+        if (step_plant(L, u_V, k) != 0)
+            return -1;
+        if (L->stats.late_samples > late_reported && now_us - last_late_event_us >= 1000000) {
+            pea_node_event(L->node, PEA_SEV_WARNING, "late_samples", k,
+                           "%lld late samples so far (command not there by the next deadline)",
+                           (long long)L->stats.late_samples);
+            late_reported = L->stats.late_samples;
+            last_late_event_us = now_us;
+        }
+        pea_node_heartbeat_tick(L->node, 1000000);
+        deadline = next;
+    }
+    sleep_until(&deadline);
+    return 0;
+}
+
+int plant_node_run(const plant_node_config_t *cfg, const plant_config_t *plant_cfg,
+                   pea_node_t *node, volatile sig_atomic_t *stop, plant_node_stats_t *stats_out)
+{
+    int rc = -1;
+    lcm_subscription_t *sub = NULL;
+    int err = 0;
+    char why[160];
+    loop_t L = {.cfg = cfg, .plant_cfg = plant_cfg, .node = node};
+
+    if (plant_node_config_check(cfg, why, sizeof why) != 0) {
+        pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
+        return -1;
+    }
+    L.plant = plant_create(plant_cfg, &err);
+    if (!L.plant) {
         pea_node_event(node, PEA_SEV_FATAL, "plant_create_failed", -1, "plant_create failed (%d)", err);
         return -1;
     }
-    sub = lcm_subscribe(pea_node_lcm(node), pea_node_channel(node, PEA_CH_COMMAND), on_command, &inbox);
+    L.safe_V = fmin(fmax(0.0, plant_cfg->amplifier_min_V), plant_cfg->amplifier_max_V) / plant_cfg->amplifier_gain;
+    L.last_valid_V = plant_state(L.plant)->command_V;
+    sub = lcm_subscribe(pea_node_lcm(node), pea_node_channel(node, PEA_CH_COMMAND), on_command, &L.inbox);
     if (!sub || pea_node_track_peers(node) != 0)
         goto done;
 
@@ -115,70 +388,49 @@ int plant_node_run(const plant_node_config_t *cfg, const plant_config_t *plant_c
         if (pea_node_handle_timeout(node, 50000) < 0)
             goto done;
     }
+    if (cfg->mode == PLANT_MODE_REALTIME)
+        realtime_setup(cfg, node);
     pea_node_set_state(node, PEA_STATE_RUNNING);
     pea_node_heartbeat(node, PEA_STATE_RUNNING);
 
     const int64_t n_samples = llround(cfg->duration_s / plant_cfg->sample_period_s);
-    const int64_t timeout_us = (int64_t)(cfg->lockstep_timeout_s * 1e6);
-    pea_node_event(node, PEA_SEV_INFO, "run_start", 0, "lockstep run of %lld samples, T = %g s",
-                   (long long)n_samples, plant_cfg->sample_period_s);
-    double last_valid_V = plant_state(plant)->command_V;
-    int64_t refused = 0, retries = 0;
-    for (int64_t k = 0; k < n_samples; k++) {
-        inbox.awaited_index = k;
-        inbox.have_command = false;
-        if (publish_sample(node, plant_state(plant)) != 0)
-            goto done;
-        int tries = 0;
-        int64_t sent_us = pea_monotonic_us();
-        while (!inbox.have_command) {
-            if (*stop)
-                goto stopped;
-            int64_t left_us = sent_us + timeout_us - pea_monotonic_us();
-            if (left_us <= 0) {
-                if (++tries > cfg->lockstep_max_retries) {
-                    pea_node_event(node, PEA_SEV_FATAL, "lockstep_timeout", k,
-                                   "no command for sample %lld after %d re-sends", (long long)k, tries - 1);
-                    goto done;
-                }
-                retries++;
-                if (publish_sample(node, plant_state(plant)) != 0)
-                    goto done;
-                sent_us = pea_monotonic_us();
-                continue;
-            }
-            if (pea_node_handle_timeout(node, left_us) < 0)
-                goto done;
-        }
-        double u_V = inbox.command.enable ? inbox.command.voltage_V : plant_cfg->amplifier_min_V;
-        if (!isfinite(u_V)) {
-            if (refused++ == 0)
-                pea_node_event(node, PEA_SEV_ERROR, "command_refused", k,
-                               "non-finite command refused; holding %.3f V", last_valid_V);
-            u_V = last_valid_V;
-        }
-        last_valid_V = u_V;
-        if (plant_step(plant, u_V) != PLANT_OK) {
-            pea_node_event(node, PEA_SEV_FATAL, "solver_failed", k, "CVODE failed at sample %lld", (long long)k);
-            goto done;
-        }
-        pea_node_heartbeat_tick(node, 1000000);
-    }
-    publish_sample(node, plant_state(plant)); /* the final state, answered by nobody */
+    pea_node_event(node, PEA_SEV_INFO, "run_start", 0, "%s run of %lld samples, T = %g s",
+                   plant_mode_names[cfg->mode], (long long)n_samples, plant_cfg->sample_period_s);
+    int loop_rc = cfg->mode == PLANT_MODE_REALTIME ? run_realtime(&L, n_samples, stop)
+                                                   : run_lockstep(&L, n_samples, stop);
+    if (loop_rc < 0)
+        goto done;
+    if (loop_rc > 0)
+        goto stopped;
+    /* The final state, answered by nobody. */
+    publish_sample(node, L.plant, cfg->mode == PLANT_MODE_REALTIME ? pea_wall_us()
+                                  : llround(plant_state(L.plant)->t_s * 1e6), 0);
+    plant_solver_stats_t ss;
+    plant_solver_stats(L.plant, &ss);
+    L.stats.stale_commands = L.inbox.stale_commands;
     pea_node_event(node, PEA_SEV_INFO, "run_complete", n_samples,
-                   "%lld samples; %lld solver steps; %lld clamped, %lld refused commands; %lld re-sends",
-                   (long long)n_samples, (long long)plant_state(plant)->solver_steps,
-                   (long long)plant_state(plant)->clamped_commands, (long long)refused, (long long)retries);
+                   "%lld samples; %lld solver steps (%.2f per sample, %lld restarts); %lld clamped, "
+                   "%lld refused, %lld stale commands; %lld re-sends; %lld late samples, %lld overruns, "
+                   "%lld command timeouts (%lld samples)",
+                   (long long)n_samples, (long long)ss.steps,
+                   (double)ss.steps / (double)(n_samples > 0 ? n_samples : 1), (long long)ss.restarts,
+                   (long long)plant_state(L.plant)->clamped_commands, (long long)L.stats.refused_commands,
+                   (long long)L.stats.stale_commands, (long long)L.stats.resends,
+                   (long long)L.stats.late_samples, (long long)L.stats.overruns,
+                   (long long)L.stats.command_timeouts, (long long)L.stats.timeout_samples);
     rc = 0;
     goto done;
 stopped:
-    pea_node_event(node, PEA_SEV_WARNING, "stopped", plant_state(plant)->sample_index, "stopped by a signal");
+    pea_node_event(node, PEA_SEV_WARNING, "stopped", plant_state(L.plant)->sample_index, "stopped by a signal");
     rc = 1;
 done:
     pea_node_set_state(node, rc < 0 ? PEA_STATE_FAULT : PEA_STATE_STOPPING);
     pea_node_heartbeat(node, rc < 0 ? PEA_STATE_FAULT : PEA_STATE_STOPPING);
     if (sub)
         lcm_unsubscribe(pea_node_lcm(node), sub);
-    plant_destroy(plant);
+    L.stats.stale_commands = L.inbox.stale_commands;
+    if (stats_out)
+        *stats_out = L.stats;
+    plant_destroy(L.plant);
     return rc;
 }

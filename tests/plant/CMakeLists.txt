@@ -1,0 +1,41 @@
+# plant_sim's own tests: cmocka against closed forms (unit) and the node in real time
+# over udpm (integration). Ports PEA_TEST_PORT_BASE + 51..53 (the plant's range: 50-59).
+function(plant_unit_test name)
+  add_executable(${name} ${name}.c)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(${name} PRIVATE pea_plant ${ARGN} PkgConfig::CMOCKA ${MATH_LIBRARY})
+  pea_warnings(${name})
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES LABELS unit TIMEOUT 120)
+endfunction()
+
+plant_unit_test(test_plant_analytic)
+plant_unit_test(test_plant_model)
+plant_unit_test(test_plant_bouc_wen)
+plant_unit_test(test_plant_tolerance pea_control)
+
+# Real time (1 kHz, 1 s, with the controller) and the command timeout (controller
+# killed mid-run), watched over udpm.
+set(py env PYTHONPATH=${PROJECT_BINARY_DIR}/python ${PEA_PYTHON})
+set(offset 51)
+foreach(case run hold zero)
+  math(EXPR port "${PEA_TEST_PORT_BASE} + ${offset}")
+  add_test(NAME plant_realtime_${case} COMMAND ${py} ${CMAKE_CURRENT_SOURCE_DIR}/check_realtime.py
+    --build ${PROJECT_BINARY_DIR} --config ${CMAKE_CURRENT_SOURCE_DIR}/rt_1khz.ini
+    --lcm-url "udpm://239.255.76.67:${port}?ttl=0" --case ${case})
+  set_tests_properties(plant_realtime_${case} PROPERTIES LABELS integration TIMEOUT 90)
+  math(EXPR offset "${offset} + 1")
+endforeach()
+
+# Command line: the new options are documented and checked; --print-config reads back.
+add_test(NAME plant_cli_help_documents_options COMMAND sh -c
+  "$<TARGET_FILE:plant_sim> --help | grep -q -- '--mode MODE' && $<TARGET_FILE:plant_sim> --help | grep -q -- '--on-command-timeout' && $<TARGET_FILE:plant_sim> --help | grep -q -- '--rt-priority' && $<TARGET_FILE:plant_sim> --help | grep -q -- '--mlockall' && $<TARGET_FILE:plant_sim> --help | grep -q -- '--command-timeout-s' && $<TARGET_FILE:plant_sim> --help | grep -q 'absolute_tolerance_m'")
+add_test(NAME plant_cli_bad_mode COMMAND $<TARGET_FILE:plant_sim> --mode fast)
+set_tests_properties(plant_cli_bad_mode PROPERTIES PASS_REGULAR_EXPRESSION "--mode fast: expected lockstep or realtime")
+add_test(NAME plant_cli_bad_priority COMMAND $<TARGET_FILE:plant_sim> --rt-priority 100)
+set_tests_properties(plant_cli_bad_priority PROPERTIES PASS_REGULAR_EXPRESSION "--rt-priority: expected 1..99")
+set(printed ${CMAKE_CURRENT_BINARY_DIR}/printed.ini)
+add_test(NAME plant_print_config_reads_back COMMAND bash -c
+  "$<TARGET_FILE:plant_sim> --print-config --mode realtime --on-command-timeout hold > ${printed} && cmp ${printed} <($<TARGET_FILE:plant_sim> --config ${printed} --print-config)")
+set_tests_properties(plant_cli_help_documents_options plant_cli_bad_mode plant_cli_bad_priority
+  plant_print_config_reads_back PROPERTIES LABELS integration)
