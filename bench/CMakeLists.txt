@@ -23,3 +23,9 @@ if(TARGET pea_emulator)
   target_link_libraries(bench_bridge_emulator_speed PRIVATE pea_emulator ${MATH_LIBRARY})
   pea_warnings(bench_bridge_emulator_speed)
 endif()
+
+# Logger throughput: ours against lcm-logger, in one run (bench/logger_rate.py):
+#   PYTHONPATH=BUILD/python .venv/bin/python bench/logger_rate.py --build BUILD
+add_executable(bench_logger_publisher logger_publisher.c)
+target_link_libraries(bench_logger_publisher PRIVATE pea_lcmtypes lcm)
+pea_warnings(bench_logger_publisher)

@@ -1,33 +1,89 @@
-/* logger: records every LCM channel matching a regex into one LCM event log (LCM's
- * own eventlog format: lcm-logplayer, lcm-spy and Python lcm.EventLog read it),
- * counts seq gaps per (channel, source), and publishes PEA_LOGGER_STATUS once a
- * second and at the end, which it also records. On stop (signal, or the plant's
- * run_complete with exit_after_run) it drains what is still arriving, then closes. */
+/* logger: records every LCM channel matching a regex into LCM event logs (LCM's own
+ * format: lcm-logplayer, lcm-spy and Python lcm.EventLog read them).
+ *
+ * Threads: the caller's thread runs LCM (lcm_handle); its handler only counts seq
+ * gaps per (channel, source) (streams.h) and copies the message into a bounded
+ * write queue (write_queue.h) allocated at start: when the queue is full the
+ * message is dropped and counted, the LCM thread never waits. A writer thread
+ * moves the queue into the file (log_file.h), write(2)s it and fdatasyncs every
+ * flush_interval_s, and rotates by size or on request (SIGHUP in the node).
+ *
+ * In the log: first in every file a metadata event (channel <prefix>LOG_METADATA,
+ * type pea.event_t, code "log_metadata", text "key=value" lines: git revision,
+ * host, config, file part); then every message received; PEA_LOGGER_STATUS every
+ * status_period_s and at the end, written into the log by the logger itself and
+ * published (its own loopback copy is not recorded twice). Besides the per-stream
+ * seq gaps, the status lists the logger's own losses as streams of source_id =
+ * the logger's: "logger.queue_full" (received = messages queued, gaps = dropped
+ * because the queue was full), "logger.too_large" (gaps = messages too large for
+ * a queue record), "logger.write_lost" (received = events in the files, gaps =
+ * events lost to write errors).
+ *
+ * Crash behaviour: SIGKILL loses what was not yet write(2)n, at most one flush
+ * interval (plus the queue); files always end on whole events except a write
+ * torn by the kill itself, which LCM's readers stop before. Disk full: the file is
+ * cut back to its last whole event and closed, then per on_disk_full the logger
+ * either stops (LOGGER_E_DISK_FULL) or deletes its oldest part and goes on in a
+ * new one (counting the events lost). SIGINT/SIGTERM: drain, final status, close. */
 #ifndef PEA_LOGGER_H
 #define PEA_LOGGER_H
 
 #include <signal.h>
 #include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
 
 #include "pea_node.h"
 
 #define LOGGER_PATH_MAX 4096
 
+typedef enum {
+    LOGGER_OK = 0,
+    LOGGER_E_ARG = -1,        /* bad configuration */
+    LOGGER_E_SETUP = -2,      /* no memory, LCM subscription, thread */
+    LOGGER_E_OPEN = -3,       /* the log file could not be created */
+    LOGGER_E_DISK_FULL = -4,  /* no space left (and no part left to rotate away) */
+    LOGGER_E_IO = -5,         /* another write or sync error */
+} logger_error_t;
+
+typedef enum { LOGGER_DISK_FULL_EXIT = 0, LOGGER_DISK_FULL_ROTATE = 1 } logger_disk_full_t;
+
 typedef struct {
-    char output_path[LOGGER_PATH_MAX];
+    char output_path[LOGGER_PATH_MAX]; /* strftime pattern of the file names (log_file.h) */
     char channels_regex[256];
-    bool exit_after_run;
+    bool exit_after_run;               /* stop when plant_sim reports run_complete */
     double status_period_s;
     double drain_quiet_s;      /* on stop: close after this long without traffic */
     double drain_max_s;        /* ... or after this long in all */
     int max_streams;
-    int queue_capacity;        /* messages LCM may hold for us before dropping */
+    int queue_capacity;        /* messages LCM's receive thread may hold for us */
+    size_t write_queue_bytes;  /* the logger's own queue to the writer thread */
+    double flush_interval_s;   /* write(2) + fdatasync at least this often */
+    int64_t max_file_bytes;    /* start a new part at this size; 0: never */
+    logger_disk_full_t on_disk_full;
+    /* For the metadata event only (the node's main fills them); NULL: "unknown". */
+    const char *git_revision;
+    const char *host;
+    const char *command_line;
+    const char *lcm_url;
+    int recv_buffer_bytes;     /* requested socket receive buffer */
+    int64_t rmem_max_bytes;    /* net.core.rmem_max, -1 unknown */
 } logger_config_t;
+
+/* Stop and rotate requests, set by signal handlers. */
+typedef struct {
+    volatile sig_atomic_t *stop;
+    volatile sig_atomic_t *rotate;   /* NULL: none; the logger clears it when served */
+} logger_signals_t;
 
 void logger_config_default(logger_config_t *cfg);
 
-/* 0 on a clean close; negative when the log could not be opened or written
- * (a message on stderr and an event say why). */
-int logger_run(const logger_config_t *cfg, pea_node_t *node, volatile sig_atomic_t *stop);
+/* Records until *stop (or run_complete). Prints a one-line summary and, on error,
+ * what went wrong on stderr. Returns 0 or a negative logger_error_t. */
+int logger_run(const logger_config_t *cfg, pea_node_t *node, const logger_signals_t *signals);
+
+/* net.core.rmem_max read from path (normally /proc/sys/net/core/rmem_max):
+ * bytes, or -1 when it cannot be read. */
+int64_t logger_read_rmem_max(const char *path);
 
 #endif

@@ -1,4 +1,4 @@
-/* logger: records LCM traffic into an event log. Options and wiring only. */
+/* logger: records LCM traffic into event logs. Options and wiring only. */
 #include <errno.h>
 #include <signal.h>
 #include <stdio.h>
@@ -6,29 +6,53 @@
 #include <string.h>
 #include <sys/stat.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "logger.h"
 #include "pea_cli.h"
 
 static volatile sig_atomic_t stop_requested;
-static void on_signal(int sig) { (void)sig; stop_requested = 1; }
+static volatile sig_atomic_t rotate_requested;
+static void on_stop(int sig) { (void)sig; stop_requested = 1; }
+static void on_hup(int sig) { (void)sig; rotate_requested = 1; }
 
 static const char usage[] =
     "Usage: logger [OPTIONS]\n"
-    "Records every LCM channel (or those matching --channels) into one LCM event log,\n"
-    "counts lost messages (gaps in seq per channel and sender), and publishes and\n"
-    "records PEA_LOGGER_STATUS. SIGINT/SIGTERM: drain, write the final status, close.\n"
+    "Records every LCM channel (or those matching --channels) into LCM event logs,\n"
+    "counts lost messages (gaps in seq per channel and sender) and its own drops, and\n"
+    "publishes and records PEA_LOGGER_STATUS. Each file starts with a metadata event\n"
+    "(channel <prefix>LOG_METADATA: git revision, host, options).\n"
+    "Signals: SIGINT/SIGTERM drain, write the final status, close; SIGHUP starts a new\n"
+    "file. SIGKILL loses at most the last flush interval; the file stays readable.\n"
     "\n"
-    "  -o, --output FILE      log file (default out/logs/pea-YYYYmmdd-HHMMSS.lcmlog;\n"
-    "                         its folder is created)\n"
-    "  --channels REGEX       channels to record (default .*)\n"
-    "  --exit-after-run       close and exit when plant_sim reports run_complete\n"
+    "  -o, --output PATTERN     log file name, strftime(3) conversions expanded at each\n"
+    "                           open (default out/logs/pea-%Y%m%d-%H%M%S.lcmlog); later\n"
+    "                           parts get .001, .002, ... before the extension; the\n"
+    "                           folder is created\n"
+    "  --channels REGEX         channels to record (default .*)\n"
+    "  --exit-after-run         close and exit when plant_sim reports run_complete\n"
+    "  --flush-interval-s S     write(2) and fdatasync at least every S s (default 0.1)\n"
+    "  --max-file-mb MB         start a new file when one reaches MB MiB (default 0: never)\n"
+    "  --on-disk-full ACTION    exit: close the file (valid up to its last whole event) and\n"
+    "                           exit with status 4 (default); rotate: delete this run's\n"
+    "                           oldest file, go on in a new one, count the lost events\n"
+    "  --queue-mb MB            write queue between the LCM and writer threads (default 64);\n"
+    "                           when full, messages are dropped and counted\n"
+    "  --recv-buffer-bytes N    UDP socket receive buffer (default 4194304); warns when\n"
+    "                           net.core.rmem_max is smaller, since the kernel caps it\n"
+    "  --status-period-s S      PEA_LOGGER_STATUS period (default 1)\n"
+    "  --git-revision REV       recorded in the metadata (default: git describe of the\n"
+    "                           source tree, else \"unknown\")\n"
     PEA_CLI_COMMON_HELP
-    "  -h, --help             this text\n"
+    "  -h, --help               this text\n"
     "\n"
-    "Exit status: 0 log closed cleanly, 2 bad usage, 3 the log could not be written.\n";
+    "Exit status: 0 log closed cleanly, 2 bad usage, 3 the log could not be created or\n"
+    "written, 4 disk full (the file is valid up to its last whole event).\n";
 
-enum { OPT_CHANNELS = PEA_OPT_FIRST_FREE, OPT_EXIT_AFTER_RUN };
+enum {
+    OPT_CHANNELS = PEA_OPT_FIRST_FREE, OPT_EXIT_AFTER_RUN, OPT_FLUSH, OPT_MAX_FILE, OPT_DISK_FULL,
+    OPT_QUEUE, OPT_RECV_BUFFER, OPT_STATUS_PERIOD, OPT_GIT,
+};
 
 /* mkdir -p of the folder holding path. */
 static int make_parent_dirs(const char *path)
@@ -47,7 +71,34 @@ static int make_parent_dirs(const char *path)
             return -1;
         *p = '/';
     }
-    return (mkdir(dir, 0777) != 0 && errno != EEXIST) ? -1 : 0;
+    return (dir[0] && mkdir(dir, 0777) != 0 && errno != EEXIST) ? -1 : 0;
+}
+
+static void git_describe(char *out, size_t bytes)
+{
+    snprintf(out, bytes, "unknown");
+#ifdef PEA_SOURCE_DIR
+    /* --no-optional-locks: never refresh the index of the tree we describe. */
+    FILE *p = popen("git --no-optional-locks -C '" PEA_SOURCE_DIR "' describe --always --dirty 2>/dev/null", "r");
+    if (!p)
+        return;
+    char line[128];
+    if (fgets(line, sizeof line, p)) {
+        line[strcspn(line, "\n")] = '\0';
+        if (line[0])
+            snprintf(out, bytes, "%s", line);
+    }
+    pclose(p);
+#endif
+}
+
+static int parse_positive(const char *name, const char *arg, double *out)
+{
+    if (pea_parse_double(arg, out) != 0 || !(*out > 0)) {
+        fprintf(stderr, "logger: %s: expected a positive number, got '%s'\n", name, arg);
+        return -1;
+    }
+    return 0;
 }
 
 int main(int argc, char **argv)
@@ -56,6 +107,13 @@ int main(int argc, char **argv)
         {"output", required_argument, NULL, 'o'},
         {"channels", required_argument, NULL, OPT_CHANNELS},
         {"exit-after-run", no_argument, NULL, OPT_EXIT_AFTER_RUN},
+        {"flush-interval-s", required_argument, NULL, OPT_FLUSH},
+        {"max-file-mb", required_argument, NULL, OPT_MAX_FILE},
+        {"on-disk-full", required_argument, NULL, OPT_DISK_FULL},
+        {"queue-mb", required_argument, NULL, OPT_QUEUE},
+        {"recv-buffer-bytes", required_argument, NULL, OPT_RECV_BUFFER},
+        {"status-period-s", required_argument, NULL, OPT_STATUS_PERIOD},
+        {"git-revision", required_argument, NULL, OPT_GIT},
         {"help", no_argument, NULL, 'h'},
         PEA_CLI_COMMON_OPTIONS,
         {NULL, 0, NULL, 0},
@@ -67,6 +125,8 @@ int main(int argc, char **argv)
     node_cfg.node_name = "logger";
     node_cfg.source_id = PEA_SOURCE_LOGGER;
     node_cfg.recv_buffer_bytes = 4 << 20; /* ~20,000 small messages of slack while descheduled */
+    char git[128] = "";
+    double v;
     int opt, common;
     while ((opt = getopt_long(argc, argv, "ho:", options, NULL)) != -1) {
         if ((common = pea_cli_common(opt, optarg, &node_cfg)) != 0) {
@@ -76,21 +136,62 @@ int main(int argc, char **argv)
         }
         switch (opt) {
         case 'o':
-            if (strlen(optarg) >= sizeof cfg.output_path) {
-                fprintf(stderr, "logger: --output: path too long\n");
+        case OPT_CHANNELS: {
+            char *dst = opt == 'o' ? cfg.output_path : cfg.channels_regex;
+            size_t cap = opt == 'o' ? sizeof cfg.output_path : sizeof cfg.channels_regex;
+            if (strlen(optarg) >= cap) {
+                fprintf(stderr, "logger: %s: too long\n", opt == 'o' ? "--output" : "--channels");
                 return 2;
             }
-            snprintf(cfg.output_path, sizeof cfg.output_path, "%s", optarg);
+            snprintf(dst, cap, "%s", optarg);
             break;
-        case OPT_CHANNELS:
-            if (strlen(optarg) >= sizeof cfg.channels_regex) {
-                fprintf(stderr, "logger: --channels: regex too long\n");
-                return 2;
-            }
-            snprintf(cfg.channels_regex, sizeof cfg.channels_regex, "%s", optarg);
-            break;
+        }
         case OPT_EXIT_AFTER_RUN:
             cfg.exit_after_run = true;
+            break;
+        case OPT_FLUSH:
+            if (parse_positive("--flush-interval-s", optarg, &cfg.flush_interval_s) != 0)
+                return 2;
+            break;
+        case OPT_STATUS_PERIOD:
+            if (parse_positive("--status-period-s", optarg, &cfg.status_period_s) != 0)
+                return 2;
+            break;
+        case OPT_MAX_FILE:
+            if (pea_parse_double(optarg, &v) != 0 || v < 0 || v > 1e9) {
+                fprintf(stderr, "logger: --max-file-mb: expected a number >= 0, got '%s'\n", optarg);
+                return 2;
+            }
+            cfg.max_file_bytes = (int64_t)(v * 1048576.0);
+            break;
+        case OPT_QUEUE:
+            if (parse_positive("--queue-mb", optarg, &v) != 0)
+                return 2;
+            if (v > 4095) {
+                fprintf(stderr, "logger: --queue-mb: at most 4095\n");
+                return 2;
+            }
+            cfg.write_queue_bytes = (size_t)(v * 1048576.0);
+            break;
+        case OPT_RECV_BUFFER:
+            if (pea_parse_double(optarg, &v) != 0 || v < 0 || v > 1 << 30) {
+                fprintf(stderr, "logger: --recv-buffer-bytes: expected 0..%d, got '%s'\n", 1 << 30, optarg);
+                return 2;
+            }
+            node_cfg.recv_buffer_bytes = (int)v;
+            break;
+        case OPT_DISK_FULL:
+            if (strcmp(optarg, "exit") == 0)
+                cfg.on_disk_full = LOGGER_DISK_FULL_EXIT;
+            else if (strcmp(optarg, "rotate") == 0)
+                cfg.on_disk_full = LOGGER_DISK_FULL_ROTATE;
+            else {
+                fprintf(stderr, "logger: --on-disk-full: expected exit or rotate, got '%s'\n", optarg);
+                return 2;
+            }
+            break;
+        case OPT_GIT:
+            snprintf(git, sizeof git, "%s", optarg);
             break;
         case 'h':
             fputs(usage, stdout);
@@ -104,16 +205,36 @@ int main(int argc, char **argv)
         fprintf(stderr, "logger: unexpected argument '%s'\n%s", argv[optind], usage);
         return 2;
     }
-    if (!cfg.output_path[0]) {
-        time_t now = time(NULL);
-        struct tm tm;
-        localtime_r(&now, &tm);
-        strftime(cfg.output_path, sizeof cfg.output_path, "out/logs/pea-%Y%m%d-%H%M%S.lcmlog", &tm);
-    }
-    if (make_parent_dirs(cfg.output_path) != 0) {
+    /* The folder of the first file (the pattern expanded now). */
+    char first[LOGGER_PATH_MAX];
+    time_t now = time(NULL);
+    struct tm tm;
+    localtime_r(&now, &tm);
+    if (strftime(first, sizeof first, cfg.output_path, &tm) == 0 || make_parent_dirs(first) != 0) {
         fprintf(stderr, "logger: cannot create the folder of '%s': %s\n", cfg.output_path, strerror(errno));
         return 3;
     }
+    /* Metadata: revision, host, the command line. */
+    if (!git[0])
+        git_describe(git, sizeof git);
+    char host[256] = "unknown";
+    gethostname(host, sizeof host - 1);
+    char command_line[2048] = "";
+    for (int i = 0, at = 0; i < argc && at < (int)sizeof command_line - 1; i++)
+        at += snprintf(command_line + at, sizeof command_line - (size_t)at, "%s%s", i ? " " : "", argv[i]);
+    cfg.git_revision = git;
+    cfg.host = host;
+    cfg.command_line = command_line;
+    cfg.lcm_url = node_cfg.lcm_url ? node_cfg.lcm_url : getenv("LCM_DEFAULT_URL");
+    cfg.recv_buffer_bytes = node_cfg.recv_buffer_bytes;
+    cfg.rmem_max_bytes = logger_read_rmem_max("/proc/sys/net/core/rmem_max");
+    if (cfg.rmem_max_bytes >= 0 && cfg.rmem_max_bytes < cfg.recv_buffer_bytes)
+        fprintf(stderr,
+                "logger: WARNING: socket receive buffer of %d bytes requested, but net.core.rmem_max is %lld:\n"
+                "  the kernel caps the buffer there, and a burst larger than that while the logger is\n"
+                "  descheduled is dropped silently by the kernel (it shows as seq gaps). Raise the cap:\n"
+                "  sysctl -w net.core.rmem_max=%d\n",
+                cfg.recv_buffer_bytes, (long long)cfg.rmem_max_bytes, cfg.recv_buffer_bytes);
     int err = 0;
     pea_node_t *node = pea_node_create(&node_cfg, &err);
     if (!node) {
@@ -122,10 +243,15 @@ int main(int argc, char **argv)
                 node_cfg.lcm_url ? node_cfg.lcm_url : "default URL", err);
         return 2;
     }
-    struct sigaction sa = {.sa_handler = on_signal};
+    struct sigaction sa = {.sa_handler = on_stop};
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
-    int rc = logger_run(&cfg, node, &stop_requested);
+    struct sigaction hup = {.sa_handler = on_hup};
+    sigaction(SIGHUP, &hup, NULL);
+    logger_signals_t signals = {.stop = &stop_requested, .rotate = &rotate_requested};
+    int rc = logger_run(&cfg, node, &signals);
     pea_node_destroy(node);
-    return rc < 0 ? 3 : 0;
+    if (rc == LOGGER_OK)
+        return 0;
+    return rc == LOGGER_E_DISK_FULL ? 4 : rc == LOGGER_E_ARG ? 2 : 3;
 }

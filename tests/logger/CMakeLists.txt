@@ -1,0 +1,65 @@
+# The logger's own tests. Unit: the write queue and the file writer (cmocka).
+# Integration: the node over real udpm (ports below), checked with the stock Python
+# lcm.EventLog and lcm-logplayer.
+foreach(name test_write_queue test_log_file)
+  add_executable(${name} ${name}.c)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit)
+  target_link_libraries(${name} PRIVATE pea_logger PkgConfig::CMOCKA ${MATH_LIBRARY})
+  pea_warnings(${name})
+  add_test(NAME logger_${name} COMMAND ${name})
+  set_tests_properties(logger_${name} PROPERTIES LABELS unit TIMEOUT 60)
+endforeach()
+
+set(out ${CMAKE_CURRENT_BINARY_DIR}/out)
+file(MAKE_DIRECTORY ${out})
+set(py env PYTHONPATH=${PROJECT_BINARY_DIR}/python:${CMAKE_CURRENT_SOURCE_DIR} ${PEA_PYTHON})
+set(here ${CMAKE_CURRENT_SOURCE_DIR})
+get_filename_component(lcm_prefix "${lcm_DIR}/../../.." ABSOLUTE)
+set(logplayer ${lcm_prefix}/bin/lcm-logplayer)
+# The logger's multicast ports: PEA_TEST_PORT_BASE + 11..16, inside the 1..19 given to
+# this component and clear of tests/integration's 1..4 in the same build tree.
+function(logger_port offset var)
+  math(EXPR p "${PEA_TEST_PORT_BASE} + ${offset}")
+  set(${var} ${p} PARENT_SCOPE)
+endfunction()
+logger_port(11 port_gaps)
+logger_port(12 port_kill)
+logger_port(13 port_kill_player)
+logger_port(14 port_full)
+logger_port(15 port_replay)
+logger_port(16 port_rmem)
+
+# A synthetic run with known seqs left out; its log feeds the replay and export tests.
+add_test(NAME logger_counts_injected_seq_gaps COMMAND ${py} ${here}/check_gaps.py
+  --build ${PROJECT_BINARY_DIR} --log ${out}/gaps.lcmlog --port ${port_gaps})
+set_tests_properties(logger_counts_injected_seq_gaps PROPERTIES FIXTURES_SETUP logger_gaps_log
+  LABELS integration TIMEOUT 60)
+# lcm-logplayer replays it into a second logger: identical payloads per channel.
+add_test(NAME logger_replay_gives_identical_payloads COMMAND ${py}
+  ${PROJECT_SOURCE_DIR}/tests/integration/check_replay.py --build ${PROJECT_BINARY_DIR}
+  --logplayer ${logplayer} --log ${out}/gaps.lcmlog --out ${out} --port ${port_replay})
+add_test(NAME logger_export_csv_round_trip COMMAND ${py} ${here}/check_export.py
+  --python ${PEA_PYTHON} --tool ${PROJECT_SOURCE_DIR}/tools/export_log.py --log ${out}/gaps.lcmlog --out ${out})
+set_tests_properties(logger_replay_gives_identical_payloads logger_export_csv_round_trip PROPERTIES
+  FIXTURES_REQUIRED logger_gaps_log LABELS integration TIMEOUT 60)
+
+add_test(NAME logger_kill9_log_reads_cleanly COMMAND ${py} ${here}/check_kill9.py
+  --build ${PROJECT_BINARY_DIR} --logplayer ${logplayer} --out ${out} --port ${port_kill}
+  --player-port ${port_kill_player})
+set_tests_properties(logger_kill9_log_reads_cleanly PROPERTIES LABELS integration TIMEOUT 60)
+
+# Mounts a 256 KiB tmpfs: needs root; exit 77 (skipped, with the reason) otherwise.
+add_test(NAME logger_disk_full_keeps_file_valid COMMAND ${py} ${here}/check_disk_full.py
+  --build ${PROJECT_BINARY_DIR} --port ${port_full})
+set_tests_properties(logger_disk_full_keeps_file_valid PROPERTIES LABELS integration TIMEOUT 60
+  SKIP_RETURN_CODE 77)
+
+# The rmem_max warning: ask for more than any default cap (1 GiB), stop after 0.5 s.
+add_test(NAME logger_warns_when_rmem_max_is_small COMMAND timeout -s INT 1
+  $<TARGET_FILE:logger> -o ${out}/rmem.lcmlog --recv-buffer-bytes 1073741824
+  --lcm-url udpm://239.255.76.67:${port_rmem}?ttl=0)
+set_tests_properties(logger_warns_when_rmem_max_is_small PROPERTIES LABELS integration TIMEOUT 30
+  PASS_REGULAR_EXPRESSION "WARNING: socket receive buffer of 1073741824 bytes requested, but net.core.rmem_max is [0-9]+")
+add_test(NAME logger_help_lists_options COMMAND $<TARGET_FILE:logger> --help)
+set_tests_properties(logger_help_lists_options PROPERTIES LABELS integration
+  PASS_REGULAR_EXPRESSION "--flush-interval-s.*--max-file-mb.*--on-disk-full.*--queue-mb.*--recv-buffer-bytes.*--git-revision")
