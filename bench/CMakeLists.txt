@@ -29,3 +29,8 @@ endif()
 add_executable(bench_logger_publisher logger_publisher.c)
 target_link_libraries(bench_logger_publisher PRIVATE pea_lcmtypes lcm)
 pea_warnings(bench_logger_publisher)
+
+# Control step times (MPC (6,1) median, (20,5) p99, PID, feedforward): bench_controller_step
+add_executable(bench_controller_step controller_step.c)
+target_link_libraries(bench_controller_step PRIVATE pea_control)
+pea_warnings(bench_controller_step)

@@ -1,8 +1,12 @@
-# Control laws, references and metrics (a library), the controller node, and
-# pea_metrics (indicators of a logged run).
-add_library(pea_control STATIC pid.c reference.c metrics.c)
+# Control laws, feedforward, MPC (Eigen behind a C API), references and metrics (a
+# library), the controller node, and pea_metrics (indicators of a logged run).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+
+# The MPC's Eigen part as its own object library, so the no-allocation test can build
+# the same source with EIGEN_RUNTIME_NO_MALLOC (tests/controller).
+add_library(pea_control STATIC pid.c reference.c metrics.c feedforward.c linear_model.c control_law.c mpc.cpp)
 target_include_directories(pea_control PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pea_control PUBLIC pea_hysteresis ${MATH_LIBRARY})
+target_link_libraries(pea_control PUBLIC pea_hysteresis pea_util ${MATH_LIBRARY} PRIVATE Eigen3::Eigen)
 pea_warnings(pea_control)
 
 add_executable(controller controller_node.c controller_main.c)

@@ -1,5 +1,6 @@
 /* controller: the control law as an LCM node. Options and wiring only. */
 #include <signal.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -8,29 +9,58 @@
 #include "pea_cli.h"
 
 static volatile sig_atomic_t stop_requested;
-static void on_signal(int sig) { (void)sig; stop_requested = 1; }
+static void on_signal(int sig)
+{
+    (void)sig;
+    stop_requested = 1;
+}
 
 static const char usage[] =
     "Usage: controller [OPTIONS]\n"
     "Closes the loop over LCM: for every PEA_SENSOR sample it evaluates the reference,\n"
-    "runs the PI law and publishes PEA_COMMAND, PEA_REFERENCE and PEA_CONTROLLER_STATUS.\n"
+    "runs the control law and publishes PEA_COMMAND, PEA_REFERENCE and\n"
+    "PEA_CONTROLLER_STATUS (u_ff, u_fb, u, error, step time, deadline misses, mode, fault).\n"
     "Without --config it runs the embedded default: PI tracking of seed 000's 1 Hz sine\n"
     "of 200 um on the APA230L at 10 kHz.\n"
     "\n"
-    "  --config FILE          INI file (sections controller, reference); repeatable\n"
-    "  --exit-after-run       exit when plant_sim reports run_complete\n"
-    PEA_CLI_COMMON_HELP
+    "  --config FILE          INI file; repeatable, later files override earlier ones.\n"
+    "                         Sections (unknown keys in them are errors):\n"
+    "                         [controller] mode = fb | ff | ff+fb | mpc, sample_period_s,\n"
+    "                           feedback_decimation (multirate: feedback every N samples),\n"
+    "                           kp_V_per_m, ki_V_per_m_s, kd_V_s_per_m, derivative_filter_s,\n"
+    "                           u_min_V, u_max_V, sensor_timeout_periods, deadline_us\n"
+    "                         [feedforward] model = none | linear | bouc-wen | pi | mpi |\n"
+    "                           memory-pi, params_file (as pea_identify writes it),\n"
+    "                           gain_m_per_V (linear), amplification (bouc-wen),\n"
+    "                           acceleration_gain_V_s2_per_m\n"
+    "                         [mpc] model_file ([model] kind = arx | state-space),\n"
+    "                           prediction_horizon, control_horizon, output_weight,\n"
+    "                           move_weight, slack_weight, input_min, input_max,\n"
+    "                           driver_gain, output_min_m, output_max_m,\n"
+    "                           hysteresis_inverse, max_iterations\n"
+    "                         [reference] kind = sine | triangle | step | staircase | csv,\n"
+    "                           min_m, max_m, frequency_Hz, step_time_s, levels_m,\n"
+    "                           dwell_s, repeats, csv_path\n"
+    "                         Relative paths are relative to the INI file's folder.\n"
+    "  --print-config         print the resulting configuration and exit\n"
+    "  --exit-after-run       exit when plant_sim reports run_complete\n" PEA_CLI_COMMON_HELP
     "  -h, --help             this text\n"
+    "\n"
+    "\n"
+    "Run-time gains: a PEA_PARAM message with target_node = controller and name one of\n"
+    "kp_V_per_m, ki_V_per_m_s, kd_V_s_per_m, derivative_filter_s, u_min_V, u_max_V is\n"
+    "applied bumplessly and acknowledged (is_ack = true, result 0 or negative).\n"
     "\n"
     "Exit status: 0 stopped (signal or end of run), 2 bad usage or config, 3 fault.\n";
 
-enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_EXIT_AFTER_RUN };
+enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_EXIT_AFTER_RUN, OPT_PRINT_CONFIG };
 
 int main(int argc, char **argv)
 {
     static const struct option options[] = {
         {"config", required_argument, NULL, OPT_CONFIG},
         {"exit-after-run", no_argument, NULL, OPT_EXIT_AFTER_RUN},
+        {"print-config", no_argument, NULL, OPT_PRINT_CONFIG},
         {"help", no_argument, NULL, 'h'},
         PEA_CLI_COMMON_OPTIONS,
         {NULL, 0, NULL, 0},
@@ -43,6 +73,7 @@ int main(int argc, char **argv)
     node_cfg.source_id = PEA_SOURCE_CONTROLLER;
     char why[512];
     int opt, common;
+    bool print_config = false;
     while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
         if ((common = pea_cli_common(opt, optarg, &node_cfg)) != 0) {
             if (common < 0)
@@ -58,6 +89,9 @@ int main(int argc, char **argv)
             break;
         case OPT_EXIT_AFTER_RUN:
             cfg.exit_after_run = true;
+            break;
+        case OPT_PRINT_CONFIG:
+            print_config = true;
             break;
         case 'h':
             fputs(usage, stdout);
@@ -75,11 +109,16 @@ int main(int argc, char **argv)
         fprintf(stderr, "controller: invalid configuration: %s\n", why);
         return 2;
     }
+    if (print_config) {
+        controller_node_config_print(&cfg, stdout);
+        return 0;
+    }
     int err = 0;
     pea_node_t *node = pea_node_create(&node_cfg, &err);
     if (!node) {
-        fprintf(stderr, "controller: cannot start LCM (%s): error %d; is there a multicast route? "
-                        "(ip route add 224.0.0.0/4 dev lo)\n",
+        fprintf(stderr,
+                "controller: cannot start LCM (%s): error %d; is there a multicast route? "
+                "(ip route add 224.0.0.0/4 dev lo)\n",
                 node_cfg.lcm_url ? node_cfg.lcm_url : "default URL", err);
         return 2;
     }

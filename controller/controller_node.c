@@ -1,5 +1,7 @@
 #include "controller_node.h"
 
+#include "pea_wire.h"
+
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -7,72 +9,153 @@
 #include <pea/pea_command_t.h>
 #include <pea/pea_controller_status_t.h>
 #include <pea/pea_event_t.h>
+#include <pea/pea_param_t.h>
 #include <pea/pea_reference_t.h>
 #include <pea/pea_sensor_t.h>
 
 enum { FAULT_NONE = 0, FAULT_SENSOR_SILENCE = 1, FAULT_NON_FINITE = 2 };
-enum { MODE_IDLE = 0, MODE_FEEDBACK = 1 };
+enum { MODE_IDLE = 0 };
 
 void controller_node_config_default(controller_node_config_t *cfg)
 {
     memset(cfg, 0, sizeof *cfg);
-    pid_config_default(&cfg->pid);
+    control_law_config_t *law = &cfg->law;
+    control_law_config_default(law);
     /* PI for the APA230L at 10 kHz, designed here (seed 000's gains are for a
      * continuous-time simulation and do not transfer): with the plant's static gain
      * G = d AF = 1.65e-6 m/V, ki T G = 0.15 per sample (crossover ~240 Hz, far below
      * the 5 kHz amplifier and the 18 kHz resonance) and kp G = 0.05. */
-    cfg->pid.kp_V_per_m = 3.3e4;
-    cfg->pid.ki_V_per_m_s = 9.8e8;
-    cfg->pid.sample_period_s = 1e-4;
-    cfg->pid.u_min_V = 0.0;
-    cfg->pid.u_max_V = 150.0;
-    reference_config_default(&cfg->reference);
-    cfg->sensor_timeout_s = 1.0;
+    law->pid.kp_V_per_m = 3.3e4;
+    law->pid.ki_V_per_m_s = 9.8e8;
+    law->pid.u_min_V = 0.0;
+    law->pid.u_max_V = 150.0;
+    law->sample_period_s = 1e-4;
+    cfg->sensor_timeout_periods = 10000; /* 1 s at 10 kHz */
 }
 
+#define C_KEY(sec, name, type, field) PEA_INI_KEY(sec, name, type, controller_node_config_t, field)
 static const pea_ini_key_t controller_keys[] = {
-    PEA_INI_KEY("controller", "sample_period_s", PEA_INI_DOUBLE, controller_node_config_t, pid.sample_period_s),
-    PEA_INI_KEY("controller", "kp_V_per_m", PEA_INI_DOUBLE, controller_node_config_t, pid.kp_V_per_m),
-    PEA_INI_KEY("controller", "ki_V_per_m_s", PEA_INI_DOUBLE, controller_node_config_t, pid.ki_V_per_m_s),
-    PEA_INI_KEY("controller", "kd_V_s_per_m", PEA_INI_DOUBLE, controller_node_config_t, pid.kd_V_s_per_m),
-    PEA_INI_KEY("controller", "derivative_filter_s", PEA_INI_DOUBLE, controller_node_config_t, pid.derivative_filter_s),
-    PEA_INI_KEY("controller", "u_min_V", PEA_INI_DOUBLE, controller_node_config_t, pid.u_min_V),
-    PEA_INI_KEY("controller", "u_max_V", PEA_INI_DOUBLE, controller_node_config_t, pid.u_max_V),
-    PEA_INI_KEY("controller", "sensor_timeout_s", PEA_INI_DOUBLE, controller_node_config_t, sensor_timeout_s),
-    PEA_INI_CHOICE_KEY("reference", "kind", controller_node_config_t, reference.kind, reference_kind_names),
-    PEA_INI_KEY("reference", "min_m", PEA_INI_DOUBLE, controller_node_config_t, reference.min_m),
-    PEA_INI_KEY("reference", "max_m", PEA_INI_DOUBLE, controller_node_config_t, reference.max_m),
-    PEA_INI_KEY("reference", "frequency_Hz", PEA_INI_DOUBLE, controller_node_config_t, reference.frequency_Hz),
-    PEA_INI_KEY("reference", "step_time_s", PEA_INI_DOUBLE, controller_node_config_t, reference.step_time_s),
+    PEA_INI_CHOICE_KEY("controller", "mode", controller_node_config_t, law.mode, control_mode_names),
+    C_KEY("controller", "sample_period_s", PEA_INI_DOUBLE, law.sample_period_s),
+    C_KEY("controller", "feedback_decimation", PEA_INI_INT, law.feedback_decimation),
+    C_KEY("controller", "kp_V_per_m", PEA_INI_DOUBLE, law.pid.kp_V_per_m),
+    C_KEY("controller", "ki_V_per_m_s", PEA_INI_DOUBLE, law.pid.ki_V_per_m_s),
+    C_KEY("controller", "kd_V_s_per_m", PEA_INI_DOUBLE, law.pid.kd_V_s_per_m),
+    C_KEY("controller", "derivative_filter_s", PEA_INI_DOUBLE, law.pid.derivative_filter_s),
+    C_KEY("controller", "u_min_V", PEA_INI_DOUBLE, law.pid.u_min_V),
+    C_KEY("controller", "u_max_V", PEA_INI_DOUBLE, law.pid.u_max_V),
+    C_KEY("controller", "sensor_timeout_periods", PEA_INI_INT, sensor_timeout_periods),
+    C_KEY("controller", "deadline_us", PEA_INI_DOUBLE, deadline_us),
+    PEA_INI_CHOICE_KEY("feedforward", "model", controller_node_config_t, law.feedforward.model,
+                       feedforward_model_names),
+    C_KEY("feedforward", "params_file", PEA_INI_STRING, law.feedforward.params_file),
+    C_KEY("feedforward", "gain_m_per_V", PEA_INI_DOUBLE, law.feedforward.gain_m_per_V),
+    C_KEY("feedforward", "amplification", PEA_INI_DOUBLE, law.feedforward.amplification),
+    C_KEY("feedforward", "acceleration_gain_V_s2_per_m", PEA_INI_DOUBLE,
+          law.feedforward.acceleration_gain_V_s2_per_m),
+    C_KEY("mpc", "model_file", PEA_INI_STRING, law.mpc.model_file),
+    C_KEY("mpc", "prediction_horizon", PEA_INI_INT, law.mpc.prediction_horizon),
+    C_KEY("mpc", "control_horizon", PEA_INI_INT, law.mpc.control_horizon),
+    C_KEY("mpc", "output_weight", PEA_INI_DOUBLE, law.mpc.output_weight),
+    C_KEY("mpc", "move_weight", PEA_INI_DOUBLE, law.mpc.move_weight),
+    C_KEY("mpc", "slack_weight", PEA_INI_DOUBLE, law.mpc.slack_weight),
+    C_KEY("mpc", "input_min", PEA_INI_DOUBLE, law.mpc.input_min),
+    C_KEY("mpc", "input_max", PEA_INI_DOUBLE, law.mpc.input_max),
+    C_KEY("mpc", "driver_gain", PEA_INI_DOUBLE, law.mpc.driver_gain),
+    C_KEY("mpc", "output_min_m", PEA_INI_DOUBLE, law.mpc.output_min_m),
+    C_KEY("mpc", "output_max_m", PEA_INI_DOUBLE, law.mpc.output_max_m),
+    C_KEY("mpc", "hysteresis_inverse", PEA_INI_BOOL, law.mpc.hysteresis_inverse),
+    C_KEY("mpc", "max_iterations", PEA_INI_INT, law.mpc.max_iterations),
 };
+
+/* A path this file set, relative to the file's folder. */
+static int resolve(char *field, size_t size, const char *before, const char *ini_path)
+{
+    if (strcmp(field, before) == 0 || field[0] == '/' || field[0] == '\0')
+        return 0;
+    const char *slash = strrchr(ini_path, '/');
+    if (!slash)
+        return 0;
+    char joined[1024];
+    int n = snprintf(joined, sizeof joined, "%.*s/%s", (int)(slash - ini_path), ini_path, field);
+    if (n < 0 || (size_t)n >= size)
+        return -1;
+    memcpy(field, joined, (size_t)n + 1);
+    return 0;
+}
 
 int controller_node_config_load(const char *path, controller_node_config_t *cfg, char *why, size_t why_bytes)
 {
-    return pea_ini_load(path, controller_keys, sizeof controller_keys / sizeof controller_keys[0], cfg,
-                        why, why_bytes);
+    char ff[512], model[512], csv[512];
+    snprintf(ff, sizeof ff, "%s", cfg->law.feedforward.params_file);
+    snprintf(model, sizeof model, "%s", cfg->law.mpc.model_file);
+    snprintf(csv, sizeof csv, "%s", cfg->law.reference.csv_path);
+    if (pea_ini_load(path, controller_keys, sizeof controller_keys / sizeof controller_keys[0], cfg, why,
+                     why_bytes) != 0 ||
+        reference_config_load(path, &cfg->law.reference, why, why_bytes) != 0)
+        return -1;
+    if (resolve(cfg->law.feedforward.params_file, sizeof cfg->law.feedforward.params_file, ff, path) != 0 ||
+        resolve(cfg->law.mpc.model_file, sizeof cfg->law.mpc.model_file, model, path) != 0 ||
+        resolve(cfg->law.reference.csv_path, sizeof cfg->law.reference.csv_path, csv, path) != 0)
+        return snprintf(why, why_bytes, "%s: a path is too long", path), -1;
+    return 0;
 }
 
 int controller_node_config_check(const controller_node_config_t *cfg, char *why, size_t why_bytes)
 {
-    pid_controller_t probe;
-    if (pid_init(&probe, &cfg->pid) != 0)
-        return snprintf(why, why_bytes, "[controller]: gains must be finite, sample_period_s > 0, "
-                                        "u_min_V < u_max_V"), -1;
-    if (reference_config_check(&cfg->reference) != 0)
-        return snprintf(why, why_bytes, "[reference]: needs finite min_m/max_m and frequency_Hz > 0"), -1;
-    if (!(cfg->sensor_timeout_s > 0.0))
-        return snprintf(why, why_bytes, "[controller] sensor_timeout_s must be > 0"), -1;
+    if (cfg->sensor_timeout_periods < 1)
+        return snprintf(why, why_bytes, "[controller] sensor_timeout_periods must be >= 1"), -1;
+    if (!(cfg->deadline_us >= 0.0))
+        return snprintf(why, why_bytes, "[controller] deadline_us must be >= 0"), -1;
+    control_law_t *probe = control_law_create(&cfg->law, why, why_bytes);
+    if (!probe)
+        return -1;
+    control_law_destroy(probe);
     return 0;
+}
+
+void controller_node_config_print(const controller_node_config_t *cfg, FILE *out)
+{
+    const control_law_config_t *l = &cfg->law;
+    fprintf(out,
+            "[controller]\nmode = %s\nsample_period_s = %.9g\nfeedback_decimation = %d\n"
+            "kp_V_per_m = %.9g\nki_V_per_m_s = %.9g\nkd_V_s_per_m = %.9g\nderivative_filter_s = %.9g\n"
+            "u_min_V = %.9g\nu_max_V = %.9g\nsensor_timeout_periods = %d\ndeadline_us = %.9g\n\n",
+            control_mode_names[l->mode], l->sample_period_s, l->feedback_decimation, l->pid.kp_V_per_m,
+            l->pid.ki_V_per_m_s, l->pid.kd_V_s_per_m, l->pid.derivative_filter_s, l->pid.u_min_V,
+            l->pid.u_max_V, cfg->sensor_timeout_periods, cfg->deadline_us);
+    fprintf(out,
+            "[feedforward]\nmodel = %s\nparams_file = %s\ngain_m_per_V = %.9g\namplification = %.9g\n"
+            "acceleration_gain_V_s2_per_m = %.9g\n\n",
+            feedforward_model_names[l->feedforward.model], l->feedforward.params_file,
+            l->feedforward.gain_m_per_V, l->feedforward.amplification,
+            l->feedforward.acceleration_gain_V_s2_per_m);
+    const control_law_mpc_config_t *m = &l->mpc;
+    fprintf(out,
+            "[mpc]\nmodel_file = %s\nprediction_horizon = %d\ncontrol_horizon = %d\noutput_weight = %.9g\n"
+            "move_weight = %.9g\nslack_weight = %.9g\ninput_min = %.9g\ninput_max = %.9g\n"
+            "driver_gain = %.9g\noutput_min_m = %.9g\noutput_max_m = %.9g\nhysteresis_inverse = %s\n"
+            "max_iterations = %d\n\n",
+            m->model_file, m->prediction_horizon, m->control_horizon, m->output_weight, m->move_weight,
+            m->slack_weight, m->input_min, m->input_max, m->driver_gain, m->output_min_m, m->output_max_m,
+            m->hysteresis_inverse ? "true" : "false", m->max_iterations);
+    const reference_config_t *r = &l->reference;
+    fprintf(out,
+            "[reference]\nkind = %s\nmin_m = %.9g\nmax_m = %.9g\nfrequency_Hz = %.9g\nstep_time_s = %.9g\n"
+            "levels_m = %s\ndwell_s = %.9g\nrepeats = %d\ncsv_path = %s\n",
+            reference_kind_names[r->kind], r->min_m, r->max_m, r->frequency_Hz, r->step_time_s, r->levels_m,
+            r->dwell_s, r->repeats, r->csv_path);
 }
 
 typedef struct {
     const controller_node_config_t *cfg;
     pea_node_t *node;
-    pid_controller_t pid;
-    int64_t last_index;          /* -1: no sample of this run yet */
+    control_law_t *law;
+    int64_t last_index; /* -1: no sample of this run yet */
     pea_command_t last_command;
-    int64_t last_sensor_us;      /* monotonic */
-    int64_t gaps, repeats, stale;
+    int64_t last_sensor_us; /* monotonic */
+    int64_t gaps, repeats, stale, deadline_misses;
+    double max_step_us;
     int32_t fault;
     bool period_warned;
     bool run_ended;
@@ -80,9 +163,11 @@ typedef struct {
 
 static void start_run(controller_t *c)
 {
-    pid_reset(&c->pid);
+    if (control_law_reset(c->law) != 0)
+        pea_node_event(c->node, PEA_SEV_ERROR, "reset_failed", 0, "could not reset the control law");
     c->last_index = -1;
-    c->gaps = c->repeats = c->stale = 0;
+    c->gaps = c->repeats = c->stale = c->deadline_misses = 0;
+    c->max_step_us = 0.0;
     c->fault = FAULT_NONE;
     c->period_warned = false;
     c->run_ended = false;
@@ -104,7 +189,7 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
         return;
     }
     if (s.sample_index == 0 && c->last_index != 0)
-        start_run(c);  /* a new run: fresh integrator, counters and fault state */
+        start_run(c); /* a new run: fresh integrator, observers, counters and fault state */
     else if (c->last_index == -1)
         pea_node_set_state(c->node, PEA_STATE_RUNNING); /* joined a run under way */
     if (s.sample_index < c->last_index) {
@@ -116,49 +201,64 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
     c->last_index = s.sample_index;
 
     int64_t t0_us = pea_monotonic_us();
-    const double T = c->cfg->pid.sample_period_s;
+    const double T = c->cfg->law.sample_period_s;
     if (!c->period_warned && fabs(s.t_s - (double)s.sample_index * T) > 0.5 * T) {
         c->period_warned = true;
         pea_node_event(c->node, PEA_SEV_WARNING, "period_mismatch", s.sample_index,
                        "sample %lld at t = %g s, but this controller's period is %g s",
                        (long long)s.sample_index, s.t_s, T);
     }
-    double r_m, dr_m_per_s;
-    reference_eval(&c->cfg->reference, s.t_s, &r_m, &dr_m_per_s);
-    double e_m = r_m - s.position_m;
-    pid_output_t out = {0};
+    control_output_t out = {0};
     bool enable = c->fault == FAULT_NONE;
-    if (!isfinite(e_m)) {
-        if (c->fault == FAULT_NONE)
-            pea_node_event(c->node, PEA_SEV_ERROR, "non_finite_sensor", s.sample_index,
-                           "sensor value %g is not finite: commanding stops", s.position_m);
+    if (enable && control_law_step(c->law, s.sample_index, s.t_s, s.position_m, &out) != 0) {
+        pea_node_event(c->node, PEA_SEV_ERROR, "non_finite_sensor", s.sample_index,
+                       "sensor value %g is not finite: commanding stops", s.position_m);
         c->fault = FAULT_NON_FINITE;
         enable = false;
     }
-    if (enable)
-        out = pid_step(&c->pid, e_m, 0.0);
-    else
-        out.u_V = c->cfg->pid.u_min_V;
-
+    if (!enable) {
+        double r_m = out.r_m, e_m = out.error_m;
+        memset(&out, 0, sizeof out);
+        out.r_m = r_m;
+        out.error_m = e_m;
+        out.u_V = control_law_safe_voltage(c->law);
+    }
     c->last_command = (pea_command_t){.sample_index = s.sample_index, .voltage_V = out.u_V, .enable = enable};
     PEA_NODE_PUBLISH(c->node, PEA_CH_COMMAND, pea_command_t, &c->last_command, s.utime);
     int64_t t1_us = pea_monotonic_us();
+    double step_us = (double)(t1_us - t0_us);
+    if (c->cfg->deadline_us > 0.0 && step_us > c->cfg->deadline_us)
+        c->deadline_misses++;
+    c->max_step_us = fmax(c->max_step_us, step_us);
 
-    pea_reference_t ref = {.sample_index = s.sample_index, .position_m = r_m, .velocity_m_per_s = dr_m_per_s};
+    pea_reference_t ref = {
+        .sample_index = s.sample_index, .position_m = out.r_m, .velocity_m_per_s = out.dr_m_per_s};
     PEA_NODE_PUBLISH(c->node, PEA_CH_REFERENCE, pea_reference_t, &ref, s.utime);
     pea_controller_status_t st = {
         .sample_index = s.sample_index,
-        .u_ff_V = 0.0,
+        .u_ff_V = out.u_ff_V,
         .u_fb_V = out.u_fb_V,
         .u_V = out.u_V,
-        .error_m = e_m,
-        .step_time_us = (double)(t1_us - t0_us),
-        .deadline_misses = 0,
+        .error_m = out.error_m,
+        .step_time_us = step_us,
+        .deadline_misses = c->deadline_misses,
         .sensor_gaps = c->gaps,
-        .mode = enable ? MODE_FEEDBACK : MODE_IDLE,
+        .mode = enable ? control_law_status_mode(c->law) : MODE_IDLE,
         .fault = c->fault,
     };
     PEA_NODE_PUBLISH(c->node, PEA_CH_CONTROLLER_STATUS, pea_controller_status_t, &st, s.utime);
+}
+
+static void report_run(controller_t *c)
+{
+    mpc_info_t mi;
+    control_law_mpc_info(c->law, &mi);
+    if (c->cfg->law.mode == CONTROL_MODE_MPC)
+        pea_node_event(c->node, PEA_SEV_INFO, "mpc_summary", c->last_index,
+                       "MPC: %lld solves, %lld by ADMM, %lld at max_iterations; max step %.1f us; "
+                       "%lld deadline misses",
+                       mi.solves, mi.admm_solves, mi.max_iteration_solves, c->max_step_us,
+                       (long long)c->deadline_misses);
 }
 
 static void on_event(const lcm_recv_buf_t *rbuf, const char *channel, const pea_event_t *ev, void *user)
@@ -167,27 +267,81 @@ static void on_event(const lcm_recv_buf_t *rbuf, const char *channel, const pea_
     (void)channel;
     controller_t *c = user;
     if (strcmp(ev->node, "plant_sim") == 0 && strcmp(ev->code, "run_complete") == 0) {
+        report_run(c);
         c->run_ended = true;
         c->last_index = -1;
         pea_node_set_state(c->node, PEA_STATE_READY);
     }
 }
 
+static void on_param(const lcm_recv_buf_t *rbuf, const char *channel, const pea_param_t *p, void *user)
+{
+    (void)rbuf;
+    (void)channel;
+    controller_t *c = user;
+    if (p->is_ack || strcmp(p->target_node, pea_node_name(c->node)) != 0)
+        return;
+    int result = control_law_set_parameter(c->law, p->name, p->value);
+    pea_param_t ack = {.target_node = p->target_node,
+                       .name = p->name,
+                       .value = p->value,
+                       .request_id = p->request_id,
+                       .is_ack = 1,
+                       .result = result};
+    PEA_NODE_PUBLISH(c->node, PEA_CH_PARAM, pea_param_t, &ack, pea_wall_us());
+    if (result == 0)
+        pea_node_event(c->node, PEA_SEV_INFO, "param_applied", c->last_index,
+                       "%s = %.9g applied bumplessly (request %lld)", p->name, p->value,
+                       (long long)p->request_id);
+    else
+        pea_node_event(c->node, PEA_SEV_WARNING, "param_refused", c->last_index,
+                       "%s = %.9g refused: %s (request %lld)", p->name, p->value,
+                       result == PID_E_UNKNOWN ? "unknown parameter" : "invalid value",
+                       (long long)p->request_id);
+}
+
+/* Events and parameter changes carry strings: decoded only after pea_wire has
+ * checked their lengths (lcm-gen's decoder trusts them; tests/fuzz). */
+static void on_event_raw(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
+{
+    pea_event_t ev;
+    if (PEA_WIRE_DECODE(pea_event_t, rbuf->data, (int)rbuf->data_size, &ev) < 0)
+        return;
+    on_event(rbuf, channel, &ev, user);
+    pea_event_t_decode_cleanup(&ev);
+}
+
+static void on_param_raw(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
+{
+    pea_param_t p;
+    if (PEA_WIRE_DECODE(pea_param_t, rbuf->data, (int)rbuf->data_size, &p) < 0)
+        return;
+    on_param(rbuf, channel, &p, user);
+    pea_param_t_decode_cleanup(&p);
+}
+
 int controller_node_run(const controller_node_config_t *cfg, pea_node_t *node, volatile sig_atomic_t *stop)
 {
+    char why[512];
     controller_t c = {.cfg = cfg, .node = node, .last_index = -1};
-    if (pid_init(&c.pid, &cfg->pid) != 0)
+    if (!(c.law = control_law_create(&cfg->law, why, sizeof why))) {
+        pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
         return -1;
+    }
     lcm_t *lcm = pea_node_lcm(node);
     lcm_subscription_t *sensor_sub = lcm_subscribe(lcm, pea_node_channel(node, PEA_CH_SENSOR), on_sensor, &c);
-    pea_event_t_subscription_t *event_sub =
-        pea_event_t_subscribe(lcm, pea_node_channel(node, PEA_CH_EVENT), on_event, &c);
-    if (!sensor_sub || !event_sub || pea_node_track_peers(node) != 0)
-        return -1;
+    lcm_subscription_t *event_sub = lcm_subscribe(lcm, pea_node_channel(node, PEA_CH_EVENT), on_event_raw, &c);
+    lcm_subscription_t *param_sub = lcm_subscribe(lcm, pea_node_channel(node, PEA_CH_PARAM), on_param_raw, &c);
+    int rc = 0;
+    if (!sensor_sub || !event_sub || !param_sub || pea_node_track_peers(node) != 0) {
+        rc = -1;
+        goto done;
+    }
     pea_node_set_state(node, PEA_STATE_READY);
     pea_node_heartbeat(node, PEA_STATE_READY);
     c.last_sensor_us = pea_monotonic_us();
-    int rc = 0;
+    const int64_t timeout_us =
+        (int64_t)((double)cfg->sensor_timeout_periods * cfg->law.sample_period_s * 1e6);
     while (!*stop) {
         if (pea_node_handle_timeout(node, 100000) < 0) {
             rc = -1;
@@ -197,16 +351,22 @@ int controller_node_run(const controller_node_config_t *cfg, pea_node_t *node, v
         if (c.run_ended && cfg->exit_after_run)
             break;
         bool in_run = c.last_index >= 0 && c.fault == FAULT_NONE;
-        if (in_run && pea_monotonic_us() - c.last_sensor_us > (int64_t)(cfg->sensor_timeout_s * 1e6)) {
+        if (in_run && pea_monotonic_us() - c.last_sensor_us > timeout_us) {
             c.fault = FAULT_SENSOR_SILENCE;
             pea_node_set_state(node, PEA_STATE_FAULT);
             pea_node_event(node, PEA_SEV_ERROR, "sensor_silence", c.last_index,
-                           "no sensor sample for %.3f s after sample %lld: commanding stops",
-                           cfg->sensor_timeout_s, (long long)c.last_index);
+                           "no sensor sample for %d periods (%.3f s) after sample %lld: commanding stops",
+                           cfg->sensor_timeout_periods, (double)timeout_us * 1e-6, (long long)c.last_index);
         }
     }
     pea_node_heartbeat(node, PEA_STATE_STOPPING);
-    lcm_unsubscribe(lcm, sensor_sub);
-    pea_event_t_unsubscribe(lcm, event_sub);
+done:
+    if (sensor_sub)
+        lcm_unsubscribe(lcm, sensor_sub);
+    if (event_sub)
+        lcm_unsubscribe(lcm, event_sub);
+    if (param_sub)
+        lcm_unsubscribe(lcm, param_sub);
+    control_law_destroy(c.law);
     return rc;
 }

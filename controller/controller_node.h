@@ -1,35 +1,47 @@
 /* controller_node: the controller on LCM. Event-driven on PEA_SENSOR: for each
- * sample k it evaluates the reference, runs the control law and publishes
- * PEA_COMMAND (answering k), PEA_REFERENCE and PEA_CONTROLLER_STATUS, all stamped
- * with the sensor's utime. A repeated sample k (the plant re-sent it) gets the same
- * command again without stepping the law twice; sample 0 after a run starts anew.
- * Sensor silence for sensor_timeout_s during a run: fault event, commanding stops. */
+ * sample k it runs the control law (control_law.h: FB, FF, FF+FB or MPC, at one or
+ * two rates) and publishes PEA_COMMAND (answering k), PEA_REFERENCE and
+ * PEA_CONTROLLER_STATUS, all stamped with the sensor's utime. A repeated sample k (the
+ * plant re-sent it) gets the same command again without stepping the law twice;
+ * sample 0 after a run starts anew.
+ *
+ * PEA_PARAM requests addressed to this node (target_node = its name) change the
+ * PID's parameters bumplessly; each is answered by a param_t with is_ack = true and
+ * result (0 applied, negative refused) and logged as an event.
+ *
+ * Sensor silence for sensor_timeout_periods sample periods of wall time during a run:
+ * fault event, commanding stops (the status reports fault 1). In lockstep the plant
+ * may be slower than real time, so keep the default (1 s at 10 kHz) or more. */
 #ifndef PEA_CONTROLLER_NODE_H
 #define PEA_CONTROLLER_NODE_H
 
 #include <signal.h>
 #include <stdbool.h>
+#include <stdio.h>
 
+#include "control_law.h"
 #include "pea_ini.h"
 #include "pea_node.h"
-#include "pid.h"
-#include "reference.h"
 
 typedef struct {
-    pid_config_t pid;
-    reference_config_t reference;
-    double sensor_timeout_s;
-    bool exit_after_run;        /* exit 0 when the plant reports run_complete */
+    control_law_config_t law;
+    int sensor_timeout_periods;
+    double deadline_us;  /* a step taking longer is a deadline miss; 0: none counted
+                            (lockstep has no deadline, and wall time would make
+                            its status non-deterministic) */
+    bool exit_after_run; /* exit 0 when the plant reports run_complete */
 } controller_node_config_t;
 
 void controller_node_config_default(controller_node_config_t *cfg);
-/* Sections [controller] and [reference]. 0 ok, -1 with why. */
+/* Sections [controller], [feedforward], [mpc] and [reference]. Relative params_file,
+ * model_file and csv_path are taken relative to the INI file's folder. 0 ok, -1 with why. */
 int controller_node_config_load(const char *path, controller_node_config_t *cfg, char *why, size_t why_bytes);
-/* 0 ok, -1 with why. */
+/* 0 ok, -1 with why (reads the params files, as the run will). */
 int controller_node_config_check(const controller_node_config_t *cfg, char *why, size_t why_bytes);
+/* The configuration as INI text (--print-config). */
+void controller_node_config_print(const controller_node_config_t *cfg, FILE *out);
 
 /* 0: stopped by a signal or the run ended (exit_after_run); negative: fault. */
-int controller_node_run(const controller_node_config_t *cfg, pea_node_t *node,
-                        volatile sig_atomic_t *stop);
+int controller_node_run(const controller_node_config_t *cfg, pea_node_t *node, volatile sig_atomic_t *stop);
 
 #endif

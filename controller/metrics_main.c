@@ -13,6 +13,7 @@
 
 #include "metrics.h"
 #include "pea_parse.h"
+#include "reference.h"
 
 static const char usage[] =
     "Usage: pea_metrics [OPTIONS] LOG\n"
@@ -23,11 +24,16 @@ static const char usage[] =
     "  --channel-prefix P   channel prefix of the run (default PEA_)\n"
     "  --from-s S           only samples at t >= S seconds (default 0)\n"
     "  --json               one JSON object instead of the table\n"
+    "  --per-level FILE     also a per-level table for the staircase reference of FILE's\n"
+    "                       [reference] (seed 003's tuning: each high plateau of level j,\n"
+    "                       from --plateau-settle-s after its start): mean error (the\n"
+    "                       affine error the level's constant is tuned on), RMSE, max |e|\n"
+    "  --plateau-settle-s S skip the first S of each plateau (default: half of dwell_s)\n"
     "  -h, --help           this text\n";
 
 typedef struct {
     double *y_m, *r_m, *t_s;
-    unsigned char *have;  /* bit 1: sensor, bit 2: reference */
+    unsigned char *have; /* bit 1: sensor, bit 2: reference */
     int64_t n;
 } samples_t;
 
@@ -39,17 +45,85 @@ static int grow(samples_t *s, int64_t index)
     while (n <= index)
         n *= 2;
     double *y = realloc(s->y_m, (size_t)n * sizeof *y);
-    if (y) s->y_m = y;
+    if (y)
+        s->y_m = y;
     double *r = realloc(s->r_m, (size_t)n * sizeof *r);
-    if (r) s->r_m = r;
+    if (r)
+        s->r_m = r;
     double *t = realloc(s->t_s, (size_t)n * sizeof *t);
-    if (t) s->t_s = t;
+    if (t)
+        s->t_s = t;
     unsigned char *h = realloc(s->have, (size_t)n);
-    if (h) s->have = h;
+    if (h)
+        s->have = h;
     if (!y || !r || !t || !h)
         return -1;
     memset(s->have + s->n, 0, (size_t)(n - s->n));
     s->n = n;
+    return 0;
+}
+
+/* Seed 003: per level of a staircase, the error on its settled high plateaus. */
+static int print_per_level(const char *path, double settle_s, const samples_t *s, int64_t first, int64_t last,
+                           bool json)
+{
+    reference_config_t cfg;
+    reference_config_default(&cfg);
+    char why[512];
+    if (reference_config_load(path, &cfg, why, sizeof why) != 0) {
+        fprintf(stderr, "pea_metrics: %s\n", why);
+        return 2;
+    }
+    if (cfg.kind != REFERENCE_STAIRCASE) {
+        fprintf(stderr, "pea_metrics: --per-level: %s has no staircase [reference]\n", path);
+        return 2;
+    }
+    reference_t *ref = reference_create(&cfg, why, sizeof why);
+    if (!ref) {
+        fprintf(stderr, "pea_metrics: %s\n", why);
+        return 2;
+    }
+    if (settle_s < 0.0)
+        settle_s = 0.5 * cfg.dwell_s;
+    enum { MAX_LEVELS = REFERENCE_MAX_LEVELS };
+    double sum[MAX_LEVELS] = {0}, sum2[MAX_LEVELS] = {0}, max_abs[MAX_LEVELS] = {0};
+    int64_t n[MAX_LEVELS] = {0};
+    int n_levels = 0;
+    for (int64_t k = first; k <= last; k++) {
+        if (s->have[k] != 3)
+            continue;
+        int high;
+        double in_s;
+        int j = reference_staircase_at(ref, s->t_s[k], &high, &in_s);
+        if (j < 0 || !high || in_s < settle_s)
+            continue;
+        double e = s->r_m[k] - s->y_m[k];
+        sum[j] += e;
+        sum2[j] += e * e;
+        max_abs[j] = fmax(max_abs[j], fabs(e));
+        n[j]++;
+        n_levels = j + 1 > n_levels ? j + 1 : n_levels;
+    }
+    if (json)
+        printf("{\"levels\": [");
+    else
+        printf("Per level (settled high plateaus, from %.3g s into each):\n  %-6s %12s %8s %14s %12s %12s\n",
+               settle_s, "level", "amplitude", "samples", "mean error", "RMSE", "max |e|");
+    for (int j = 0; j < n_levels; j++) {
+        double mean = n[j] ? sum[j] / (double)n[j] : 0.0, rmse = n[j] ? sqrt(sum2[j] / (double)n[j]) : 0.0;
+        if (json)
+            printf("%s{\"level\": %d, \"amplitude_m\": %.9g, \"samples\": %lld, \"mean_error_m\": %.9g, "
+                   "\"rmse_m\": %.9g, \"max_abs_error_m\": %.9g}",
+                   j ? ", " : "", j, reference_level_amplitude_m(ref, j), (long long)n[j], mean, rmse,
+                   max_abs[j]);
+        else
+            printf("  %-6d %9.3f um %8lld %11.4f um %9.4f um %9.4f um\n", j,
+                   reference_level_amplitude_m(ref, j) * 1e6, (long long)n[j], mean * 1e6, rmse * 1e6,
+                   max_abs[j] * 1e6);
+    }
+    if (json)
+        printf("]}\n");
+    reference_destroy(ref);
     return 0;
 }
 
@@ -59,25 +133,47 @@ int main(int argc, char **argv)
         {"channel-prefix", required_argument, NULL, 'p'},
         {"from-s", required_argument, NULL, 'f'},
         {"json", no_argument, NULL, 'j'},
+        {"per-level", required_argument, NULL, 'l'},
+        {"plateau-settle-s", required_argument, NULL, 's'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},
     };
     const char *prefix = "PEA_";
     double from_s = 0.0;
     bool json = false;
+    const char *per_level = NULL;
+    double plateau_settle_s = -1.0;
     int opt;
     while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
         switch (opt) {
-        case 'p': prefix = optarg; break;
+        case 'p':
+            prefix = optarg;
+            break;
         case 'f':
             if (pea_parse_double(optarg, &from_s) != 0) {
                 fprintf(stderr, "pea_metrics: --from-s: expected a number, got '%s'\n", optarg);
                 return 2;
             }
             break;
-        case 'j': json = true; break;
-        case 'h': fputs(usage, stdout); return 0;
-        default: fputs(usage, stderr); return 2;
+        case 'j':
+            json = true;
+            break;
+        case 'l':
+            per_level = optarg;
+            break;
+        case 's':
+            if (pea_parse_double(optarg, &plateau_settle_s) != 0 || plateau_settle_s < 0.0) {
+                fprintf(stderr, "pea_metrics: --plateau-settle-s: expected a number >= 0, got '%s'\n",
+                        optarg);
+                return 2;
+            }
+            break;
+        case 'h':
+            fputs(usage, stdout);
+            return 0;
+        default:
+            fputs(usage, stderr);
+            return 2;
         }
     }
     if (optind + 1 != argc) {
@@ -102,7 +198,8 @@ int main(int argc, char **argv)
         bool is_reference = strcmp(ev->channel, reference_channel) == 0;
         if (is_sensor) {
             pea_sensor_t m;
-            if (pea_sensor_t_decode(ev->data, 0, ev->datalen, &m) < 0 || m.sample_index < 0 || grow(&s, m.sample_index) != 0)
+            if (pea_sensor_t_decode(ev->data, 0, ev->datalen, &m) < 0 || m.sample_index < 0 ||
+                grow(&s, m.sample_index) != 0)
                 undecodable++;
             else {
                 s.y_m[m.sample_index] = m.position_m;
@@ -112,7 +209,8 @@ int main(int argc, char **argv)
             }
         } else if (is_reference) {
             pea_reference_t m;
-            if (pea_reference_t_decode(ev->data, 0, ev->datalen, &m) < 0 || m.sample_index < 0 || grow(&s, m.sample_index) != 0)
+            if (pea_reference_t_decode(ev->data, 0, ev->datalen, &m) < 0 || m.sample_index < 0 ||
+                grow(&s, m.sample_index) != 0)
                 undecodable++;
             else {
                 s.r_m[m.sample_index] = m.position_m;
@@ -135,7 +233,8 @@ int main(int argc, char **argv)
         }
     }
     if (first < 0 || last == first) {
-        fprintf(stderr, "pea_metrics: '%s' holds no paired %s/%s samples\n", path, sensor_channel, reference_channel);
+        fprintf(stderr, "pea_metrics: '%s' holds no paired %s/%s samples\n", path, sensor_channel,
+                reference_channel);
         return 1;
     }
     double period_s = (s.t_s[last] - s.t_s[first]) / (double)(last - first);
@@ -164,7 +263,8 @@ int main(int argc, char **argv)
                period_s * 1e6, from_s, path);
         printf("  %-10s %16s %14s\n", "indicator", "value", "% of range");
         printf("  %-10s %13.4f um %13.3f %%\n", "RMSE", r.rmse_m * 1e6, r.rmse_percent_of_range);
-        printf("  %-10s %13.4f um %13.3f %%\n", "max |e|", r.max_abs_error_m * 1e6, r.max_abs_error_percent_of_range);
+        printf("  %-10s %13.4f um %13.3f %%\n", "max |e|", r.max_abs_error_m * 1e6,
+               r.max_abs_error_percent_of_range);
         printf("  %-10s %11.4f um s\n", "IAE", r.iae_m_s * 1e6);
         printf("  %-10s %11.4g um s\n", "MIAE", r.miae_m_s * 1e6);
         printf("  %-10s %14.4f %%\n", "RRMSE", r.rrmse_percent);
@@ -173,9 +273,12 @@ int main(int argc, char **argv)
             printf("  warning: %lld samples without a sensor/reference pair, %lld undecodable\n",
                    (long long)(missing + unpaired), (long long)undecodable);
     }
+    int rc = 0;
+    if (per_level)
+        rc = print_per_level(per_level, plateau_settle_s, &s, first, last, json);
     free(s.y_m);
     free(s.r_m);
     free(s.t_s);
     free(s.have);
-    return 0;
+    return rc;
 }

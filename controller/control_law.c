@@ -1,0 +1,267 @@
+#include "control_law.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "linear_model.h"
+
+const char *const control_mode_names[] = {"fb", "ff", "ff+fb", "mpc", NULL};
+
+void control_law_config_default(control_law_config_t *cfg)
+{
+    memset(cfg, 0, sizeof *cfg);
+    cfg->mode = CONTROL_MODE_FB;
+    cfg->sample_period_s = 1e-4;
+    cfg->feedback_decimation = 1;
+    pid_config_default(&cfg->pid);
+    feedforward_config_default(&cfg->feedforward);
+    reference_config_default(&cfg->reference);
+    control_law_mpc_config_t *m = &cfg->mpc;
+    m->prediction_horizon = 6; /* seed 004 */
+    m->control_horizon = 1;    /* seed 004 */
+    m->output_weight = 1.0;
+    m->move_weight = 0.0; /* seed 004's cost */
+    m->slack_weight = 1e4;
+    m->input_min = 0.0; /* seed 004: KPZ101 input 0-10 V */
+    m->input_max = 10.0;
+    m->driver_gain = 15.0; /* seed 004: KPZ101, 0-10 V -> 0-150 V */
+    m->max_iterations = 200;
+}
+
+struct control_law {
+    control_law_config_t cfg;
+    reference_t *reference;
+    feedforward_t *ff;
+    pid_controller_t pid;
+    mpc_t *mpc;
+    linear_model_t model;
+    double u_fb_held_V;
+    int saturated_held;
+    double preview_m[MPC_MAX_PREDICTION];
+    mpc_info_t mpc_info;
+};
+
+void control_law_destroy(control_law_t *law)
+{
+    if (!law)
+        return;
+    reference_destroy(law->reference);
+    feedforward_destroy(law->ff);
+    mpc_destroy(law->mpc);
+    free(law);
+}
+
+static bool needs_feedforward(const control_law_config_t *c)
+{
+    return c->mode == CONTROL_MODE_FF || c->mode == CONTROL_MODE_FF_FB ||
+           (c->mode == CONTROL_MODE_MPC && c->mpc.hysteresis_inverse);
+}
+
+control_law_t *control_law_create(const control_law_config_t *cfg, char *why, size_t why_bytes)
+{
+    control_law_t *law = calloc(1, sizeof *law);
+    if (!law) {
+        snprintf(why, why_bytes, "out of memory");
+        return NULL;
+    }
+    law->cfg = *cfg;
+    control_law_config_t *c = &law->cfg;
+    if (c->mode < CONTROL_MODE_FB || c->mode > CONTROL_MODE_MPC || !(c->sample_period_s > 0.0) ||
+        c->feedback_decimation < 1) {
+        snprintf(why, why_bytes, "[controller]: needs a mode, sample_period_s > 0, feedback_decimation >= 1");
+        goto fail;
+    }
+    c->pid.sample_period_s = c->sample_period_s * c->feedback_decimation;
+    if (pid_init(&law->pid, &c->pid) != 0) {
+        snprintf(why, why_bytes,
+                 "[controller]: gains must be finite, derivative_filter_s >= 0, u_min_V < u_max_V");
+        goto fail;
+    }
+    if (!(law->reference = reference_create(&c->reference, why, why_bytes)))
+        goto fail;
+    if (needs_feedforward(c)) {
+        feedforward_config_t *f = &c->feedforward;
+        f->u_min_V = c->pid.u_min_V;
+        f->u_max_V = c->pid.u_max_V;
+        bool has_model = f->model != FEEDFORWARD_NONE && f->model != FEEDFORWARD_LINEAR;
+        if (has_model && f->params_file[0] == '\0') {
+            snprintf(why, why_bytes, "[feedforward] model = %s needs params_file (written by pea_identify)",
+                     feedforward_model_names[f->model]);
+            goto fail;
+        }
+        if (has_model && feedforward_params_load(f->params_file, f, why, why_bytes) != 0)
+            goto fail;
+        if (c->mode == CONTROL_MODE_MPC && f->model == FEEDFORWARD_NONE) {
+            snprintf(why, why_bytes, "[mpc] hysteresis_inverse needs a [feedforward] model");
+            goto fail;
+        }
+        if (!(law->ff = feedforward_create(f, why, why_bytes)))
+            goto fail;
+    }
+    if (c->mode == CONTROL_MODE_MPC) {
+        const control_law_mpc_config_t *m = &c->mpc;
+        if (m->model_file[0] == '\0') {
+            snprintf(why, why_bytes, "[mpc] needs model_file (a [model] params file)");
+            goto fail;
+        }
+        if (linear_model_load(m->model_file, &law->model, why, why_bytes) != 0)
+            goto fail;
+        double Ts = c->pid.sample_period_s;
+        if (fabs(law->model.sample_period_s - Ts) > 1e-9 * Ts) {
+            snprintf(why, why_bytes,
+                     "[mpc] model_file '%s' is for %g s, but the MPC runs every %g s "
+                     "(sample_period_s * feedback_decimation)",
+                     m->model_file, law->model.sample_period_s, Ts);
+            goto fail;
+        }
+        if (!(m->driver_gain > 0.0 && isfinite(m->driver_gain))) {
+            snprintf(why, why_bytes, "[mpc] driver_gain must be > 0");
+            goto fail;
+        }
+        /* The model maps the commanded actuator voltage (what the log holds) to y; the
+         * MPC decides the driver input u_d = u / driver_gain. */
+        if (!m->hysteresis_inverse)
+            for (int i = 0; i < law->model.n_state; i++)
+                law->model.B[i] *= m->driver_gain;
+        mpc_config_t mc;
+        mpc_config_default(&mc);
+        mc.n_state = law->model.n_state;
+        mc.A = law->model.A;
+        mc.B = law->model.B;
+        mc.C = law->model.C;
+        mc.prediction_horizon = m->prediction_horizon;
+        mc.control_horizon = m->control_horizon;
+        mc.output_weight = m->output_weight;
+        mc.move_weight = m->move_weight;
+        mc.slack_weight = m->slack_weight;
+        mc.input_min = m->input_min;
+        mc.input_max = m->input_max;
+        mc.input_reference = m->hysteresis_inverse ? 1e-6 : 1.0; /* weights per um or per V */
+        bool bounded = m->output_min_m < m->output_max_m;
+        mc.output_min = bounded ? m->output_min_m : -HUGE_VAL;
+        mc.output_max = bounded ? m->output_max_m : HUGE_VAL;
+        mc.max_iterations = m->max_iterations;
+        int err = 0;
+        if (!(law->mpc = mpc_create(&mc, &err))) {
+            snprintf(why, why_bytes,
+                     "[mpc]: invalid (horizons 1 <= control_horizon <= prediction_horizon <= %d, "
+                     "control_horizon <= %d, weights > 0, input_min < input_max): error %d",
+                     MPC_MAX_PREDICTION, MPC_MAX_CONTROL, err);
+            goto fail;
+        }
+    }
+    control_law_reset(law);
+    return law;
+fail:
+    control_law_destroy(law);
+    return NULL;
+}
+
+int control_law_reset(control_law_t *law)
+{
+    pid_reset(&law->pid);
+    law->u_fb_held_V = 0.0;
+    law->saturated_held = 0;
+    char why[256];
+    if (law->ff) {
+        /* The hysteresis inverse starts from the virgin state again: re-create it
+         * (a new run is not the real-time path). */
+        feedforward_t *fresh = feedforward_create(&law->cfg.feedforward, why, sizeof why);
+        if (!fresh)
+            return -1;
+        feedforward_destroy(law->ff);
+        law->ff = fresh;
+    }
+    if (law->mpc) {
+        double u0 = law->cfg.mpc.hysteresis_inverse ? 0.0 : law->cfg.pid.u_min_V / law->cfg.mpc.driver_gain;
+        mpc_reset(law->mpc, NULL, u0);
+    }
+    return 0;
+}
+
+static double clamp(double u, double lo, double hi, int *saturated)
+{
+    *saturated = u > hi ? 1 : (u < lo ? -1 : 0);
+    return fmin(fmax(u, lo), hi);
+}
+
+int control_law_step(control_law_t *law, int64_t k, double t_s, double y_m, control_output_t *out)
+{
+    const control_law_config_t *c = &law->cfg;
+    reference_point_t r = reference_sample(law->reference, t_s);
+    memset(out, 0, sizeof *out);
+    out->r_m = r.r_m;
+    out->dr_m_per_s = r.dr_m_per_s;
+    out->error_m = r.r_m - y_m;
+    if (!isfinite(out->error_m))
+        return -1;
+    const bool slow = k % c->feedback_decimation == 0;
+    out->feedback_ran = slow && c->mode != CONTROL_MODE_FF;
+    double u_ff = 0.0;
+    if (c->mode == CONTROL_MODE_FF || c->mode == CONTROL_MODE_FF_FB)
+        feedforward_step(law->ff, &r, &u_ff);
+    out->u_ff_V = u_ff;
+    switch (c->mode) {
+    case CONTROL_MODE_FF:
+        out->u_V = clamp(u_ff, c->pid.u_min_V, c->pid.u_max_V, &out->saturated);
+        break;
+    case CONTROL_MODE_FB:
+    case CONTROL_MODE_FF_FB:
+        if (slow) {
+            pid_output_t o = pid_step(&law->pid, out->error_m, u_ff);
+            law->u_fb_held_V = o.u_fb_V;
+        }
+        out->u_V = clamp(u_ff + law->u_fb_held_V, c->pid.u_min_V, c->pid.u_max_V, &out->saturated);
+        break;
+    case CONTROL_MODE_MPC:
+        if (slow) {
+            const int np = mpc_prediction_horizon(law->mpc);
+            const double Ts = c->pid.sample_period_s;
+            for (int i = 0; i < np; i++)
+                law->preview_m[i] = reference_sample(law->reference, t_s + (double)(i + 1) * Ts).r_m;
+            double v = 0.0;
+            if (mpc_step(law->mpc, y_m, law->preview_m, &v) != MPC_OK)
+                return -1;
+            mpc_info(law->mpc, &law->mpc_info);
+            out->mpc_iterations = law->mpc_info.iterations;
+            double u = 0.0;
+            if (c->mpc.hysteresis_inverse)
+                feedforward_invert(law->ff, v, &u);
+            else
+                u = c->mpc.driver_gain * v;
+            law->u_fb_held_V = u;
+        }
+        out->u_V = clamp(law->u_fb_held_V, c->pid.u_min_V, c->pid.u_max_V, &out->saturated);
+        break;
+    default:
+        return -1;
+    }
+    out->u_fb_V = out->u_V - out->u_ff_V;
+    return 0;
+}
+
+int control_law_set_parameter(control_law_t *law, const char *name, double value)
+{
+    return pid_set_parameter(&law->pid, name, value);
+}
+
+int8_t control_law_status_mode(const control_law_t *law)
+{
+    static const int8_t codes[] = {1, 2, 3, 4};
+    return codes[law->cfg.mode];
+}
+
+double control_law_safe_voltage(const control_law_t *law)
+{
+    return law->cfg.pid.u_min_V;
+}
+
+void control_law_mpc_info(const control_law_t *law, mpc_info_t *info)
+{
+    if (law->mpc)
+        mpc_info(law->mpc, info);
+    else
+        memset(info, 0, sizeof *info);
+}

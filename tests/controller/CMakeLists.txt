@@ -1,0 +1,144 @@
+# controller/ tests: cmocka units (label unit) and closed loops against plant_sim in
+# lockstep (label integration).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+
+function(controller_unit_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit)
+  target_link_libraries(${name} PRIVATE ${T_LIBS} PkgConfig::CMOCKA ${MATH_LIBRARY})
+  pea_warnings(${name})
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES LABELS unit TIMEOUT 60)
+endfunction()
+
+controller_unit_test(test_controller_pid SOURCES test_pid_gains.c LIBS pea_control)
+controller_unit_test(test_controller_reference SOURCES test_reference_kinds.c LIBS pea_control)
+controller_unit_test(test_controller_feedforward SOURCES test_feedforward.c LIBS pea_control)
+target_compile_definitions(test_controller_feedforward PRIVATE PEA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+controller_unit_test(test_controller_law SOURCES test_control_law.c LIBS pea_control)
+controller_unit_test(test_controller_mpc SOURCES test_mpc.c LIBS pea_control)
+
+# The Eigen part rebuilt with EIGEN_RUNTIME_NO_MALLOC and assertions enabled
+# (-UNDEBUG: Eigen checks the flag through eigen_assert).
+controller_unit_test(test_controller_mpc_no_malloc
+  SOURCES test_mpc_no_malloc.cpp ${PROJECT_SOURCE_DIR}/controller/mpc.cpp LIBS Eigen3::Eigen)
+target_include_directories(test_controller_mpc_no_malloc PRIVATE ${PROJECT_SOURCE_DIR}/controller)
+target_compile_definitions(test_controller_mpc_no_malloc PRIVATE EIGEN_RUNTIME_NO_MALLOC)
+target_compile_options(test_controller_mpc_no_malloc PRIVATE -UNDEBUG)
+
+# ---- closed loops against plant_sim in lockstep (label integration) ----------------
+# Ports PEA_TEST_PORT_BASE + 60..79 (the controller's range; offsets 10..29 below
+# plus 50). Models are identified from logged excitation runs, never from the presets.
+set(out ${CMAKE_CURRENT_BINARY_DIR}/out)
+file(MAKE_DIRECTORY ${out})
+set(py env PYTHONPATH=${PROJECT_BINARY_DIR}/python ${PEA_PYTHON})
+set(here ${CMAKE_CURRENT_SOURCE_DIR})
+set(cfg ${PROJECT_SOURCE_DIR}/config/controllers)
+set(loop ${py} ${here}/check_loop.py --build ${PROJECT_BINARY_DIR} --run-loop ${PROJECT_SOURCE_DIR}/tools/run_loop.py)
+set(identify ${py} ${here}/identify_from_log.py --identify $<TARGET_FILE:pea_identify>)
+function(ctl_port offset var)
+  math(EXPR p "${PEA_TEST_PORT_BASE} + 50 + ${offset}")
+  set(${var} ${p} PARENT_SCOPE)
+endfunction()
+function(ctl_test name)
+  cmake_parse_arguments(T "" "SETUP" "REQUIRES;COMMAND" ${ARGN})
+  add_test(NAME ${name} COMMAND ${T_COMMAND})
+  set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT 150)
+  if(T_SETUP)
+    set_tests_properties(${name} PROPERTIES FIXTURES_SETUP ${T_SETUP})
+  endif()
+  if(T_REQUIRES)
+    set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED "${T_REQUIRES}")
+  endif()
+endfunction()
+# The identified params files reach the committed configs through a small override.
+file(WRITE ${out}/use_bouc_wen.ini "[feedforward]\nparams_file = ${out}/bouc_wen.ini\n")
+file(WRITE ${out}/use_mpi.ini "[feedforward]\nparams_file = ${out}/mpi.ini\n")
+file(WRITE ${out}/use_memory_pi.ini "[feedforward]\nparams_file = ${out}/memory_pi.ini\n")
+file(WRITE ${out}/use_arx.ini "[mpc]\nmodel_file = ${out}/arx.ini\n")
+file(WRITE ${out}/silence.ini "[controller]\nsensor_timeout_periods = 2000\n") # 0.2 s at 10 kHz
+
+# Seed 000: 0-150 V 1 Hz sine, open loop -> Bouc-Wen and MPI params.
+ctl_port(10 p)
+ctl_test(ctl_excitation_seed000 SETUP ctl_exc000 COMMAND ${loop} --log ${out}/exc000.lcmlog --port ${p}
+  --config ${cfg}/seed000_excitation.ini --duration-s 2 --max-error-um 1e9 --rmse-um 1e9 --mode 2)
+ctl_test(ctl_identify_bouc_wen SETUP ctl_bw REQUIRES ctl_exc000 COMMAND ${identify}
+  --log ${out}/exc000.lcmlog --model bouc-wen --out ${out}/bouc_wen.ini)
+# (7 plays, 3 dead zones: longer lists overflow inih's 200-character line; see the report)
+ctl_test(ctl_identify_mpi SETUP ctl_mpi REQUIRES ctl_exc000 COMMAND ${identify}
+  --log ${out}/exc000.lcmlog --model mpi --out ${out}/mpi.ini -- --plays 7 --dead-zones 3)
+
+# FF alone (seed 000 reports 1.8 % of range in simulation; here the model structure is
+# exact and the sensor noiseless, so the bound is 1 % of the 200 um range).
+ctl_port(11 p)
+ctl_test(ctl_loop_ff_bouc_wen REQUIRES ctl_bw COMMAND ${loop} --log ${out}/ff_bw.lcmlog --port ${p}
+  --config ${cfg}/seed000_ff_bouc_wen.ini --config ${out}/use_bouc_wen.ini --duration-s 2 --settle-s 1
+  --max-error-um 2.0 --rmse-um 1.0 --mode 2)
+# FF + PI: 0.05 % of range.
+ctl_port(12 p)
+ctl_test(ctl_loop_ff_fb_bouc_wen REQUIRES ctl_bw COMMAND ${loop} --log ${out}/ff_fb_bw.lcmlog --port ${p}
+  --config ${cfg}/seed000_ff_fb_bouc_wen.ini --config ${out}/use_bouc_wen.ini --duration-s 2 --settle-s 1
+  --max-error-um 0.1 --rmse-um 0.05 --mode 3)
+# Seed 001 multirate: inverse MPI at 10 kHz, PID at 1 kHz; checks the two rates too.
+ctl_port(13 p)
+ctl_test(ctl_loop_multirate_mpi REQUIRES ctl_mpi COMMAND ${loop} --log ${out}/multirate.lcmlog --port ${p}
+  --config ${cfg}/seed001_multirate_mpi.ini --config ${out}/use_mpi.ini --duration-s 2 --settle-s 1
+  --max-error-um 1.5 --rmse-um 0.5 --mode 3 --multirate 10)
+
+# Seed 003: staircase excitation -> M(p) levels -> M(p) FF + PI on a triangle.
+ctl_port(14 p)
+ctl_test(ctl_excitation_seed003 SETUP ctl_exc003 COMMAND ${loop} --log ${out}/exc003.lcmlog --port ${p}
+  --config ${cfg}/seed003_staircase_excitation.ini --duration-s 1 --max-error-um 1e9 --rmse-um 1e9)
+ctl_test(ctl_identify_memory_pi SETUP ctl_mp REQUIRES ctl_exc003 COMMAND ${identify}
+  --log ${out}/exc003.lcmlog --model memory-pi --out ${out}/memory_pi.ini -- --levels 4)
+ctl_port(15 p)
+ctl_test(ctl_loop_memory_pi_ff_fb REQUIRES ctl_mp COMMAND ${loop} --log ${out}/memory_pi.lcmlog --port ${p}
+  --config ${cfg}/seed003_memory_pi_fb.ini --config ${out}/use_memory_pi.ini --duration-s 2 --settle-s 1
+  --max-error-um 0.2 --rmse-um 0.1 --mode 3)
+
+# Seed 004 at 1 kHz: step excitation -> ARX -> MPC (6, 1) on the 0-10 V driver input.
+ctl_port(16 p)
+ctl_test(ctl_excitation_seed004 SETUP ctl_exc004 COMMAND ${loop} --log ${out}/exc004.lcmlog --port ${p}
+  --config ${cfg}/seed004_excitation.ini --plant-config ${cfg}/plant_1kHz.ini --duration-s 1.2
+  --max-error-um 1e9 --rmse-um 1e9)
+ctl_test(ctl_identify_arx SETUP ctl_arx REQUIRES ctl_exc004 COMMAND ${identify}
+  --log ${out}/exc004.lcmlog --model arx --na 1 --nb 1 --out ${out}/arx.ini)
+ctl_port(17 p)
+ctl_test(ctl_loop_mpc REQUIRES ctl_arx COMMAND ${loop} --log ${out}/mpc.lcmlog --port ${p}
+  --config ${cfg}/seed004_mpc.ini --config ${out}/use_arx.ini --plant-config ${cfg}/plant_1kHz.ini
+  --duration-s 2 --settle-s 1 --max-error-um 3.0 --rmse-um 2.0 --mode 4)
+# MPC over the Bouc-Wen inverse, control horizon 3 (beyond the paper).
+ctl_port(18 p)
+ctl_test(ctl_loop_mpc_inverse REQUIRES ctl_bw COMMAND ${loop} --log ${out}/mpc_inverse.lcmlog --port ${p}
+  --config ${cfg}/seed004_mpc_inverse.ini --config ${out}/use_bouc_wen.ini --plant-config ${cfg}/plant_1kHz.ini
+  --duration-s 2 --settle-s 1 --max-error-um 0.1 --rmse-um 0.05 --mode 4)
+
+# PI with a bumpless kp change over PEA_PARAM mid-run (the demo's defaults).
+ctl_port(19 p)
+ctl_test(ctl_loop_pid_param_change COMMAND ${py} ${here}/check_param.py --build ${PROJECT_BINARY_DIR}
+  --run-loop ${PROJECT_SOURCE_DIR}/tools/run_loop.py --log ${out}/param.lcmlog --port ${p}
+  --duration-s 2 --at-s 1.2 --max-error-um 1.0)
+
+# Sensor silence for N periods: fault event, commanding stops.
+ctl_port(20 p)
+ctl_test(ctl_sensor_silence COMMAND ${py} ${here}/check_sensor_silence.py --controller $<TARGET_FILE:controller>
+  --config ${out}/silence.ini --port ${p})
+
+# Command line: --help documents every key; --print-config reads back to itself; a
+# feedforward without its params file is refused with exit 2.
+add_test(NAME ctl_cli_help_documents_every_key COMMAND sh -c
+  "h=$($<TARGET_FILE:controller> --help) && for k in $($<TARGET_FILE:controller> --print-config | sed -n 's/ = .*//p'); do echo \"$h\" | grep -q -- \"$k\" || { echo \"--help lacks $k\"; exit 1; }; done")
+add_test(NAME ctl_cli_print_config_round_trip COMMAND bash -c
+  "c=$($<TARGET_FILE:controller> --config ${cfg}/seed004_mpc_inverse.ini --config ${out}/use_bouc_wen.ini --print-config) && echo \"$c\" > ${out}/printed.ini && cmp <(echo \"$c\") <($<TARGET_FILE:controller> --config ${out}/printed.ini --print-config)")
+add_test(NAME ctl_cli_ff_without_params COMMAND sh -c
+  "$<TARGET_FILE:controller> --config ${cfg}/seed000_ff_bouc_wen.ini 2>&1; test $? -eq 2")
+set_tests_properties(ctl_cli_ff_without_params PROPERTIES PASS_REGULAR_EXPRESSION "needs params_file")
+set_tests_properties(ctl_cli_help_documents_every_key ctl_cli_print_config_round_trip ctl_cli_ff_without_params
+  PROPERTIES LABELS integration)
+set_tests_properties(ctl_cli_print_config_round_trip PROPERTIES FIXTURES_REQUIRED ctl_bw)
+
+# Seed 003's per-level error report (pea_metrics --per-level) against numpy.
+add_test(NAME ctl_metrics_per_level_match_numpy COMMAND ${py} ${here}/check_per_level.py
+  --metrics $<TARGET_FILE:pea_metrics> --config ${cfg}/seed003_staircase_excitation.ini --log ${out}/exc003.lcmlog)
+set_tests_properties(ctl_metrics_per_level_match_numpy PROPERTIES LABELS integration FIXTURES_REQUIRED ctl_exc003)

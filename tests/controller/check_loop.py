@@ -1,0 +1,94 @@
+#!/usr/bin/env python3
+"""Closes one loop (tools/run_loop.py: logger, controller, plant_sim in lockstep) and
+checks the log independently of the C code (stock lcm.EventLog + numpy):
+
+- every sensor sample answered by a command, contiguous;
+- max |r - y| and RMSE after --settle-s within the bounds given;
+- optional: the controller status mode (--mode), and that u_ff + u_fb = u;
+- optional: --fast-feedback-every N: u_fb changes only on samples k % N == 0 while
+  u_ff changes on the others too (multirate, seed 001).
+Prints the metrics and one line per check; exit 0 when all pass."""
+import argparse
+import subprocess
+import sys
+
+import lcm
+import numpy as np
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--build", required=True)
+    ap.add_argument("--run-loop", required=True)
+    ap.add_argument("--log", required=True)
+    ap.add_argument("--port", type=int, required=True)
+    ap.add_argument("--config", action="append", default=[])
+    ap.add_argument("--plant-config", action="append", default=[])
+    ap.add_argument("--duration-s", type=float, required=True)
+    ap.add_argument("--settle-s", type=float, default=0.0)
+    ap.add_argument("--max-error-um", type=float, required=True)
+    ap.add_argument("--rmse-um", type=float, required=True)
+    ap.add_argument("--mode", type=int)
+    ap.add_argument("--multirate", type=int, help="feedback decimation N to verify")
+    ap.add_argument("--no-run", action="store_true", help="only check an existing log")
+    args = ap.parse_args()
+    import pea
+
+    if not args.no_run:
+        cmd = [sys.executable, args.run_loop, "--build", args.build, "--log", args.log, "--duration-s",
+               str(args.duration_s), "--lcm-url", f"udpm://239.255.76.67:{args.port}?ttl=0", "--quiet",
+               "--timeout-s", "120"]
+        cmd += [a for c in args.config for a in ("--config", c)]
+        cmd += [a for c in args.plant_config for a in ("--plant-config", c)]
+        if subprocess.run(cmd).returncode != 0:
+            print("FAIL run_loop")
+            return 1
+    y, t, r, u, st = {}, {}, {}, {}, {}
+    for ev in lcm.EventLog(args.log, "r"):
+        if ev.channel == "PEA_SENSOR":
+            m = pea.sensor_t.decode(ev.data)
+            y[m.sample_index], t[m.sample_index] = m.position_m, m.t_s
+        elif ev.channel == "PEA_REFERENCE":
+            m = pea.reference_t.decode(ev.data)
+            r[m.sample_index] = m.position_m
+        elif ev.channel == "PEA_COMMAND":
+            m = pea.command_t.decode(ev.data)
+            u[m.sample_index] = m.voltage_V
+        elif ev.channel == "PEA_CONTROLLER_STATUS":
+            m = pea.controller_status_t.decode(ev.data)
+            st[m.sample_index] = m
+    ok = True
+
+    def check(cond, text):
+        nonlocal ok
+        ok &= bool(cond)
+        print(("ok   " if cond else "FAIL ") + text)
+
+    n = max(y) if y else 0
+    check(n > 0 and all(k in u for k in range(n)), f"{n} samples, each answered by a command")
+    ks = [k for k in range(n + 1) if k in r and k in y and t[k] >= args.settle_s]
+    e = np.array([r[k] - y[k] for k in ks]) * 1e6
+    max_e = float(np.max(np.abs(e))) if len(e) else float("inf")
+    rmse = float(np.sqrt(np.mean(e ** 2))) if len(e) else float("inf")
+    print(f"     tracking from t = {args.settle_s} s: max |e| {max_e:.4f} um, RMSE {rmse:.4f} um, "
+          f"range {(max(r.values()) - min(r.values())) * 1e6:.1f} um")
+    check(max_e <= args.max_error_um, f"max |e| {max_e:.4f} <= {args.max_error_um} um")
+    check(rmse <= args.rmse_um, f"RMSE {rmse:.4f} <= {args.rmse_um} um")
+    s = [st[k] for k in sorted(st)]
+    check(len(s) >= n and all(abs(m.u_ff_V + m.u_fb_V - m.u_V) < 1e-9 for m in s), "status: u_ff + u_fb = u, every sample")
+    if args.mode is not None:
+        check(all(m.mode == args.mode for m in s), f"status mode {args.mode} on every sample")
+    if args.multirate:
+        N = args.multirate
+        fb_changes = [k for k in range(1, len(s)) if abs(s[k].u_fb_V - s[k - 1].u_fb_V) > 1e-12]
+        ff_changes_between = [k for k in range(1, len(s)) if k % N and abs(s[k].u_ff_V - s[k - 1].u_ff_V) > 1e-12]
+        # between slow instants u_fb changes only where the sum is clamped (u_fb = u - u_ff)
+        unclamped_off = [k for k in fb_changes if k % N and 0.0 < s[k].u_V < 150.0 and 0.0 < s[k - 1].u_V < 150.0]
+        check(not unclamped_off and len(fb_changes) > 10, f"feedback changes only every {N}th sample "
+              f"({len(fb_changes)} changes, {len(unclamped_off)} off the slow grid)")
+        check(len(ff_changes_between) > len(s) // 2, "feedforward changes at the fast rate")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

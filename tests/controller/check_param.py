@@ -1,0 +1,111 @@
+#!/usr/bin/env python3
+"""Run-time gain change over PEA_PARAM during a closed loop (tools/run_loop.py):
+at simulated t = --at-s a tool publishes param_t {target_node controller, kp_V_per_m
+doubled}, and one with an unknown name. Then, from the log (stock lcm.EventLog):
+
+- each request is acknowledged (is_ack, same request_id): result 0 and < 0;
+- a param_applied and a param_refused event were logged;
+- bumpless: around the change the command's second difference (the loop is smooth:
+  a 1 Hz sine at 10 kHz) stays within 2x its largest value over the 50 samples before,
+  while a kp step without rescaling would add a jump (kp_new - kp_old) e(k) that the
+  test requires to be at least 10x larger than that bound (so it can fail);
+- tracking stays within --max-error-um after --settle-s."""
+import argparse
+import subprocess
+import sys
+import threading
+import time
+
+import lcm
+import numpy as np
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--build", required=True)
+    ap.add_argument("--run-loop", required=True)
+    ap.add_argument("--log", required=True)
+    ap.add_argument("--port", type=int, required=True)
+    ap.add_argument("--duration-s", type=float, default=2.0)
+    ap.add_argument("--at-s", type=float, default=1.2)
+    ap.add_argument("--kp", type=float, default=6.6e4)
+    ap.add_argument("--settle-s", type=float, default=1.0)
+    ap.add_argument("--max-error-um", type=float, required=True)
+    args = ap.parse_args()
+    import pea
+    url = f"udpm://239.255.76.67:{args.port}?ttl=0"
+    lc = lcm.LCM(url)
+    sent = {"done": False}
+
+    def on_status(channel, data):
+        m = pea.controller_status_t.decode(data)
+        if not sent["done"] and m.sample_index * 1e-4 >= args.at_s:
+            sent["done"] = True
+            for rid, name, value in ((41, "kp_V_per_m", args.kp), (42, "no_such_gain", 1.0)):
+                p = pea.param_t()
+                p.utime, p.seq, p.source_id = int(time.time() * 1e6), rid - 41, 5
+                p.target_node, p.name, p.value, p.request_id, p.is_ack, p.result = "controller", name, value, rid, False, 0
+                lc.publish("PEA_PARAM", p.encode())
+
+    lc.subscribe("PEA_CONTROLLER_STATUS", on_status)
+    stop = threading.Event()
+
+    def pump():
+        while not stop.is_set():
+            lc.handle_timeout(50)
+
+    th = threading.Thread(target=pump, daemon=True)
+    th.start()
+    rc = subprocess.run([sys.executable, args.run_loop, "--build", args.build, "--log", args.log, "--duration-s",
+                         str(args.duration_s), "--lcm-url", url, "--quiet", "--timeout-s", "120"]).returncode
+    stop.set()
+    th.join(2)
+    ok = rc == 0 and sent["done"]
+    print(("ok   " if ok else "FAIL ") + f"run completed, requests sent: {sent['done']}")
+    acks, events, u, r, y, t = {}, [], {}, {}, {}, {}
+    first_ack_sample = None
+    for ev in lcm.EventLog(args.log, "r"):
+        if ev.channel == "PEA_PARAM":
+            m = pea.param_t.decode(ev.data)
+            if m.is_ack:
+                acks[m.request_id] = m
+        elif ev.channel == "PEA_EVENT":
+            m = pea.event_t.decode(ev.data)
+            events.append(m)
+            if m.code == "param_applied" and first_ack_sample is None:
+                first_ack_sample = m.sample_index
+        elif ev.channel == "PEA_COMMAND":
+            m = pea.command_t.decode(ev.data)
+            u[m.sample_index] = m.voltage_V
+        elif ev.channel == "PEA_REFERENCE":
+            m = pea.reference_t.decode(ev.data)
+            r[m.sample_index] = m.position_m
+        elif ev.channel == "PEA_SENSOR":
+            m = pea.sensor_t.decode(ev.data)
+            y[m.sample_index], t[m.sample_index] = m.position_m, m.t_s
+
+    def check(cond, text):
+        nonlocal ok
+        ok &= bool(cond)
+        print(("ok   " if cond else "FAIL ") + text)
+
+    check(41 in acks and acks[41].result == 0 and acks[41].name == "kp_V_per_m", "kp change acknowledged, result 0")
+    check(42 in acks and acks[42].result < 0, "unknown parameter acknowledged with a negative result")
+    codes = [e.code for e in events]
+    check("param_applied" in codes and "param_refused" in codes, "param_applied and param_refused events logged")
+    if first_ack_sample is not None and first_ack_sample > 60:
+        k0 = first_ack_sample
+        d2u = np.abs(np.diff([u[k] for k in range(k0 - 50, k0 + 10)], 2))
+        before, around = float(np.max(d2u[:44])), float(np.max(d2u[44:]))
+        jump = (args.kp - 3.3e4) * abs(r[k0] - y[k0])
+        check(jump >= 10.0 * 2.0 * before, f"an unscaled kp step would jump {jump:.3g} V, >= 10 x the bound")
+        check(around <= 2.0 * before, f"bumpless: |d2u| around the change {around:.3g} V <= 2 x {before:.3g} V")
+    else:
+        check(False, "the change was applied during the run")
+    e = [abs(r[k] - y[k]) * 1e6 for k in r if k in y and t[k] >= args.settle_s]
+    check(max(e) <= args.max_error_um, f"tracking after the change: max |e| {max(e):.4f} <= {args.max_error_um} um")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
