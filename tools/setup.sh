@@ -15,7 +15,7 @@ build="${PEA_BUILD_DIR:-$root/build}"
 debian_packages=(
   build-essential cmake ninja-build pkg-config git
   python3 python3-venv python3-pip
-  libsundials-dev libnlopt-dev libeigen3-dev libcmocka-dev libinih-dev libsodium-dev
+  libsundials-dev libnlopt-dev libeigen3-dev libcmocka-dev libsodium-dev
   clang-14 libclang-rt-14-dev libomp-14-dev
   libglib2.0-0
   can-utils iproute2 qemu-system-x86 busybox-static nftables kmod cpio

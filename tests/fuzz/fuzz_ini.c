@@ -1,4 +1,4 @@
-/* The configuration parser (inih through pea_ini's key tables) on arbitrary text,
+/* The configuration parser (pea_ini and its key tables) on arbitrary text,
  * with a key of every value type. */
 #include <stdbool.h>
 #include <stdint.h>
@@ -14,6 +14,8 @@ typedef struct {
     uint64_t u;
     char s[16];
     int choice;
+    double list[4];
+    int n_list;
 } all_types_t;
 
 static const char *const choices[] = {"none", "bouc-wen", "mpi", NULL};
@@ -24,6 +26,7 @@ static const pea_ini_key_t keys[] = {
     PEA_INI_KEY("b", "u", PEA_INI_UINT64, all_types_t, u),
     PEA_INI_KEY("b", "s", PEA_INI_STRING, all_types_t, s),
     PEA_INI_CHOICE_KEY("b", "c", all_types_t, choice, choices),
+    PEA_INI_LIST_KEY("b", "l", all_types_t, list, n_list),
 };
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);

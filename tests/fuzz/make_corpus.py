@@ -43,7 +43,7 @@ def main():
         stream += bytes([len(data)]) + data
     write("fuzz_streams", "sensor_seqs.bin", stream)
     write("fuzz_ini", "plant.ini", open(os.path.join(here, "..", "..", "config", "actuators", "apa230l.ini"), "rb").read())
-    write("fuzz_ini", "types.ini", b"[a]\nd = 1e-3\ni = 7\nb = yes\n[b]\nu = 0x10\ns = hello\nc = mpi\n")
+    write("fuzz_ini", "types.ini", b"[a]\nd = 1e-3\ni = 7\nb = yes\n[b]\nu = 0x10\ns = hello\nc = mpi\nl = 1, 2.5e-6 ,3\n")
     # fuzz_can_frames: records id(4, little-endian) dlc(1) data(8) action(1): a sample
     # frame (id 0x110), an error frame (bus-off), a setpoint echo, with commands and ticks.
     frames = [(0x110, 8, bytes.fromhex("15CD5B07D2040000"), 0x31), (0x20000040, 8, bytes(8), 0x01),

@@ -39,7 +39,9 @@ def main():
     logger = subprocess.Popen([f"{args.build}/logger/logger", "-o", replayed, "--lcm-url", url,
                                "--source-id", "99"])
     time.sleep(0.5)
-    subprocess.run([args.logplayer, "-s", "4", "-l", url, args.log], check=True,
+    # At the speed it was recorded: the rate the original logger kept up with. Faster
+    # bursts overflow socket buffers on a loaded machine, and a lost tail leaves no gap.
+    subprocess.run([args.logplayer, "-s", "1", "-l", url, args.log], check=True,
                    stdout=subprocess.DEVNULL)
     time.sleep(0.5)
     logger.terminate()

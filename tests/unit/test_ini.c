@@ -56,11 +56,62 @@ static void reports_errors_with_line(void **state)
     assert_non_null(strstr(why, "cannot open"));
 }
 
+typedef struct {
+    double thresholds_V[40];
+    int n_thresholds;
+    double gain;
+} list_cfg_t;
+
+static const pea_ini_key_t list_keys[] = {
+    PEA_INI_LIST_KEY("mpi", "thresholds_V", list_cfg_t, thresholds_V, n_thresholds),
+    PEA_INI_KEY("mpi", "gain", PEA_INI_DOUBLE, list_cfg_t, gain),
+};
+
+static void lists_and_long_lines(void **state)
+{
+    (void)state;
+    /* 40 values on one line of ~800 characters: beyond inih's old 200-character limit. */
+    char text[2048] = "# identified\n[mpi]\nthresholds_V = ";
+    for (int i = 0; i < 40; i++) {
+        char item[32];
+        snprintf(item, sizeof item, "%s%.12g", i ? ", " : "", 3.75 * i + 1e-9);
+        strcat(text, item);
+    }
+    strcat(text, "   ; 40 plays\ngain=2\n");
+    assert_true(strlen(text) > 600);
+    list_cfg_t c = {0};
+    char why[300];
+    assert_int_equal(pea_ini_load_string(text, "t.ini", list_keys, 2, &c, why, sizeof why), 0);
+    assert_int_equal(c.n_thresholds, 40);
+    assert_near(c.thresholds_V[39], 3.75 * 39 + 1e-9, 1e-12);
+    assert_near(c.gain, 2.0, 0.0);
+    /* One value too many, an empty item, a word: each refused with the line. */
+    assert_int_equal(pea_ini_load_string("[mpi]\ngain = 1\nthresholds_V = 1,,2\n", "t.ini", list_keys, 2, &c,
+                                         why, sizeof why), -1);
+    assert_non_null(strstr(why, "t.ini:3: [mpi] thresholds_V: expected numbers separated by commas"));
+    assert_int_equal(pea_ini_load_string("[mpi]\nthresholds_V = 1, x\n", "t.ini", list_keys, 2, &c, why,
+                                         sizeof why), -1);
+    assert_non_null(strstr(why, "got 'x'"));
+    char many[1024] = "[mpi]\nthresholds_V = 0";
+    for (int i = 0; i < 40; i++)
+        strcat(many, ", 1");
+    assert_int_equal(pea_ini_load_string(many, "t.ini", list_keys, 2, &c, why, sizeof why), -1);
+    assert_non_null(strstr(why, "more than 40 values"));
+    /* Syntax errors name their line. */
+    assert_int_equal(pea_ini_load_string("[mpi\n", "t.ini", list_keys, 2, &c, why, sizeof why), -1);
+    assert_non_null(strstr(why, "t.ini:1: a section line must be [name]"));
+    assert_int_equal(pea_ini_load_string("gain = 1\n", "t.ini", list_keys, 2, &c, why, sizeof why), -1);
+    assert_non_null(strstr(why, "before any [section]"));
+    assert_int_equal(pea_ini_load_string("[mpi]\n\njust words\n", "t.ini", list_keys, 2, &c, why, sizeof why), -1);
+    assert_non_null(strstr(why, "t.ini:3: expected key = value"));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(loads_keys_and_skips_other_sections),
         cmocka_unit_test(reports_errors_with_line),
+        cmocka_unit_test(lists_and_long_lines),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
