@@ -5,7 +5,7 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/vcan/CMakeLists.txt)
 endif()
 
 # Each component's own tests (unit and integration), in tests/<component>/.
-foreach(component plant controller logger daq_bridge distributed spy)
+foreach(component plant controller logger daq_bridge distributed spy report faults narx)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${component}/CMakeLists.txt)
     add_subdirectory(${component})
   endif()

@@ -45,6 +45,8 @@ def main(argv=None):
     ap.add_argument("--timeout-s", type=float, default=600.0, help="wall-time limit of the run")
     ap.add_argument("--netns", nargs=3, metavar=("PLANT", "CONTROLLER", "LOGGER"),
                     help="run each node in this network namespace (ip netns exec): separate hosts")
+    ap.add_argument("--rt-priority", type=int, metavar="N",
+                    help="run every node under SCHED_FIFO priority N (chrt; needs the permission)")
     ap.add_argument("--quiet", action="store_true")
     ap.add_argument("--wait-heartbeat", metavar="NODE", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -68,6 +70,8 @@ def main(argv=None):
     procs = {}
 
     def in_ns(name, cmd):
+        if args.rt_priority:
+            cmd = ["chrt", "-f", str(args.rt_priority)] + cmd
         return ["ip", "netns", "exec", ns[name]] + cmd if name in ns else cmd
 
     def start(name, cmd):

@@ -65,7 +65,7 @@ ctl_test(ctl_excitation_seed000 SETUP ctl_exc000 COMMAND ${loop} --log ${out}/ex
   --config ${cfg}/seed000_excitation.ini --duration-s 2 --max-error-um 1e9 --rmse-um 1e9 --mode 2)
 ctl_test(ctl_identify_bouc_wen SETUP ctl_bw REQUIRES ctl_exc000 COMMAND ${identify}
   --log ${out}/exc000.lcmlog --model bouc-wen --out ${out}/bouc_wen.ini)
-# (7 plays, 3 dead zones: longer lists overflow inih's 200-character line; see the report)
+# (7 plays, 3 dead zones keep the test quick)
 ctl_test(ctl_identify_mpi SETUP ctl_mpi REQUIRES ctl_exc000 COMMAND ${identify}
   --log ${out}/exc000.lcmlog --model mpi --out ${out}/mpi.ini -- --plays 7 --dead-zones 3)
 

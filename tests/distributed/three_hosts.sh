@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # plant_sim, controller and logger on three "hosts": network namespaces joined by a
 # Linux bridge (in a fourth namespace, so the host's own network is untouched), LCM
-# over udpm with ttl=1 as across real machines. With --loss P, nftables drops P % of
-# the packets arriving at the controller's and the logger's hosts: the loop must
-# complete (lost samples are re-sent), stay within its error bound, and the logger
-# must count exactly the messages missing from its log.
+# over udpm with ttl=1 as across real machines, the loop paced in real time at
+# 1 kHz. With --loss P, nftables drops P % of the packets arriving at the
+# controller's and the logger's hosts: the loop must complete (a lost sample or
+# command makes a late sample: the plant holds the last command and flags it), stay
+# within its error bound, and the logger must count exactly the messages missing
+# from its log.
 #
 #   three_hosts.sh BUILD_DIR OUT_DIR PORT [--loss PERCENT]
 # Exit 77 (ctest: skipped) when network namespaces cannot be made here, with why.
@@ -63,15 +65,16 @@ echo "distributed: hosts ${hosts[*]} on bridge br0 (namespaces $tag-*), loss ${l
 
 mkdir -p "$out"
 log="$out/distributed-loss$loss.lcmlog"
-cfg="$out/distributed-loss$loss.ini"
-# A lost sample is re-sent after 5 ms instead of 200 ms: 5 % loss at 10 kHz means
-# hundreds of re-sends a second.
-printf '[run]\nlockstep_timeout_s = 0.005\nlockstep_max_retries = 400\n' >"$cfg"
+# SCHED_FIFO where permitted (root here, as on a HIL host set up by ./hil doctor's
+# advice): the 1 kHz loop then keeps its deadlines on a busy machine.
+rt=""
+chrt -f 10 true 2>/dev/null && rt="--rt-priority 10"
+# Real time: plant_sim paces the loop at 1 kHz on its own clock, as on real hosts.
 PYTHONPATH="$build/python" "$py" "$root/tools/run_loop.py" --build "$build" --log "$log" --quiet \
-  --duration-s 1.5 --lcm-url "udpm://239.255.76.67:$port?ttl=1" --plant-config "$cfg" \
-  --netns "$tag-plant" "$tag-ctrl" "$tag-log"
-check=(--max-error-um 1.0 --settle-s 1.0)
-# Even without nftables, veth and bridge queues drop a few datagrams when the two
-# cores are busy (lockstep runs flat out): tolerated up to 2 %, each one accounted.
+  --config "$here/realtime_1khz.ini" --lcm-url "udpm://239.255.76.67:$port?ttl=1" \
+  --netns "$tag-plant" "$tag-ctrl" "$tag-log" $rt
+check=(--max-error-um "${PEA_DISTRIBUTED_MAX_ERROR_UM:-12}" --settle-s 1.0)
+# Even without nftables, veth and bridge queues may drop a datagram when the two
+# cores are busy: tolerated up to 2 %, each one accounted.
 if [ "$loss" != 0 ]; then check+=(--lossy); else check+=(--tolerate-loss-percent 2); fi
 PYTHONPATH="$build/python" "$py" "$root/tests/integration/check_log.py" "$log" "${check[@]}"

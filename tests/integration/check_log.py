@@ -11,7 +11,8 @@ decodes it with the stock Python lcm.EventLog and the lcm-gen Python types.
 With --lossy (a network that drops packets): gaps are expected, so instead of "no
 gaps" it checks that the logger's own final PEA_LOGGER_STATUS counts, per stream,
 exactly the messages missing from the log up to that status, that some were lost,
-and that the plant had to re-send samples (a sample logged twice); sample
+and that the plant noticed (a sample re-sent in lockstep, or flagged late in real
+time); sample
 contiguity and the run_complete event are not required of the log (the logger may
 have lost them; run_loop checks that plant_sim completed and exited 0).
 
@@ -50,7 +51,8 @@ def main():
     seqs = collections.defaultdict(list)
     sensor, command, reference, events = {}, {}, {}, []
     logger_status = None   # the last one, and the seqs seen before it
-    resent_samples = 0     # sensor samples logged twice: re-sent by the plant
+    resent_samples = 0     # sensor samples logged twice: re-sent by the plant (lockstep)
+    late_samples = 0       # sensor samples flagged late: no command in time (real time)
     seqs_at_status = {}
     for ev in lcm.EventLog(args.log, "r"):
         if not ev.channel.startswith(args.prefix):
@@ -62,6 +64,7 @@ def main():
         seqs[(name, msg.source_id)].append(msg.seq)
         if name == "SENSOR":
             resent_samples += msg.sample_index in sensor
+            late_samples += bool(msg.status & 2)
             sensor[msg.sample_index] = msg
         elif name == "COMMAND":
             command.setdefault(msg.sample_index, msg)
@@ -108,7 +111,9 @@ def main():
         share = 100.0 * total / max(1, total + sum(len(s) for s in seqs_at_status.values()))
         if args.lossy:
             check(total > 0, f"the lossy network lost messages at the logger ({total}, {share:.2f} %)")
-            check(resent_samples > 0, f"the plant re-sent lost samples ({resent_samples} in the log)")
+            check(resent_samples + late_samples > 0,
+                  f"the plant noticed the losses: {resent_samples} samples re-sent (lockstep), "
+                  f"{late_samples} flagged late (real time)")
         else:
             check(share <= args.tolerate_loss_percent,
                   f"{total} messages ({share:.3f} %) lost on the way to the logger, "
