@@ -34,3 +34,9 @@ pea_warnings(bench_logger_publisher)
 add_executable(bench_controller_step controller_step.c)
 target_link_libraries(bench_controller_step PRIVATE pea_control)
 pea_warnings(bench_controller_step)
+
+# Seed 004's two MPC variants on the CVODE plant, in-process (tools/narx_compare.py
+# runs it): bench_narx_mpc --plant INI --narx WEIGHTS [--arx PARAMS] ...
+add_executable(bench_narx_mpc narx_mpc.c)
+target_link_libraries(bench_narx_mpc PRIVATE pea_plant pea_control)
+pea_warnings(bench_narx_mpc)

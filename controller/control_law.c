@@ -164,16 +164,8 @@ int control_law_reset(control_law_t *law)
     pid_reset(&law->pid);
     law->u_fb_held_V = 0.0;
     law->saturated_held = 0;
-    char why[256];
-    if (law->ff) {
-        /* The hysteresis inverse starts from the virgin state again: re-create it
-         * (a new run is not the real-time path). */
-        feedforward_t *fresh = feedforward_create(&law->cfg.feedforward, why, sizeof why);
-        if (!fresh)
-            return -1;
-        feedforward_destroy(law->ff);
-        law->ff = fresh;
-    }
+    if (law->ff)
+        feedforward_reset(law->ff); /* the hysteresis inverse from its virgin state again */
     if (law->mpc) {
         double u0 = law->cfg.mpc.hysteresis_inverse ? 0.0 : law->cfg.pid.u_min_V / law->cfg.mpc.driver_gain;
         mpc_reset(law->mpc, NULL, u0);

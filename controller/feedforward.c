@@ -146,6 +146,18 @@ void feedforward_destroy(feedforward_t *ff)
     free(ff);
 }
 
+void feedforward_reset(feedforward_t *ff)
+{
+    if (ff->bw)
+        bouc_wen_inverse_reset(ff->bw);
+    if (ff->pi_inverse)
+        pi_reset(ff->pi_inverse);
+    if (ff->memory)
+        memory_pi_reset(ff->memory);
+    ff->last_u_V = ff->cfg.u_min_V;
+    memset(&ff->counters, 0, sizeof ff->counters);
+}
+
 feedforward_t *feedforward_create(const feedforward_config_t *cfg, char *why, size_t why_bytes)
 {
     if (!(cfg->model >= FEEDFORWARD_NONE && cfg->model <= FEEDFORWARD_MEMORY_PI && isfinite(cfg->u_min_V) &&

@@ -69,6 +69,8 @@ typedef struct feedforward feedforward_t;
 
 feedforward_t *feedforward_create(const feedforward_config_t *cfg, char *why, size_t why_bytes);
 void feedforward_destroy(feedforward_t *ff);
+/* A new run: the inverse back to its virgin state, counters zeroed; no allocation. */
+void feedforward_reset(feedforward_t *ff);
 
 /* u_ff [V] for the reference sample r (r, r', r''), clamped to the limits. */
 int feedforward_step(feedforward_t *ff, const reference_point_t *r, double *u_ff_V);

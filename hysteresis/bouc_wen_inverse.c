@@ -2,6 +2,7 @@
 
 #include <math.h>
 #include <stdlib.h>
+#include <string.h>
 
 struct bouc_wen_inverse {
     bouc_wen_inverse_config_t cfg;
@@ -22,6 +23,13 @@ void bouc_wen_inverse_config_default(bouc_wen_inverse_config_t *cfg)
     cfg->tolerance_V = 1e-12;
 }
 
+void bouc_wen_inverse_reset(bouc_wen_inverse_t *ff)
+{
+    ff->u_V = ff->cfg.u0_V;
+    ff->h_m = ff->cfg.h0_m;
+    memset(&ff->counters, 0, sizeof ff->counters);
+}
+
 bouc_wen_inverse_t *bouc_wen_inverse_create(const bouc_wen_inverse_config_t *cfg, int *err)
 {
     int e = BOUC_WEN_INVERSE_E_CONFIG;
@@ -35,8 +43,7 @@ bouc_wen_inverse_t *bouc_wen_inverse_create(const bouc_wen_inverse_config_t *cfg
     if (!ff)
         goto fail;
     ff->cfg = *cfg;
-    ff->u_V = cfg->u0_V;
-    ff->h_m = cfg->h0_m;
+    bouc_wen_inverse_reset(ff);
     if (err)
         *err = BOUC_WEN_INVERSE_OK;
     return ff;

@@ -46,6 +46,8 @@ typedef struct bouc_wen_inverse bouc_wen_inverse_t;
 /* NULL on error, with *err (may be NULL) set to a bouc_wen_inverse_error_t. */
 bouc_wen_inverse_t *bouc_wen_inverse_create(const bouc_wen_inverse_config_t *cfg, int *err);
 void bouc_wen_inverse_destroy(bouc_wen_inverse_t *ff);
+/* Back to the initial state of create (u0_V, h0_m) and zero counters; no allocation. */
+void bouc_wen_inverse_reset(bouc_wen_inverse_t *ff);
 
 /* The feedforward voltage for the desired output y_d_m; advances h_hat to it.
  * Returns 0, or BOUC_WEN_INVERSE_E_INPUT (then *u_ff_V holds the previous voltage). */

@@ -3,6 +3,7 @@
 #include <float.h>
 #include <math.h>
 #include <stdlib.h>
+#include <string.h>
 
 struct memory_pi {
     memory_pi_config_t cfg;
@@ -47,6 +48,13 @@ int memory_pi_config_check(const memory_pi_config_t *c)
               c->level[k] > 0.0 && (k == 0 || c->threshold[k] > c->threshold[k - 1])))
             return MEMORY_PI_E_CONFIG;
     return MEMORY_PI_OK;
+}
+
+void memory_pi_reset(memory_pi_t *m)
+{
+    memset(m->state, 0, sizeof m->state);
+    m->u = 0.0;
+    m->y = 0.0;
 }
 
 memory_pi_t *memory_pi_create(const memory_pi_config_t *cfg, int *err)

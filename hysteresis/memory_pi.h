@@ -46,6 +46,8 @@ typedef struct memory_pi memory_pi_t;
 
 memory_pi_t *memory_pi_create(const memory_pi_config_t *cfg, int *err);
 void memory_pi_destroy(memory_pi_t *m);
+/* Back to the virgin state of create (all plays at 0, u = y = 0); no allocation. */
+void memory_pi_reset(memory_pi_t *m);
 
 /* Model: input u, returns y. */
 int memory_pi_step(memory_pi_t *m, double u, double *y);

@@ -99,6 +99,26 @@ static void test_clamps_and_refuses_nan(void **state)
     bouc_wen_inverse_destroy(ff);
 }
 
+/* A reset run gives exactly the outputs of a fresh instance. */
+static void test_reset_equals_fresh(void **state)
+{
+    (void)state;
+    bouc_wen_inverse_t *used = make_ff(0.0, 150.0), *fresh = make_ff(0.0, 150.0);
+    double u;
+    for (int k = 0; k < 500; k++)
+        bouc_wen_inverse_step(used, 100e-6 * sin(0.01 * k) + 100e-6, &u);
+    bouc_wen_inverse_reset(used);
+    for (int k = 0; k < 500; k++) {
+        double u_used, u_fresh;
+        double y_d = 100e-6 * (1.0 - cos(0.02 * k));
+        bouc_wen_inverse_step(used, y_d, &u_used);
+        bouc_wen_inverse_step(fresh, y_d, &u_fresh);
+        assert_true(fabs(u_used - u_fresh) < 1e-15);
+    }
+    bouc_wen_inverse_destroy(used);
+    bouc_wen_inverse_destroy(fresh);
+}
+
 static void test_rejects_bad_config(void **state)
 {
     (void)state;
@@ -117,6 +137,7 @@ int main(void)
         cmocka_unit_test(test_tracks_1hz_full_range),
         cmocka_unit_test(test_uncompensated_misses),
         cmocka_unit_test(test_clamps_and_refuses_nan),
+        cmocka_unit_test(test_reset_equals_fresh),
         cmocka_unit_test(test_rejects_bad_config),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

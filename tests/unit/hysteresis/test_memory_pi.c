@@ -73,6 +73,10 @@ static void test_levels_step_up_and_reset_on_reversal(void **state)
     assert_true(fabs(memory_pi_slope(m, 1) - 0.75e-6) < 1e-18);
     memory_pi_step(m, 30.0, &y); /* down by 15 V < 2 r_1 = 25 V: only play 0 moves */
     assert_true(fabs(memory_pi_slope(m, -1) - 0.4e-6) < 1e-18);
+    /* After a reset, the virgin curve again: the same 9.5 um at 20 V. */
+    memory_pi_reset(m);
+    memory_pi_step(m, 20.0, &y);
+    assert_true(fabs(y - 9.5e-6) < 1e-18);
     memory_pi_destroy(m);
 }
 
