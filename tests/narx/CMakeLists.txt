@@ -1,0 +1,42 @@
+# NARX model of seed 004 (controller/narx, controller/mpc_narx): a network trained by
+# tools/train_narx.py on simulated data (simulate_hysteresis.py, independent of
+# plant_sim), then the C inference checked against the tool's own predictions, and the
+# NARX MPC checked against a dense scan of its cost and in a closed loop on the CVODE
+# plant. All label unit; no LCM (no ports used).
+set(out ${CMAKE_CURRENT_BINARY_DIR}/narx_out)
+file(MAKE_DIRECTORY ${out})
+set(here ${CMAKE_CURRENT_LIST_DIR})
+set(train ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/train_narx.py)
+
+# 4 s of a 150 V triangle of 2 s period at 1 kHz (seed 004 trains on 20 s of a 10 s
+# period; shortened to keep the test's training to seconds), plus random steps of
+# +-15 V held 1-20 ms, so that the network sees moves an MPC may try.
+add_test(NAME narx_simulate COMMAND ${PEA_PYTHON} ${here}/simulate_hysteresis.py -o ${out}/sim.csv
+  --duration-s 4 --period-s 2 --steps-V 15 --step-hold-s 0.01)
+set_tests_properties(narx_simulate PROPERTIES LABELS unit TIMEOUT 60 FIXTURES_SETUP narx_sim)
+# Eq. (2) with Np = 6 (the MPC's horizon), and a one-step Eq. (1) network without the
+# derivative input or past inputs (the other layout the C side must read).
+add_test(NAME narx_train_np6 COMMAND ${train} --csv ${out}/sim.csv -o ${out}/np6.txt --horizon 6
+  --hidden 16,16 --epochs 200 --batch 128 --print-every 50 --predictions ${out}/np6_pred.csv --curve ${out}/np6_curve.csv)
+add_test(NAME narx_train_np1 COMMAND ${train} --csv ${out}/sim.csv -o ${out}/np1.txt --horizon 1
+  --past-u 0 --no-derivative --past-y 3 --hidden 8 --epochs 30 --batch 256 --print-every 10
+  --predictions ${out}/np1_pred.csv)
+set_tests_properties(narx_train_np6 narx_train_np1 PROPERTIES LABELS unit TIMEOUT 120
+  FIXTURES_REQUIRED narx_sim FIXTURES_SETUP narx_nets)
+
+function(narx_test name)
+  add_executable(${name} ${here}/${name}.c)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit)
+  target_link_libraries(${name} PRIVATE pea_control PkgConfig::CMOCKA ${MATH_LIBRARY} ${ARGN})
+  # count allocations in the step functions
+  target_link_options(${name} PRIVATE -Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc)
+  pea_warnings(${name})
+endfunction()
+narx_test(test_narx)
+narx_test(test_mpc_narx pea_plant)
+
+add_test(NAME test_narx COMMAND test_narx ${out}/np6.txt ${out}/np6_pred.csv ${out}/np1.txt ${out}/np1_pred.csv
+  WORKING_DIRECTORY ${out})
+add_test(NAME test_mpc_narx COMMAND test_mpc_narx ${out}/np6.txt ${out}/np1.txt
+  ${PROJECT_SOURCE_DIR}/config/actuators/pk4fyc2.ini)
+set_tests_properties(test_narx test_mpc_narx PROPERTIES LABELS unit TIMEOUT 60 FIXTURES_REQUIRED narx_nets)
