@@ -35,6 +35,12 @@ add_executable(bench_controller_step controller_step.c)
 target_link_libraries(bench_controller_step PRIVATE pea_control)
 pea_warnings(bench_controller_step)
 
+# Command authentication per message: encode, encode+sign, verify, check, reject,
+# and their ratio to the plain encode: bench_auth_overhead [batches]
+add_executable(bench_auth_overhead auth_overhead.c)
+target_link_libraries(bench_auth_overhead PRIVATE pea_node)
+pea_warnings(bench_auth_overhead)
+
 # Seed 004's two MPC variants on the CVODE plant, in-process (tools/narx_compare.py
 # runs it): bench_narx_mpc --plant INI --narx WEIGHTS [--arx PARAMS] ...
 add_executable(bench_narx_mpc narx_mpc.c)

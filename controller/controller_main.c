@@ -43,7 +43,10 @@ static const char usage[] =
     "                           dwell_s, repeats, csv_path\n"
     "                         Relative paths are relative to the INI file's folder.\n"
     "  --print-config         print the resulting configuration and exit\n"
-    "  --exit-after-run       exit when plant_sim reports run_complete\n" PEA_CLI_COMMON_HELP
+    "  --exit-after-run       exit when plant_sim reports run_complete\n"
+    "  --key-file FILE        sign every PEA_COMMAND with this key (tools/keygen.sh makes\n"
+    "                         one; mode 0600); plant_sim and daq_bridge given the same\n"
+    "                         key accept only signed, fresh commands\n" PEA_CLI_COMMON_HELP
     "  -h, --help             this text\n"
     "\n"
     "\n"
@@ -53,7 +56,7 @@ static const char usage[] =
     "\n"
     "Exit status: 0 stopped (signal or end of run), 2 bad usage or config, 3 fault.\n";
 
-enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_EXIT_AFTER_RUN, OPT_PRINT_CONFIG };
+enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_EXIT_AFTER_RUN, OPT_PRINT_CONFIG, OPT_KEY_FILE };
 
 int main(int argc, char **argv)
 {
@@ -61,6 +64,7 @@ int main(int argc, char **argv)
         {"config", required_argument, NULL, OPT_CONFIG},
         {"exit-after-run", no_argument, NULL, OPT_EXIT_AFTER_RUN},
         {"print-config", no_argument, NULL, OPT_PRINT_CONFIG},
+        {"key-file", required_argument, NULL, OPT_KEY_FILE},
         {"help", no_argument, NULL, 'h'},
         PEA_CLI_COMMON_OPTIONS,
         {NULL, 0, NULL, 0},
@@ -72,6 +76,7 @@ int main(int argc, char **argv)
     node_cfg.node_name = "controller";
     node_cfg.source_id = PEA_SOURCE_CONTROLLER;
     char why[512];
+    const char *key_file = NULL;
     int opt, common;
     bool print_config = false;
     while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
@@ -92,6 +97,9 @@ int main(int argc, char **argv)
             break;
         case OPT_PRINT_CONFIG:
             print_config = true;
+            break;
+        case OPT_KEY_FILE:
+            key_file = optarg;
             break;
         case 'h':
             fputs(usage, stdout);
@@ -114,18 +122,37 @@ int main(int argc, char **argv)
         return 0;
     }
     int err = 0;
+    pea_auth_t *auth = NULL;
+    if (key_file) {
+        uint8_t key[PEA_AUTH_KEY_BYTES];
+        if (pea_auth_key_load(key_file, key, why, sizeof why) != 0) {
+            fprintf(stderr, "controller: %s\n", why);
+            return 2;
+        }
+        pea_auth_config_t ac;
+        pea_auth_config_default(&ac);
+        ac.key = key;
+        auth = pea_auth_create(&ac, &err);
+        memset(key, 0, sizeof key);
+        if (!auth) {
+            fprintf(stderr, "controller: cannot set up command signing (error %d)\n", err);
+            return 2;
+        }
+    }
     pea_node_t *node = pea_node_create(&node_cfg, &err);
     if (!node) {
         fprintf(stderr,
                 "controller: cannot start LCM (%s): error %d; is there a multicast route? "
                 "(ip route add 224.0.0.0/4 dev lo)\n",
                 node_cfg.lcm_url ? node_cfg.lcm_url : "default URL", err);
+        pea_auth_destroy(auth);
         return 2;
     }
     struct sigaction sa = {.sa_handler = on_signal};
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
-    int rc = controller_node_run(&cfg, node, &stop_requested);
+    int rc = controller_node_run_auth(&cfg, node, auth, &stop_requested);
     pea_node_destroy(node);
+    pea_auth_destroy(auth);
     return rc < 0 ? 3 : 0;
 }

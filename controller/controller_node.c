@@ -1,5 +1,6 @@
 #include "controller_node.h"
 
+#include "pea_auth.h"
 #include "pea_wire.h"
 
 #include <math.h>
@@ -150,6 +151,7 @@ void controller_node_config_print(const controller_node_config_t *cfg, FILE *out
 typedef struct {
     const controller_node_config_t *cfg;
     pea_node_t *node;
+    const pea_auth_t *auth; /* signs PEA_COMMAND; NULL: unsigned */
     control_law_t *law;
     int64_t last_index; /* -1: no sample of this run yet */
     pea_command_t last_command;
@@ -185,7 +187,7 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
     if (s.sample_index == c->last_index) {
         /* The plant re-sent k: answer again, do not step the law twice. */
         c->repeats++;
-        PEA_NODE_PUBLISH(c->node, PEA_CH_COMMAND, pea_command_t, &c->last_command, c->last_command.utime);
+        PEA_AUTH_PUBLISH(c->node, c->auth, PEA_CH_COMMAND, pea_command_t, &c->last_command, c->last_command.utime);
         return;
     }
     if (s.sample_index == 0 && c->last_index != 0)
@@ -224,13 +226,17 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
         out.u_V = control_law_safe_voltage(c->law);
     }
     c->last_command = (pea_command_t){.sample_index = s.sample_index, .voltage_V = out.u_V, .enable = enable};
-    PEA_NODE_PUBLISH(c->node, PEA_CH_COMMAND, pea_command_t, &c->last_command, s.utime);
+    PEA_AUTH_PUBLISH(c->node, c->auth, PEA_CH_COMMAND, pea_command_t, &c->last_command, s.utime);
     int64_t t1_us = pea_monotonic_us();
     double step_us = (double)(t1_us - t0_us);
     if (c->cfg->deadline_us > 0.0 && step_us > c->cfg->deadline_us)
         c->deadline_misses++;
     c->max_step_us = fmax(c->max_step_us, step_us);
 
+    /* The MPC's last solve (as the mpc_summary event counts them); -1: not an MPC. */
+    mpc_info_t mi = {.status = -1};
+    if (c->cfg->law.mode == CONTROL_MODE_MPC)
+        control_law_mpc_info(c->law, &mi);
     pea_reference_t ref = {
         .sample_index = s.sample_index, .position_m = out.r_m, .velocity_m_per_s = out.dr_m_per_s};
     PEA_NODE_PUBLISH(c->node, PEA_CH_REFERENCE, pea_reference_t, &ref, s.utime);
@@ -245,6 +251,8 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
         .sensor_gaps = c->gaps,
         .mode = enable ? control_law_status_mode(c->law) : MODE_IDLE,
         .fault = c->fault,
+        .solver_iterations = mi.iterations,
+        .solver_status = (int8_t)mi.status,
     };
     PEA_NODE_PUBLISH(c->node, PEA_CH_CONTROLLER_STATUS, pea_controller_status_t, &st, s.utime);
 }
@@ -322,8 +330,14 @@ static void on_param_raw(const lcm_recv_buf_t *rbuf, const char *channel, void *
 
 int controller_node_run(const controller_node_config_t *cfg, pea_node_t *node, volatile sig_atomic_t *stop)
 {
+    return controller_node_run_auth(cfg, node, NULL, stop);
+}
+
+int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *node, const pea_auth_t *auth,
+                             volatile sig_atomic_t *stop)
+{
     char why[512];
-    controller_t c = {.cfg = cfg, .node = node, .last_index = -1};
+    controller_t c = {.cfg = cfg, .node = node, .auth = auth, .last_index = -1};
     if (!(c.law = control_law_create(&cfg->law, why, sizeof why))) {
         pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
         return -1;

@@ -32,9 +32,11 @@ struct bridge {
     uint16_t last_counter;
     int64_t sample_index;
     int64_t sample_gaps, sample_repeats;
+    int64_t last_sample_utime;   /* kernel receive time of the newest sample frame, wall clock us */
     /* amplifier and boards */
     double amplifier_V;
-    uint8_t amp_faults;
+    uint8_t amp_faults;          /* as last reported by an event (rate-limited) */
+    uint8_t amp_faults_now;      /* as in the newest status frame (bridge_status) */
     int64_t amp_event_us;        /* last amplifier_faults event: at most one a second */
     int64_t board_seen_us[N_BOARDS];
     bool board_silent[N_BOARDS];
@@ -223,6 +225,7 @@ static void on_sample(bridge_t *b, const struct can_frame *f, int64_t rx_utime_u
     }
     b->have_sample = true;
     b->last_counter = s.counter;
+    b->last_sample_utime = rx_utime_us;
     b->board_seen_us[BOARD_SENSOR] = now_us;
     supervisor_sensor(b->sup, now_us);
     if (!b->out.sensor)
@@ -263,6 +266,7 @@ void bridge_on_frame(bridge_t *b, const struct can_frame *f, int64_t rx_utime_us
             break;
         }
         b->amplifier_V = a.output_V;
+        b->amp_faults_now = a.faults;
         b->board_seen_us[BOARD_AMP] = now_us;
         if (a.faults != b->amp_faults && now_us - b->amp_event_us >= 1000000) {
             b->amp_event_us = now_us;
@@ -341,6 +345,10 @@ void bridge_status(const bridge_t *b, pea_bridge_status_t *st)
     st->setpoint_V = b->sent_V;
     st->amplifier_V = b->amplifier_V;
     st->clamps = s->limited;
+    st->sample_gaps = b->sample_gaps;
+    st->amplifier_faults = (int8_t)b->amp_faults_now;
+    st->boards_silent = (int8_t)((b->board_silent[BOARD_AMP] ? 1 : 0) | (b->board_silent[BOARD_SENSOR] ? 2 : 0));
+    st->last_sample_utime = b->last_sample_utime;
 }
 
 const supervisor_status_t *bridge_supervisor(const bridge_t *b) { return supervisor_status(b->sup); }

@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <time.h>
 
 #include <pea/pea_bridge_status_t.h>
@@ -17,7 +18,9 @@
 #include "bridge.h"
 #include "can_socket.h"
 #include "node_config.h"
+#include "pea_auth.h"
 #include "pea_cli.h"
+#include "pea_wire.h"
 
 static volatile sig_atomic_t stop_requested;
 static void on_signal(int sig) { (void)sig; stop_requested = 1; }
@@ -34,23 +37,80 @@ static const char usage[] =
     "watchdog trip or a fault it stays disarmed until armed again ([supervisor] auto_arm\n"
     "arms once at start).\n"
     "\n"
+    "Authentication: with a key (--key-file, or [bridge] key_file) PEA_COMMAND and the\n"
+    "arm/disarm PEA_PARAM are accepted only when signed with it (keyed MAC over the\n"
+    "message and its channel) and newer than the last from their sender (auth_epoch,\n"
+    "seq); unsigned, altered and replayed ones are dropped and counted in\n"
+    "PEA_BRIDGE_STATUS (auth_unsigned, auth_bad_mac, auth_replayed). Without a key the\n"
+    "bridge refuses to arm an interface backed by a device (real hardware; virtual\n"
+    "ones such as vcan are allowed, with a warning) unless --insecure is given.\n"
+    "\n"
     "  --config FILE          INI file (sections can, supervisor, bridge); repeatable\n"
     "  --interface IF         CAN interface (default: [can] interface, can0)\n"
     "  --print-dbc            write the DBC of the configuration to stdout and exit\n"
     "  --check-config         print the bus load of the configuration and exit\n"
+    "  --key-file FILE        command key (mode 0600; tools/keygen.sh writes one)\n"
+    "  --insecure             no key: accept unsigned commands, even on real hardware\n"
     PEA_CLI_COMMON_HELP
     "  -h, --help             this text\n"
     "\n"
     "Exit status: 0 stopped by a signal, 2 bad usage or config (e.g. bus load above\n"
     "max_bus_load), 3 CAN or LCM failure.\n";
 
-enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_INTERFACE, OPT_PRINT_DBC, OPT_CHECK_CONFIG };
+enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_INTERFACE, OPT_PRINT_DBC, OPT_CHECK_CONFIG, OPT_KEY_FILE,
+       OPT_INSECURE };
 
 typedef struct {
     pea_node_t *node;
     bridge_t *bridge;
     can_socket_t *can;
+    pea_auth_t *auth;             /* NULL: no key, unsigned messages accepted */
+    const char *arm_refusal;      /* non-NULL: arming is refused, for this reason */
+    int64_t rejected_reported;    /* rejections already told in an event */
+    int64_t last_reject_event_us; /* monotonic; such events at most once a second */
 } app_t;
+
+static int64_t auth_rejected(const pea_auth_stats_t *st)
+{
+    return st->too_short + st->unsigned_rejected + st->bad_mac + st->replayed + st->too_many_senders;
+}
+
+/* MAC and replay check of a command or param on its raw bytes (pea_auth.h).
+ * Rejections are counted by pea_auth (published in the status) and told by an
+ * event at most once a second; a sender's new signing session by an event. */
+static bool authentic(app_t *app, const lcm_recv_buf_t *rbuf, const char *channel, int32_t source_id)
+{
+    if (!app->auth)
+        return true;
+    const int rc = pea_auth_check(app->auth, channel, rbuf->data, (int)rbuf->data_size, pea_wall_us());
+    pea_auth_stats_t st;
+    pea_auth_stats(app->auth, &st);
+    if (rc == PEA_AUTH_NEW_EPOCH)
+        pea_node_event(app->node, PEA_SEV_INFO, "sender_session", -1,
+                       "%s: sender %d began a signing session (a start or a restart)", channel, (int)source_id);
+    if (rc >= 0)
+        return true;
+    const int64_t now_us = pea_monotonic_us();
+    if (auth_rejected(&st) > app->rejected_reported && now_us - app->last_reject_event_us >= 1000000) {
+        pea_node_event(app->node, PEA_SEV_WARNING, "command_rejected", -1,
+                       "%s rejected (%s); so far %lld unsigned, %lld bad MAC, %lld replayed, %lld short",
+                       channel, pea_auth_result_name(rc), (long long)st.unsigned_rejected, (long long)st.bad_mac,
+                       (long long)st.replayed, (long long)st.too_short);
+        app->rejected_reported = auth_rejected(&st);
+        app->last_reject_event_us = now_us;
+    }
+    return false;
+}
+
+/* A CAN interface backed by a device (/sys/class/net/IF/device) is real hardware;
+ * vcan, vxcan and slcan-less virtual ones have none. */
+static bool interface_is_hardware(const char *ifname)
+{
+    char path[128];
+    struct stat st;
+    snprintf(path, sizeof path, "/sys/class/net/%s/device", ifname);
+    return stat(path, &st) == 0;
+}
 
 static int64_t io_now_us(void *ctx) { (void)ctx; return pea_monotonic_us(); }
 
@@ -75,23 +135,32 @@ static void out_event(void *ctx, int severity, const char *code, int64_t sample_
 
 static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
 {
-    (void)channel;
     app_t *app = user;
     pea_command_t cmd; /* fixed-size type: decoding does not allocate */
     if (pea_command_t_decode(rbuf->data, 0, (int)rbuf->data_size, &cmd) < 0)
+        return;
+    if (!authentic(app, rbuf, channel, cmd.source_id))
         return;
     bridge_on_command(app->bridge, cmd.voltage_V, cmd.enable != 0);
 }
 
 static void on_param(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
 {
-    (void)channel;
     app_t *app = user;
     pea_param_t p;
-    if (pea_param_t_decode(rbuf->data, 0, (int)rbuf->data_size, &p) < 0)
+    /* Strings: decoded only after pea_wire has checked their lengths. */
+    if (PEA_WIRE_DECODE(pea_param_t, rbuf->data, (int)rbuf->data_size, &p) < 0)
         return;
-    if (!p.is_ack && strcmp(p.target_node, pea_node_name(app->node)) == 0 && strcmp(p.name, "arm") == 0) {
-        const int rc = bridge_arm(app->bridge, p.value > 0.5);
+    if (!p.is_ack && strcmp(p.target_node, pea_node_name(app->node)) == 0 && strcmp(p.name, "arm") == 0 &&
+        authentic(app, rbuf, channel, p.source_id)) {
+        const bool arm = p.value > 0.5;
+        int rc;
+        if (arm && app->arm_refusal) {
+            pea_node_event(app->node, PEA_SEV_WARNING, "arm_refused", -1, "arm refused: %s", app->arm_refusal);
+            rc = BRIDGE_E_CONFIG;
+        } else {
+            rc = bridge_arm(app->bridge, arm);
+        }
         pea_param_t ack = {.target_node = p.target_node, .name = p.name, .value = p.value,
                            .request_id = p.request_id, .is_ack = 1, .result = rc < 0 ? rc : 0};
         PEA_NODE_PUBLISH(app->node, PEA_CH_PARAM, pea_param_t, &ack, pea_wall_us());
@@ -104,6 +173,14 @@ static int publish_status(app_t *app)
     pea_bridge_status_t st;
     memset(&st, 0, sizeof st);
     bridge_status(app->bridge, &st);
+    st.auth_required = app->auth != NULL;
+    if (app->auth) {
+        pea_auth_stats_t as;
+        pea_auth_stats(app->auth, &as);
+        st.auth_unsigned = as.unsigned_rejected;
+        st.auth_bad_mac = as.bad_mac + as.too_short;
+        st.auth_replayed = as.replayed;
+    }
     return PEA_NODE_PUBLISH(app->node, PEA_CH_BRIDGE_STATUS, pea_bridge_status_t, &st, pea_wall_us());
 }
 
@@ -185,6 +262,8 @@ int main(int argc, char **argv)
         {"interface", required_argument, NULL, OPT_INTERFACE},
         {"print-dbc", no_argument, NULL, OPT_PRINT_DBC},
         {"check-config", no_argument, NULL, OPT_CHECK_CONFIG},
+        {"key-file", required_argument, NULL, OPT_KEY_FILE},
+        {"insecure", no_argument, NULL, OPT_INSECURE},
         {"help", no_argument, NULL, 'h'},
         PEA_CLI_COMMON_OPTIONS,
         {NULL, 0, NULL, 0},
@@ -195,7 +274,8 @@ int main(int argc, char **argv)
     pea_node_config_default(&node_cfg);
     node_cfg.node_name = "daq_bridge";
     node_cfg.source_id = PEA_SOURCE_BRIDGE;
-    const char *interface = NULL;
+    const char *interface = NULL, *key_file = NULL;
+    bool insecure = false;
     bool print_dbc = false, check_only = false;
     char why[768];
     int opt, common;
@@ -220,6 +300,12 @@ int main(int argc, char **argv)
             break;
         case OPT_CHECK_CONFIG:
             check_only = true;
+            break;
+        case OPT_KEY_FILE:
+            key_file = optarg;
+            break;
+        case OPT_INSECURE:
+            insecure = true;
             break;
         case 'h':
             fputs(usage, stdout);
@@ -253,8 +339,35 @@ int main(int argc, char **argv)
         return 0;
     }
 
-    app_t app = {0};
+    app_t app = {.last_reject_event_us = INT64_MIN / 2};
     int rc = 3, err = 0;
+    if (!key_file && cfg.key_file[0])
+        key_file = cfg.key_file;
+    insecure = insecure || cfg.insecure;
+    if (key_file && insecure) {
+        fprintf(stderr, "daq_bridge: a key file and --insecure exclude each other\n");
+        return 2;
+    }
+    if (key_file) {
+        uint8_t key[PEA_AUTH_KEY_BYTES];
+        if (pea_auth_key_load(key_file, key, why, sizeof why) != 0) {
+            fprintf(stderr, "daq_bridge: %s\n", why);
+            return 2;
+        }
+        pea_auth_config_t auth_cfg;
+        pea_auth_config_default(&auth_cfg);
+        auth_cfg.key = key;
+        /* Commands carry the bridge's own receive time of the sample they answer,
+         * params the sender's wall clock (hosts NTP-synced): older than this is a
+         * replayed recording (pea_auth.h, Freshness). */
+        auth_cfg.max_age_us = 2000000;
+        app.auth = pea_auth_create(&auth_cfg, &err);
+        memset(key, 0, sizeof key);
+        if (!app.auth) {
+            fprintf(stderr, "daq_bridge: cannot set up command authentication (%s)\n", pea_auth_result_name(err));
+            return 2;
+        }
+    }
     const can_protocol_config_t *pc = &cfg.bridge.can;
     const uint32_t rx_ids[] = {pc->id[CAN_MSG_SAMPLE], pc->id[CAN_MSG_AMP_STATUS],
                                pc->id[CAN_MSG_AMP_HEARTBEAT], pc->id[CAN_MSG_SENSOR_HEARTBEAT]};
@@ -269,6 +382,14 @@ int main(int argc, char **argv)
                 node_cfg.lcm_url ? node_cfg.lcm_url : "default URL", err);
         goto done;
     }
+    char refusal[200];
+    if (!app.auth && !insecure && interface_is_hardware(cfg.interface)) {
+        snprintf(refusal, sizeof refusal, "%s is real hardware and there is no key: start daq_bridge with "
+                 "--key-file FILE (tools/keygen.sh), or --insecure to accept unsigned commands", cfg.interface);
+        app.arm_refusal = refusal;
+        cfg.bridge.supervisor.auto_arm = false;
+        fprintf(stderr, "daq_bridge: arming refused: %s\n", refusal);
+    }
     const bridge_io_t io = {.ctx = &app, .now_us = io_now_us, .send = io_send};
     const bridge_output_t out = {.ctx = &app, .sensor = out_sensor, .event = out_event};
     app.bridge = bridge_create(&cfg.bridge, &io, &out, &err);
@@ -279,10 +400,15 @@ int main(int argc, char **argv)
     struct sigaction sa = {.sa_handler = on_signal};
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
+    if (!app.auth)
+        pea_node_event(app.node, PEA_SEV_WARNING, "commands_unsigned", -1,
+                       "no key: PEA_COMMAND and PEA_PARAM are accepted unsigned from anyone on the network%s",
+                       app.arm_refusal ? "; arming refused (real hardware)" : "");
     rc = run(&cfg, &app) < 0 ? 3 : 0;
 done:
     bridge_destroy(app.bridge);
     pea_node_destroy(app.node);
     can_socket_close(app.can);
+    pea_auth_destroy(app.auth);
     return rc;
 }

@@ -47,6 +47,8 @@ static const pea_ini_key_t keys[] = {
     SUP_KEY("auto_arm", PEA_INI_BOOL, auto_arm),
     PEA_INI_KEY("bridge", "status_rate_Hz", PEA_INI_DOUBLE, node_config_t, status_rate_Hz),
     PEA_INI_KEY("bridge", "board_timeout_s", PEA_INI_DOUBLE, node_config_t, bridge.board_timeout_s),
+    PEA_INI_KEY("bridge", "key_file", PEA_INI_STRING, node_config_t, key_file),
+    PEA_INI_KEY("bridge", "insecure", PEA_INI_BOOL, node_config_t, insecure),
     PEA_INI_KEY("emulator", "setpoint_timeout_s", PEA_INI_DOUBLE, node_config_t, emulator_setpoint_timeout_s),
 };
 

@@ -1,18 +1,20 @@
 /* node_config: the INI files of daq_bridge and board_emulator (config/can/bridge.ini):
  *   [can]        interface, bit rate, bus-load limit, IDs, scales, rates (both programs)
  *   [supervisor] limits, slew, ramp, watchdogs, auto_arm (daq_bridge)
- *   [bridge]     status_rate_Hz, board_timeout_s (daq_bridge)
+ *   [bridge]     status_rate_Hz, board_timeout_s, key_file, insecure (daq_bridge)
  *   [emulator]   setpoint_timeout_s (board_emulator)
  * Keys not in a file keep their value, so files apply in order. IDs are written in
  * hex or decimal ("0x100", "256"). */
 #ifndef PEA_DAQ_NODE_CONFIG_H
 #define PEA_DAQ_NODE_CONFIG_H
 
+#include <stdbool.h>
 #include <stddef.h>
 
 #include "bridge.h"
 
 #define NODE_CONFIG_IFNAME_MAX 16
+#define NODE_CONFIG_PATH_MAX 512
 
 typedef struct {
     bridge_config_t bridge;
@@ -21,6 +23,8 @@ typedef struct {
     double heartbeat_rate_Hz;           /* both boards */
     double status_rate_Hz;              /* PEA_BRIDGE_STATUS publish rate */
     double emulator_setpoint_timeout_s; /* the emulated amplifier flags a setpoint timeout */
+    char key_file[NODE_CONFIG_PATH_MAX]; /* PEA_COMMAND/PEA_PARAM key (common/pea_auth.h); "" none */
+    bool insecure;                      /* no key: still allow arming real hardware */
 } node_config_t;
 
 void node_config_default(node_config_t *cfg);

@@ -66,8 +66,9 @@ typedef struct {
     _Atomic int64_t events_written;
     _Atomic int64_t payload_bytes_written;
     _Atomic int64_t events_lost;
-    pthread_mutex_t path_lock;    /* guards current_path (rotations are rare) */
+    pthread_mutex_t path_lock;    /* guards current_path and current_part (rotations are rare) */
     char current_path[LOGGER_PATH_MAX];
+    int32_t current_part;         /* rotation part of current_path, from 0 */
 } logger_t;
 
 /* ---- writer thread ---------------------------------------------------------- */
@@ -82,6 +83,7 @@ static int open_part(logger_t *lg)
         return rc;
     pthread_mutex_lock(&lg->path_lock);
     snprintf(lg->current_path, sizeof lg->current_path, "%s", log_file_path(lg->file));
+    lg->current_part = (int32_t)log_file_part(lg->file);
     pthread_mutex_unlock(&lg->path_lock);
     int64_t now_us = wall_us();
     time_t now_s = (time_t)(now_us / 1000000);
@@ -220,10 +222,9 @@ static void on_message(const lcm_recv_buf_t *rbuf, const char *channel, void *us
 /* Publishes PEA_LOGGER_STATUS and queues the same bytes for the log. */
 static int publish_status(logger_t *lg)
 {
-    enum { OWN = 3 };
     int n = stream_table_count(lg->streams);
-    if (n > STATUS_MAX_LISTED - OWN)
-        n = STATUS_MAX_LISTED - OWN;
+    if (n > STATUS_MAX_LISTED)
+        n = STATUS_MAX_LISTED;
     char *channels[STATUS_MAX_LISTED];
     int32_t sources[STATUS_MAX_LISTED];
     int64_t received[STATUS_MAX_LISTED], gaps[STATUS_MAX_LISTED];
@@ -235,20 +236,10 @@ static int publish_status(logger_t *lg)
         gaps[i] = s->gaps;
     }
     const int32_t self = pea_node_source_id(lg->node);
-    const struct { const char *name; int64_t received, gaps; } own[OWN] = {
-        {"logger.queue_full", write_queue_pushed(lg->queue), write_queue_dropped_full(lg->queue)},
-        {"logger.too_large", 0, write_queue_dropped_too_large(lg->queue)},
-        {"logger.write_lost", atomic_load(&lg->events_written), atomic_load(&lg->events_lost)},
-    };
-    for (int i = 0; i < OWN; i++, n++) {
-        channels[n] = (char *)own[i].name;
-        sources[n] = self;
-        received[n] = own[i].received;
-        gaps[n] = own[i].gaps;
-    }
     char path[LOGGER_PATH_MAX];
     pthread_mutex_lock(&lg->path_lock);
     snprintf(path, sizeof path, "%s", lg->current_path);
+    const int32_t file_part = lg->current_part;
     pthread_mutex_unlock(&lg->path_lock);
     pea_logger_status_t st = {
         .utime = pea_wall_us(),
@@ -257,6 +248,11 @@ static int publish_status(logger_t *lg)
         .file_name = path,
         .events_written = atomic_load(&lg->events_written),
         .bytes_written = atomic_load(&lg->payload_bytes_written),
+        .queue_dropped = write_queue_dropped_full(lg->queue),
+        .too_large_dropped = write_queue_dropped_too_large(lg->queue),
+        .write_lost = atomic_load(&lg->events_lost),
+        .queue_high_water_bytes = (int64_t)write_queue_high_water_bytes(lg->queue),
+        .file_part = file_part,
         .n_streams = n,
         .channel = channels,
         .stream_source_id = sources,

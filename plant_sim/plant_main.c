@@ -4,9 +4,11 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "pea_auth.h"
 #include "pea_cli.h"
 #include "plant_config.h"
 #include "plant_node.h"
+
 
 static volatile sig_atomic_t stop_requested;
 static void on_signal(int sig) { (void)sig; stop_requested = 1; }
@@ -37,6 +39,12 @@ static const char usage[] =
     "  --rt-priority N        realtime: ask for SCHED_FIFO priority N (1..99); when not\n"
     "                         permitted it says so and runs with normal scheduling\n"
     "  --mlockall             realtime: lock memory (mlockall); says so when not permitted\n"
+    "  --key-file FILE        accept only PEA_COMMAND signed with this key (keyed MAC,\n"
+    "                         newer seq per sender; common/pea_auth.h); rejected ones are\n"
+    "                         counted in PEA_TRUTH (auth_*) and run_complete. The file\n"
+    "                         must be mode 0600 (tools/keygen.sh writes one)\n"
+    "  --insecure             without --key-file: accept unsigned commands without the\n"
+    "                         start-up warning (a simulator drives no hardware)\n"
     "  --print-config         print the resulting configuration and exit\n"
     PEA_CLI_COMMON_HELP
     "  -h, --help             this text\n"
@@ -57,7 +65,7 @@ static const char usage[] =
     "3 fault during the run (see PEA_EVENT).\n";
 
 enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_DURATION, OPT_WAIT_FOR, OPT_MODE, OPT_TIMEOUT,
-       OPT_TIMEOUT_ACTION, OPT_PRIORITY, OPT_MLOCKALL, OPT_PRINT };
+       OPT_TIMEOUT_ACTION, OPT_PRIORITY, OPT_MLOCKALL, OPT_PRINT, OPT_KEY_FILE, OPT_INSECURE };
 
 static int choice(const char *const *names, const char *arg)
 {
@@ -89,6 +97,8 @@ int main(int argc, char **argv)
         {"rt-priority", required_argument, NULL, OPT_PRIORITY},
         {"mlockall", no_argument, NULL, OPT_MLOCKALL},
         {"print-config", no_argument, NULL, OPT_PRINT},
+        {"key-file", required_argument, NULL, OPT_KEY_FILE},
+        {"insecure", no_argument, NULL, OPT_INSECURE},
         {"help", no_argument, NULL, 'h'},
         PEA_CLI_COMMON_OPTIONS,
         {NULL, 0, NULL, 0},
@@ -101,7 +111,8 @@ int main(int argc, char **argv)
     pea_node_config_default(&node_cfg);
     node_cfg.node_name = "plant_sim";
     node_cfg.source_id = PEA_SOURCE_PLANT;
-    bool print_only = false;
+    bool print_only = false, insecure = false;
+    const char *key_file = NULL;
     char why[512];
     int opt, common, n;
     while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
@@ -161,6 +172,12 @@ int main(int argc, char **argv)
         case OPT_PRINT:
             print_only = true;
             break;
+        case OPT_KEY_FILE:
+            key_file = optarg;
+            break;
+        case OPT_INSECURE:
+            insecure = true;
+            break;
         case 'h':
             fputs(usage, stdout);
             return 0;
@@ -185,20 +202,58 @@ int main(int argc, char **argv)
         print_config(&plant_cfg, &run_cfg);
         return 0;
     }
+    if (key_file && insecure) {
+        fprintf(stderr, "plant_sim: --key-file and --insecure exclude each other\n");
+        return 2;
+    }
+    pea_auth_t *auth = NULL;
     int err = 0;
+    if (key_file) {
+        uint8_t key[PEA_AUTH_KEY_BYTES];
+        if (pea_auth_key_load(key_file, key, why, sizeof why) != 0) {
+            fprintf(stderr, "plant_sim: %s\n", why);
+            return 2;
+        }
+        pea_auth_config_t auth_cfg;
+        pea_auth_config_default(&auth_cfg);
+        auth_cfg.key = key;
+        /* Real time: a command carries the plant's own wall-clock stamp of the sample
+         * it answers, so an old recording is stale (pea_auth.h, Freshness). Lockstep
+         * stamps simulated time: the replay window alone. */
+        if (run_cfg.mode == PLANT_MODE_REALTIME)
+            auth_cfg.max_age_us = 2000000;
+        auth = pea_auth_create(&auth_cfg, &err);
+        memset(key, 0, sizeof key);
+        if (!auth) {
+            fprintf(stderr, "plant_sim: cannot set up command authentication (%s)\n", pea_auth_result_name(err));
+            return 2;
+        }
+    }
     pea_node_t *node = pea_node_create(&node_cfg, &err);
     if (!node) {
         fprintf(stderr, "plant_sim: cannot start LCM (%s): error %d; is there a multicast route? "
                         "(ip route add 224.0.0.0/4 dev lo)\n",
                 node_cfg.lcm_url ? node_cfg.lcm_url : "default URL", err);
+        pea_auth_destroy(auth);
         return 2;
     }
+    if (!auth && !insecure)
+        pea_node_event(node, PEA_SEV_WARNING, "commands_unsigned", -1,
+                       "no --key-file: PEA_COMMAND is accepted unsigned from anyone on the network "
+                       "(fine for a simulation; --insecure silences this)");
     struct sigaction sa = {.sa_handler = on_signal};
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
     plant_node_stats_t stats;
-    int rc = plant_node_run(&run_cfg, &plant_cfg, node, &stop_requested, &stats);
+    pea_auth_stats_t auth_stats;
+    int rc = plant_node_run_auth(&run_cfg, &plant_cfg, node, auth, &stop_requested, &stats, &auth_stats);
     pea_node_destroy(node);
+    pea_auth_destroy(auth);
+    if (auth)
+        fprintf(stderr, "plant_sim: %lld signed commands accepted; rejected: %lld unsigned, %lld bad MAC, "
+                "%lld replayed, %lld short\n", (long long)auth_stats.accepted,
+                (long long)auth_stats.unsigned_rejected, (long long)auth_stats.bad_mac,
+                (long long)auth_stats.replayed, (long long)auth_stats.too_short);
     if (run_cfg.mode == PLANT_MODE_REALTIME)
         fprintf(stderr, "plant_sim: %lld samples, %lld late, %lld overruns, %lld command timeouts\n",
                 (long long)stats.samples, (long long)stats.late_samples, (long long)stats.overruns,

@@ -12,6 +12,7 @@
 #include <pea/pea_plant_truth_t.h>
 #include <pea/pea_sensor_t.h>
 
+#include "pea_auth.h"
 #include "pea_ini.h"
 
 const char *const plant_mode_names[] = {"lockstep", "realtime", NULL};
@@ -79,17 +80,56 @@ typedef struct {
     pea_command_t command;
     int64_t stale_commands;          /* commands for another sample (late duplicates) */
     int64_t bad_commands;            /* undecodable */
+    pea_auth_t *auth;                /* NULL: unsigned commands accepted */
+    pea_node_t *node;
+    int64_t rejected_reported;       /* rejections already told in a command_rejected event */
+    int64_t last_reject_event_us;    /* monotonic; such events at most once a second */
 } command_inbox_t;
+
+static int64_t auth_rejected(const pea_auth_stats_t *st)
+{
+    return st->too_short + st->unsigned_rejected + st->bad_mac + st->replayed + st->too_many_senders;
+}
+
+/* The MAC and replay check on the raw bytes (pea_auth.h); rejections are counted
+ * there, published in PEA_TRUTH and told by an event at most once a second. */
+static bool command_authentic(command_inbox_t *in, const char *channel, const void *data, int size,
+                              int32_t source_id)
+{
+    if (!in->auth)
+        return true;
+    const int rc = pea_auth_check(in->auth, channel, data, size, pea_wall_us());
+    pea_auth_stats_t st;
+    pea_auth_stats(in->auth, &st);
+    if (rc == PEA_AUTH_NEW_EPOCH && st.new_epochs > 1) {
+        pea_node_event(in->node, PEA_SEV_WARNING, "sender_restarted", in->awaited_index,
+                       "command sender %d started a new signing session (it restarted); accepted",
+                       (int)source_id);
+    }
+    if (rc >= 0)
+        return true;
+    const int64_t now_us = pea_monotonic_us();
+    if (auth_rejected(&st) > in->rejected_reported && now_us - in->last_reject_event_us >= 1000000) {
+        pea_node_event(in->node, PEA_SEV_WARNING, "command_rejected", in->awaited_index,
+                       "command rejected (%s); so far %lld unsigned, %lld bad MAC, %lld replayed, %lld short",
+                       pea_auth_result_name(rc), (long long)st.unsigned_rejected, (long long)st.bad_mac,
+                       (long long)st.replayed, (long long)st.too_short);
+        in->rejected_reported = auth_rejected(&st);
+        in->last_reject_event_us = now_us;
+    }
+    return false;
+}
 
 static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
 {
-    (void)channel;
     command_inbox_t *in = user;
     pea_command_t msg;
     if (pea_command_t_decode(rbuf->data, 0, (int)rbuf->data_size, &msg) < 0) {
         in->bad_commands++;
         return;
     }
+    if (!command_authentic(in, channel, rbuf->data, (int)rbuf->data_size, msg.source_id))
+        return;
     if (msg.sample_index != in->awaited_index || in->have_command) {
         in->stale_commands++;
         return;
@@ -109,9 +149,13 @@ static bool peers_ready(pea_node_t *node, const char *wait_for)
     return true;
 }
 
-static int publish_sample(pea_node_t *node, const plant_t *plant, int64_t utime, int32_t status)
+static int publish_sample(pea_node_t *node, const plant_t *plant, const pea_auth_t *auth, int64_t utime,
+                          int32_t status)
 {
     const plant_state_t *st = plant_state(plant);
+    pea_auth_stats_t as = {0};
+    if (auth)
+        pea_auth_stats(auth, &as);
     pea_sensor_t sensor = {
         .sample_index = st->sample_index,
         .t_s = st->t_s,
@@ -127,6 +171,10 @@ static int publish_sample(pea_node_t *node, const plant_t *plant, int64_t utime,
         .hysteresis_m = st->hysteresis_m,
         .position_m = st->position_m,
         .solver_steps = st->solver_steps,
+        .auth_required = auth != NULL,
+        .auth_unsigned = as.unsigned_rejected,
+        .auth_bad_mac = as.bad_mac + as.too_short,
+        .auth_replayed = as.replayed,
     };
     int rc = PEA_NODE_PUBLISH(node, PEA_CH_TRUTH, pea_plant_truth_t, &truth, utime);
     if (rc == 0)
@@ -186,7 +234,7 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         L->inbox.awaited_index = k;
         L->inbox.have_command = false;
         int64_t utime = llround(plant_state(L->plant)->t_s * 1e6); /* simulated: deterministic */
-        if (publish_sample(L->node, L->plant, utime, 0) != 0)
+        if (publish_sample(L->node, L->plant, L->inbox.auth, utime, 0) != 0)
             return -1;
         int tries = 0;
         int64_t sent_us = pea_monotonic_us();
@@ -201,7 +249,7 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
                     return -1;
                 }
                 L->stats.resends++;
-                if (publish_sample(L->node, L->plant, utime, 0) != 0)
+                if (publish_sample(L->node, L->plant, L->inbox.auth, utime, 0) != 0)
                     return -1;
                 sent_us = pea_monotonic_us();
                 continue;
@@ -292,7 +340,7 @@ static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         int32_t status = (late ? PLANT_STATUS_LATE : 0) | (timed_out ? PLANT_STATUS_COMMAND_TIMEOUT : 0);
         L->inbox.awaited_index = k;
         L->inbox.have_command = false;
-        if (publish_sample(L->node, L->plant, pea_wall_us(), status) != 0)
+        if (publish_sample(L->node, L->plant, L->inbox.auth, pea_wall_us(), status) != 0)
             return -1;
         /* The command window closes at the next deadline, but stays open at least half
          * a period after publishing: a plant that is itself behind (an overrun) must
@@ -352,11 +400,21 @@ static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
 int plant_node_run(const plant_node_config_t *cfg, const plant_config_t *plant_cfg,
                    pea_node_t *node, volatile sig_atomic_t *stop, plant_node_stats_t *stats_out)
 {
+    return plant_node_run_auth(cfg, plant_cfg, node, NULL, stop, stats_out, NULL);
+}
+
+int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *plant_cfg, pea_node_t *node,
+                        pea_auth_t *auth, volatile sig_atomic_t *stop, plant_node_stats_t *stats_out,
+                        pea_auth_stats_t *auth_stats)
+{
     int rc = -1;
     lcm_subscription_t *sub = NULL;
     int err = 0;
     char why[160];
     loop_t L = {.cfg = cfg, .plant_cfg = plant_cfg, .node = node};
+    L.inbox.auth = auth;
+    L.inbox.node = node;
+    L.inbox.last_reject_event_us = INT64_MIN / 2;
 
     if (plant_node_config_check(cfg, why, sizeof why) != 0) {
         pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
@@ -403,21 +461,31 @@ int plant_node_run(const plant_node_config_t *cfg, const plant_config_t *plant_c
     if (loop_rc > 0)
         goto stopped;
     /* The final state, answered by nobody. */
-    publish_sample(node, L.plant, cfg->mode == PLANT_MODE_REALTIME ? pea_wall_us()
+    publish_sample(node, L.plant, L.inbox.auth, cfg->mode == PLANT_MODE_REALTIME ? pea_wall_us()
                                   : llround(plant_state(L.plant)->t_s * 1e6), 0);
     plant_solver_stats_t ss;
     plant_solver_stats(L.plant, &ss);
+    char auth_text[200] = "commands unsigned (no key)";
+    if (auth) {
+        pea_auth_stats_t as;
+        pea_auth_stats(auth, &as);
+        snprintf(auth_text, sizeof auth_text,
+                 "%lld signed commands accepted, %lld rejected (%lld unsigned, %lld bad MAC, %lld replayed, "
+                 "%lld short), %lld sender sessions", (long long)as.accepted, (long long)auth_rejected(&as),
+                 (long long)as.unsigned_rejected, (long long)as.bad_mac, (long long)as.replayed,
+                 (long long)as.too_short, (long long)as.new_epochs);
+    }
     L.stats.stale_commands = L.inbox.stale_commands;
     pea_node_event(node, PEA_SEV_INFO, "run_complete", n_samples,
                    "%lld samples; %lld solver steps (%.2f per sample, %lld restarts); %lld clamped, "
                    "%lld refused, %lld stale commands; %lld re-sends; %lld late samples, %lld overruns, "
-                   "%lld command timeouts (%lld samples)",
+                   "%lld command timeouts (%lld samples); %s",
                    (long long)n_samples, (long long)ss.steps,
                    (double)ss.steps / (double)(n_samples > 0 ? n_samples : 1), (long long)ss.restarts,
                    (long long)plant_state(L.plant)->clamped_commands, (long long)L.stats.refused_commands,
                    (long long)L.stats.stale_commands, (long long)L.stats.resends,
                    (long long)L.stats.late_samples, (long long)L.stats.overruns,
-                   (long long)L.stats.command_timeouts, (long long)L.stats.timeout_samples);
+                   (long long)L.stats.command_timeouts, (long long)L.stats.timeout_samples, auth_text);
     rc = 0;
     goto done;
 stopped:
@@ -431,6 +499,10 @@ done:
     L.stats.stale_commands = L.inbox.stale_commands;
     if (stats_out)
         *stats_out = L.stats;
+    if (auth_stats && auth)
+        pea_auth_stats(auth, auth_stats);
+    else if (auth_stats)
+        memset(auth_stats, 0, sizeof *auth_stats);
     plant_destroy(L.plant);
     return rc;
 }

@@ -28,6 +28,7 @@
 #include <signal.h>
 #include <stdbool.h>
 
+#include "pea_auth.h"
 #include "pea_node.h"
 #include "plant.h"
 
@@ -78,5 +79,12 @@ typedef struct {
  * (*stop set), negative on a fault (an event says why). stats may be NULL. */
 int plant_node_run(const plant_node_config_t *cfg, const plant_config_t *plant_cfg,
                    pea_node_t *node, volatile sig_atomic_t *stop, plant_node_stats_t *stats);
+
+/* plant_node_run that accepts only commands signed with auth's key and newer than the
+ * last from their sender (pea_auth.h); auth NULL accepts unsigned ones, as
+ * plant_node_run. auth_stats (may be NULL) gets what the check decided. */
+int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *plant_cfg, pea_node_t *node,
+                        pea_auth_t *auth, volatile sig_atomic_t *stop, plant_node_stats_t *stats_out,
+                        pea_auth_stats_t *auth_stats);
 
 #endif

@@ -45,6 +45,7 @@ def main(argv=None):
     ap.add_argument("--timeout-s", type=float, default=600.0, help="wall-time limit of the run")
     ap.add_argument("--netns", nargs=3, metavar=("PLANT", "CONTROLLER", "LOGGER"),
                     help="run each node in this network namespace (ip netns exec): separate hosts")
+    ap.add_argument("--key-file", help="command key: the controller signs, plant_sim verifies")
     ap.add_argument("--rt-priority", type=int, metavar="N",
                     help="run every node under SCHED_FIFO priority N (chrt; needs the permission)")
     ap.add_argument("--quiet", action="store_true")
@@ -93,8 +94,9 @@ def main(argv=None):
         procs["logger"].kill()
         print("run_loop: the logger did not come up within 15 s", file=sys.stderr)
         return 1
-    start("controller", [f"{b}/controller/controller", "--exit-after-run"] + configs + common)
-    plant_cmd = [f"{b}/plant_sim/plant_sim", "--wait-for", "controller,logger"] + plant_configs + configs + common
+    keyed = ["--key-file", args.key_file] if args.key_file else []
+    start("controller", [f"{b}/controller/controller", "--exit-after-run"] + configs + common + keyed)
+    plant_cmd = [f"{b}/plant_sim/plant_sim", "--wait-for", "controller,logger"] + plant_configs + configs + common + keyed
     if args.duration_s:
         plant_cmd += ["--duration-s", str(args.duration_s)]
     t0 = time.monotonic()

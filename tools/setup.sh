@@ -94,5 +94,8 @@ prefetch_vcan_vm() {
 
 install_debian_packages
 setup_venv
+# The key that signs commands (controller) and checks them (plant_sim, daq_bridge):
+# made once, mode 0600, kept when it exists.
+"$root/tools/keygen.sh" >/dev/null || fail "'tools/keygen.sh' (the command key)"
 prefetch_vcan_vm
 configure_and_build

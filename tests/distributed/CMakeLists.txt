@@ -8,3 +8,6 @@ add_test(NAME distributed_three_hosts_5pct_loss COMMAND ${CMAKE_CURRENT_SOURCE_D
   ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/out ${port_lossy} --loss 5)
 set_tests_properties(distributed_three_hosts distributed_three_hosts_5pct_loss PROPERTIES
   LABELS distributed SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# Timing-sensitive (real-time pacing, kill -9 timing): run alone, not beside other tests.
+set_tests_properties(distributed_three_hosts distributed_three_hosts_5pct_loss PROPERTIES RUN_SERIAL TRUE)

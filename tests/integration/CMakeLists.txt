@@ -88,3 +88,6 @@ add_test(NAME install_and_find_package COMMAND ${PROJECT_SOURCE_DIR}/tests/consu
   ${PROJECT_BINARY_DIR} ${lcm_DIR})
 set_tests_properties(install_and_find_package PROPERTIES LABELS integration TIMEOUT 300
   PASS_REGULAR_EXPRESSION "consumer: ok\nUsage: plant_sim")
+
+# A replay at recorded speed must not compete with other tests for the cores.
+set_tests_properties(loop_log_replays_with_lcm_logplayer PROPERTIES RUN_SERIAL TRUE)

@@ -63,3 +63,6 @@ set_tests_properties(logger_warns_when_rmem_max_is_small PROPERTIES LABELS integ
 add_test(NAME logger_help_lists_options COMMAND $<TARGET_FILE:logger> --help)
 set_tests_properties(logger_help_lists_options PROPERTIES LABELS integration
   PASS_REGULAR_EXPRESSION "--flush-interval-s.*--max-file-mb.*--on-disk-full.*--queue-mb.*--recv-buffer-bytes.*--git-revision")
+
+# Timing-sensitive (kill -9 timing, a replay at recorded speed): run alone.
+set_tests_properties(logger_kill9_log_reads_cleanly logger_replay_gives_identical_payloads PROPERTIES RUN_SERIAL TRUE)

@@ -85,7 +85,7 @@ def case_rotate(args, check, mnt, lc):
     if files:
         events, _ = whole(files[-1])
         status = t.last_status(events)
-        lost = dict(zip(status.channel, status.gaps)).get("logger.write_lost") if status else None
+        lost = status.write_lost if status else None
         check(lost == 0, f"rotate: the final status (in the newest file) counts {lost} events lost: "
               f"room was made before any batch was given up")
 

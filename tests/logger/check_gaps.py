@@ -99,8 +99,11 @@ def main():
         check(missing == SKIP.get(key, set()), f"{key[0]} from {key[1]}: missing {sorted(missing)} "
               f"= left out {sorted(SKIP.get(key, set()))}")
         check(received == len(seqs), f"{key[0]} from {key[1]}: {received} received = {len(seqs)} logged")
-    for own in ("logger.queue_full", "logger.too_large", "logger.write_lost"):
-        check(reported.get((own, 4), (0, -1))[1] == 0, f"{own}: 0 dropped")
+    for own in ("queue_dropped", "too_large_dropped", "write_lost"):
+        check(getattr(status, own) == 0, f"logger_status {own}: {getattr(status, own)} = 0")
+    check(status.file_part == 0 and status.queue_high_water_bytes > 0,
+          f"logger_status file_part {status.file_part} = 0, queue_high_water_bytes "
+          f"{status.queue_high_water_bytes} > 0")
     total = sum(len(v) for v in SKIP.values())
     check(f"{total} messages missing (seq gaps)" in logger.stderr, f"summary reports {total} missing: "
           f"{logger.stderr.strip().splitlines()[-1] if logger.stderr.strip() else 'no output'}")

@@ -39,3 +39,6 @@ add_test(NAME plant_print_config_reads_back COMMAND bash -c
   "$<TARGET_FILE:plant_sim> --print-config --mode realtime --on-command-timeout hold > ${printed} && cmp ${printed} <($<TARGET_FILE:plant_sim> --config ${printed} --print-config)")
 set_tests_properties(plant_cli_help_documents_options plant_cli_bad_mode plant_cli_bad_priority
   plant_print_config_reads_back PROPERTIES LABELS integration)
+
+# Timing-sensitive (real-time pacing, kill -9 timing): run alone, not beside other tests.
+set_tests_properties(plant_realtime_run plant_realtime_hold plant_realtime_zero PROPERTIES RUN_SERIAL TRUE)

@@ -17,6 +17,7 @@ pea_unit_test(test_streams SOURCES test_streams.c LIBS pea_logger)
 pea_unit_test(test_ini SOURCES test_ini.c LIBS pea_plant)
 pea_unit_test(test_node SOURCES test_node.c LIBS pea_node)
 pea_unit_test(test_wire SOURCES test_wire.c LIBS pea_lcmtypes)
+pea_unit_test(test_auth SOURCES test_auth.c LIBS pea_node)
 
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/hysteresis/CMakeLists.txt)
   add_subdirectory(hysteresis)
