@@ -1,0 +1,19 @@
+# tools/report.py (./hil report): a quick end-to-end run of the seed-000 subset
+# (identification run, Bouc-Wen and linear fits from its log, open loop / FF / FF+PI in
+# lockstep, two at a time) that fails unless the paper's ordering FF+PI < FF < open
+# loop holds, pea_metrics agrees with numpy on every log, and the tables, figures and
+# Markdown are written. Ports PEA_TEST_PORT_BASE + 130..131 (the report's range).
+math(EXPR report_port "${PEA_TEST_PORT_BASE} + 130")
+set(out ${CMAKE_CURRENT_BINARY_DIR}/out)
+add_test(NAME report_seed000_end_to_end COMMAND sh -c
+  "rm -rf '${out}' && ${PEA_PYTHON} '${PROJECT_SOURCE_DIR}/tools/report.py' --build '${PROJECT_BINARY_DIR}' --only seed000 --out '${out}' --port-base ${report_port} --jobs 2 && grep -q '^| FF+PI |' '${out}/README.md' && grep -q 'ok: seed 000: FF+PI < FF < open loop' '${out}/README.md' && test -s '${out}/seed000_tracking.png' && test -s '${out}/seed000_hysteresis.png'")
+set_tests_properties(report_seed000_end_to_end PROPERTIES LABELS integration TIMEOUT 120
+  ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python")
+# A tracking experiment whose identification file does not exist is refused (exit 2)
+# before anything runs.
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/bad/seed999_bad.ini
+  "[experiment]\nkind = tracking\nseed = 999\nactuator = ${PROJECT_SOURCE_DIR}/config/actuators/apa230l.ini\nidentification = missing.ini\nidentify = bouc-wen\nduration_s = 1\n")
+add_test(NAME report_refuses_bad_experiment COMMAND sh -c
+  "${PEA_PYTHON} '${PROJECT_SOURCE_DIR}/tools/report.py' --build '${PROJECT_BINARY_DIR}' --experiments '${CMAKE_CURRENT_BINARY_DIR}/bad' --out '${CMAKE_CURRENT_BINARY_DIR}/bad_out' 2>&1; test $? -eq 2")
+set_tests_properties(report_refuses_bad_experiment PROPERTIES LABELS integration TIMEOUT 30
+  PASS_REGULAR_EXPRESSION "no such file: .*missing.ini")

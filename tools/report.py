@@ -1,0 +1,357 @@
+#!/usr/bin/env python3
+"""Reproduces every experiment of the four seed papers in simulation and prints each
+table in the paper's own layout, our numbers beside the paper's (`./hil report`).
+
+Every config/experiments/seed*.ini with an [experiment] section is one run:
+
+  kind = identification   the paper's excitation, logged open loop on the simulated
+                          actuator; the models are fitted to this log only
+  kind = tracking         the paper's tracking experiment; `identify` names the model
+                          fitted to the log of its `identification` file (linear |
+                          bouc-wen | pi | mpi | memory-pi | arx | none), which reaches
+                          the controller through a small override INI
+
+with `actuator` (a preset) and `plant` (overrides: sensor noise) for plant_sim only,
+`duration_s`, `metrics_from_s`, and `seed`, `table`, `row`, `column` placing it in its
+paper's table; `worse_because` explains a number of ours worse than the paper's.
+
+Stages (each two runs at a time on distinct LCM ports, lockstep): identification runs,
+identification fits, tracking runs, metrics (build/controller/pea_metrics, cross-checked
+against numpy on the same log), then the tables, the orderings each paper claims
+(ok / NOT MET), the PNG figures and a Markdown summary in --out.
+Exit status: 0 every ordering holds, 1 an ordering is not met or a run failed,
+2 bad usage."""
+import argparse
+import configparser
+import glob
+import json
+import os
+import queue
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import report_tables  # noqa: E402  (the papers' tables and orderings)
+import report_plots  # noqa: E402
+
+IDENTIFY_MODELS = ("none", "linear", "bouc-wen", "pi", "mpi", "memory-pi", "arx")
+
+
+class Experiment:
+    """One config/experiments file: its [experiment] section, paths resolved."""
+
+    def __init__(self, path):
+        cp = configparser.ConfigParser(inline_comment_prefixes=(";", "#"), interpolation=None, strict=False)
+        cp.optionxform = str
+        cp.read(path)
+        if not cp.has_section("experiment"):
+            raise ValueError(f"{path}: no [experiment] section")
+        s = dict(cp["experiment"])
+        here = os.path.dirname(os.path.abspath(path))
+
+        def rel(p):
+            return os.path.normpath(os.path.join(here, p.strip()))
+
+        self.path = os.path.abspath(path)
+        self.name = os.path.splitext(os.path.basename(path))[0]
+        self.kind = s.get("kind", "")
+        if self.kind not in ("identification", "tracking"):
+            raise ValueError(f"{path}: [experiment] kind must be identification or tracking")
+        self.seed = s.get("seed", "")
+        self.table = s.get("table", "")
+        self.row = s.get("row", self.name)
+        self.column = s.get("column", "")
+        self.actuator = rel(s["actuator"])
+        self.plants = [rel(p) for p in s.get("plant", "").split(",") if p.strip()]
+        self.identification = rel(s["identification"]) if s.get("identification") else None
+        self.identify = s.get("identify", "none")
+        if self.identify not in IDENTIFY_MODELS:
+            raise ValueError(f"{path}: identify = {self.identify}: not one of {', '.join(IDENTIFY_MODELS)}")
+        if self.identify != "none" and not self.identification:
+            raise ValueError(f"{path}: identify = {self.identify} needs an identification file")
+        self.identify_options = s.get("identify_options", "").split()
+        self.duration_s = float(s["duration_s"])
+        self.metrics_from_s = float(s.get("metrics_from_s", "0"))
+        # worse_because, worse_because_2, ...: one reason over several short lines
+        self.worse_because = " ".join(
+            [s.get("worse_because", "")] + [s[f"worse_because_{i}"] for i in range(2, 50) if f"worse_because_{i}" in s]).strip()
+        self.reference = dict(cp["reference"]) if cp.has_section("reference") else {}
+        self.sample_period_s = float(cp["controller"].get("sample_period_s", "1e-4")) if cp.has_section(
+            "controller") else 1e-4
+        for p in [self.actuator] + self.plants + ([self.identification] if self.identification else []):
+            if not os.path.isfile(p):
+                raise ValueError(f"{path}: no such file: {p}")
+
+
+class Runner:
+    """Runs the nodes (tools/run_loop.py) two at a time, each on its own port."""
+
+    def __init__(self, args, out):
+        self.args, self.out = args, out
+        self.ports = queue.Queue()
+        for i in range(args.jobs):
+            self.ports.put(args.port_base + i)
+        self.lock = threading.Lock()
+        self.done = 0
+        self.total = 0
+        self.t0 = time.monotonic()
+        self.failures = []
+
+    def say(self, text):
+        with self.lock:
+            print(f"[{time.monotonic() - self.t0:6.1f} s] {text}", flush=True)
+
+    def env(self):
+        e = dict(os.environ)
+        e["PYTHONPATH"] = os.path.join(self.args.build, "python") + (":" + e["PYTHONPATH"] if e.get(
+            "PYTHONPATH") else "")
+        return e
+
+    def run_loop(self, exp, log, extra_configs):
+        port = self.ports.get()
+        try:
+            cmd = [sys.executable, os.path.join(ROOT, "tools", "run_loop.py"), "--build", self.args.build,
+                   "--log", log, "--duration-s", f"{exp.duration_s * self.args.duration_scale:g}",
+                   "--lcm-url", f"udpm://239.255.76.67:{port}?ttl=0", "--quiet", "--timeout-s", "900"]
+            for c in [exp.actuator] + exp.plants:
+                cmd += ["--plant-config", c]
+            for c in [exp.path] + extra_configs:
+                cmd += ["--config", c]
+            t = time.monotonic()
+            p = subprocess.run(cmd, env=self.env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            with self.lock:
+                self.done += 1
+                n = self.done
+            ok = p.returncode == 0
+            self.say(f"[{n}/{self.total}] {exp.name}: {exp.duration_s * self.args.duration_scale:g} s simulated "
+                     f"in {time.monotonic() - t:.1f} s wall{'' if ok else ' FAILED'}")
+            if not ok:
+                self.failures.append(f"{exp.name}: run_loop exit {p.returncode}: {p.stderr.strip()[-500:]}")
+            return ok
+        finally:
+            self.ports.put(port)
+
+
+def read_log(path, prefix="PEA_"):
+    """(t_s, r_m, y_m, u_V, u_ff_V) per sample index, from the stock lcm.EventLog."""
+    import lcm
+    import pea
+    y, t, r, u, uff = {}, {}, {}, {}, {}
+    for ev in lcm.EventLog(path, "r"):
+        if ev.channel == prefix + "SENSOR":
+            m = pea.sensor_t.decode(ev.data)
+            y[m.sample_index], t[m.sample_index] = m.position_m, m.t_s
+        elif ev.channel == prefix + "REFERENCE":
+            m = pea.reference_t.decode(ev.data)
+            r[m.sample_index] = m.position_m
+        elif ev.channel == prefix + "COMMAND":
+            m = pea.command_t.decode(ev.data)
+            u[m.sample_index] = m.voltage_V
+        elif ev.channel == prefix + "CONTROLLER_STATUS":
+            m = pea.controller_status_t.decode(ev.data)
+            uff[m.sample_index] = m.u_ff_V
+    ks = sorted(k for k in y if k in r and k in u)
+    return {"t": np.array([t[k] for k in ks]), "r": np.array([r[k] for k in ks]),
+            "y": np.array([y[k] for k in ks]), "u": np.array([u[k] for k in ks]),
+            "u_ff": np.array([uff.get(k, np.nan) for k in ks])}
+
+
+def identify(exp_id, model, options, log, out_dir, build):
+    """Fits `model` to the identification log; returns (override INI path, fit summary)."""
+    import identify_from_log as ifl  # read_pairs, fit_arx (the controller's tested helpers)
+    t, u, y = ifl.read_pairs(log, "PEA_")
+    stem = os.path.join(out_dir, f"{exp_id}.{model}")
+    override = stem + ".use.ini"
+    if model == "linear":
+        # Least squares through the origin: y = g u. The open-loop operator's inverse.
+        g = float(np.dot(u, y) / np.dot(u, u))
+        fit_rmse = float(np.sqrt(np.mean((y - g * u) ** 2)))
+        with open(override, "w") as f:
+            f.write(f"; fitted by tools/report.py to {os.path.basename(log)}\n[feedforward]\ngain_m_per_V = {g:.12g}\n")
+        return override, f"linear gain {g * 1e6:.4f} um/V, fit RMSE {fit_rmse * 1e6:.3f} um"
+    if model == "arx":
+        a, b, period, rmse = ifl.fit_arx(t, u, y, 1, 1, 1)
+        with open(stem + ".ini", "w") as f:
+            f.write(f"# ARX(1,1) fitted by tools/report.py to {os.path.basename(log)}, one-step RMSE {rmse:.4g} m\n"
+                    f"[model]\nkind = arx\na = {', '.join(f'{v:.12g}' for v in a)}\n"
+                    f"b = {', '.join(f'{v:.12g}' for v in b)}\nsample_period_s = {period:.12g}\n")
+        with open(override, "w") as f:
+            f.write(f"[mpc]\nmodel_file = {stem}.ini\n")
+        return override, (f"ARX(1,1) a = {a[0]:.5f}, b = {b[0] * 1e6:.5f} um/V (static gain "
+                          f"{b[0] / (1 - a[0]) * 1e6:.4f} um/V), one-step RMSE {rmse * 1e9:.2f} nm")
+    csv = stem + ".csv"
+    np.savetxt(csv, np.column_stack([t, u, y]), delimiter=",", header="t_s,u_V,y_m", comments="", fmt="%.12g")
+    cmd = [os.path.join(build, "hysteresis", "pea_identify"), "--model", model, "--csv", csv, "--out",
+           stem + ".ini", "--zero-start"] + options
+    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if p.returncode != 0:
+        raise RuntimeError(f"pea_identify failed ({p.returncode}): {p.stdout[-400:]}")
+    with open(override, "w") as f:
+        f.write(f"[feedforward]\nparams_file = {stem}.ini\n")
+    fit = next((ln[2:].strip() for ln in open(stem + ".ini") if ln.startswith("# Fit:")), "")
+    return override, f"{model} {' '.join(options)} ({fit})".replace(" ()", "")
+
+
+def metrics(build, log, from_s, data):
+    """pea_metrics --json on the log, with RMSE and max |e| recomputed by numpy."""
+    p = subprocess.run([os.path.join(build, "controller", "pea_metrics"), "--json", "--from-s", f"{from_s:g}", log],
+                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, check=True)
+    m = json.loads(p.stdout)
+    sel = data["t"] >= from_s - 1e-9
+    e = data["r"][sel] - data["y"][sel]
+    rmse, emax = float(np.sqrt(np.mean(e ** 2))), float(np.max(np.abs(e)))
+    m["mean_abs_error_m"] = float(np.mean(np.abs(e)))
+    m["numpy_agrees"] = bool(abs(rmse - m["rmse_m"]) <= 1e-6 * rmse + 1e-15
+                             and abs(emax - m["max_abs_error_m"]) <= 1e-6 * emax + 1e-15
+                             and int(np.sum(sel)) == m["samples"])
+    m["loop_width_m"] = report_tables.loop_width(data["r"][sel], data["y"][sel])
+    return m
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--build", default=os.environ.get("PEA_BUILD_DIR", os.path.join(ROOT, "build")))
+    ap.add_argument("--out", help="folder for logs, fits, figures and README.md (default out/report-DATE)")
+    ap.add_argument("--publish", metavar="DIR", help="also copy README.md and the figures there (docs/report)")
+    ap.add_argument("--only", action="append", default=[],
+                    help="only experiment files whose name starts with this (repeatable), e.g. seed004")
+    ap.add_argument("--experiments", default=os.path.join(ROOT, "config", "experiments"))
+    ap.add_argument("--jobs", type=int, default=2, help="runs at a time (default 2: one per core)")
+    ap.add_argument("--port-base", type=int, default=7680, help="LCM udpm ports port-base .. port-base+jobs-1")
+    ap.add_argument("--duration-scale", type=float, default=1.0, help="scale every duration (quick looks)")
+    args = ap.parse_args(argv)
+    if args.jobs < 1 or args.duration_scale <= 0:
+        ap.error("--jobs >= 1 and --duration-scale > 0")
+    for b in ("plant_sim/plant_sim", "controller/controller", "logger/logger", "controller/pea_metrics",
+              "hysteresis/pea_identify"):
+        if not os.access(os.path.join(args.build, b), os.X_OK):
+            print(f"report: {b} not built in {args.build}", file=sys.stderr)
+            return 2
+    sys.path.insert(0, os.path.join(args.build, "python"))  # the generated pea types
+    out = os.path.abspath(args.out or os.path.join(ROOT, "out", time.strftime("report-%Y%m%d-%H%M%S")))
+    logs = os.path.join(out, "logs")
+    os.makedirs(logs, exist_ok=True)
+
+    files = sorted(glob.glob(os.path.join(args.experiments, "seed*.ini")))
+    exps, skipped = [], []
+    for f in files:
+        try:
+            e = Experiment(f)
+        except KeyError as err:
+            print(f"report: {f}: [experiment] lacks {err}", file=sys.stderr)
+            return 2
+        except ValueError as err:
+            if "no [experiment] section" in str(err):
+                skipped.append(os.path.basename(f))
+                continue
+            print(f"report: {err}", file=sys.stderr)
+            return 2
+        if not args.only or any(e.name.startswith(o) for o in args.only):
+            exps.append(e)
+    tracking = [e for e in exps if e.kind == "tracking"]
+    if not tracking:
+        print("report: no tracking experiments selected", file=sys.stderr)
+        return 2
+    by_path = {e.path: e for e in exps}
+    ident_paths = sorted({e.identification for e in tracking if e.identification and e.identify != "none"})
+    idents = [by_path.get(p) or Experiment(p) for p in ident_paths]
+    runner = Runner(args, out)
+    runner.total = len(idents) + len(tracking)
+    print(f"report: {len(tracking)} tracking experiments, {len(idents)} identification runs, "
+          f"{args.jobs} at a time, lockstep; logs in {logs}" + (f" (durations x {args.duration_scale:g})"
+                                                                   if args.duration_scale != 1 else ""), flush=True)
+    t_start = time.monotonic()
+
+    # 1. identification runs
+    ident_log = {e.path: os.path.join(logs, e.name + ".lcmlog") for e in idents}
+    with ThreadPoolExecutor(args.jobs) as pool:
+        ok = list(pool.map(lambda e: runner.run_loop(e, ident_log[e.path], []), idents))
+    good_ident = {e.path for e, k in zip(idents, ok) if k}
+
+    # 2. fits, one per (identification, model, options)
+    fits = {}
+    jobs_fit = sorted({(e.identification, e.identify, tuple(e.identify_options)) for e in tracking
+                       if e.identify != "none" and e.identification in good_ident})
+
+    def do_fit(key):
+        ipath, model, opts = key
+        eid = os.path.splitext(os.path.basename(ipath))[0]
+        try:
+            fits[key] = identify(eid, model, list(opts), ident_log[ipath], logs, args.build)
+            runner.say(f"identified {model} from {eid}: {fits[key][1]}")
+        except (RuntimeError, SystemExit) as err:
+            runner.failures.append(f"identify {model} from {eid}: {err}")
+    with ThreadPoolExecutor(args.jobs) as pool:
+        list(pool.map(do_fit, jobs_fit))
+
+    # 3. tracking runs
+    results = {}
+
+    def do_track(e):
+        extra = []
+        if e.identify != "none":
+            key = (e.identification, e.identify, tuple(e.identify_options))
+            if key not in fits:
+                runner.failures.append(f"{e.name}: no identified {e.identify} model")
+                return
+            extra = [fits[key][0]]
+        log = os.path.join(logs, e.name + ".lcmlog")
+        if not runner.run_loop(e, log, extra):
+            return
+        data = read_log(log)
+        m = metrics(args.build, log, e.metrics_from_s * args.duration_scale, data)
+        if not m["numpy_agrees"]:
+            runner.failures.append(f"{e.name}: pea_metrics and numpy disagree on the same log")
+        results[e.name] = {"exp": e, "m": m, "data": data, "log": log,
+                           "fit": fits.get((e.identification, e.identify, tuple(e.identify_options)), (None, ""))[1]}
+    with ThreadPoolExecutor(args.jobs) as pool:
+        list(pool.map(do_track, tracking))
+    wall_s = time.monotonic() - t_start
+
+    # 4. tables, orderings, figures, Markdown
+    ident_data = {}
+    for e in idents:
+        if e.path in good_ident:
+            ident_data[e.seed] = read_log(ident_log[e.path])
+    text, md, orderings = report_tables.render(results, ident_data)
+    print(text)
+    figures = report_plots.plot_all(results, ident_data, out)
+    for f in runner.failures:
+        print(f"FAILED {f}")
+    all_ok = not runner.failures and orderings and all(ok for _, ok in orderings)
+    cmd = "./hil report" + "".join(f" --only {o}" for o in args.only) + (
+        f" --duration-scale {args.duration_scale:g}" if args.duration_scale != 1 else "")
+    header = (f"# Seed papers reproduced in simulation\n\nGenerated by `{cmd}` (tools/report.py) in "
+              f"{wall_s:.0f} s wall on {os.cpu_count()} cores, {len(tracking)} tracking experiments and "
+              f"{len(idents)} identification runs in lockstep, {args.jobs} at a time. Every model the "
+              f"controllers use was fitted to a logged identification run on the simulated actuator (never "
+              f"read from its preset), with sensor noise and amplifier bandwidth on. Experiment files: "
+              f"`config/experiments/seed*.ini`.\n\n"
+              f"**Orderings: {'all hold' if all_ok else 'NOT all met'}.**\n\n")
+    with open(os.path.join(out, "README.md"), "w") as f:
+        f.write(header + md + "".join(f"\nFAILED {x}\n" for x in runner.failures)
+                + "\n## Figures\n\n" + "".join(f"![{os.path.basename(p)}]({os.path.basename(p)})\n\n"
+                                               for p in figures))
+    summary = {name: {k: v for k, v in r["m"].items()} for name, r in results.items()}
+    with open(os.path.join(out, "results.json"), "w") as f:
+        json.dump({"wall_s": wall_s, "orderings": orderings, "metrics": summary,
+                   "failures": runner.failures}, f, indent=1)
+    if args.publish:
+        os.makedirs(args.publish, exist_ok=True)
+        for p in [os.path.join(out, "README.md")] + figures:
+            shutil.copy(p, args.publish)
+    print(f"report: {wall_s:.0f} s wall; summary {os.path.join(out, 'README.md')}; figures in {out}"
+          + (f"; published to {args.publish}" if args.publish else ""))
+    print(f"report: orderings {'all hold' if all_ok else 'NOT all met'}")
+    return 0 if all_ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
