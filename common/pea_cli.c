@@ -1,7 +1,9 @@
 #include "pea_cli.h"
 
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 int pea_cli_common(int opt, const char *arg, pea_node_config_t *cfg)
 {
@@ -23,4 +25,42 @@ int pea_cli_common(int opt, const char *arg, pea_node_config_t *cfg)
     default:
         return 0;
     }
+}
+
+pea_node_t *pea_cli_create_node(const char *prog, const pea_node_config_t *cfg)
+{
+    int err = 0;
+    pea_node_t *node = pea_node_create(cfg, &err);
+    if (!node)
+        fprintf(stderr, "%s: cannot start LCM (%s): error %d; is there a multicast route? "
+                        "(ip route add 224.0.0.0/4 dev lo; ./hil doctor checks)\n",
+                prog, cfg->lcm_url ? cfg->lcm_url : "default URL", err);
+    return node;
+}
+
+pea_auth_t *pea_cli_auth_from_key_file(const char *prog, const char *key_file, int64_t max_age_us)
+{
+    char why[512];
+    uint8_t key[PEA_AUTH_KEY_BYTES];
+    if (pea_auth_key_load(key_file, key, why, sizeof why) != 0) {
+        fprintf(stderr, "%s: %s\n", prog, why);
+        return NULL;
+    }
+    pea_auth_config_t cfg;
+    pea_auth_config_default(&cfg);
+    cfg.key = key;
+    cfg.max_age_us = max_age_us;
+    int err = 0;
+    pea_auth_t *auth = pea_auth_create(&cfg, &err);
+    memset(key, 0, sizeof key); /* the handle holds its own copy */
+    if (!auth)
+        fprintf(stderr, "%s: cannot set up command authentication (%s)\n", prog, pea_auth_result_name(err));
+    return auth;
+}
+
+void pea_cli_on_stop_signals(void (*handler)(int))
+{
+    struct sigaction sa = {.sa_handler = handler};
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
 }

@@ -6,6 +6,7 @@
 #include <getopt.h>
 #include <stdint.h>
 
+#include "pea_auth.h"
 #include "pea_node.h"
 #include "pea_parse.h"
 
@@ -28,5 +29,14 @@ enum { PEA_OPT_LCM_URL = 0x100, PEA_OPT_CHANNEL_PREFIX, PEA_OPT_SOURCE_ID, PEA_O
  * is not, negative (after printing why on stderr) when its value is bad. */
 int pea_cli_common(int opt, const char *arg, pea_node_config_t *cfg);
 
+
+/* Every node's start-up, said once:
+ * the node, or NULL after printing why on stderr (with the multicast-route hint); */
+pea_node_t *pea_cli_create_node(const char *prog, const pea_node_config_t *cfg);
+/* the signer/verifier from a key file (tools/keygen.sh, mode 0600), or NULL after
+ * printing why; max_age_us as in pea_auth_config_t (0: no freshness check); */
+pea_auth_t *pea_cli_auth_from_key_file(const char *prog, const char *key_file, int64_t max_age_us);
+/* handler on SIGINT and SIGTERM (no SA_RESTART: blocking calls return EINTR). */
+void pea_cli_on_stop_signals(void (*handler)(int));
 
 #endif

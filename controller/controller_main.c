@@ -121,36 +121,15 @@ int main(int argc, char **argv)
         controller_node_config_print(&cfg, stdout);
         return 0;
     }
-    int err = 0;
     pea_auth_t *auth = NULL;
-    if (key_file) {
-        uint8_t key[PEA_AUTH_KEY_BYTES];
-        if (pea_auth_key_load(key_file, key, why, sizeof why) != 0) {
-            fprintf(stderr, "controller: %s\n", why);
-            return 2;
-        }
-        pea_auth_config_t ac;
-        pea_auth_config_default(&ac);
-        ac.key = key;
-        auth = pea_auth_create(&ac, &err);
-        memset(key, 0, sizeof key);
-        if (!auth) {
-            fprintf(stderr, "controller: cannot set up command signing (error %d)\n", err);
-            return 2;
-        }
-    }
-    pea_node_t *node = pea_node_create(&node_cfg, &err);
+    if (key_file && !(auth = pea_cli_auth_from_key_file("controller", key_file, 0)))
+        return 2;
+    pea_node_t *node = pea_cli_create_node("controller", &node_cfg);
     if (!node) {
-        fprintf(stderr,
-                "controller: cannot start LCM (%s): error %d; is there a multicast route? "
-                "(ip route add 224.0.0.0/4 dev lo)\n",
-                node_cfg.lcm_url ? node_cfg.lcm_url : "default URL", err);
         pea_auth_destroy(auth);
         return 2;
     }
-    struct sigaction sa = {.sa_handler = on_signal};
-    sigaction(SIGINT, &sa, NULL);
-    sigaction(SIGTERM, &sa, NULL);
+    pea_cli_on_stop_signals(on_signal);
     int rc = controller_node_run_auth(&cfg, node, auth, &stop_requested);
     pea_node_destroy(node);
     pea_auth_destroy(auth);

@@ -348,26 +348,11 @@ int main(int argc, char **argv)
         fprintf(stderr, "daq_bridge: a key file and --insecure exclude each other\n");
         return 2;
     }
-    if (key_file) {
-        uint8_t key[PEA_AUTH_KEY_BYTES];
-        if (pea_auth_key_load(key_file, key, why, sizeof why) != 0) {
-            fprintf(stderr, "daq_bridge: %s\n", why);
-            return 2;
-        }
-        pea_auth_config_t auth_cfg;
-        pea_auth_config_default(&auth_cfg);
-        auth_cfg.key = key;
-        /* Commands carry the bridge's own receive time of the sample they answer,
-         * params the sender's wall clock (hosts NTP-synced): older than this is a
-         * replayed recording (pea_auth.h, Freshness). */
-        auth_cfg.max_age_us = 2000000;
-        app.auth = pea_auth_create(&auth_cfg, &err);
-        memset(key, 0, sizeof key);
-        if (!app.auth) {
-            fprintf(stderr, "daq_bridge: cannot set up command authentication (%s)\n", pea_auth_result_name(err));
-            return 2;
-        }
-    }
+    /* Commands carry the bridge's own receive time of the sample they answer, params
+     * the sender's wall clock (hosts NTP-synced): older than 2 s is a replayed
+     * recording (pea_auth.h, Freshness). */
+    if (key_file && !(app.auth = pea_cli_auth_from_key_file("daq_bridge", key_file, 2000000)))
+        return 2;
     const can_protocol_config_t *pc = &cfg.bridge.can;
     const uint32_t rx_ids[] = {pc->id[CAN_MSG_SAMPLE], pc->id[CAN_MSG_AMP_STATUS],
                                pc->id[CAN_MSG_AMP_HEARTBEAT], pc->id[CAN_MSG_SENSOR_HEARTBEAT]};
@@ -376,12 +361,8 @@ int main(int argc, char **argv)
         fprintf(stderr, "daq_bridge: cannot open CAN: %s (set it up: daq_bridge/README.md)\n", why);
         goto done;
     }
-    app.node = pea_node_create(&node_cfg, &err);
-    if (!app.node) {
-        fprintf(stderr, "daq_bridge: cannot start LCM (%s): error %d; is there a multicast route?\n",
-                node_cfg.lcm_url ? node_cfg.lcm_url : "default URL", err);
+    if (!(app.node = pea_cli_create_node("daq_bridge", &node_cfg)))
         goto done;
-    }
     char refusal[200];
     if (!app.auth && !insecure && interface_is_hardware(cfg.interface)) {
         snprintf(refusal, sizeof refusal, "%s is real hardware and there is no key: start daq_bridge with "
@@ -397,9 +378,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "daq_bridge: bridge_create failed (%d)\n", err);
         goto done;
     }
-    struct sigaction sa = {.sa_handler = on_signal};
-    sigaction(SIGINT, &sa, NULL);
-    sigaction(SIGTERM, &sa, NULL);
+    pea_cli_on_stop_signals(on_signal);
     if (!app.auth)
         pea_node_event(app.node, PEA_SEV_WARNING, "commands_unsigned", -1,
                        "no key: PEA_COMMAND and PEA_PARAM are accepted unsigned from anyone on the network%s",

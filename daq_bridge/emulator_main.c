@@ -125,9 +125,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "board_emulator: emulator_create failed (%d)\n", err);
         goto done;
     }
-    struct sigaction sa = {.sa_handler = on_signal};
-    sigaction(SIGINT, &sa, NULL);
-    sigaction(SIGTERM, &sa, NULL);
+    pea_cli_on_stop_signals(on_signal);
 
     const int64_t period_us = llround(1e6 / ecfg.can.rate_Hz[CAN_MSG_SAMPLE]);
     const int64_t n_ticks = duration_s > 0.0 ? llround(duration_s * 1e6 / (double)period_us) + 1 : INT64_MAX;

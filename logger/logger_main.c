@@ -235,17 +235,10 @@ int main(int argc, char **argv)
                 "  descheduled is dropped silently by the kernel (it shows as seq gaps). Raise the cap:\n"
                 "  sysctl -w net.core.rmem_max=%d\n",
                 cfg.recv_buffer_bytes, (long long)cfg.rmem_max_bytes, cfg.recv_buffer_bytes);
-    int err = 0;
-    pea_node_t *node = pea_node_create(&node_cfg, &err);
-    if (!node) {
-        fprintf(stderr, "logger: cannot start LCM (%s): error %d; is there a multicast route? "
-                        "(ip route add 224.0.0.0/4 dev lo)\n",
-                node_cfg.lcm_url ? node_cfg.lcm_url : "default URL", err);
+    pea_node_t *node = pea_cli_create_node("logger", &node_cfg);
+    if (!node)
         return 2;
-    }
-    struct sigaction sa = {.sa_handler = on_stop};
-    sigaction(SIGINT, &sa, NULL);
-    sigaction(SIGTERM, &sa, NULL);
+    pea_cli_on_stop_signals(on_stop);
     struct sigaction hup = {.sa_handler = on_hup};
     sigaction(SIGHUP, &hup, NULL);
     logger_signals_t signals = {.stop = &stop_requested, .rotate = &rotate_requested};

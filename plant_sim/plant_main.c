@@ -206,34 +206,15 @@ int main(int argc, char **argv)
         fprintf(stderr, "plant_sim: --key-file and --insecure exclude each other\n");
         return 2;
     }
+    /* Real time: a command carries the plant's own wall-clock stamp of the sample it
+     * answers, so an old recording is stale after 2 s (pea_auth.h, Freshness).
+     * Lockstep stamps simulated time: the replay window alone. */
     pea_auth_t *auth = NULL;
-    int err = 0;
-    if (key_file) {
-        uint8_t key[PEA_AUTH_KEY_BYTES];
-        if (pea_auth_key_load(key_file, key, why, sizeof why) != 0) {
-            fprintf(stderr, "plant_sim: %s\n", why);
-            return 2;
-        }
-        pea_auth_config_t auth_cfg;
-        pea_auth_config_default(&auth_cfg);
-        auth_cfg.key = key;
-        /* Real time: a command carries the plant's own wall-clock stamp of the sample
-         * it answers, so an old recording is stale (pea_auth.h, Freshness). Lockstep
-         * stamps simulated time: the replay window alone. */
-        if (run_cfg.mode == PLANT_MODE_REALTIME)
-            auth_cfg.max_age_us = 2000000;
-        auth = pea_auth_create(&auth_cfg, &err);
-        memset(key, 0, sizeof key);
-        if (!auth) {
-            fprintf(stderr, "plant_sim: cannot set up command authentication (%s)\n", pea_auth_result_name(err));
-            return 2;
-        }
-    }
-    pea_node_t *node = pea_node_create(&node_cfg, &err);
+    if (key_file && !(auth = pea_cli_auth_from_key_file("plant_sim", key_file,
+                                                        run_cfg.mode == PLANT_MODE_REALTIME ? 2000000 : 0)))
+        return 2;
+    pea_node_t *node = pea_cli_create_node("plant_sim", &node_cfg);
     if (!node) {
-        fprintf(stderr, "plant_sim: cannot start LCM (%s): error %d; is there a multicast route? "
-                        "(ip route add 224.0.0.0/4 dev lo)\n",
-                node_cfg.lcm_url ? node_cfg.lcm_url : "default URL", err);
         pea_auth_destroy(auth);
         return 2;
     }
@@ -241,9 +222,7 @@ int main(int argc, char **argv)
         pea_node_event(node, PEA_SEV_WARNING, "commands_unsigned", -1,
                        "no --key-file: PEA_COMMAND is accepted unsigned from anyone on the network "
                        "(fine for a simulation; --insecure silences this)");
-    struct sigaction sa = {.sa_handler = on_signal};
-    sigaction(SIGINT, &sa, NULL);
-    sigaction(SIGTERM, &sa, NULL);
+    pea_cli_on_stop_signals(on_signal);
     plant_node_stats_t stats;
     pea_auth_stats_t auth_stats;
     int rc = plant_node_run_auth(&run_cfg, &plant_cfg, node, auth, &stop_requested, &stats, &auth_stats);
