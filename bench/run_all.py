@@ -1,11 +1,58 @@
 #!/usr/bin/env python3
-"""./hil bench: runs every benchmark of bench/, shows each one's own table, then one
-summary table of the figures against their targets (lines "summary: figure | value |
-target | met/MISSED" that each benchmark prints). A missed target stays missed."""
+"""./hil bench: runs the benchmarks of bench/, shows each one's own output, then one
+summary table of the figures against their targets (issue 11): the lines "summary:
+figure | value | target | met/MISSED" a benchmark prints, and the figures read here
+from the others' output. A missed target stays missed."""
 import os
 import platform
+import re
 import subprocess
 import sys
+
+
+def verdict(ok):
+    return "met" if ok else "MISSED"
+
+
+def parse_plant_speed(out):
+    m = re.search(r"PI tracking .*?real-time factor ([\d.]+)x \(wall\) ([\d.]+)x \(CPU\); ([\d.]+) CVODE steps", out)
+    if m:
+        rtf = float(m.group(1))
+        yield ["plant in-process, 10 kHz, closed loop", f"{rtf:.1f}x real time ({m.group(3)} CVODE steps/sample)",
+               ">= 50x", verdict(rtf >= 50)]
+    m = re.search(r"held: real-time factor ([\d.]+)x \(wall\).*?; ([\d.]+) CVODE steps", out)
+    if m:
+        yield ["plant in-process, 10 kHz, command held", f"{float(m.group(1)):.1f}x real time", "", ""]
+
+
+def parse_plant_lockstep(out):
+    m = re.search(r"real-time factor ([\d.]+)x; ([\d.]+) us per loop sample", out)
+    if m:
+        rtf = float(m.group(1))
+        yield ["plant + controller, LCM lockstep, 10 kHz", f"{rtf:.2f}x real time ({m.group(2)} us/sample)",
+               ">= 2x", verdict(rtf >= 2)]
+
+
+def parse_controller_step(out):
+    for line in out.splitlines():
+        m = re.search(r"^\s*(MPC \(\d+,\d+\)[^|]*?)\s+median\s+([\d.]+) us\s+p99\s+([\d.]+) us.*target (median|p99) <= ([\d.]+) us: (met|MISSED)", line)
+        if m:
+            value = m.group(2) if m.group(4) == "median" else m.group(3)
+            yield [m.group(1).strip() + f" step, {m.group(4)}", f"{value} us", f"<= {m.group(5)} us", m.group(6)]
+
+
+def parse_logger_rate(out):
+    m = re.search(r"max zero-drop rate: ours (\d+) msg/s, lcm-logger (\d+) msg/s, ratio ([\d.]+)", out)
+    if m:
+        ratio = float(m.group(3))
+        yield ["logger zero-drop rate / lcm-logger", f"{m.group(1)} / {m.group(2)} msg/s = {ratio:.2f}x",
+               ">= 1.0x", verdict(ratio >= 1.0)]
+
+
+def parse_auth(out):
+    m = re.search(r"sender \+ receiver ([\d.]+) ns per command", out)
+    if m:
+        yield ["command MAC, sign + check", f"{m.group(1)} ns per command", "", ""]
 
 
 def cpu_model():
@@ -20,32 +67,38 @@ def cpu_model():
 
 def main():
     build = sys.argv[1]
-    benches = [
-        [f"{build}/bench/bench_plant_speed"],
-        [f"{build}/bench/bench_loop_latency", f"{build}/controller/controller", "20000"],
-        [f"{build}/bench/bench_rt_jitter", "10"],
+    here = os.path.dirname(os.path.abspath(__file__))
+    benches = [  # (command, parser of its output or None)
+        ([f"{build}/bench/bench_plant_speed"], parse_plant_speed),
+        ([f"{build}/bench/bench_plant_lockstep"], parse_plant_lockstep),
+        ([f"{build}/bench/bench_loop_latency", f"{build}/controller/controller", "20000"], None),
+        ([f"{build}/bench/bench_rt_jitter", "10"], None),
+        ([f"{build}/bench/bench_controller_step"], parse_controller_step),
+        ([sys.executable, f"{here}/logger_rate.py", "--build", build], parse_logger_rate),
+        ([f"{build}/bench/bench_auth_overhead"], parse_auth),
+        ([f"{build}/bench/bench_bridge_emulator_speed"], None),
     ]
-    # Benchmarks of the other components, when built: bench_<component>_*.
-    known = {os.path.basename(b[0]) for b in benches}
-    for name in sorted(os.listdir(f"{build}/bench")):
-        path = f"{build}/bench/{name}"
-        if name.startswith("bench_") and name not in known and os.access(path, os.X_OK) and os.path.isfile(path):
-            benches.append([path])
+    # Not run here: bench_logger_publisher (logger_rate.py drives it) and bench_narx_mpc
+    # (tools/narx_compare.py --bench runs it with a trained network).
     summary = []
-    for cmd in benches:
+    for cmd, parse in benches:
         if not os.path.exists(cmd[0]):
-            print(f"(missing {cmd[0]})")
+            print(f"(missing {cmd[0]}: not built)")
             continue
-        print(f"\n$ {' '.join(os.path.basename(c) if i == 0 else c for i, c in enumerate(cmd))}")
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        print(f"\n$ {' '.join(os.path.basename(c) if i < 2 else c for i, c in enumerate(cmd))}")
+        env = dict(os.environ, PYTHONPATH=os.path.join(build, "python"))
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
         for line in proc.stdout.splitlines():
             if line.startswith("summary:"):
                 summary.append([f.strip() for f in line[len("summary:"):].split("|")])
             else:
                 print(line)
+        if parse:
+            summary.extend(parse(proc.stdout))
         if proc.returncode != 0:
             print(proc.stderr)
-            summary.append([os.path.basename(cmd[0]), f"failed ({proc.returncode})", "", "MISSED"])
+            summary.append([os.path.basename(cmd[-1] if cmd[0] == sys.executable else cmd[0]),
+                            f"failed ({proc.returncode})", "", "MISSED"])
     print(f"\nSummary on {cpu_model()}, {os.cpu_count()} CPUs, kernel {platform.release()}")
     print("| figure | measured | target | |")
     print("|---|---|---|---|")
