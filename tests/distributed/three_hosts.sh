@@ -18,40 +18,14 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/../.." && pwd)
 py="$root/.venv/bin/python"
 tag="pea$$"
-sw="$tag-sw"
 hosts=(plant ctrl log)
 
-skip() { printf '\n*** SKIPPED: %s ***\n\n' "$*" >&2; exit 77; }
-[ "$(id -u)" -eq 0 ] || skip "network namespaces need root (run as root, as CI does)"
-ip netns add "$sw" 2>/dev/null || skip "'ip netns add' is not permitted here"
-
-cleanup() {
-  for h in "${hosts[@]}"; do ip netns del "$tag-$h" 2>/dev/null || true; done
-  ip netns del "$sw" 2>/dev/null || true
-}
-trap cleanup EXIT
-
-ip -n "$sw" link add br0 type bridge
-# Multicast must flood to every port: no IGMP snooping on this bridge.
-ip -n "$sw" link set br0 type bridge mcast_snooping 0
-ip -n "$sw" link set br0 up
-i=1
-for h in "${hosts[@]}"; do
-  ns="$tag-$h"
-  ip netns add "$ns"
-  ip link add "$tag$i" netns "$ns" type veth peer name "p$i" netns "$sw"
-  ip -n "$sw" link set "p$i" master br0 up
-  ip -n "$ns" link set lo up
-  ip -n "$ns" link set "$tag$i" name eth0
-  ip -n "$ns" addr add "10.231.0.$i/24" dev eth0
-  ip -n "$ns" link set eth0 up
-  # LCM's multicast leaves through the LAN interface, not lo.
-  ip -n "$ns" route add 224.0.0.0/4 dev eth0
-  i=$((i + 1))
-done
+# shellcheck source=lan.sh
+. "$here/lan.sh"
+lan_up "$tag" 10.231.0 "${hosts[@]}"
 if [ "$loss" != 0 ]; then
   for h in ctrl log; do
-    ip netns exec "$tag-$h" nft -f - <<NFT || skip "nftables is not usable here"
+    ip netns exec "$tag-$h" nft -f - <<NFT || lan_skip "nftables is not usable here"
 table inet pea_loss {
   chain input {
     type filter hook input priority 0; policy accept;

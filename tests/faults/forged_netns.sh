@@ -16,38 +16,15 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/../.." && pwd)
 py="$root/.venv/bin/python"
 tag="pf$$"
-sw="$tag-sw"
 hosts=(rig lan)
 url="udpm://239.255.76.67:$port?ttl=1"
 
-skip() { printf '\n*** SKIPPED: %s ***\n\n' "$*" >&2; exit 77; }
-[ "$(id -u)" -eq 0 ] || skip "network namespaces need root (run as root, as CI does)"
-ip netns add "$sw" 2>/dev/null || skip "'ip netns add' is not permitted here"
-
 pids=()
-cleanup() {
-  for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
-  for h in "${hosts[@]}"; do ip netns del "$tag-$h" 2>/dev/null || true; done
-  ip netns del "$sw" 2>/dev/null || true
-}
-trap cleanup EXIT
-
-ip -n "$sw" link add br0 type bridge
-ip -n "$sw" link set br0 type bridge mcast_snooping 0
-ip -n "$sw" link set br0 up
-i=1
-for h in "${hosts[@]}"; do
-  ns="$tag-$h"
-  ip netns add "$ns"
-  ip link add "$tag$i" netns "$ns" type veth peer name "p$i" netns "$sw"
-  ip -n "$sw" link set "p$i" master br0 up
-  ip -n "$ns" link set lo up
-  ip -n "$ns" link set "$tag$i" name eth0
-  ip -n "$ns" addr add "10.232.0.$i/24" dev eth0
-  ip -n "$ns" link set eth0 up
-  ip -n "$ns" route add 224.0.0.0/4 dev eth0
-  i=$((i + 1))
-done
+stop_pids() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; }
+# shellcheck source=../distributed/lan.sh
+. "$here/../distributed/lan.sh"
+lan_up "$tag" 10.232.0 "${hosts[@]}"
+trap 'stop_pids; lan_down' EXIT
 echo "faults: hosts ${hosts[*]} on bridge br0 (namespaces $tag-*)"
 
 mkdir -p "$out"
