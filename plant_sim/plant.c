@@ -17,7 +17,8 @@ const char *const plant_method_names[] = {"bdf", "adams", NULL};
 
 struct plant {
     plant_config_t cfg;
-    int n_states;                    /* 4, or 5 with a sensor bandwidth */
+    int n_states;                    /* 4, 5 with a sensor bandwidth, + creep_n */
+    int creep_base;                  /* index of the first creep state */
     double amplifier_rate_per_s;     /* 2 pi f_a, 0 for an ideal amplifier */
     double sensor_rate_per_s;        /* 2 pi f_s, 0 for an ideal sensor */
     double target_V;                 /* sat(g u): amplifier output the held command asks for */
@@ -102,6 +103,12 @@ int plant_config_check(const plant_config_t *c, char *why, int why_bytes)
         return fail_why(why, why_bytes, "amplification must be > 0");
     if (!isfinite(c->sensor_bandwidth_Hz))
         return fail_why(why, why_bytes, "sensor bandwidth_Hz must be finite");
+    if (c->creep_n < 0 || c->creep_n > PLANT_CREEP_MAX || c->creep_n_time_constants != c->creep_n)
+        return fail_why(why, why_bytes, "creep: as many gains_m_per_V as time_constants_s, at most 4");
+    for (int i = 0; i < c->creep_n; i++)
+        if (!(isfinite(c->creep_gain_m_per_V[i]) && c->creep_time_constant_s[i] > 0.0 &&
+              isfinite(c->creep_time_constant_s[i])))
+            return fail_why(why, why_bytes, "creep: finite gains and time constants > 0");
     if (!(c->sensor_noise_rms_m >= 0.0 && c->sensor_resolution_m >= 0.0 && isfinite(c->sensor_offset_m) &&
           isfinite(c->sensor_noise_rms_m) && isfinite(c->sensor_resolution_m)))
         return fail_why(why, why_bytes, "sensor: noise and resolution must be >= 0");
@@ -136,9 +143,15 @@ static int plant_rhs(sunrealtype t, N_Vector y, N_Vector ydot, void *user)
     double d = c->bouc_wen.d_m_per_V;
     ds[S_VA] = dva;
     ds[S_X] = s[S_V];
-    ds[S_V] = (c->stiffness_N_per_m * (d * s[S_VA] - s[S_H] - s[S_X]) - c->damping_N_s_per_m * s[S_V]) / c->mass_kg;
+    double creep_m = 0.0;
+    for (int i = 0; i < c->creep_n; i++) {
+        const int j = p->creep_base + i;
+        creep_m += s[j];
+        ds[j] = (c->creep_gain_m_per_V[i] * s[S_VA] - s[j]) / c->creep_time_constant_s[i];
+    }
+    ds[S_V] = (c->stiffness_N_per_m * (d * s[S_VA] - s[S_H] + creep_m - s[S_X]) - c->damping_N_s_per_m * s[S_V]) / c->mass_kg;
     ds[S_H] = c->hysteresis_enabled ? bouc_wen_rate(&c->bouc_wen, dva, s[S_H]) : 0.0;
-    if (p->n_states > S_YS)
+    if (p->creep_base > S_YS)
         ds[S_YS] = p->sensor_rate_per_s * (c->amplification * s[S_X] - s[S_YS]);
     return 0;
 }
@@ -165,9 +178,15 @@ static int plant_jacobian(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix J, v
         SM_ELEMENT_D(J, S_H, S_VA) = -wa * dhdot_ddu;  /* va' = wa (u - va) */
         SM_ELEMENT_D(J, S_H, S_H) = dhdot_dh;
     }
-    if (p->n_states > S_YS) {
+    if (p->creep_base > S_YS) {
         SM_ELEMENT_D(J, S_YS, S_X) = p->sensor_rate_per_s * c->amplification;
         SM_ELEMENT_D(J, S_YS, S_YS) = -p->sensor_rate_per_s;
+    }
+    for (int i = 0; i < c->creep_n; i++) {
+        const int j = p->creep_base + i;
+        SM_ELEMENT_D(J, j, S_VA) = c->creep_gain_m_per_V[i] / c->creep_time_constant_s[i];
+        SM_ELEMENT_D(J, j, j) = -1.0 / c->creep_time_constant_s[i];
+        SM_ELEMENT_D(J, S_V, j) = k_per_m;
     }
     return 0;
 }
@@ -211,7 +230,7 @@ static void update_state(plant_t *p, int64_t k)
     st->stack_velocity_m_per_s = s[S_V];
     st->hysteresis_m = s[S_H];
     st->position_m = p->cfg.amplification * s[S_X];
-    st->sensor_filtered_m = p->n_states > S_YS ? s[S_YS] : st->position_m;
+    st->sensor_filtered_m = p->creep_base > S_YS ? s[S_YS] : st->position_m;
     st->measured_m = sense(p, st->sensor_filtered_m);
 }
 
@@ -221,7 +240,7 @@ static void update_state(plant_t *p, int64_t k)
  *     may be off by e / AF; a velocity error of w_n e / AF is that of a ringing of that
  *     amplitude at the resonance; va and h move x by d per volt and 1:1 (quasi-
  *     statically, x = d va - h), so their shares are e / (AF d) and e / AF. */
-static void set_abs_tolerances(const plant_config_t *c, int n_states, double *tol)
+static void set_abs_tolerances(const plant_config_t *c, int creep_base, double *tol)
 {
     double omega_n = sqrt(c->stiffness_N_per_m / c->mass_kg);
     double d = c->bouc_wen.d_m_per_V;
@@ -238,8 +257,10 @@ static void set_abs_tolerances(const plant_config_t *c, int n_states, double *to
         tol[S_V] = fmin(tol[S_V], e_x * omega_n);
         tol[S_H] = fmin(tol[S_H], e_x);
     }
-    if (n_states > S_YS)
+    if (creep_base > S_YS)
         tol[S_YS] = tol[S_X] * c->amplification;
+    for (int i = 0; i < c->creep_n; i++) /* a creep state moves x 1:1 */
+        tol[creep_base + i] = tol[S_X];
 }
 
 plant_t *plant_create(const plant_config_t *cfg, int *err)
@@ -253,7 +274,8 @@ plant_t *plant_create(const plant_config_t *cfg, int *err)
     if (!p)
         goto fail;
     p->cfg = *cfg;
-    p->n_states = cfg->sensor_bandwidth_Hz > 0.0 ? N_STATES_MAX : S_YS;
+    p->creep_base = cfg->sensor_bandwidth_Hz > 0.0 ? N_STATES_MAX : S_YS;
+    p->n_states = p->creep_base + cfg->creep_n;
     p->amplifier_rate_per_s = cfg->amplifier_bandwidth_Hz > 0.0 ? 2.0 * M_PI * cfg->amplifier_bandwidth_Hz : 0.0;
     p->sensor_rate_per_s = cfg->sensor_bandwidth_Hz > 0.0 ? 2.0 * M_PI * cfg->sensor_bandwidth_Hz : 0.0;
     p->rng = cfg->noise_seed ? cfg->noise_seed : 1;
@@ -269,10 +291,14 @@ plant_t *plant_create(const plant_config_t *cfg, int *err)
     double v0 = amplifier_target(cfg, 0.0);
     s[S_VA] = v0;
     s[S_X] = cfg->bouc_wen.d_m_per_V * v0;
-    if (p->n_states > S_YS)
+    for (int i = 0; i < cfg->creep_n; i++) { /* at rest: settled at v0 */
+        s[p->creep_base + i] = cfg->creep_gain_m_per_V[i] * v0;
+        s[S_X] += s[p->creep_base + i];
+    }
+    if (p->creep_base > S_YS)
         s[S_YS] = cfg->amplification * s[S_X];
     p->target_V = v0;
-    set_abs_tolerances(cfg, p->n_states, N_VGetArrayPointer(p->abs_tol));
+    set_abs_tolerances(cfg, p->creep_base, N_VGetArrayPointer(p->abs_tol));
     rc = PLANT_E_SOLVER;
     p->cvode = CVodeCreate(cfg->solver_method == PLANT_METHOD_BDF ? CV_BDF : CV_ADAMS, p->sun);
     if (!p->cvode || CVodeInit(p->cvode, plant_rhs, 0.0, p->y) != CV_SUCCESS ||

@@ -49,6 +49,8 @@ typedef enum {
     PLANT_METHOD_ADAMS = 1,         /* Adams-Moulton, orders 1..12 (non-stiff) */
 } plant_method_t;
 
+#define PLANT_CREEP_MAX 4
+
 typedef struct {
     double sample_period_s;          /* command and sensor period T */
     /* amplifier */
@@ -65,6 +67,17 @@ typedef struct {
     double damping_N_s_per_m;
     double stiffness_N_per_m;
     double amplification;            /* [m/m] output displacement per stack displacement */
+    /* creep: a sum of first-order elements c_i' = (g_i va - c_i) / tau_i, each adding
+     * c_i to the stack's free displacement (k (d va - h + sum c_i) in the force
+     * balance). Chosen over the logarithmic law y(t) = y0 (1 + gamma log10(t / t0)):
+     * that one is singular at t = 0 and depends on the time since the last input step,
+     * so it is no state equation CVODE can integrate through arbitrary inputs; a few
+     * first-order elements fit the same decades of creep (Jung & Gweon's linear model).
+     * creep_n = 0: none. */
+    int creep_n;
+    double creep_gain_m_per_V[PLANT_CREEP_MAX];
+    double creep_time_constant_s[PLANT_CREEP_MAX];
+    int creep_n_time_constants;      /* read with the gains; must equal creep_n */
     /* sensor */
     double sensor_bandwidth_Hz;      /* first-order, on the output displacement; <= 0: ideal */
     double sensor_offset_m;

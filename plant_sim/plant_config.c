@@ -30,6 +30,9 @@ static const pea_ini_key_t plant_keys[] = {
     K("dynamics", "damping_N_s_per_m", PEA_INI_DOUBLE, damping_N_s_per_m),
     K("dynamics", "stiffness_N_per_m", PEA_INI_DOUBLE, stiffness_N_per_m),
     K("dynamics", "amplification", PEA_INI_DOUBLE, amplification),
+    PEA_INI_LIST_KEY("creep", "gains_m_per_V", plant_ini_t, plant.creep_gain_m_per_V, plant.creep_n),
+    PEA_INI_LIST_KEY("creep", "time_constants_s", plant_ini_t, plant.creep_time_constant_s,
+                     plant.creep_n_time_constants),
     K("sensor", "bandwidth_Hz", PEA_INI_DOUBLE, sensor_bandwidth_Hz),
     K("sensor", "offset_m", PEA_INI_DOUBLE, sensor_offset_m),
     K("sensor", "noise_rms_m", PEA_INI_DOUBLE, sensor_noise_rms_m),
@@ -74,6 +77,13 @@ void plant_config_print(FILE *out, const plant_config_t *c)
     fprintf(out, "[dynamics]\nmass_kg = %.9g\ndamping_N_s_per_m = %.9g\nstiffness_N_per_m = %.9g\n"
                  "amplification = %.9g\n", c->mass_kg, c->damping_N_s_per_m, c->stiffness_N_per_m,
             c->amplification);
+    fprintf(out, "[creep]\ngains_m_per_V =");
+    for (int i = 0; i < c->creep_n; i++)
+        fprintf(out, "%s %.9g", i ? "," : "", c->creep_gain_m_per_V[i]);
+    fprintf(out, "\ntime_constants_s =");
+    for (int i = 0; i < c->creep_n_time_constants; i++)
+        fprintf(out, "%s %.9g", i ? "," : "", c->creep_time_constant_s[i]);
+    fprintf(out, "\n");
     fprintf(out, "[sensor]\nbandwidth_Hz = %.9g\noffset_m = %.9g\nnoise_rms_m = %.9g\nresolution_m = %.9g\n"
                  "noise_seed = %llu\n", c->sensor_bandwidth_Hz, c->sensor_offset_m, c->sensor_noise_rms_m,
             c->sensor_resolution_m, (unsigned long long)c->noise_seed);

@@ -53,6 +53,8 @@ static const char usage[] =
     "command_timeout_s, command_timeout_action, realtime_priority, lock_memory):\n"
     "  [amplifier] gain (V/V), bandwidth_Hz (first order; 0 ideal), min_V, max_V\n"
     "              (output saturation; commands beyond are clamped and counted)\n"
+    "  [creep]     gains_m_per_V, time_constants_s: lists of equal length (at most 4);\n"
+    "              element i adds c_i' = (g_i va - c_i) / tau_i to the stack (none: empty)\n"
     "  [sensor]    bandwidth_Hz (first order; 0 ideal), offset_m, noise_rms_m,\n"
     "              resolution_m, noise_seed\n"
     "  [solver]    relative_tolerance, absolute_tolerance_m (on the output displacement;\n"

@@ -105,6 +105,58 @@ static void refuses_non_finite_and_clamps(void **state)
     assert_int_equal(err, PLANT_E_CONFIG);
 }
 
+/* Creep, two first-order elements, on a held step with the mechanics settled: the
+ * stack follows its quasi-static position q(t) = d u0 + sum_i g_i u0 (1 - exp(-t/tau_i))
+ * through the spring-damper, which for inputs slow against its 18 kHz resonance is
+ * x = q - (b / k) q' + O(q''/w^2): the first-order lag of m x'' + b x' + k x = k q. */
+static void creep_follows_first_order_elements(void **state)
+{
+    (void)state;
+    plant_config_t c;
+    plant_config_default(&c);
+    c.hysteresis_enabled = false;
+    c.amplifier_bandwidth_Hz = 0.0;
+    c.sample_period_s = 1e-3;
+    c.relative_tolerance = 1e-9;
+    c.absolute_tolerance_m = 0.0; /* the tolerances from rtol alone: 0.1 nm would be 6e-7 here */
+    c.creep_n = c.creep_n_time_constants = 2;
+    const double d = c.bouc_wen.d_m_per_V, u0 = 100.0;
+    c.creep_gain_m_per_V[0] = 0.03 * d;       /* 3 % of the stroke within ~0.02 s */
+    c.creep_time_constant_s[0] = 0.02;
+    c.creep_gain_m_per_V[1] = 0.02 * d;       /* 2 % more over ~0.5 s */
+    c.creep_time_constant_s[1] = 0.5;
+    char why[200];
+    assert_int_equal(plant_config_check(&c, why, sizeof why), PLANT_OK);
+    int err;
+    plant_t *p = plant_create(&c, &err);
+    assert_non_null(p);
+    double worst = 0.0;
+    for (int k = 1; k <= 1000; k++) {        /* 1 s */
+        assert_int_equal(plant_step(p, u0), PLANT_OK);
+        double t = k * c.sample_period_s;
+        if (t < 0.005)
+            continue;
+        double q = d * u0, dq = 0.0;
+        for (int i = 0; i < 2; i++) {
+            double e = exp(-t / c.creep_time_constant_s[i]);
+            q += c.creep_gain_m_per_V[i] * u0 * (1.0 - e);
+            dq += c.creep_gain_m_per_V[i] * u0 * e / c.creep_time_constant_s[i];
+        }
+        double x = q - c.damping_N_s_per_m / c.stiffness_N_per_m * dq;
+        worst = fmax(worst, fabs(plant_state(p)->stack_m - x) / (d * u0));
+    }
+    print_message("creep: worst deviation from the closed form %.2e of d u0\n", worst);
+    assert_true(worst < 5e-7); /* 1e-5 of the creep itself; CVODE's global error at rtol 1e-9 */
+    /* The creep is really there: 5 % over the second, against the plain d u0. */
+    assert_true(plant_state(p)->stack_m > 1.04 * d * u0);
+    plant_destroy(p);
+    c.creep_n_time_constants = 1;
+    assert_int_equal(plant_config_check(&c, why, sizeof why), PLANT_E_CONFIG);
+    c.creep_n_time_constants = 2;
+    c.creep_time_constant_s[1] = 0.0;
+    assert_int_equal(plant_config_check(&c, why, sizeof why), PLANT_E_CONFIG);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -112,6 +164,7 @@ int main(void)
         cmocka_unit_test(amplifier_reaches_dc_gain),
         cmocka_unit_test(open_loop_sine_shows_seed000_loop),
         cmocka_unit_test(refuses_non_finite_and_clamps),
+        cmocka_unit_test(creep_follows_first_order_elements),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
