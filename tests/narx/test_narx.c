@@ -11,29 +11,7 @@
 #include "narx.h"
 #include "pea_test.h"
 
-/* Counting allocator (-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc). */
-void *__real_malloc(size_t n);
-void *__real_calloc(size_t n, size_t s);
-void *__real_realloc(void *p, size_t n);
-static long allocations;
-void *__wrap_malloc(size_t n);
-void *__wrap_calloc(size_t n, size_t s);
-void *__wrap_realloc(void *p, size_t n);
-void *__wrap_malloc(size_t n)
-{
-    allocations++;
-    return __real_malloc(n);
-}
-void *__wrap_calloc(size_t n, size_t s)
-{
-    allocations++;
-    return __real_calloc(n, s);
-}
-void *__wrap_realloc(void *p, size_t n)
-{
-    allocations++;
-    return __real_realloc(p, n);
-}
+#include "counting_alloc.h"
 
 static int n_cases;
 static char **case_args;
