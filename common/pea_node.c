@@ -220,10 +220,18 @@ static void handle_heartbeat(pea_node_t *node, const pea_heartbeat_t *msg)
     }
 }
 
+lcm_subscription_t *pea_node_subscribe(pea_node_t *node, pea_channel_t ch,
+                                       lcm_msg_handler_t handler, void *user)
+{
+    lcm_subscription_t *sub = lcm_subscribe(node->lcm, node->channel[ch], handler, user);
+    if (sub)
+        lcm_subscription_set_queue_capacity(sub, PEA_NODE_QUEUE_CAPACITY);
+    return sub;
+}
+
 int pea_node_track_peers(pea_node_t *node)
 {
-    return lcm_subscribe(node->lcm, node->channel[PEA_CH_HEARTBEAT], on_heartbeat, node)
-               ? PEA_NODE_OK : PEA_NODE_E_LCM;
+    return pea_node_subscribe(node, PEA_CH_HEARTBEAT, on_heartbeat, node) ? PEA_NODE_OK : PEA_NODE_E_LCM;
 }
 
 bool pea_node_peer_ready(const pea_node_t *node, const char *name)

@@ -81,6 +81,13 @@ int pea_node_send(pea_node_t *node, pea_channel_t ch, int encoded_bytes);
         pea_node_send((node), (ch), type##_encode(pea_buf_, 0, pea_cap_, (msg)));    \
     })
 
+/* Subscribes to one of the node's channels with a queue of PEA_NODE_QUEUE_CAPACITY
+ * messages instead of LCM's 30, so a burst (a flood from another host, a stall of
+ * this process) is dispatched late rather than silently dropped inside LCM. */
+#define PEA_NODE_QUEUE_CAPACITY 1024
+lcm_subscription_t *pea_node_subscribe(pea_node_t *node, pea_channel_t ch,
+                                       lcm_msg_handler_t handler, void *user);
+
 /* Wall clock in microseconds (CLOCK_REALTIME) and monotonic microseconds. */
 int64_t pea_wall_us(void);
 int64_t pea_monotonic_us(void);

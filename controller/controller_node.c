@@ -343,9 +343,9 @@ int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *no
         return -1;
     }
     lcm_t *lcm = pea_node_lcm(node);
-    lcm_subscription_t *sensor_sub = lcm_subscribe(lcm, pea_node_channel(node, PEA_CH_SENSOR), on_sensor, &c);
-    lcm_subscription_t *event_sub = lcm_subscribe(lcm, pea_node_channel(node, PEA_CH_EVENT), on_event_raw, &c);
-    lcm_subscription_t *param_sub = lcm_subscribe(lcm, pea_node_channel(node, PEA_CH_PARAM), on_param_raw, &c);
+    lcm_subscription_t *sensor_sub = pea_node_subscribe(node, PEA_CH_SENSOR, on_sensor, &c);
+    lcm_subscription_t *event_sub = pea_node_subscribe(node, PEA_CH_EVENT, on_event_raw, &c);
+    lcm_subscription_t *param_sub = pea_node_subscribe(node, PEA_CH_PARAM, on_param_raw, &c);
     int rc = 0;
     if (!sensor_sub || !event_sub || !param_sub || pea_node_track_peers(node) != 0) {
         rc = -1;

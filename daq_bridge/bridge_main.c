@@ -187,8 +187,8 @@ static int publish_status(app_t *app)
 static int run(const node_config_t *cfg, app_t *app)
 {
     lcm_t *lcm = pea_node_lcm(app->node);
-    lcm_subscription_t *cmd_sub = lcm_subscribe(lcm, pea_node_channel(app->node, PEA_CH_COMMAND), on_command, app);
-    lcm_subscription_t *param_sub = lcm_subscribe(lcm, pea_node_channel(app->node, PEA_CH_PARAM), on_param, app);
+    lcm_subscription_t *cmd_sub = pea_node_subscribe(app->node, PEA_CH_COMMAND, on_command, app);
+    lcm_subscription_t *param_sub = pea_node_subscribe(app->node, PEA_CH_PARAM, on_param, app);
     if (!cmd_sub || !param_sub || pea_node_track_peers(app->node) != 0)
         return -1;
     pea_node_set_state(app->node, PEA_STATE_RUNNING);

@@ -101,12 +101,13 @@ int stream_table_observe(stream_table_t *t, const char *channel, const void *dat
     }
     s->received++;
     /* Senders count seq from 0 up; a negative seq is forged or corrupt: out of order.
-     * Both seqs are then >= 0, so the difference cannot overflow; the total saturates. */
+     * Then seq >= 0 and last_seq >= -1, so (seq - 1) - last_seq cannot overflow; the
+     * total saturates. */
     if (seq < 0 || seq <= s->last_seq) {
         s->out_of_order++;
         return 0;
     }
-    int64_t missing = seq - s->last_seq - 1;
+    int64_t missing = (seq - 1) - s->last_seq;
     s->gaps = missing > INT64_MAX - s->gaps ? INT64_MAX : s->gaps + missing;
     s->last_seq = seq;
     return 0;
@@ -121,6 +122,6 @@ int64_t stream_table_total_gaps(const stream_table_t *t)
 {
     int64_t gaps = 0;
     for (int i = 0; i < t->n_streams; i++)
-        gaps += t->streams[i].gaps;
+        gaps = t->streams[i].gaps > INT64_MAX - gaps ? INT64_MAX : gaps + t->streams[i].gaps;
     return gaps;
 }

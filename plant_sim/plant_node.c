@@ -427,7 +427,7 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
     }
     L.safe_V = fmin(fmax(0.0, plant_cfg->amplifier_min_V), plant_cfg->amplifier_max_V) / plant_cfg->amplifier_gain;
     L.last_valid_V = plant_state(L.plant)->command_V;
-    sub = lcm_subscribe(pea_node_lcm(node), pea_node_channel(node, PEA_CH_COMMAND), on_command, &L.inbox);
+    sub = pea_node_subscribe(node, PEA_CH_COMMAND, on_command, &L.inbox);
     if (!sub || pea_node_track_peers(node) != 0)
         goto done;
 

@@ -13,4 +13,4 @@ set_tests_properties(faults_forged_commands_netns faults_kill9_each_node PROPERT
   LABELS faults SKIP_RETURN_CODE 77 TIMEOUT 120)
 
 # Timing-sensitive (real-time pacing, kill -9 timing): run alone, not beside other tests.
-set_tests_properties(faults_kill9_each_node PROPERTIES RUN_SERIAL TRUE)
+set_tests_properties(faults_kill9_each_node faults_forged_commands_netns PROPERTIES RUN_SERIAL TRUE)

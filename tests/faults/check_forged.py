@@ -16,6 +16,9 @@ def main():
     ap.add_argument("--plant-stderr", required=True)
     ap.add_argument("--legit-V", type=float, required=True)
     ap.add_argument("--min-rejected", type=int, required=True)
+    ap.add_argument("--lost", type=int, required=True,
+                    help="datagrams the kernel dropped on the rig host and the LAN during the run "
+                         "(UDP receive errors, interface drops): an upper bound of what never reached the plant")
     args = ap.parse_args()
     legit = json.load(open(args.legit))
     att = json.load(open(args.attacker))
@@ -46,11 +49,15 @@ def main():
           f"no forged or replayed command accepted")
     check(accepted >= 0.9 * legit["sent"], f"accepted {accepted} >= 90 % of the controller's {legit['sent']}")
     check(rejected >= args.min_rejected, f"rejected {rejected} >= {args.min_rejected}")
-    # Each kind, counted where it belongs; a datagram lost on the bridge is tolerated (2 %).
+    # Each kind, counted where it belongs: never more than were sent of it, and fewer
+    # only by datagrams the kernel says it dropped (which are too few to hide a kind).
+    lost = args.lost
+    print(f"     kernel drops during the run (rig UDP receive errors + LAN interface drops): {lost}")
+    check(lost <= 0.05 * att["total"], f"{lost} datagrams dropped <= 5 % of the attack: the counts can be judged")
     for name, got, want in (("unsigned", unsigned, sent["unsigned"]),
                             ("bad MAC (other key + altered)", bad_mac, sent["other_key"] + sent["altered"]),
                             ("replayed (newest + 50 back)", replayed, sent["replayed"] + sent["replayed_old"])):
-        check(0.98 * want <= got <= want, f"{name}: {got} counted of {want} sent")
+        check(want - lost <= got <= want, f"{name}: {got} counted of {want} sent ({lost} dropped on the way)")
     check(t.get("auth_required") == 1, "PEA_TRUTH says authentication is required")
     check(t.get("auth_unsigned", -1) <= unsigned and t.get("auth_unsigned", -1) >= 0.9 * unsigned,
           "PEA_TRUTH carries the counts (last sample before the final ones)")

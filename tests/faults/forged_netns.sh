@@ -40,6 +40,21 @@ for _ in $(seq 100); do [ -e "$out/legit.json.ready" ] && break; sleep 0.05; don
 ip netns exec "$tag-lan" "$py" "$here/auth_peers.py" attacker --lcm-url "$url" \
   --voltage 140 --count 12000 --rate-per-s 4000 --out "$out/attacker.json" --timeout-s 30 &
 attacker_pid=$!; pids+=($attacker_pid)
+# Datagrams lost on the way (a receive buffer full while the plant was descheduled,
+# an interface queue): the kernel's own counters, before and after, so the per-kind
+# counts are judged against what reached the plant's host, not assumed lossless.
+ns_drops() {  # the rig's UDP receive errors + every interface's drops in the LAN
+  local n=0 ns v
+  v=$(ip netns exec "$tag-rig" awk '/^Udp:/ && $2 ~ /^[0-9]+$/ {print $4}' /proc/net/snmp)
+  n=$((n + v))
+  for ns in "$tag-rig" "$tag-lan" "$tag-sw"; do
+    v=$(ip netns exec "$ns" sh -c 'cat /sys/class/net/*/statistics/rx_dropped /sys/class/net/*/statistics/tx_dropped' |
+        awk '{s += $1} END {print s + 0}')
+    n=$((n + v))
+  done
+  echo "$n"
+}
+drops_before=$(ns_drops)
 rt=""
 chrt -f 10 true 2>/dev/null && rt="--rt-priority 10"
 ip netns exec "$tag-rig" "$build/plant_sim/plant_sim" --lcm-url "$url" --key-file "$key" \
@@ -48,6 +63,7 @@ ip netns exec "$tag-rig" "$build/plant_sim/plant_sim" --lcm-url "$url" --key-fil
 cat "$out/plant.stderr" >&2
 wait "$attacker_pid" || echo "attacker exited $?" >&2
 wait "$legit_pid" || echo "legit exited $?" >&2
+drops=$(( $(ns_drops) - drops_before ))
 rm -rf "$keydir"
 "$py" "$here/check_forged.py" --legit "$out/legit.json" --attacker "$out/attacker.json" \
-  --plant-stderr "$out/plant.stderr" --legit-V 20 --min-rejected 10000
+  --plant-stderr "$out/plant.stderr" --legit-V 20 --min-rejected 10000 --lost "$drops"

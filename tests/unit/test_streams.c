@@ -53,6 +53,15 @@ static void counts_gaps_exactly(void **state)
     n = encode_sensor(buf, 5, 7);  /* source 7: 2 -> 5 */
     stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
     assert_int_equal(b->gaps, 2);
+    /* A stream that starts with a negative seq (last_seq -1), then INT64_MAX: the gap
+     * is INT64_MAX itself, computed without overflow (found by fuzz_streams), and the
+     * total over the streams saturates. */
+    n = encode_sensor(buf, -5, 3);
+    stream_table_observe(t, "PEA_COMMAND", buf, (size_t)n);
+    n = encode_sensor(buf, INT64_MAX, 3);
+    stream_table_observe(t, "PEA_COMMAND", buf, (size_t)n);
+    assert_int_equal(stream_table_get(t, 2)->gaps, INT64_MAX);
+    assert_int_equal(stream_table_total_gaps(t), INT64_MAX);
     stream_table_destroy(t);
 }
 
