@@ -46,7 +46,8 @@ static const char usage[] =
     "  --exit-after-run       exit when plant_sim reports run_complete\n"
     "  --key-file FILE        sign every PEA_COMMAND with this key (tools/keygen.sh makes\n"
     "                         one; mode 0600); plant_sim and daq_bridge given the same\n"
-    "                         key accept only signed, fresh commands\n" PEA_CLI_COMMON_HELP
+    "                         key accept only signed, fresh commands; PEA_PARAM requests\n"
+    "                         to this controller must then be signed too (./hil param)\n" PEA_CLI_COMMON_HELP
     "  -h, --help             this text\n"
     "\n"
     "\n"
@@ -122,7 +123,9 @@ int main(int argc, char **argv)
         return 0;
     }
     pea_auth_t *auth = NULL;
-    if (key_file && !(auth = pea_cli_auth_from_key_file("controller", key_file, 0)))
+    /* Param requests carry the sender's wall clock (hosts NTP-synced): older than 2 s is
+     * a replayed recording (pea_auth.h, Freshness). */
+    if (key_file && !(auth = pea_cli_auth_from_key_file("controller", key_file, 2000000)))
         return 2;
     pea_node_t *node = pea_cli_create_node("controller", &node_cfg);
     if (!node) {

@@ -151,7 +151,8 @@ void controller_node_config_print(const controller_node_config_t *cfg, FILE *out
 typedef struct {
     const controller_node_config_t *cfg;
     pea_node_t *node;
-    const pea_auth_t *auth; /* signs PEA_COMMAND; NULL: unsigned */
+    pea_auth_t *auth; /* signs PEA_COMMAND, verifies PEA_PARAM requests; NULL: neither */
+    int64_t params_rejected, last_reject_event_us;
     control_law_t *law;
     int64_t last_index; /* -1: no sample of this run yet */
     pea_command_t last_command;
@@ -282,12 +283,34 @@ static void on_event(const lcm_recv_buf_t *rbuf, const char *channel, const pea_
     }
 }
 
+/* With a key, a request must be signed and fresh (pea_auth.h): a forged or replayed
+ * one is neither applied nor answered, only counted, with an event at most every
+ * second. Without a key (a simulation) every request is taken. */
+static bool param_authentic(controller_t *c, const lcm_recv_buf_t *rbuf, const char *channel)
+{
+    if (!c->auth)
+        return true;
+    const int rc = pea_auth_check(c->auth, channel, rbuf->data, (int)rbuf->data_size, pea_wall_us());
+    if (rc >= 0)
+        return true;
+    c->params_rejected++;
+    const int64_t now_us = pea_monotonic_us();
+    if (now_us - c->last_reject_event_us >= 1000000) {
+        pea_node_event(c->node, PEA_SEV_WARNING, "param_rejected", c->last_index,
+                       "%s request rejected (%s): this controller runs with a key and takes only requests "
+                       "signed with it (./hil param signs with ~/.config/pea-hil/command.key); %lld rejected "
+                       "so far", channel, pea_auth_result_name(rc), (long long)c->params_rejected);
+        c->last_reject_event_us = now_us;
+    }
+    return false;
+}
+
 static void on_param(const lcm_recv_buf_t *rbuf, const char *channel, const pea_param_t *p, void *user)
 {
-    (void)rbuf;
-    (void)channel;
     controller_t *c = user;
     if (p->is_ack || strcmp(p->target_node, pea_node_name(c->node)) != 0)
+        return;
+    if (!param_authentic(c, rbuf, channel))
         return;
     int result = control_law_set_parameter(c->law, p->name, p->value);
     pea_param_t ack = {.target_node = p->target_node,
@@ -333,7 +356,7 @@ int controller_node_run(const controller_node_config_t *cfg, pea_node_t *node, v
     return controller_node_run_auth(cfg, node, NULL, stop);
 }
 
-int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *node, const pea_auth_t *auth,
+int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *node, pea_auth_t *auth,
                              volatile sig_atomic_t *stop)
 {
     char why[512];

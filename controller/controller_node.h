@@ -44,8 +44,9 @@ void controller_node_config_print(const controller_node_config_t *cfg, FILE *out
 
 /* 0: stopped by a signal or the run ended (exit_after_run); negative: fault. */
 int controller_node_run(const controller_node_config_t *cfg, pea_node_t *node, volatile sig_atomic_t *stop);
-/* The same with PEA_COMMAND signed by auth (pea_auth.h; NULL: unsigned). */
-int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *node, const pea_auth_t *auth,
+/* The same with PEA_COMMAND signed by auth and PEA_PARAM requests accepted only when
+ * signed with its key and fresh (pea_auth.h; NULL: unsigned, every request taken). */
+int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *node, pea_auth_t *auth,
                              volatile sig_atomic_t *stop);
 
 #endif

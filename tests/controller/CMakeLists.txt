@@ -119,6 +119,14 @@ ctl_port(19 p)
 ctl_test(ctl_loop_pid_param_change COMMAND ${py} ${here}/check_param.py --build ${PROJECT_BINARY_DIR}
   --run-loop ${PROJECT_SOURCE_DIR}/tools/run_loop.py --log ${out}/param.lcmlog --port ${p}
   --duration-s 2 --at-s 1.2 --max-error-um 1.0)
+# The same keyed: the controller takes only requests signed with the rig's key.
+ctl_port(21 p_signed)
+add_test(NAME ctl_param_key_setup COMMAND sh -c
+  "rm -f ${out}/param.key && ${PROJECT_SOURCE_DIR}/tools/keygen.sh ${out}/param.key")
+set_tests_properties(ctl_param_key_setup PROPERTIES FIXTURES_SETUP ctl_param_key LABELS integration)
+ctl_test(ctl_loop_pid_param_signed REQUIRES ctl_param_key COMMAND ${py} ${here}/check_param.py
+  --build ${PROJECT_BINARY_DIR} --run-loop ${PROJECT_SOURCE_DIR}/tools/run_loop.py --log ${out}/param_signed.lcmlog
+  --port ${p_signed} --duration-s 2 --at-s 1.2 --max-error-um 1.0 --key-file ${out}/param.key)
 
 # Sensor silence for N periods: fault event, commanding stops.
 ctl_port(20 p)

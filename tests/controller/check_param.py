@@ -9,7 +9,12 @@ doubled}, and one with an unknown name. Then, from the log (stock lcm.EventLog):
   a 1 Hz sine at 10 kHz) stays within 2x its largest value over the 50 samples before,
   while a kp step without rescaling would add a jump (kp_new - kp_old) e(k) that the
   test requires to be at least 10x larger than that bound (so it can fail);
-- tracking stays within --max-error-um after --settle-s."""
+- tracking stays within --max-error-um after --settle-s.
+
+With --key-file the loop runs keyed (the controller signs its commands and takes
+only signed requests): an unsigned request (kp x 100, request 40) sent first must be
+neither applied nor answered, and logged as a param_rejected event; the two requests
+above are signed by tools/pea_param.py (the tool users run)."""
 import argparse
 import subprocess
 import sys
@@ -18,6 +23,9 @@ import time
 
 import lcm
 import numpy as np
+
+sys.path.insert(0, __import__("os").path.join(__import__("os").path.dirname(__file__), "..", "..", "tools"))
+import pea_param  # noqa: E402
 
 
 def main():
@@ -31,9 +39,11 @@ def main():
     ap.add_argument("--kp", type=float, default=6.6e4)
     ap.add_argument("--settle-s", type=float, default=1.0)
     ap.add_argument("--max-error-um", type=float, required=True)
+    ap.add_argument("--key-file", help="run keyed; requests signed with this key")
     args = ap.parse_args()
     import pea
     url = f"udpm://239.255.76.67:{args.port}?ttl=0"
+    key = pea_param.load_key(args.key_file) if args.key_file else None
     lc = lcm.LCM(url)
     sent = {"done": False}
 
@@ -41,11 +51,13 @@ def main():
         m = pea.controller_status_t.decode(data)
         if not sent["done"] and m.sample_index * 1e-4 >= args.at_s:
             sent["done"] = True
-            for rid, name, value in ((41, "kp_V_per_m", args.kp), (42, "no_such_gain", 1.0)):
-                p = pea.param_t()
-                p.utime, p.seq, p.source_id = int(time.time() * 1e6), rid - 41, 5
-                p.target_node, p.name, p.value, p.request_id, p.is_ack, p.result = "controller", name, value, rid, False, 0
-                lc.publish("PEA_PARAM", p.encode())
+            if key:  # forged: unsigned, an absurd gain
+                lc.publish("PEA_PARAM", pea_param.request(pea, "PEA_PARAM", "controller", "kp_V_per_m",
+                                                          100 * args.kp, 40))
+            epoch = time.time_ns() // 1000
+            for seq, (rid, name, value) in enumerate(((41, "kp_V_per_m", args.kp), (42, "no_such_gain", 1.0))):
+                lc.publish("PEA_PARAM", pea_param.request(pea, "PEA_PARAM", "controller", name, value, rid,
+                                                          key, epoch_us=epoch, seq=seq))
 
     lc.subscribe("PEA_CONTROLLER_STATUS", on_status)
     stop = threading.Event()
@@ -57,7 +69,8 @@ def main():
     th = threading.Thread(target=pump, daemon=True)
     th.start()
     rc = subprocess.run([sys.executable, args.run_loop, "--build", args.build, "--log", args.log, "--duration-s",
-                         str(args.duration_s), "--lcm-url", url, "--quiet", "--timeout-s", "120"]).returncode
+                         str(args.duration_s), "--lcm-url", url, "--quiet", "--timeout-s", "120"]
+                        + (["--key-file", args.key_file] if key else [])).returncode
     stop.set()
     th.join(2)
     ok = rc == 0 and sent["done"]
@@ -93,6 +106,10 @@ def main():
     check(42 in acks and acks[42].result < 0, "unknown parameter acknowledged with a negative result")
     codes = [e.code for e in events]
     check("param_applied" in codes and "param_refused" in codes, "param_applied and param_refused events logged")
+    if key:
+        check(40 not in acks, "the unsigned request was not answered")
+        check("param_rejected" in codes, "a param_rejected event logged")
+        check(codes.count("param_applied") == 1, "only the signed kp change was applied")
     if first_ack_sample is not None and first_ack_sample > 60:
         k0 = first_ack_sample
         d2u = np.abs(np.diff([u[k] for k in range(k0 - 50, k0 + 10)], 2))

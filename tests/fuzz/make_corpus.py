@@ -4,6 +4,7 @@ encoded by the lcm-gen Python types: valid inputs the fuzzer then mutates.
   PYTHONPATH=build/python .venv/bin/python tests/fuzz/make_corpus.py"""
 import os
 import struct
+import sys
 
 import lcm
 import pea
@@ -49,6 +50,20 @@ def main():
     frames = [(0x110, 8, bytes.fromhex("15CD5B07D2040000"), 0x31), (0x20000040, 8, bytes(8), 0x01),
               (0x100, 8, bytes.fromhex("0000000001000000"), 0x51), (0x111, 8, bytes(8), 0xC1)]
     write("fuzz_can_frames", "frames.bin", b"".join(struct.pack("<IB", i, d) + p + bytes([a]) for i, d, p, a in frames))
+    # fuzz_auth: records selector (bit 0 param; bits 1-7 clock step, ms), length, bytes:
+    # commands signed with the target's fixed key (0x00..0x1f), one replayed, one
+    # altered, and a signed param; stamped at the target's clock.
+    sys.path.insert(0, os.path.join(here, "..", "..", "tools"))
+    import pea_param
+    key, t0 = bytes(range(32)), 1700000000000000
+    recs = []
+    for seq in range(3):
+        c = pea.command_t(); c.utime, c.seq, c.source_id, c.voltage_V, c.auth_epoch = t0, seq, 2, 10.0 + seq, 7
+        recs.append((2, pea_param.sign(key, "PEA_COMMAND", c.encode())))
+    recs.append((0, recs[1][1]))
+    recs.append((0, recs[2][1][:40] + bytes([recs[2][1][40] ^ 1]) + recs[2][1][41:]))
+    recs.append((1, pea_param.request(pea, "PEA_PARAM", "daq_bridge", "arm", 1, 9, key, epoch_us=7, utime_us=t0)))
+    write("fuzz_auth", "signed.bin", b"".join(bytes([s, len(m)]) + m for s, m in recs))
     path = os.path.join(here, "corpus", "fuzz_eventlog", "small.lcmlog")
     os.makedirs(os.path.dirname(path), exist_ok=True)
     log = lcm.EventLog(path, "w", overwrite=True)
