@@ -15,7 +15,6 @@ common/pea_auth.c (hashlib's BLAKE2b, RFC 7693 keyed mode):
 
 usage: auth_peers.py legit|attacker --lcm-url URL --out FILE [options]"""
 import argparse
-import hashlib
 import json
 import os
 import select
@@ -26,19 +25,10 @@ import time
 import lcm
 import pea
 
-MAC_BYTES = 16
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
+from pea_param import load_key, sign  # noqa: E402  (hashlib's BLAKE2b, as ./hil param signs)
+
 VOLTAGE_OFFSET = 8 + 8 + 8 + 4 + 8   # fingerprint, utime, seq, source_id, sample_index
-
-
-def load_key(path):
-    return bytes.fromhex(open(path).read().strip())
-
-
-def sign(key, channel, encoded):
-    """The MAC of pea_auth.h: BLAKE2b-128(key, channel NUL encoded[:-16])."""
-    mac = hashlib.blake2b(channel.encode() + b"\0" + encoded[:-MAC_BYTES], key=key,
-                          digest_size=MAC_BYTES).digest()
-    return encoded[:-MAC_BYTES] + mac
 
 
 def command(k, utime, seq, source, voltage, epoch):
