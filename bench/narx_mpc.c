@@ -7,7 +7,8 @@
  *
  *   bench_narx_mpc --plant INI --narx WEIGHTS [--arx PARAMS] [--reference KIND]
  *                  [--min-um A --max-um B --frequency-Hz F --step-s T] [--duration-s S]
- *                  [--settle-s S] [--max-move-V V] [--trace CSV]
+ *                  [--settle-s S] [--max-move-V V] [--disturbance none|output|increment]
+ *                  [--disturbance-filter A] [--trace CSV]
  * Defaults: seed 004's first experiment, a 0.1 Hz triangle of 1.4-38 um, 10 s, scored
  * from 0 s. */
 #include <math.h>
@@ -34,7 +35,8 @@ static double now_us(void)
 typedef struct {
     const char *plant_ini, *narx_file, *arx_file, *trace;
     reference_config_t ref;
-    double duration_s, settle_s, max_move_V;
+    double duration_s, settle_s, max_move_V, disturbance_filter;
+    int disturbance;
 } options_t;
 
 static void print_result(const char *name, const metrics_t *mt, double *t_us, long n)
@@ -81,6 +83,8 @@ static int run(const options_t *o, int variant)
         mpc_narx_config_t mc;
         mpc_narx_config_default(&mc); /* seed 004: Np 6, Nc 1, 0-10 V, KPZ101 gain 15 */
         mc.max_move = o->max_move_V;
+        mc.disturbance = o->disturbance;
+        mc.disturbance_filter = o->disturbance_filter;
         mc.output_min = 0.0; /* soft bounds as seed004_mpc.ini: 0..38.5 um of the PK4FYC2 */
         mc.output_max = 38.5e-6;
         if (!(nm = mpc_narx_create(&mc, net, why, sizeof why)))
@@ -173,6 +177,8 @@ int main(int argc, char **argv)
     o.ref.frequency_Hz = 0.1;
     o.duration_s = 10.0;
     o.max_move_V = HUGE_VAL;
+    o.disturbance = MPC_NARX_DISTURBANCE_OUTPUT;
+    o.disturbance_filter = 1.0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!v)
@@ -207,6 +213,17 @@ int main(int argc, char **argv)
             o.settle_s = atof(v);
         else if (!strcmp(a, "--max-move-V"))
             o.max_move_V = atof(v);
+        else if (!strcmp(a, "--disturbance-filter"))
+            o.disturbance_filter = atof(v);
+        else if (!strcmp(a, "--disturbance")) {
+            int d = -1;
+            for (int j = 0; mpc_narx_disturbance_names[j]; j++)
+                if (!strcmp(mpc_narx_disturbance_names[j], v))
+                    d = j;
+            if (d < 0)
+                goto usage;
+            o.disturbance = d;
+        }
         else
             goto usage;
         i++;
@@ -223,6 +240,7 @@ int main(int argc, char **argv)
 usage:
     fprintf(stderr, "usage: %s --plant INI --narx WEIGHTS [--arx PARAMS] [--reference triangle|sine|step]\n"
                     "  [--min-um A] [--max-um B] [--frequency-Hz F] [--step-s T] [--duration-s S] [--settle-s S]\n"
-                    "  [--max-move-V V] [--trace CSV]\n", argv[0]);
+                    "  [--max-move-V V] [--disturbance none|output|increment] [--disturbance-filter A]\n"
+                    "  [--trace CSV]\n", argv[0]);
     return 2;
 }

@@ -28,6 +28,8 @@ void control_law_config_default(control_law_config_t *cfg)
     m->input_max = 10.0;
     m->driver_gain = 15.0; /* seed 004: KPZ101, 0-10 V -> 0-150 V */
     m->max_iterations = 200;
+    m->max_move = 0.0; /* none */
+    m->disturbance = MPC_NARX_DISTURBANCE_OUTPUT;
 }
 
 struct control_law {
@@ -37,6 +39,9 @@ struct control_law {
     pid_controller_t pid;
     mpc_t *mpc;
     linear_model_t model;
+    narx_t *narx;         /* with mpc_narx: the NARX MPC (narx_file) instead of mpc */
+    mpc_narx_t *mpc_narx;
+    bool narx_fresh;      /* history filled from the first measurement of a run */
     double u_fb_held_V;
     int saturated_held;
     double preview_m[MPC_MAX_PREDICTION];
@@ -50,6 +55,8 @@ void control_law_destroy(control_law_t *law)
     reference_destroy(law->reference);
     feedforward_destroy(law->ff);
     mpc_destroy(law->mpc);
+    mpc_narx_destroy(law->mpc_narx); /* before the model it borrows */
+    narx_destroy(law->narx);
     free(law);
 }
 
@@ -57,6 +64,68 @@ static bool needs_feedforward(const control_law_config_t *c)
 {
     return c->mode == CONTROL_MODE_FF || c->mode == CONTROL_MODE_FF_FB ||
            (c->mode == CONTROL_MODE_MPC && c->mpc.hysteresis_inverse);
+}
+
+/* [mpc] narx_file: the weights and the NARX MPC on them. 0 ok, -1 with why. */
+static int create_narx_mpc(control_law_t *law, char *why, size_t why_bytes)
+{
+    const control_law_mpc_config_t *m = &law->cfg.mpc;
+    if (m->control_horizon != 1) {
+        snprintf(why, why_bytes,
+                 "[mpc] narx_file needs control_horizon = 1 (the NARX MPC searches one move, seed 004), "
+                 "not %d", m->control_horizon);
+        return -1;
+    }
+    if (m->model_file[0] != '\0' || m->hysteresis_inverse) {
+        snprintf(why, why_bytes,
+                 "[mpc] narx_file is the whole prediction model: leave model_file unset and "
+                 "hysteresis_inverse false");
+        return -1;
+    }
+    if (!(m->driver_gain > 0.0 && isfinite(m->driver_gain))) {
+        snprintf(why, why_bytes, "[mpc] driver_gain must be > 0");
+        return -1;
+    }
+    narx_config_t nc;
+    narx_config_default(&nc);
+    snprintf(nc.weights_file, sizeof nc.weights_file, "%s", m->narx_file);
+    char inner[400] = "";
+    if (!(law->narx = narx_create(&nc, inner, sizeof inner))) {
+        snprintf(why, why_bytes, "[mpc] narx_file: %s", inner);
+        return -1;
+    }
+    narx_info_t ni;
+    narx_get_info(law->narx, &ni);
+    const double Ts = law->cfg.pid.sample_period_s;
+    if (fabs(ni.sample_period_s - Ts) > 1e-9 * Ts) {
+        snprintf(why, why_bytes,
+                 "[mpc] narx_file '%s' was trained at %g s, but the MPC runs every %g s "
+                 "(sample_period_s * feedback_decimation)",
+                 m->narx_file, ni.sample_period_s, Ts);
+        return -1;
+    }
+    mpc_narx_config_t mc;
+    mpc_narx_config_default(&mc);
+    mc.prediction_horizon = m->prediction_horizon;
+    mc.output_weight = m->output_weight;
+    mc.slack_weight = m->slack_weight;
+    mc.input_min = m->input_min;
+    mc.input_max = m->input_max;
+    mc.input_gain = m->driver_gain; /* the network's input is the actuator voltage */
+    const bool bounded = m->output_min_m < m->output_max_m;
+    mc.output_min = bounded ? m->output_min_m : -HUGE_VAL;
+    mc.output_max = bounded ? m->output_max_m : HUGE_VAL;
+    if (m->max_move < 0.0) {
+        snprintf(why, why_bytes, "[mpc] max_move must be > 0 (or 0: no trust region)");
+        return -1;
+    }
+    mc.max_move = m->max_move > 0.0 ? m->max_move : HUGE_VAL;
+    mc.disturbance = m->disturbance;
+    if (!(law->mpc_narx = mpc_narx_create(&mc, law->narx, inner, sizeof inner))) {
+        snprintf(why, why_bytes, "[mpc] with narx_file '%s': %s", m->narx_file, inner);
+        return -1;
+    }
+    return 0;
 }
 
 control_law_t *control_law_create(const control_law_config_t *cfg, char *why, size_t why_bytes)
@@ -100,7 +169,10 @@ control_law_t *control_law_create(const control_law_config_t *cfg, char *why, si
         if (!(law->ff = feedforward_create(f, why, why_bytes)))
             goto fail;
     }
-    if (c->mode == CONTROL_MODE_MPC) {
+    if (c->mode == CONTROL_MODE_MPC && c->mpc.narx_file[0] != '\0') {
+        if (create_narx_mpc(law, why, why_bytes) != 0)
+            goto fail;
+    } else if (c->mode == CONTROL_MODE_MPC) {
         const control_law_mpc_config_t *m = &c->mpc;
         if (m->model_file[0] == '\0') {
             snprintf(why, why_bytes, "[mpc] needs model_file (a [model] params file)");
@@ -170,7 +242,14 @@ int control_law_reset(control_law_t *law)
         double u0 = law->cfg.mpc.hysteresis_inverse ? 0.0 : law->cfg.pid.u_min_V / law->cfg.mpc.driver_gain;
         mpc_reset(law->mpc, NULL, u0);
     }
+    law->narx_fresh = true; /* the NARX history from the run's first measurement */
     return 0;
+}
+
+/* The driver input the MPC starts a run from: the command floor. */
+static double mpc_start_input(const control_law_t *law)
+{
+    return law->cfg.pid.u_min_V / law->cfg.mpc.driver_gain;
 }
 
 static double clamp(double u, double lo, double hi, int *saturated)
@@ -208,7 +287,23 @@ int control_law_step(control_law_t *law, int64_t k, double t_s, double y_m, cont
         out->u_V = clamp(u_ff + law->u_fb_held_V, c->pid.u_min_V, c->pid.u_max_V, &out->saturated);
         break;
     case CONTROL_MODE_MPC:
-        if (slow) {
+        if (slow && law->mpc_narx) {
+            const int np = c->mpc.prediction_horizon;
+            const double Ts = c->pid.sample_period_s;
+            for (int i = 0; i < np; i++)
+                law->preview_m[i] = reference_sample(law->reference, t_s + (double)(i + 1) * Ts).r_m;
+            if (law->narx_fresh) {
+                mpc_narx_reset(law->mpc_narx, y_m, mpc_start_input(law));
+                law->narx_fresh = false;
+            }
+            double v = 0.0;
+            if (mpc_narx_step(law->mpc_narx, y_m, law->preview_m, &v) != MPC_NARX_OK)
+                return -1;
+            mpc_narx_info_t ni;
+            mpc_narx_info(law->mpc_narx, &ni);
+            out->mpc_iterations = ni.evaluations;
+            law->u_fb_held_V = c->mpc.driver_gain * v;
+        } else if (slow) {
             const int np = mpc_prediction_horizon(law->mpc);
             const double Ts = c->pid.sample_period_s;
             for (int i = 0; i < np; i++)
@@ -252,8 +347,26 @@ double control_law_safe_voltage(const control_law_t *law)
 
 void control_law_mpc_info(const control_law_t *law, mpc_info_t *info)
 {
-    if (law->mpc)
+    memset(info, 0, sizeof *info);
+    if (law->mpc) {
         mpc_info(law->mpc, info);
-    else
+    } else if (law->mpc_narx) {
+        mpc_narx_info_t ni;
+        mpc_narx_info(law->mpc_narx, &ni);
+        info->status = MPC_SOLVED;
+        info->iterations = ni.evaluations;
+        info->slack = ni.slack;
+        info->input_at_bound = ni.input_at_bound;
+        info->solves = ni.steps;
+    }
+}
+
+int control_law_mpc_narx_info(const control_law_t *law, mpc_narx_info_t *info)
+{
+    if (!law->mpc_narx) {
         memset(info, 0, sizeof *info);
+        return -1;
+    }
+    mpc_narx_info(law->mpc_narx, info);
+    return 0;
 }

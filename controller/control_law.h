@@ -25,6 +25,7 @@
 
 #include "feedforward.h"
 #include "mpc.h"
+#include "mpc_narx.h"
 #include "pid.h"
 #include "reference.h"
 
@@ -47,6 +48,13 @@ typedef struct {
     double output_min_m, output_max_m; /* soft output bounds; equal: none */
     bool hysteresis_inverse;           /* the [feedforward] model inverts the MPC's input */
     int max_iterations;
+    char narx_file[512];               /* NARX weights (tools/train_narx.py), from the commanded
+                                          actuator voltage [V] to y [m]; set: the NARX MPC
+                                          (needs control_horizon 1, no model_file, no
+                                          hysteresis_inverse); empty: the linear model MPC */
+    double max_move;                   /* NARX MPC trust region |v(k) - v(k-1)| [driver V] > 0;
+                                          0 (default): none */
+    int disturbance;                   /* NARX MPC: mpc_narx_disturbance_t (default output) */
 } control_law_mpc_config_t;
 
 typedef struct {
@@ -88,7 +96,11 @@ int control_law_set_parameter(control_law_t *law, const char *name, double value
 /* controller_status_t.mode: 1 feedback, 2 feedforward, 3 both, 4 MPC. */
 int8_t control_law_status_mode(const control_law_t *law);
 double control_law_safe_voltage(const control_law_t *law);
-/* MPC counters (zeros when not in MPC mode). */
+/* MPC counters (zeros when not in MPC mode). With the NARX MPC: solves = steps,
+ * iterations = the horizon predictions of the last step, status MPC_SOLVED, slack and
+ * input_at_bound of the last step. */
 void control_law_mpc_info(const control_law_t *law, mpc_info_t *info);
+/* The NARX MPC's last step (mpc_narx.h); 0 ok, -1 not a NARX MPC (info zeroed). */
+int control_law_mpc_narx_info(const control_law_t *law, mpc_narx_info_t *info);
 
 #endif

@@ -35,7 +35,7 @@ typedef struct {
 
 void controller_node_config_default(controller_node_config_t *cfg);
 /* Sections [controller], [feedforward], [mpc] and [reference]. Relative params_file,
- * model_file and csv_path are taken relative to the INI file's folder. 0 ok, -1 with why. */
+ * model_file, narx_file and csv_path are taken relative to the INI file's folder. 0 ok, -1 with why. */
 int controller_node_config_load(const char *path, controller_node_config_t *cfg, char *why, size_t why_bytes);
 /* 0 ok, -1 with why (reads the params files, as the run will). */
 int controller_node_config_check(const controller_node_config_t *cfg, char *why, size_t why_bytes);

@@ -6,6 +6,8 @@
 #include <string.h>
 #include <stdio.h>
 
+const char *const mpc_narx_disturbance_names[] = {"none", "output", "increment", NULL};
+
 struct mpc_narx {
     mpc_narx_config_t cfg;
     narx_t *model;
@@ -19,6 +21,9 @@ struct mpc_narx {
     bool pending;                         /* u(k) of the last step not yet in past_u */
     double pending_u;
     double v_prev;
+    bool have_prediction;                 /* y_model(k+1 | k) of the applied move is known */
+    double predicted_next;                /* y_model(k+1 | k), without the disturbance */
+    double d;                             /* d(k), filtered [m] */
     int evaluations;
     mpc_narx_info_t info;
 };
@@ -36,6 +41,8 @@ void mpc_narx_config_default(mpc_narx_config_t *c)
     c->output_min = -HUGE_VAL;
     c->output_max = HUGE_VAL;
     c->max_move = HUGE_VAL;
+    c->disturbance = MPC_NARX_DISTURBANCE_OUTPUT;
+    c->disturbance_filter = 1.0;
     c->grid_points = 21;
     c->tolerance = 1e-6;
 }
@@ -83,11 +90,13 @@ mpc_narx_t *mpc_narx_create(const mpc_narx_config_t *cfg, narx_t *model, char *w
     if (!bounds_ok || !(c->input_gain > 0.0 && isfinite(c->input_gain)) || !(c->slack_weight > 0.0) ||
         !(c->output_reference > 0.0) || c->grid_points < 2 || c->grid_points > MPC_NARX_MAX_GRID ||
         !(c->tolerance > 0.0 && c->tolerance < 1.0) || isnan(c->output_min) || isnan(c->output_max) ||
-        !(c->output_min <= c->output_max) || !(c->max_move > 0.0)) {
+        !(c->output_min <= c->output_max) || !(c->max_move > 0.0) ||
+        c->disturbance < MPC_NARX_DISTURBANCE_NONE || c->disturbance > MPC_NARX_DISTURBANCE_INCREMENT ||
+        !(c->disturbance_filter > 0.0 && c->disturbance_filter <= 1.0)) {
         snprintf(why, why_bytes,
                  "mpc_narx: needs finite input_min < input_max, input_gain > 0, slack_weight > 0, "
                  "output_reference > 0, 2 <= grid_points <= %d, 0 < tolerance < 1, output_min <= output_max, "
-                 "max_move > 0",
+                 "max_move > 0, disturbance none|output|increment, 0 < disturbance_filter <= 1",
                  MPC_NARX_MAX_GRID);
         goto fail;
     }
@@ -120,6 +129,10 @@ void mpc_narx_reset(mpc_narx_t *m, double y_m, double v_prev)
         m->past_u[i] = m->cfg.input_gain * v_prev;
     m->pending = false;
     m->v_prev = fmin(fmax(v_prev, m->cfg.input_min), m->cfg.input_max);
+    m->have_prediction = false;
+    m->predicted_next = 0.0;
+    m->d = 0.0;
+    m->info.disturbance_m = 0.0;
 }
 
 static void shift_in(double *v, int n, double x)
@@ -130,8 +143,9 @@ static void shift_in(double *v, int n, double x)
     v[0] = x;
 }
 
-/* y(k+1..k+Np) into m->out for u held at gain v. 0 ok, negative on a refused value. */
-static int predict_held(mpc_narx_t *m, double v)
+/* The model's y(k+1..k+Np) into m->out for u held at gain v, without the disturbance.
+ * 0 ok, negative on a refused value. */
+static int predict_model(mpc_narx_t *m, double v)
 {
     const double u = m->cfg.input_gain * v;
     const int np = m->cfg.prediction_horizon;
@@ -157,9 +171,33 @@ static int predict_held(mpc_narx_t *m, double v)
     return 0;
 }
 
-static double cost_of(mpc_narx_t *m, const double *r, double v, double *slack)
+/* The prediction y(k+1..k+Np) of the header (model + disturbance) into m->out;
+ * *model_next = the model's y(k+1) alone. */
+static int predict_held(mpc_narx_t *m, double v, double *model_next)
 {
-    if (predict_held(m, v) != 0)
+    int rc = predict_model(m, v);
+    if (rc != 0)
+        return rc;
+    *model_next = m->out[0];
+    const int np = m->cfg.prediction_horizon;
+    switch (m->cfg.disturbance) {
+    case MPC_NARX_DISTURBANCE_OUTPUT:
+        for (int i = 0; i < np; i++)
+            m->out[i] += m->d;
+        break;
+    case MPC_NARX_DISTURBANCE_INCREMENT:
+        for (int i = 0; i < np; i++)
+            m->out[i] += (double)(i + 1) * m->d;
+        break;
+    default:
+        break;
+    }
+    return 0;
+}
+
+static double cost_of_next(mpc_narx_t *m, const double *r, double v, double *slack, double *model_next)
+{
+    if (predict_held(m, v, model_next) != 0)
         return NAN;
     const mpc_narx_config_t *c = &m->cfg;
     double J = 0.0, eps = 0.0;
@@ -171,6 +209,12 @@ static double cost_of(mpc_narx_t *m, const double *r, double v, double *slack)
     const double s = eps / c->output_reference;
     *slack = eps;
     return J + c->slack_weight * s * s;
+}
+
+static double cost_of(mpc_narx_t *m, const double *r, double v, double *slack)
+{
+    double model_next = 0.0;
+    return cost_of_next(m, r, v, slack, &model_next);
 }
 
 double mpc_narx_cost(mpc_narx_t *m, const double *r, double v, double *predicted_m)
@@ -196,6 +240,9 @@ int mpc_narx_step(mpc_narx_t *m, double y, const double *r, double *v_out)
     shift_in(m->past_y, m->net.n_past_y, y);
     m->pending = false;
     m->evaluations = 0;
+    /* d(k) = y(k) - y_model(k | k-1), filtered (the header) */
+    if (m->have_prediction && c->disturbance != MPC_NARX_DISTURBANCE_NONE)
+        m->d += c->disturbance_filter * ((y - m->predicted_next) - m->d);
 
     /* The grid, and the previous move (often the best start when r is smooth). */
     const double lo = fmax(c->input_min, m->v_prev - c->max_move);
@@ -247,10 +294,15 @@ int mpc_narx_step(mpc_narx_t *m, double y, const double *r, double *v_out)
         best_J = J2;
         best_v = x2;
     }
-    /* The returned move's prediction, cost and slack, for the status. */
-    best_J = cost_of(m, r, best_v, &slack);
+    /* The returned move's prediction, cost and slack, for the status; its bare
+     * one-step prediction for the next step's d. */
+    double model_next = 0.0;
+    best_J = cost_of_next(m, r, best_v, &slack, &model_next);
     if (isnan(best_J))
         return MPC_NARX_E_INPUT;
+    m->predicted_next = model_next;
+    m->have_prediction = true;
+    m->info.disturbance_m = m->d;
     m->info.cost = best_J;
     m->info.slack = slack;
     m->info.evaluations = m->evaluations;

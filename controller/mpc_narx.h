@@ -27,6 +27,20 @@
  * Eq. (1)) is iterated Np times, its predictions fed back as past outputs ("parallel"
  * form). Other horizons are refused.
  *
+ * Offset-free correction (the output-disturbance model of offset-free MPC, as mpc.h
+ * uses for its linear model; G. Pannocchia and J. B. Rawlings, "Disturbance models
+ * for offset-free model-predictive control", AIChE J. 49(2), 2003): at each step the
+ * one-step prediction error of the move last applied,
+ *   d(k) = y_measured(k) - y_model(k | k-1),
+ * taken constant over the horizon, is added to every prediction:
+ *   y(k+i) = y_model(k+i) + d(k)                       (disturbance = DISTURBANCE_OUTPUT)
+ * The network predicts increments from the measured y(k), so a persistent model error
+ * is an error of the increment per sample and grows along the horizon; the integrating
+ * variant assumes that and adds i d(k) (DISTURBANCE_INCREMENT):
+ *   y(k+i) = y_model(k+i) + i d(k)
+ * d(k) is first-order filtered, d_f = d_f + disturbance_filter (d - d_f) (1: no filter),
+ * against sensor noise. DISTURBANCE_NONE: the bare model, as before.
+ *
  * The model is borrowed (not owned): create it with narx_create, destroy it after this.
  * Allocation only in mpc_narx_create; mpc_narx_step does not allocate, print or block.
  * Return codes: 0 ok, negative mpc_narx_error_t. */
@@ -51,6 +65,13 @@ typedef enum {
     MPC_NARX_E_INPUT = -3, /* non-finite measurement, reference or prediction: refused */
 } mpc_narx_error_t;
 
+typedef enum {
+    MPC_NARX_DISTURBANCE_NONE = 0,
+    MPC_NARX_DISTURBANCE_OUTPUT = 1,    /* y + d(k) (standard offset-free MPC) */
+    MPC_NARX_DISTURBANCE_INCREMENT = 2, /* y + i d(k) */
+} mpc_narx_disturbance_t;
+extern const char *const mpc_narx_disturbance_names[]; /* "none", "output", "increment", NULL */
+
 typedef struct {
     int prediction_horizon;       /* Np, 1..MPC_NARX_MAX_PREDICTION (seed 004: 6) */
     const double *output_weights; /* Np values w_i; NULL: all output_weight (copied) */
@@ -64,6 +85,8 @@ typedef struct {
                                      HUGE_VAL: none (default). A network predicts well only
                                      for moves like those of its training data (a slow
                                      triangle has tiny ones): set it to their range */
+    int disturbance;              /* mpc_narx_disturbance_t, default MPC_NARX_DISTURBANCE_OUTPUT */
+    double disturbance_filter;    /* 0 < a <= 1, default 1 (no filter) */
     int grid_points;              /* >= 2, default 21 */
     double tolerance;             /* golden-section stop, fraction of the input range, default 1e-6 */
 } mpc_narx_config_t;
@@ -74,7 +97,9 @@ typedef struct {
     int evaluations;       /* horizon predictions of the last step */
     int input_at_bound;    /* -1 v at input_min, +1 at input_max, 0 inside */
     int move_limited;      /* -1 / +1: v at the trust region's lower / upper edge, 0 not */
-    double predicted_m[MPC_NARX_MAX_PREDICTION]; /* y(k+1..k+Np) at the returned move */
+    double disturbance_m;  /* d(k) of the last step (filtered), as added at i = 1 [m] */
+    double predicted_m[MPC_NARX_MAX_PREDICTION]; /* y(k+1..k+Np) at the returned move,
+                                                    disturbance included */
     long long steps;       /* since create */
 } mpc_narx_info_t;
 
@@ -85,7 +110,8 @@ void mpc_narx_config_default(mpc_narx_config_t *cfg);
 mpc_narx_t *mpc_narx_create(const mpc_narx_config_t *cfg, narx_t *model, char *why, size_t why_bytes);
 void mpc_narx_destroy(mpc_narx_t *mpc);
 
-/* History back to rest: every past y = y_m, every past model input u = gain v_prev. */
+/* History back to rest: every past y = y_m, every past model input u = gain v_prev,
+ * disturbance estimate 0 (the first step after it has no prediction to compare). */
 void mpc_narx_reset(mpc_narx_t *mpc, double y_m, double v_prev);
 
 /* One sample: records y(k) = y_measured, minimises J(v) for references r(k+1..k+Np)
@@ -93,8 +119,8 @@ void mpc_narx_reset(mpc_narx_t *mpc, double y_m, double v_prev);
  * applied. */
 int mpc_narx_step(mpc_narx_t *mpc, double y_measured_m, const double *r_m, double *v_out);
 
-/* J(v) for the current history (after mpc_narx_step has recorded y(k), i.e. for the
- * step just taken) without changing it: for tests and diagnostics. NaN on a refused
+/* J(v) for the current history and disturbance estimate (after mpc_narx_step has
+ * recorded y(k) and d(k), i.e. for the step just taken) without changing them: for tests and diagnostics. NaN on a refused
  * prediction. predicted_m (Np values) may be NULL. */
 double mpc_narx_cost(mpc_narx_t *mpc, const double *r_m, double v, double *predicted_m);
 

@@ -8,12 +8,18 @@ Every config/experiments/seed*.ini with an [experiment] section is one run:
                           actuator; the models are fitted to this log only
   kind = tracking         the paper's tracking experiment; `identify` names the model
                           fitted to the log of its `identification` file (linear |
-                          bouc-wen | pi | mpi | memory-pi | arx | none), which reaches
-                          the controller through a small override INI
+                          bouc-wen | pi | mpi | memory-pi | arx | narx | none), which
+                          reaches the controller through a small override INI (narx:
+                          tools/train_narx.py on the log, 70/20/10 split, identify_options
+                          passed to it; [mpc] narx_file)
 
 with `actuator` (a preset) and `plant` (overrides: sensor noise) for plant_sim only,
 `duration_s`, `metrics_from_s`, and `seed`, `table`, `row`, `column` placing it in its
 paper's table; `worse_because` explains a number of ours worse than the paper's.
+An [excitation] section (kind = triangle_steps: period_s, amplitude_m, steps_m,
+step_hold_s, seed) makes the reference a CSV this tool writes before the run: seed
+004's triangle with random steps added (the moves a NARX network must have seen to
+predict for an MPC; tests/narx/simulate_hysteresis.py does the same to the voltage).
 
 Stages (each two runs at a time on distinct LCM ports, lockstep): identification runs,
 identification fits, tracking runs, metrics (build/controller/pea_metrics, cross-checked
@@ -41,7 +47,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import report_tables  # noqa: E402  (the papers' tables and orderings)
 import report_plots  # noqa: E402
 
-IDENTIFY_MODELS = ("none", "linear", "bouc-wen", "pi", "mpi", "memory-pi", "arx")
+IDENTIFY_MODELS = ("none", "linear", "bouc-wen", "pi", "mpi", "memory-pi", "arx", "narx")
 
 
 class Experiment:
@@ -83,6 +89,7 @@ class Experiment:
         self.worse_because = " ".join(
             [s.get("worse_because", "")] + [s[f"worse_because_{i}"] for i in range(2, 50) if f"worse_because_{i}" in s]).strip()
         self.reference = dict(cp["reference"]) if cp.has_section("reference") else {}
+        self.excitation = dict(cp["excitation"]) if cp.has_section("excitation") else None
         self.sample_period_s = float(cp["controller"].get("sample_period_s", "1e-4")) if cp.has_section(
             "controller") else 1e-4
         for p in [self.actuator] + self.plants + ([self.identification] if self.identification else []):
@@ -122,6 +129,8 @@ class Runner:
                    "--lcm-url", f"udpm://239.255.76.67:{port}?ttl=0", "--quiet", "--timeout-s", "900"]
             for c in [exp.actuator] + exp.plants:
                 cmd += ["--plant-config", c]
+            if exp.excitation:
+                extra_configs = extra_configs + [excitation_reference(exp, os.path.dirname(log))]
             for c in [exp.path] + extra_configs:
                 cmd += ["--config", c]
             t = time.monotonic()
@@ -139,11 +148,42 @@ class Runner:
             self.ports.put(port)
 
 
+def excitation_reference(exp, out_dir):
+    """[excitation] kind = triangle_steps: writes the reference CSV (one row per sample,
+    t_s, r_m) and an override INI pointing the controller at it; returns the INI."""
+    x = exp.excitation
+    if x.get("kind") != "triangle_steps":
+        raise ValueError(f"{exp.path}: [excitation] kind must be triangle_steps")
+    Ts = exp.sample_period_s
+    n = int(round(exp.duration_s / Ts)) + 10
+    t = np.arange(n) * Ts
+    period, amp = float(x["period_s"]), float(x["amplitude_m"])
+    p = (t / period) % 1.0
+    r = amp * np.where(p < 0.5, 2 * p, 2 - 2 * p)
+    steps, hold = float(x.get("steps_m", "0")), max(1, int(round(float(x.get("step_hold_s", "0.01")) / Ts)))
+    if steps > 0:
+        # levels held 1 .. 2 hold samples (uniform), as simulate_hysteresis.py
+        rng = np.random.default_rng(int(x.get("seed", "1")))
+        pert, k = np.zeros(n), 0
+        while k < n:
+            length = int(rng.integers(1, 2 * hold + 1))
+            pert[k:k + length] = rng.uniform(-steps, steps)
+            k += length
+        r = np.clip(r + pert, 0.0, amp)
+    csv = os.path.join(out_dir, exp.name + ".reference.csv")
+    np.savetxt(csv, np.column_stack([t, r]), delimiter=",", header="t_s,r_m", comments="", fmt="%.9g")
+    ini = os.path.join(out_dir, exp.name + ".reference.ini")
+    with open(ini, "w") as f:
+        f.write(f"; written by tools/report.py from [excitation] of {os.path.basename(exp.path)}\n"
+                f"[reference]\nkind = csv\ncsv_path = {csv}\n")
+    return ini
+
+
 def read_log(path, prefix="PEA_"):
-    """(t_s, r_m, y_m, u_V, u_ff_V) per sample index, from the stock lcm.EventLog."""
+    """(t_s, r_m, y_m, u_V, u_ff_V, step_us) per sample index, from the stock lcm.EventLog."""
     import lcm
     import pea
-    y, t, r, u, uff = {}, {}, {}, {}, {}
+    y, t, r, u, uff, step = {}, {}, {}, {}, {}, {}
     for ev in lcm.EventLog(path, "r"):
         if ev.channel == prefix + "SENSOR":
             m = pea.sensor_t.decode(ev.data)
@@ -157,10 +197,12 @@ def read_log(path, prefix="PEA_"):
         elif ev.channel == prefix + "CONTROLLER_STATUS":
             m = pea.controller_status_t.decode(ev.data)
             uff[m.sample_index] = m.u_ff_V
+            step[m.sample_index] = m.step_time_us
     ks = sorted(k for k in y if k in r and k in u)
     return {"t": np.array([t[k] for k in ks]), "r": np.array([r[k] for k in ks]),
             "y": np.array([y[k] for k in ks]), "u": np.array([u[k] for k in ks]),
-            "u_ff": np.array([uff.get(k, np.nan) for k in ks])}
+            "u_ff": np.array([uff.get(k, np.nan) for k in ks]),
+            "step_us": np.array([step.get(k, np.nan) for k in ks])}
 
 
 def identify(exp_id, model, options, log, out_dir, build):
@@ -186,6 +228,19 @@ def identify(exp_id, model, options, log, out_dir, build):
             f.write(f"[mpc]\nmodel_file = {stem}.ini\n")
         return override, (f"ARX(1,1) a = {a[0]:.5f}, b = {b[0] * 1e6:.5f} um/V (static gain "
                           f"{b[0] / (1 - a[0]) * 1e6:.4f} um/V), one-step RMSE {rmse * 1e9:.2f} nm")
+    if model == "narx":
+        weights, summary = stem + ".txt", stem + ".summary.json"
+        cmd = [sys.executable, os.path.join(ROOT, "tools", "train_narx.py"), "--log", log, "-o", weights,
+               "--summary", summary, "--curve", stem + ".curve.csv", "--print-every", "0"] + options
+        p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        if p.returncode != 0:
+            raise RuntimeError(f"train_narx failed ({p.returncode}): {p.stdout[-400:]}")
+        with open(override, "w") as f:
+            f.write(f"[mpc]\nnarx_file = {weights}\n")
+        s = json.load(open(summary))
+        return override, (f"NARX MLP {'-'.join(str(n) for n in s['sizes'])} ({s['parameters']} parameters, "
+                          f"{s['epochs']} epochs, split {'/'.join(str(n) for n in s['split'])} rows); held-out "
+                          f"test y(k+1) RMSE {s['test_rmse_um']:.4f} um, max {s['test_max_um']:.4f} um")
     csv = stem + ".csv"
     np.savetxt(csv, np.column_stack([t, u, y]), delimiter=",", header="t_s,u_V,y_m", comments="", fmt="%.12g")
     cmd = [os.path.join(build, "hysteresis", "pea_identify"), "--model", model, "--csv", csv, "--out",
@@ -309,6 +364,12 @@ def main(argv=None):
         m = metrics(args.build, log, e.metrics_from_s * args.duration_scale, data)
         if not m["numpy_agrees"]:
             runner.failures.append(f"{e.name}: pea_metrics and numpy disagree on the same log")
+        if e.identify == "narx":
+            stem = os.path.join(logs, f"{os.path.splitext(os.path.basename(e.identification))[0]}.narx")
+            m["narx"] = json.load(open(stem + ".summary.json"))
+        sel = data["t"] >= e.metrics_from_s * args.duration_scale - 1e-9
+        m["step_median_us"] = float(np.nanmedian(data["step_us"][sel]))
+        m["step_p99_us"] = float(np.nanpercentile(data["step_us"][sel], 99))
         results[e.name] = {"exp": e, "m": m, "data": data, "log": log,
                            "fit": fits.get((e.identification, e.identify, tuple(e.identify_options)), (None, ""))[1]}
     with ThreadPoolExecutor(args.jobs) as pool:

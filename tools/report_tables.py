@@ -38,6 +38,10 @@ SEED004_T7 = {
 T7_KEY = {"IAE": ("iae_m_s", UM), "IAE MEAN": ("miae_m_s", UM), "RMSE": ("rmse_m", UM),
           "RRMSE": ("rrmse_percent", 1.0)}
 T7_UNIT = {"IAE": "um s", "IAE MEAN": "um s", "RMSE": "um", "RRMSE": "%"}
+# Seed 004, Sec. 4: the trained network's prediction, "the RMSE value remains at 0.0289"
+# (after training, Fig. 8; um, as Fig. 10's errors) and "the maximum error in all
+# predictions is 0.178 um".
+SEED004_NARX_RMSE_UM, SEED004_NARX_MAX_UM = 0.0289, 0.178
 # Seed 004, Table 6 (MPC only): max error / RMSE in um.
 SEED004_T6 = [("Sinusoidal 0.5 Hz", 0.1277, 0.0888), ("Sinusoidal 1 Hz", 0.2146, 0.1327),
               ("Sinusoidal 2 Hz", 0.3872, 0.2638), ("Sinusoidal 2 Hz, 9 um", 0.1177, 0.0512)]
@@ -205,25 +209,36 @@ class Report:
     def seed004(self):
         t = Table("Seed 004, Table 7 - error comparison between MPC and PID with different source signals "
                   "(PK4FYC2, 1 kHz)",
-                  ["Reference", "MPC paper", "MPC ours", "PID paper", "PID ours", "Difference paper",
-                   "Difference ours"],
-                  "(Difference = (PID - MPC) / MPC, as the paper's; IAE, IAE MEAN in um s, RMSE in um, RRMSE in %)")
+                  ["Reference", "MPC paper", "MPC ours (ARX)", "NARX MPC ours", "PID paper", "PID ours",
+                   "Difference paper", "Difference ours (ARX)"],
+                  "(the paper's MPC predicts with its NARX/LSTM network; ours twice: a linear ARX model, and "
+                  "the NARX network trained here (tools/train_narx.py); Difference = (PID - MPC) / MPC, as the "
+                  "paper's; IAE, IAE MEAN in um s, RMSE in um, RRMSE in %)")
+        narx_runs = []
         for ind, rows in SEED004_T7.items():
-            t.add(f"[{ind}, {T7_UNIT[ind]}]", "", "", "", "", "", "")
+            t.add(f"[{ind}, {T7_UNIT[ind]}]", "", "", "", "", "", "", "")
             key, scale = T7_KEY[ind]
             for ref, (p_mpc, p_pid) in zip(SEED004_T7_REFS, rows):
                 rm = self.get("004", ref, "7", "MPC")
+                rn = self.get("004", ref, "7", "NARX MPC")
                 rp = self.get("004", ref, "7", "PID")
                 self.fit(rm)
+                self.fit(rn)
                 om = rm["m"][key] * scale if rm else None
+                on = rn["m"][key] * scale if rn else None
                 op = rp["m"][key] * scale if rp else None
                 dp = (p_pid - p_mpc) / p_mpc * 100
                 do = f"{(op - om) / om * 100:.1f}%" if om and op else "-"
-                t.add(ref, f(p_mpc), self.ours("004", f"{ref} MPC", om, p_mpc, ind, rm), f(p_pid),
+                t.add(ref, f(p_mpc), self.ours("004", f"{ref} MPC", om, p_mpc, ind, rm),
+                      self.ours("004", f"{ref} NARX MPC", on, p_mpc, ind, rn) if rn else "(not run)", f(p_pid),
                       self.ours("004", f"{ref} PID", op, p_pid, ind, rp), f"{dp:.1f}%", do)
                 if om is not None and op is not None:
                     self.order(f"seed 004, Table 7, {ref}, {ind}: MPC {f(om)} < PID {f(op)}", om < op)
+                if rn and ind == "IAE":
+                    narx_runs.append((ref, rm, rn))
         self.tables.append(t)
+        if narx_runs:
+            self.seed004_narx(narx_runs)
         t6 = Table("Seed 004, Table 6 - MPC tracking sinusoids away from the training frequency "
                    "(PID: ours only, the paper has none)",
                    ["Reference", "max err paper", "max err MPC ours", "max err PID ours", "RMSE paper",
@@ -244,6 +259,36 @@ class Report:
                            f"{f(mm['rmse_m'] * UM)} < {f(mp['rmse_m'] * UM)} um)",
                            mm["max_abs_error_m"] < mp["max_abs_error_m"] and mm["rmse_m"] < mp["rmse_m"])
         self.tables.append(t6)
+
+
+def _seed004_narx(self, runs):
+    """The NARX network on held-out data beside the paper's, and the step time of both
+    MPC variants on Table 7's runs."""
+    s = runs[0][2]["m"].get("narx")
+    t = Table("Seed 004 - the NARX model: prediction on held-out data (the last tenth of its identification "
+              "log, 70/20/10 split) and the MPC step time",
+              ["", "paper", "ours"],
+              "(um; step time: the controller's status step_time_us, the control law plus publishing the command, "
+              "median / p99 over each run, wall time on a shared machine)")
+    if s:
+        t.add(f"network", "2 x 200 FC + LSTM 100", f"MLP {'-'.join(str(n) for n in s['sizes'])} "
+              f"({s['parameters']} parameters)")
+        t.add("rows train / validation / test", "70/20/10 of 20 s", "/".join(str(n) for n in s["split"]))
+        t.add("prediction RMSE y(k+1)", f(SEED004_NARX_RMSE_UM),
+              self.ours("004", "NARX prediction", s["test_rmse_um"], SEED004_NARX_RMSE_UM, "RMSE um", runs[0][2]))
+        t.add("prediction max abs(e) y(k+1)", f(SEED004_NARX_MAX_UM),
+              self.ours("004", "NARX prediction", s["test_max_um"], SEED004_NARX_MAX_UM, "max um", runs[0][2]))
+        t.add(f"prediction RMSE / max y(k+1..k+{s['horizon']})", "-",
+              f"{f(s['test_horizon_rmse_um'])} / {f(s['test_horizon_max_um'])}")
+    for ref, rm, rn in runs:
+        cells = []
+        for r in (rm, rn):
+            cells.append(f"{r['m']['step_median_us']:.1f} / {r['m']['step_p99_us']:.1f} us" if r else "-")
+        t.add(f"step time {ref}: ARX MPC | NARX MPC", "-", f"{cells[0]} | {cells[1]}")
+    self.tables.append(t)
+
+
+Report.seed004_narx = _seed004_narx
 
 
 def render(results, ident_data):

@@ -303,6 +303,7 @@ def main(argv=None):
     ap.add_argument("--print-every", type=int, default=50)
     ap.add_argument("--curve", help="CSV of the RMSE per epoch")
     ap.add_argument("--predictions", help="CSV of the test part: inputs and predicted y(k+1..k+Np) [m]")
+    ap.add_argument("--summary", help="JSON of the split, the network and the test errors (for tools/report.py)")
     args = ap.parse_args(argv)
 
     if args.log:
@@ -327,6 +328,14 @@ def main(argv=None):
     print(f"train_narx: best validation at epoch {best_epoch}; test ({te.stop - te.start} rows): "
           f"y(k+1) RMSE {r1:.4g} um, max {m1:.4g} um; horizon 1..{layout.np} RMSE {rh:.4g} um, max {mh:.4g} um "
           f"(seed 004: RMSE 0.0289, max 0.178 um)")
+    if args.summary:
+        import json
+        with open(args.summary, "w") as f:
+            json.dump({"samples": len(u), "sample_period_s": Ts, "rows": len(X),
+                       "split": [parts[0].stop - parts[0].start, parts[1].stop - parts[1].start, te.stop - te.start],
+                       "sizes": net.sizes, "parameters": int(n_par), "epochs": args.epochs, "best_epoch": best_epoch,
+                       "horizon": layout.np, "test_rmse_um": r1, "test_max_um": m1,
+                       "test_horizon_rmse_um": rh, "test_horizon_max_um": mh}, f, indent=1)
     write_weights(net, args.out, f"{'-'.join(str(s) for s in net.sizes)} MLP, test RMSE y(k+1) {r1:.4g} um, "
                   f"max {m1:.4g} um; from {args.log or args.csv}")
     if args.predictions:

@@ -40,3 +40,16 @@ add_test(NAME test_narx COMMAND test_narx ${out}/np6.txt ${out}/np6_pred.csv ${o
 add_test(NAME test_mpc_narx COMMAND test_mpc_narx ${out}/np6.txt ${out}/np1.txt
   ${PROJECT_SOURCE_DIR}/config/actuators/pk4fyc2.ini)
 set_tests_properties(test_narx test_mpc_narx PROPERTIES LABELS unit TIMEOUT 60 FIXTURES_REQUIRED narx_nets)
+
+# The controller node with [mpc] narx_file in a lockstep loop on plant_sim (PK4FYC2 at
+# 1 kHz; tools/run_loop.py), its decisions and tracking checked by check_narx_loop.py
+# in numpy (label integration). Port PEA_TEST_PORT_BASE + 190 (this module's range
+# 190..209). The relative narx_file of the override is resolved against its folder.
+math(EXPR narx_loop_port "${PEA_TEST_PORT_BASE} + 190")
+file(WRITE ${out}/use_np6.ini "[mpc]\nnarx_file = np6.txt\n")
+add_test(NAME narx_controller_loop COMMAND env PYTHONPATH=${PROJECT_BINARY_DIR}/python ${PEA_PYTHON}
+  ${here}/check_narx_loop.py --build ${PROJECT_BINARY_DIR} --log ${out}/loop.lcmlog --port ${narx_loop_port}
+  --config ${here}/narx_loop.ini --config ${out}/use_np6.ini
+  --plant-config ${PROJECT_SOURCE_DIR}/config/actuators/pk4fyc2.ini --weights ${out}/np6.txt
+  --duration-s 3 --settle-s 1)
+set_tests_properties(narx_controller_loop PROPERTIES LABELS integration TIMEOUT 120 FIXTURES_REQUIRED narx_nets)
