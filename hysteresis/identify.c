@@ -491,6 +491,76 @@ void identify_memory_pi_config_default(identify_memory_pi_config_t *cfg)
     options_default(&cfg->options);
     cfg->n_level = 4; /* seed 003: four play operators on the piezo stepper */
     cfg->settle_samples = 10;
+    cfg->joint = 0;
+    cfg->skip_samples = 0;
+}
+
+/* Solves the symmetric positive definite system a x = b (n x n, row-major; a is
+ * overwritten by its Cholesky factor). 0 ok, -1 not positive definite. */
+static int cholesky_solve(double *a, double *b, int n)
+{
+    for (int j = 0; j < n; ++j) {
+        double d = a[j * n + j];
+        for (int k = 0; k < j; ++k)
+            d -= a[j * n + k] * a[j * n + k];
+        if (!(d > 0.0))
+            return -1;
+        a[j * n + j] = sqrt(d);
+        for (int i = j + 1; i < n; ++i) {
+            double v = a[i * n + j];
+            for (int k = 0; k < j; ++k)
+                v -= a[i * n + k] * a[j * n + k];
+            a[i * n + j] = v / a[j * n + j];
+        }
+    }
+    for (int i = 0; i < n; ++i) { /* L z = b */
+        for (int k = 0; k < i; ++k)
+            b[i] -= a[i * n + k] * b[k];
+        b[i] /= a[i * n + i];
+    }
+    for (int i = n - 1; i >= 0; --i) { /* L^T x = z */
+        for (int k = i + 1; k < n; ++k)
+            b[i] -= a[k * n + i] * b[k];
+        b[i] /= a[i * n + i];
+    }
+    return 0;
+}
+
+/* The joint fit: normal equations of y = sum_k w_k H_k over the used samples; the
+ * levels are the running sums of w. -1: a level is not excited (rep->bad_level). */
+static int memory_pi_joint(const double *plays, const double *u_V, const double *y_m, size_t n,
+                           const identify_memory_pi_config_t *cfg, memory_pi_config_t *m, identify_report_t *rep)
+{
+    const int nl = m->n_level;
+    double ata[PI_MAX_PLAYS * PI_MAX_PLAYS] = {0}, aty[PI_MAX_PLAYS] = {0};
+    size_t steady = 0;
+    for (size_t t = 0; t < n; ++t) {
+        steady = t > 0 && !(u_V[t] > u_V[t - 1] || u_V[t] < u_V[t - 1]) ? steady + 1 : 0;
+        if (t < cfg->skip_samples || steady < (size_t)cfg->settle_samples)
+            continue;
+        const double *row = plays + t * (size_t)nl;
+        for (int i = 0; i < nl; ++i) {
+            aty[i] += row[i] * y_m[t];
+            for (int j = 0; j <= i; ++j)
+                ata[i * nl + j] += row[i] * row[j];
+        }
+    }
+    for (int i = 0; i < nl; ++i) {
+        if (!(ata[i * nl + i] > 0.0)) {
+            rep->bad_level = i;
+            return -1;
+        }
+        for (int j = 0; j < i; ++j)
+            ata[j * nl + i] = ata[i * nl + j];
+    }
+    if (cholesky_solve(ata, aty, nl) != 0) {
+        rep->bad_level = nl - 1;
+        return -1;
+    }
+    double level = 0.0;
+    for (int k = 0; k < nl; ++k)
+        m->level[k] = level += aty[k];
+    return 0;
 }
 
 int identify_memory_pi(const double *u_V, const double *y_m, size_t n, const identify_memory_pi_config_t *cfg,
@@ -503,7 +573,10 @@ int identify_memory_pi(const double *u_V, const double *y_m, size_t n, const ide
         return err;
     int n_level = cfg->n_level;
     memory_pi_config_t m = {.n_level = n_level};
-    pi_thresholds_equal(n_level, range_of(u_V, n, NULL), m.threshold);
+    /* A play of threshold r moves again only after a reversal of more than 2 r: the
+     * joint fit spreads its levels over half the input's range, where every one of
+     * them keeps moving (above it a play is a constant after the first loading). */
+    pi_thresholds_equal(n_level, range_of(u_V, n, NULL) * (cfg->joint ? 0.5 : 1.0), m.threshold);
 
     double *plays = malloc(n * (size_t)n_level * sizeof *plays);
     double *y_model = calloc(n, sizeof *y_model);
@@ -526,7 +599,9 @@ int identify_memory_pi(const double *u_V, const double *y_m, size_t n, const ide
     /* Before play k+1 moves, y = sum_{i<k} w_i H_i + (M_k - M_{k-1}) H_k: affine in M_k. */
     double weight_sum = 0.0; /* M_{k-1} */
     err = IDENTIFY_E_NOT_EXCITING;
-    for (int k = 0; k < n_level; ++k) {
+    if (cfg->joint && memory_pi_joint(plays, u_V, y_m, n, cfg, &m, rep) != 0)
+        goto done;
+    for (int k = 0; k < n_level && !cfg->joint; ++k) {
         size_t end = k + 1 < n_level ? first_moved[k + 1] : n;
         double sbb = 0.0, sby = 0.0;
         size_t steady = 0;
@@ -560,7 +635,8 @@ int identify_memory_pi(const double *u_V, const double *y_m, size_t n, const ide
             y += (m.level[k] - (k > 0 ? m.level[k - 1] : 0.0)) * plays[t * (size_t)n_level + (size_t)k];
         y_model[t] = y;
     }
-    report_errors(rep, y_model, y_m, n);
+    const size_t from = cfg->joint && cfg->skip_samples < n ? cfg->skip_samples : 0; /* the fitted samples */
+    report_errors(rep, y_model + from, y_m + from, n - from);
     for (int k = 0; k < n_level; ++k) {
         char name[24];
         snprintf(name, sizeof name, "M[%d]", k);

@@ -109,18 +109,26 @@ int identify_pi(const double *u_V, const double *y_m, size_t n, const identify_p
 
 typedef struct {
     identify_options_t options;
-    int n_level;        /* play thresholds i * (u range) / n_level */
+    int n_level;        /* play thresholds i * (u range) / n_level; joint: half that */
     int settle_samples; /* use a sample only when u has been constant for this many
                            samples before it (the plateaus of the reference) */
+    int joint;          /* nonzero: all levels at once, by least squares over every used
+                           sample from skip_samples on (any input: a triangle, a stepped
+                           one), instead of seed 003's level-by-level procedure */
+    size_t skip_samples; /* joint: samples the fit leaves out at the start (the first
+                            loading from rest, which the tracking never repeats); the
+                            plays still run over them */
 } identify_memory_pi_config_t;
 
-/* Defaults: 4 levels (seed 003's stepper), settle 10 samples. */
+/* Defaults: 4 levels (seed 003's stepper), settle 10 samples, level by level. */
 void identify_memory_pi_config_default(identify_memory_pi_config_t *cfg);
 
 /* Seed 003: a piecewise-constant input of increasing amplitude. Level k is tuned on
  * the data before play k+1 first moves, with levels 0..k-1 already fixed; there the
  * model output is affine in level k (seed 003: "the error is affine in the tuned
- * constant"), so its least-squares value is closed-form. Report order: M[0..n-1]. */
+ * constant"), so its least-squares value is closed-form. With joint: the model
+ * y = sum_k (M_k - M_{k-1}) H_k(u) is linear in the level steps, solved at once from
+ * the normal equations (Cholesky). Report order: M[0..n-1]. */
 int identify_memory_pi(const double *u_V, const double *y_m, size_t n, const identify_memory_pi_config_t *cfg,
                        memory_pi_config_t *out, identify_report_t *report);
 

@@ -34,7 +34,12 @@ static const char usage[] =
     "  --dead-zones M       mpi dead-zone operators (default 4)\n"
     " memory-pi:\n"
     "  --levels N           levels of M(p) (default 4)\n"
-    "  --settle N           samples a step must hold before it is used (default 10)\n"
+    "  --settle N           samples a step must hold before it is used (default 10;\n"
+    "                       0 with --joint for a ramp input such as a triangle)\n"
+    "  --joint              fit all levels at once by least squares (any input), not\n"
+    "                       seed 003's level-by-level procedure on a staircase\n"
+    "  --skip N             --joint: leave the first N samples out of the fit (the\n"
+    "                       first loading from rest; the plays still run over them)\n"
     "\n"
     "FORMAT: a CSV file. Lines starting with '#' and blank lines are skipped. The first\n"
     "other line is a header of comma-separated column names; each further line has as\n"
@@ -57,12 +62,14 @@ enum {
     OPT_PLAYS,
     OPT_DZ,
     OPT_LEVELS,
-    OPT_SETTLE
+    OPT_SETTLE,
+    OPT_JOINT,
+    OPT_SKIP
 };
 
 typedef struct {
     const char *model, *csv, *out, *u_column, *y_column;
-    int zero_start, fit_offset, max_evaluations, plays, dead_zones, levels, settle;
+    int zero_start, fit_offset, max_evaluations, plays, dead_zones, levels, settle, joint, skip;
     double amplification, exponent;
 } options_t;
 
@@ -92,6 +99,8 @@ static int parse_options(int argc, char **argv, options_t *o)
                                              {"dead-zones", required_argument, NULL, OPT_DZ},
                                              {"levels", required_argument, NULL, OPT_LEVELS},
                                              {"settle", required_argument, NULL, OPT_SETTLE},
+                                             {"joint", no_argument, NULL, OPT_JOINT},
+                                             {"skip", required_argument, NULL, OPT_SKIP},
                                              {NULL, 0, NULL, 0}};
     *o = (options_t){.u_column = "u_V",
                      .y_column = "y_m",
@@ -143,6 +152,12 @@ static int parse_options(int argc, char **argv, options_t *o)
             break;
         case OPT_SETTLE:
             bad |= parse_int(optarg, 0, &o->settle);
+            break;
+        case OPT_JOINT:
+            o->joint = 1;
+            break;
+        case OPT_SKIP:
+            bad |= parse_int(optarg, 0, &o->skip);
             break;
         case OPT_AF:
             bad |= pea_parse_double(optarg, &o->amplification) || !(o->amplification > 0.0);
@@ -256,6 +271,8 @@ static int identify_and_write(const options_t *o, const double *u, const double 
         identify_memory_pi_config_default(&cfg);
         cfg.n_level = o->levels;
         cfg.settle_samples = o->settle;
+        cfg.joint = o->joint;
+        cfg.skip_samples = (size_t)o->skip;
         memory_pi_config_t m;
         err = identify_memory_pi(u, y, n, &cfg, &m, r);
         if (err)

@@ -26,7 +26,10 @@ SEED001 = [
 ]
 # Seed 003, Results: "A factor of ten improvement is achieved in terms of the maximum
 # error value" (Figure 13, triangle; no absolute numbers).
-SEED003 = [("only feedback", 1.0), ("feedback + M(p) feedforward", 0.1)]
+# The third row is the same with seed 003's own level-by-level tuning on a staircase;
+# the ordering is judged on the second.
+SEED003 = [("only feedback", 1.0), ("feedback + M(p) feedforward", 0.1),
+           ("feedback + M(p) feedforward, staircase levels", 0.1)]
 # Seed 004, Table 7 (MPC, PID) per indicator; IAE and MIAE in um s, RMSE in um, RRMSE %.
 SEED004_T7_REFS = ["Triangular 0.1 Hz", "Sinusoidal 0.1 Hz", "Triangular 0.2 Hz", "Step"]
 SEED004_T7 = {
@@ -186,7 +189,7 @@ class Report:
     # ---- seed 003 ----------------------------------------------------------------
     def seed003(self):
         t = Table("Seed 003, Figure 13 - closed loop on a triangular reference (APA230L, 20-170 um, 1 Hz), "
-                  "M(p) levels from the staircase tuning run",
+                  "M(p) levels tuned on a feedback-alone run of it (8, joint) or seed 003's staircase (4)",
                   ["case", "max abs(e) um", "RMSE um", "max abs(e) / feedback alone", "paper"])
         fb = self.get("003", SEED003[0][0])
         ff = self.get("003", SEED003[1][0])

@@ -271,6 +271,45 @@ static void test_memory_pi_levels(void **state)
     assert_int_equal(rep.bad_level, 0);
 }
 
+/* The joint fit on a triangle: first loading 0 -> 110 V, then three periods between
+ * 10 and 110 V. Its thresholds are i * (range / 2) / n = 0, 13.75, 27.5, 41.25 V
+ * (range 110 V), where every play keeps moving; data from such a PI with known
+ * weights (plus noise) gives back the levels, the running sums of the weights. The
+ * level-by-level procedure cannot: a ramp has no settled steps. */
+static void test_memory_pi_joint(void **state)
+{
+    (void)state;
+    enum { RISE = 110, PERIOD = 200, N = RISE + 3 * PERIOD };
+    double u[N], y[N];
+    for (size_t i = 0; i < N; ++i) {
+        if (i < RISE) {
+            u[i] = (double)i;
+        } else {
+            const double ph = (double)((i - RISE) % PERIOD) / PERIOD; /* 0..1: down, up */
+            u[i] = ph < 0.5 ? 110.0 - 200.0 * ph : 10.0 + 200.0 * (ph - 0.5);
+        }
+    }
+    const double r[4] = {0.0, 13.75, 27.5, 41.25}, wh[4] = {1.2e-6, 0.15e-6, 0.1e-6, 0.05e-6};
+    uint64_t s = 11;
+    simulate_mpi(r, wh, 4, NULL, NULL, 0, u, y, N, &s);
+    identify_memory_pi_config_t cfg;
+    identify_memory_pi_config_default(&cfg);
+    cfg.joint = 1;
+    cfg.settle_samples = 0;
+    cfg.skip_samples = RISE;
+    memory_pi_config_t m;
+    identify_report_t rep;
+    assert_int_equal(identify_memory_pi(u, y, N, &cfg, &m, &rep), IDENTIFY_OK);
+    const double level[4] = {1.2e-6, 1.35e-6, 1.45e-6, 1.5e-6}; /* running sums, by hand */
+    for (int k = 0; k < 4; ++k) {
+        assert_true(fabs(m.threshold[k] - r[k]) < 1e-9);
+        assert_true(fabs(m.level[k] / level[k] - 1.0) < 0.005);
+    }
+    assert_true(rep.rmse_m < 2.0 * NOISE_M);
+    identify_memory_pi_config_default(&cfg); /* level by level, settled steps only */
+    assert_int_equal(identify_memory_pi(u, y, N, &cfg, &m, &rep), IDENTIFY_E_NOT_EXCITING);
+}
+
 static void test_bad_data(void **state)
 {
     (void)state;
@@ -320,6 +359,7 @@ int main(void)
         cmocka_unit_test(test_pi_fit_rmse),
         cmocka_unit_test(test_mpi_fit_rmse),
         cmocka_unit_test(test_memory_pi_levels),
+        cmocka_unit_test(test_memory_pi_joint),
         cmocka_unit_test(test_bad_data),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
