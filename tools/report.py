@@ -181,28 +181,14 @@ def excitation_reference(exp, out_dir):
 
 def read_log(path, prefix="PEA_"):
     """(t_s, r_m, y_m, u_V, u_ff_V, step_us) per sample index, from the stock lcm.EventLog."""
-    import lcm
-    import pea
-    y, t, r, u, uff, step = {}, {}, {}, {}, {}, {}
-    for ev in lcm.EventLog(path, "r"):
-        if ev.channel == prefix + "SENSOR":
-            m = pea.sensor_t.decode(ev.data)
-            y[m.sample_index], t[m.sample_index] = m.position_m, m.t_s
-        elif ev.channel == prefix + "REFERENCE":
-            m = pea.reference_t.decode(ev.data)
-            r[m.sample_index] = m.position_m
-        elif ev.channel == prefix + "COMMAND":
-            m = pea.command_t.decode(ev.data)
-            u[m.sample_index] = m.voltage_V
-        elif ev.channel == prefix + "CONTROLLER_STATUS":
-            m = pea.controller_status_t.decode(ev.data)
-            uff[m.sample_index] = m.u_ff_V
-            step[m.sample_index] = m.step_time_us
-    ks = sorted(k for k in y if k in r and k in u)
-    return {"t": np.array([t[k] for k in ks]), "r": np.array([r[k] for k in ks]),
-            "y": np.array([y[k] for k in ks]), "u": np.array([u[k] for k in ks]),
-            "u_ff": np.array([uff.get(k, np.nan) for k in ks]),
-            "step_us": np.array([step.get(k, np.nan) for k in ks])}
+    import loop_log
+    run = loop_log.read(path, prefix)
+    ks = run.common("y", "r", "u")
+    st = run.status
+    return {"t": np.array([run.t[k] for k in ks]), "r": np.array([run.r[k] for k in ks]),
+            "y": np.array([run.y[k] for k in ks]), "u": np.array([run.u[k] for k in ks]),
+            "u_ff": np.array([st[k].u_ff_V if k in st else np.nan for k in ks]),
+            "step_us": np.array([st[k].step_time_us if k in st else np.nan for k in ks])}
 
 
 def identify(exp_id, model, options, log, out_dir, build):

@@ -9,11 +9,14 @@ checks the log independently of the C code (stock lcm.EventLog + numpy):
   u_ff changes on the others too (multirate, seed 001).
 Prints the metrics and one line per check; exit 0 when all pass."""
 import argparse
+import os
 import subprocess
 import sys
 
-import lcm
 import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
+import loop_log  # noqa: E402
 
 
 def main():
@@ -32,31 +35,15 @@ def main():
     ap.add_argument("--multirate", type=int, help="feedback decimation N to verify")
     ap.add_argument("--no-run", action="store_true", help="only check an existing log")
     args = ap.parse_args()
-    import pea
 
     if not args.no_run:
-        cmd = [sys.executable, args.run_loop, "--build", args.build, "--log", args.log, "--duration-s",
-               str(args.duration_s), "--lcm-url", f"udpm://239.255.76.67:{args.port}?ttl=0", "--quiet",
-               "--timeout-s", "120"]
-        cmd += [a for c in args.config for a in ("--config", c)]
-        cmd += [a for c in args.plant_config for a in ("--plant-config", c)]
+        cmd = loop_log.run_loop_command(args.run_loop, args.build, args.log, args.port, args.duration_s,
+                                        args.config, args.plant_config)
         if subprocess.run(cmd).returncode != 0:
             print("FAIL run_loop")
             return 1
-    y, t, r, u, st = {}, {}, {}, {}, {}
-    for ev in lcm.EventLog(args.log, "r"):
-        if ev.channel == "PEA_SENSOR":
-            m = pea.sensor_t.decode(ev.data)
-            y[m.sample_index], t[m.sample_index] = m.position_m, m.t_s
-        elif ev.channel == "PEA_REFERENCE":
-            m = pea.reference_t.decode(ev.data)
-            r[m.sample_index] = m.position_m
-        elif ev.channel == "PEA_COMMAND":
-            m = pea.command_t.decode(ev.data)
-            u[m.sample_index] = m.voltage_V
-        elif ev.channel == "PEA_CONTROLLER_STATUS":
-            m = pea.controller_status_t.decode(ev.data)
-            st[m.sample_index] = m
+    run = loop_log.read(args.log)
+    y, t, r, u, st = run.y, run.t, run.r, run.u, run.status
     ok = True
 
     def check(cond, text):

@@ -16,6 +16,7 @@ only signed requests): an unsigned request (kp x 100, request 40) sent first mus
 neither applied nor answered, and logged as a param_rejected event; the two requests
 above are signed by tools/pea_param.py (the tool users run)."""
 import argparse
+import os
 import subprocess
 import sys
 import threading
@@ -24,7 +25,8 @@ import time
 import lcm
 import numpy as np
 
-sys.path.insert(0, __import__("os").path.join(__import__("os").path.dirname(__file__), "..", "..", "tools"))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
+import loop_log  # noqa: E402
 import pea_param  # noqa: E402
 
 
@@ -68,34 +70,15 @@ def main():
 
     th = threading.Thread(target=pump, daemon=True)
     th.start()
-    rc = subprocess.run([sys.executable, args.run_loop, "--build", args.build, "--log", args.log, "--duration-s",
-                         str(args.duration_s), "--lcm-url", url, "--quiet", "--timeout-s", "120"]
-                        + (["--key-file", args.key_file] if key else [])).returncode
+    rc = subprocess.run(loop_log.run_loop_command(args.run_loop, args.build, args.log, args.port, args.duration_s,
+                                                  extra=["--key-file", args.key_file] if key else [])).returncode
     stop.set()
     th.join(2)
     ok = rc == 0 and sent["done"]
     print(("ok   " if ok else "FAIL ") + f"run completed, requests sent: {sent['done']}")
-    acks, events, u, r, y, t = {}, [], {}, {}, {}, {}
-    first_ack_sample = None
-    for ev in lcm.EventLog(args.log, "r"):
-        if ev.channel == "PEA_PARAM":
-            m = pea.param_t.decode(ev.data)
-            if m.is_ack:
-                acks[m.request_id] = m
-        elif ev.channel == "PEA_EVENT":
-            m = pea.event_t.decode(ev.data)
-            events.append(m)
-            if m.code == "param_applied" and first_ack_sample is None:
-                first_ack_sample = m.sample_index
-        elif ev.channel == "PEA_COMMAND":
-            m = pea.command_t.decode(ev.data)
-            u[m.sample_index] = m.voltage_V
-        elif ev.channel == "PEA_REFERENCE":
-            m = pea.reference_t.decode(ev.data)
-            r[m.sample_index] = m.position_m
-        elif ev.channel == "PEA_SENSOR":
-            m = pea.sensor_t.decode(ev.data)
-            y[m.sample_index], t[m.sample_index] = m.position_m, m.t_s
+    run = loop_log.read(args.log)
+    acks, events, u, r, y, t = run.acks, run.events, run.u, run.r, run.y, run.t
+    first_ack_sample = next((e.sample_index for e in events if e.code == "param_applied"), None)
 
     def check(cond, text):
         nonlocal ok

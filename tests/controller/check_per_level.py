@@ -4,12 +4,15 @@ rewritten here (levels, dwell, repeats), each settled high plateau's error recom
 from the log with the stock lcm.EventLog, compared with pea_metrics' JSON."""
 import argparse
 import json
+import os
 import math
 import subprocess
 import sys
 
-import lcm
 import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
+import loop_log  # noqa: E402
 
 
 def main():
@@ -18,19 +21,12 @@ def main():
     ap.add_argument("--config", required=True)
     ap.add_argument("--log", required=True)
     args = ap.parse_args()
-    import pea
     levels, dwell, repeats, settle = [30e-6, 60e-6, 100e-6, 150e-6, 200e-6], 0.05, 2, 0.025  # the config's
     out = subprocess.run([args.metrics, "--json", "--per-level", args.config, args.log], capture_output=True,
                          text=True, check=True).stdout.strip().splitlines()
     got = json.loads(out[-1])["levels"]
-    y, r, t = {}, {}, {}
-    for ev in lcm.EventLog(args.log, "r"):
-        if ev.channel == "PEA_SENSOR":
-            m = pea.sensor_t.decode(ev.data)
-            y[m.sample_index], t[m.sample_index] = m.position_m, m.t_s
-        elif ev.channel == "PEA_REFERENCE":
-            m = pea.reference_t.decode(ev.data)
-            r[m.sample_index] = m.position_m
+    run = loop_log.read(args.log)
+    y, r, t = run.y, run.r, run.t
     errs = {j: [] for j in range(len(levels))}
     for k in sorted(set(y) & set(r)):
         plateau = math.floor(t[k] / dwell)

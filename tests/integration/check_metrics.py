@@ -3,11 +3,14 @@
 Table 5, computed here with numpy from the log's SENSOR and REFERENCE samples."""
 import argparse
 import json
+import os
 import subprocess
 import sys
 
-import lcm
 import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
+import loop_log  # noqa: E402
 
 
 def main():
@@ -16,15 +19,8 @@ def main():
     ap.add_argument("--log", required=True)
     ap.add_argument("--from-s", type=float, default=0.5)
     args = ap.parse_args()
-    import pea
-    y, r, t = {}, {}, {}
-    for ev in lcm.EventLog(args.log, "r"):
-        if ev.channel == "PEA_SENSOR":
-            m = pea.sensor_t.decode(ev.data)
-            y[m.sample_index], t[m.sample_index] = m.position_m, m.t_s
-        elif ev.channel == "PEA_REFERENCE":
-            m = pea.reference_t.decode(ev.data)
-            r[m.sample_index] = m.position_m
+    run = loop_log.read(args.log)
+    y, r, t = run.y, run.r, run.t
     ks = sorted(k for k in y if k in r)
     T = (t[ks[-1]] - t[ks[0]]) / (ks[-1] - ks[0])
     ks = [k for k in ks if t[k] >= args.from_s]

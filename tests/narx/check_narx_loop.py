@@ -18,12 +18,12 @@ import os
 import subprocess
 import sys
 
-import lcm
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "..", "tools"))
 sys.path.insert(0, HERE)
+import loop_log  # noqa: E402
 import train_narx  # noqa: E402
 import simulate_hysteresis as sim  # noqa: E402
 
@@ -45,30 +45,15 @@ def main():
     ap.add_argument("--fraction", type=float, default=0.1, help="RMSE bound, of the open loop's")
     ap.add_argument("--fraction-max", type=float, default=0.2, help="max |e| bound, of the open loop's")
     args = ap.parse_args()
-    import pea
 
-    cmd = [sys.executable, os.path.join(HERE, "..", "..", "tools", "run_loop.py"), "--build", args.build,
-           "--log", args.log, "--duration-s", str(args.duration_s),
-           "--lcm-url", f"udpm://239.255.76.67:{args.port}?ttl=0", "--quiet", "--timeout-s", "120"]
-    cmd += [a for c in args.config for a in ("--config", c)]
-    cmd += [a for c in args.plant_config for a in ("--plant-config", c)]
+    cmd = loop_log.run_loop_command(os.path.join(HERE, "..", "..", "tools", "run_loop.py"), args.build, args.log,
+                                    args.port, args.duration_s, args.config, args.plant_config)
     if subprocess.run(cmd).returncode != 0:
         print("FAIL run_loop")
         return 1
-    y, t, r, u, mode = {}, {}, {}, {}, {}
-    for ev in lcm.EventLog(args.log, "r"):
-        if ev.channel == "PEA_SENSOR":
-            m = pea.sensor_t.decode(ev.data)
-            y[m.sample_index], t[m.sample_index] = m.position_m, m.t_s
-        elif ev.channel == "PEA_REFERENCE":
-            m = pea.reference_t.decode(ev.data)
-            r[m.sample_index] = m.position_m
-        elif ev.channel == "PEA_COMMAND":
-            m = pea.command_t.decode(ev.data)
-            u[m.sample_index] = m.voltage_V
-        elif ev.channel == "PEA_CONTROLLER_STATUS":
-            m = pea.controller_status_t.decode(ev.data)
-            mode[m.sample_index] = m.mode
+    run = loop_log.read(args.log)
+    y, t, r, u = run.y, run.t, run.r, run.u
+    mode = {k: m.mode for k, m in run.status.items()}
     ok = True
 
     def check(cond, text):
