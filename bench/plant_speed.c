@@ -1,8 +1,11 @@
 /* plant_speed: how fast the plant core runs in-process (no LCM), and what each CVODE
  * strategy costs and gets right.
  *
- * 1. The defaults, driven by the demo's PI loop (seed 000's 1 Hz, 200 um sine at
- *    10 kHz), and a held command: real-time factor (wall and CPU), CVODE steps/sample.
+ * 1. The defaults (mechanics = exact) and mechanics = cvode (the full CVODE integration
+ *    it is checked against), driven by the demo's PI loop (seed 000's 1 Hz, 200 um sine
+ *    at 10 kHz), and a held command: real-time factor (wall and CPU), steps/sample
+ *    (exact: intervals advanced), the ratio of the two in the same run, and their max
+ *    difference in closed loop.
  * 2. Each solver strategy: steps per sample, CPU us per sample, the error against the
  *    closed-form ZOH response (hysteresis off, 1 Hz 0-150 V sine, tests/plant/
  *    closed_form.h), and how far halving its tolerances moves the output (closed loop,
@@ -116,6 +119,7 @@ static void v_every(plant_config_t *c) { c->solver_restart = PLANT_RESTART_EVERY
 static void v_init(plant_config_t *c) { c->initial_step_from_previous = true; }
 static void v_stab(plant_config_t *c) { c->stability_limit_detection = true; }
 static void v_default(plant_config_t *c) { (void)c; }
+static void v_exact(plant_config_t *c) { c->mechanics = PLANT_MECHANICS_EXACT; }
 static void v_never(plant_config_t *c) { c->solver_restart = PLANT_RESTART_NEVER; }
 static void v_ord2(plant_config_t *c) { c->max_order = 2; }
 static void v_ord3(plant_config_t *c) { c->max_order = 3; }
@@ -133,18 +137,31 @@ int main(void)
         load[0] = -1.0;
     printf("plant_speed on %s, %ld CPUs, load average %.2f\n", host, sysconf(_SC_NPROCESSORS_ONLN), load[0]);
 
-    timing_t t;
+    timing_t t, tc;
     const double sim_s = N_LOOP * def.sample_period_s;
-    if (best_of_3(&def, true, N_LOOP, NULL, &t) != 0)
+    plant_config_t cv = def;
+    cv.mechanics = PLANT_MECHANICS_CVODE;
+    double *loop_m = malloc(2 * N_LOOP * sizeof *loop_m);
+    if (!loop_m)
         return 1;
-    printf("plant in-process, defaults, PI tracking the 1 Hz 200 um sine at %.0f Hz: real-time factor %.1fx "
-           "(wall) %.1fx (CPU); %.2f CVODE steps per sample; %.2f us CPU per sample; %.2f restarts per sample\n",
-           1.0 / def.sample_period_s, sim_s / t.wall_s, sim_s / t.cpu_s, (double)t.stats.steps / N_LOOP,
-           1e6 * t.cpu_s / N_LOOP, (double)t.stats.restarts / N_LOOP);
-    if (best_of_3(&def, false, N_LOOP, NULL, &t) != 0)
-        return 1;
-    printf("plant in-process, defaults, 100 V step then held: real-time factor %.1fx (wall) %.1fx (CPU); "
-           "%.2f CVODE steps per sample\n", sim_s / t.wall_s, sim_s / t.cpu_s, (double)t.stats.steps / N_LOOP);
+    for (int held = 0; held < 2; held++) {
+        if (best_of_3(&def, !held, N_LOOP, loop_m, &t) != 0 || best_of_3(&cv, !held, N_LOOP, loop_m + N_LOOP, &tc) != 0)
+            return 1;
+        double diff = 0.0;
+        for (int k = 0; k < N_LOOP; k++)
+            diff = fmax(diff, fabs(loop_m[k] - loop_m[N_LOOP + k]));
+        const char *what = held ? "100 V step then held" : "PI tracking the 1 Hz 200 um sine at 10000 Hz";
+        printf("plant in-process, mechanics = exact (default), %s: real-time factor %.1fx (wall) %.1fx (CPU); "
+               "%.2f steps per sample; %.3f us CPU per sample\n", what, sim_s / t.wall_s, sim_s / t.cpu_s,
+               (double)t.stats.steps / N_LOOP, 1e6 * t.cpu_s / N_LOOP);
+        printf("plant in-process, mechanics = cvode, %s: real-time factor %.1fx (wall) %.1fx (CPU); "
+               "%.2f CVODE steps per sample; %.2f us CPU per sample; %.2f restarts per sample\n", what,
+               sim_s / tc.wall_s, sim_s / tc.cpu_s, (double)tc.stats.steps / N_LOOP, 1e6 * tc.cpu_s / N_LOOP,
+               (double)tc.stats.restarts / N_LOOP);
+        printf("  exact / cvode: %.1fx faster (CPU); max |exact - cvode| at the output %.3f nm\n",
+               tc.cpu_s / t.cpu_s, 1e9 * diff);
+    }
+    free(loop_m);
 
     static const variant_t variants[] = {
         {"skeleton: restart every sample, range tol.", v_skeleton},
@@ -157,15 +174,17 @@ int main(void)
         {"default, max order 3", v_ord3},
         {"default, Adams max order 12 (Newton, dense)", v_adams},
         {"default, looser: rtol 1e-5, atol 1 nm", v_loose},
+        {"mechanics = exact (the default; no CVODE)", v_exact},
     };
     double *u = malloc(N_FORM * sizeof *u);
     double *a = malloc(2 * N_LOOP * sizeof *a);
     if (!u || !a)
         return 1;
-    printf("\n%-50s %8s %8s %7s %10s %10s\n", "CVODE strategy (closed loop, 10 kHz)", "steps/k", "us/k CPU",
+    printf("\n%-50s %8s %8s %7s %10s %10s\n", "mechanics = cvode strategy (closed loop, 10 kHz)", "steps/k", "us/k CPU",
            "RT CPU", "err vs cf", "halving");
     for (size_t i = 0; i < sizeof variants / sizeof variants[0]; i++) {
         plant_config_t c = def;
+        c.mechanics = PLANT_MECHANICS_CVODE; /* the strategies are CVODE's; the last row is not */
         variants[i].apply(&c);
         plant_config_t half = c;
         half.relative_tolerance /= 2.0;
@@ -180,7 +199,9 @@ int main(void)
                1e6 * t.cpu_s / N_LOOP, sim_s / t.cpu_s, 1e9 * closed_form_error(c, u), 1e9 * halving);
     }
     printf("(err vs cf: max |output - closed-form ZOH response|, 1 Hz 0-150 V sine, hysteresis off;\n"
-           " halving: max output change when rtol and atol are halved, closed loop, Bouc-Wen on)\n");
+           " halving: max output change when rtol and atol are halved, closed loop, Bouc-Wen on;\n"
+           " max |exact - cvode| above is cvode's own error at its default tolerances: against cvode at\n"
+           " rtol 1e-9 the exact mode is within 0.01 nm, tests/plant/test_plant_exact.c)\n");
     free(u);
     free(a);
     return 0;

@@ -1,9 +1,11 @@
-/* plant: the simulated piezoelectric actuator, integrated with SUNDIALS CVODE.
+/* plant: the simulated piezoelectric actuator, integrated with SUNDIALS CVODE or, by
+ * default, advanced exactly (plant_mechanics_t).
  *
  *   command u (held over one sample, ZOH)
  *     -> amplifier: gain g, first-order bandwidth f_a, output saturation
  *                   va' = 2 pi f_a (sat(g u) - va)
  *     -> hysteresis: Bouc-Wen (seed 000)                          h' = BW(va', h)
+ *                    or modified Prandtl-Ishlinskii (seed 001)    h = d va - Gamma[va]
  *     -> stack: m x'' + b x' + k x = k (d va - h)                 (seed 000, eq. of motion)
  *     -> output y = AF x
  *     -> sensor: first-order bandwidth f_s  ys' = 2 pi f_s (y - ys), then offset,
@@ -24,6 +26,7 @@
 #include <stdint.h>
 
 #include "bouc_wen.h"
+#include "prandtl_ishlinskii.h"
 
 typedef enum {
     PLANT_OK = 0,
@@ -49,7 +52,39 @@ typedef enum {
     PLANT_METHOD_ADAMS = 1,         /* Adams-Moulton, orders 1..12 (non-stiff) */
 } plant_method_t;
 
+/* How a sample is advanced.
+ *
+ * PLANT_MECHANICS_EXACT: everything but the hysteresis is linear (amplifier, creep,
+ * stack, sensor), and within one sample its inputs are the held target sat(g u) and
+ * h(t). The linear part is advanced by its exact discretization (matrix exponentials
+ * computed at create). Within a sample va(t) = r + (va0 - r) w, w = exp(-2 pi f_a t),
+ * moves monotonically, so h(t) is the rate-independent hysteresis of va along that
+ * path: Bouc-Wen by bouc_wen_observe (exact for n = 1), MPI by its play and dead-zone
+ * operators. h is evaluated at exact_nodes Chebyshev-Lobatto nodes in w and enters the
+ * linear part as the polynomial in w through them (exact for each power of w); the
+ * only approximation is that interpolation of h, and with hysteresis off the step is
+ * exact up to rounding. No CVODE, no resonance to resolve: cost per sample is fixed.
+ * PLANT_MECHANICS_CVODE: the whole state vector integrated by CVODE (the reference;
+ * the solver_* options below apply to it only). */
+typedef enum {
+    PLANT_MECHANICS_EXACT = 0,
+    PLANT_MECHANICS_CVODE = 1,
+} plant_mechanics_t;
+
+/* The hysteresis model when hysteresis_enabled. */
+typedef enum {
+    PLANT_HYSTERESIS_BOUC_WEN = 0,  /* seed 000: the state h, rate form h' = BW(va', h) */
+    PLANT_HYSTERESIS_MPI = 1,       /* seed 001: free stack displacement Gamma[va] (plant_config_t.mpi),
+                                       h = d va - Gamma[va] so the stack equation is the same.
+                                       The plays act on the continuous amplifier output:
+                                       within a sample va is monotone, so Gamma[va(t)] is an
+                                       algebraic function of va given the play states at the
+                                       sample start, which are advanced at each sample instant
+                                       (exact for a monotone input: seed 001 eq. (1)) */
+} plant_hysteresis_t;
+
 #define PLANT_CREEP_MAX 4
+#define PLANT_EXACT_NODES_MAX 12
 
 typedef struct {
     double sample_period_s;          /* command and sensor period T */
@@ -61,7 +96,13 @@ typedef struct {
     double amplifier_max_V;
     /* hysteresis */
     bool hysteresis_enabled;
-    bouc_wen_params_t bouc_wen;
+    plant_hysteresis_t hysteresis_model;
+    bouc_wen_params_t bouc_wen;      /* d_m_per_V is also the MPI's reference gain (h = d va -
+                                        Gamma) and scales the tolerances */
+    pi_config_t mpi;                 /* forward MPI (dead_zone_first false): play thresholds in
+                                        V of va, play weights in m/V at the stack, dead-zone
+                                        thresholds in m, dead-zone weights [-] (pea_identify's
+                                        [mpi] keys) */
     /* stack or stage dynamics */
     double mass_kg;
     double damping_N_s_per_m;
@@ -85,6 +126,9 @@ typedef struct {
     double sensor_resolution_m;      /* quantisation step; 0: none */
     uint64_t noise_seed;             /* same seed, same noise: runs are reproducible */
     /* solver */
+    plant_mechanics_t mechanics;
+    int exact_nodes;                 /* PLANT_MECHANICS_EXACT: nodes per sample at which h is
+                                        evaluated, 2..PLANT_EXACT_NODES_MAX */
     double relative_tolerance;       /* CVODE rtol */
     double absolute_tolerance_m;     /* error allowed per step on the output displacement
                                         AF x; the other states' absolute tolerances are this
@@ -112,7 +156,8 @@ typedef struct {
                                         for an ideal sensor), before offset/noise/quantisation */
     double measured_m;               /* sensor output at t */
     double command_V;                /* command held over the last sample, after clamping */
-    int64_t solver_steps;            /* CVODE internal steps since create */
+    int64_t solver_steps;            /* CVODE internal steps since create (exact mechanics:
+                                        intervals advanced, 1 per sample unless bisected) */
     int64_t clamped_commands;        /* commands whose g u was outside the amplifier limits */
 } plant_state_t;
 
@@ -155,5 +200,6 @@ void plant_solver_stats(const plant_t *plant, plant_solver_stats_t *stats);
 /* Names of plant_restart_t values, NULL-terminated, in enum order ("every_sample", ...). */
 extern const char *const plant_restart_names[];
 extern const char *const plant_method_names[];
+extern const char *const plant_mechanics_names[];
 
 #endif

@@ -48,16 +48,23 @@ static const char usage[] =
     "  --print-config         print the resulting configuration and exit\n"
     PEA_CLI_COMMON_HELP
     "  -h, --help             this text\n"
-    "\n"
+    "\n";
+/* The config keys: a second string, each under the 4095 characters C99 guarantees. */
+static const char usage_keys[] =
     "Config keys besides the command line ([run] takes the same as above: mode,\n"
     "command_timeout_s, command_timeout_action, realtime_priority, lock_memory):\n"
     "  [amplifier] gain (V/V), bandwidth_Hz (first order; 0 ideal), min_V, max_V\n"
     "              (output saturation; commands beyond are clamped and counted)\n"
+    "  [hysteresis] model (none|bouc-wen|mpi), d_m_per_V, alpha, beta_per_V, gamma_per_V, n\n"
+    "  [mpi]       play_threshold_V, play_weight_m_per_V, dead_zone_threshold_m,\n"
+    "              dead_zone_weight: lists (pea_identify --model mpi writes them)\n"
     "  [creep]     gains_m_per_V, time_constants_s: lists of equal length (at most 4);\n"
     "              element i adds c_i' = (g_i va - c_i) / tau_i to the stack (none: empty)\n"
     "  [sensor]    bandwidth_Hz (first order; 0 ideal), offset_m, noise_rms_m,\n"
     "              resolution_m, noise_seed\n"
-    "  [solver]    relative_tolerance, absolute_tolerance_m (on the output displacement;\n"
+    "  [solver]    mechanics (exact: linear part by its exact discretization, the default;\n"
+    "              cvode: every state by CVODE, the reference), exact_nodes (2..12),\n"
+    "              relative_tolerance, absolute_tolerance_m (on the output displacement;\n"
     "              the other states' tolerances follow from it), method (bdf|adams),\n"
     "              max_order, stability_limit_detection, restart (every_sample|\n"
     "              on_change|never), initial_step_from_previous\n"
@@ -181,15 +188,15 @@ int main(int argc, char **argv)
             insecure = true;
             break;
         case 'h':
-            fputs(usage, stdout);
+            fputs(usage, stdout), fputs(usage_keys, stdout);
             return 0;
         default:
-            fputs(usage, stderr);
+            fputs(usage, stderr), fputs(usage_keys, stderr);
             return 2;
         }
     }
     if (optind < argc) {
-        fprintf(stderr, "plant_sim: unexpected argument '%s'\n%s", argv[optind], usage);
+        fprintf(stderr, "plant_sim: unexpected argument '%s'\n%s%s", argv[optind], usage, usage_keys);
         return 2;
     }
     if (plant_config_check(&plant_cfg, why, sizeof why) != 0) {

@@ -13,6 +13,24 @@ plant_unit_test(test_plant_analytic)
 plant_unit_test(test_plant_model)
 plant_unit_test(test_plant_bouc_wen)
 plant_unit_test(test_plant_tolerance pea_control)
+# mechanics = exact against mechanics = cvode; reads the presets of config/actuators.
+plant_unit_test(test_plant_exact pea_control)
+target_compile_definitions(test_plant_exact PRIVATE PEA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The MPI plant (the P-611.1S preset) against MODELS.md's MPI evaluated in numpy, both
+# mechanics; and the preset's [mpi] weights re-derived (derive_p611_mpi.py).
+add_executable(plant_trace plant_trace.c)
+target_link_libraries(plant_trace PRIVATE pea_plant ${MATH_LIBRARY})
+pea_warnings(plant_trace)
+foreach(mechanics exact cvode)
+  add_test(NAME plant_mpi_${mechanics} COMMAND ${PEA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_mpi.py
+    --trace $<TARGET_FILE:plant_trace> --preset ${PROJECT_SOURCE_DIR}/config/actuators/p611_1s.ini
+    --mechanics ${mechanics})
+  set_tests_properties(plant_mpi_${mechanics} PROPERTIES LABELS unit TIMEOUT 120)
+endforeach()
+add_test(NAME plant_p611_mpi_preset COMMAND ${PEA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/derive_p611_mpi.py
+  --identify $<TARGET_FILE:pea_identify> --preset ${PROJECT_SOURCE_DIR}/config/actuators/p611_1s.ini --check)
+set_tests_properties(plant_p611_mpi_preset PROPERTIES LABELS unit TIMEOUT 120)
 
 # Real time (1 kHz, 1 s, with the controller) and the command timeout (controller
 # killed mid-run), watched over udpm.

@@ -25,9 +25,9 @@ static closed_form_t form_of(const plant_config_t *c, double pole_Hz)
     return closed_form(c->mass_kg, c->damping_N_s_per_m, c->stiffness_N_per_m, 2.0 * M_PI * pole_Hz);
 }
 
-/* Runs u[0..n-1] and returns max |x - closed form| / scale (scale in m of x). */
-static double worst_relative_error(const plant_config_t *c, const closed_form_t *f, const double *u, int n,
-                                   double scale_m, bool sensor)
+/* Runs u[0..n-1] with the given mechanics; max |x - closed form| / scale (m of x). */
+static double worst_relative_error_of(const plant_config_t *c, const closed_form_t *f, const double *u, int n,
+                                      double scale_m, bool sensor)
 {
     int err;
     plant_t *p = plant_create(c, &err);
@@ -44,6 +44,19 @@ static double worst_relative_error(const plant_config_t *c, const closed_form_t 
     }
     plant_destroy(p);
     return worst;
+}
+
+/* The same in both mechanics (exact and the CVODE reference); the larger error. */
+static double worst_relative_error(const plant_config_t *c, const closed_form_t *f, const double *u, int n,
+                                   double scale_m, bool sensor)
+{
+    plant_config_t e = *c, v = *c;
+    e.mechanics = PLANT_MECHANICS_EXACT;
+    v.mechanics = PLANT_MECHANICS_CVODE;
+    double we = worst_relative_error_of(&e, f, u, n, scale_m, sensor);
+    double wv = worst_relative_error_of(&v, f, u, n, scale_m, sensor);
+    print_message("  exact %.3g, cvode %.3g\n", we, wv);
+    return fmax(we, wv);
 }
 
 static void closed_forms_are_consistent(void **state)

@@ -11,11 +11,11 @@
 
 enum { BINS = 30 };
 
-static void seed000_loop(void **state)
+static void seed000_loop_of(plant_mechanics_t mechanics)
 {
-    (void)state;
     plant_config_t c;
     plant_config_default(&c);
+    c.mechanics = mechanics;
     int err;
     plant_t *p = plant_create(&c, &err);
     assert_non_null(p);
@@ -48,16 +48,22 @@ static void seed000_loop(void **state)
         if (!isnan(up[b]) && !isnan(down[b]))
             width = fmax(width, down[b] - up[b]);
     double width_percent = 100.0 * width / y_max;
-    print_message("peak %.1f um; loop width %.2f %% of the range; |h - exact| <= %.3g of its bound\n",
-                  y_max * 1e6, width_percent, worst_h / h_bound);
+    print_message("%s: peak %.1f um; loop width %.2f %% of the range; |h - exact| <= %.3g of its bound\n",
+                  plant_mechanics_names[mechanics], y_max * 1e6, width_percent, worst_h / h_bound);
     assert_true(worst_h < 1e-5 * h_bound);
     assert_true(y_max > 225e-6 && y_max < 235e-6);
     assert_true(width_percent > 8.0 && width_percent < 12.0);
     plant_destroy(p);
 }
 
+/* cvode: h from the rate form, against the exact rate-independent solution (an
+ * independent computation). exact: h is that solution by construction (evaluated at
+ * sub-sample nodes, so the check is one of the bookkeeping), the loop is the test. */
+static void seed000_loop(void **state) { (void)state; seed000_loop_of(PLANT_MECHANICS_CVODE); }
+static void seed000_loop_exact(void **state) { (void)state; seed000_loop_of(PLANT_MECHANICS_EXACT); }
+
 int main(void)
 {
-    const struct CMUnitTest tests[] = {cmocka_unit_test(seed000_loop)};
+    const struct CMUnitTest tests[] = {cmocka_unit_test(seed000_loop), cmocka_unit_test(seed000_loop_exact)};
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

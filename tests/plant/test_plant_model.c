@@ -56,6 +56,7 @@ static void restart_policy_and_stats(void **state)
     (void)state;
     plant_config_t c;
     plant_config_default(&c);
+    c.mechanics = PLANT_MECHANICS_CVODE; /* the policy of the CVODE reference */
     plant_config_t every = c;
     every.solver_restart = PLANT_RESTART_EVERY_SAMPLE;
     int err;

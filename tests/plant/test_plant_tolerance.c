@@ -40,10 +40,11 @@ static void run(const plant_config_t *c, bool closed_loop, double *sensed_m, dou
     plant_destroy(p);
 }
 
-static void check(bool closed_loop)
+static void check(bool closed_loop, plant_mechanics_t mechanics)
 {
     plant_config_t c;
     plant_config_default(&c);
+    c.mechanics = mechanics; /* exact: the tolerance on h sets where a sample is bisected */
     c.sensor_resolution_m = 5e-9;
     plant_config_t half = c;
     half.relative_tolerance /= 2.0;
@@ -58,21 +59,25 @@ static void check(bool closed_loop)
         worst = fmax(worst, fabs(a[k] - a[2 * N + k]));
         flips += fabs(a[N + k] - a[3 * N + k]) > 0.5 * c.sensor_resolution_m;
     }
-    print_message("%s: halving the tolerances moves the sensor input by <= %.3f nm "
+    print_message("%s, %s: halving the tolerances moves the sensor input by <= %.3f nm "
                   "(resolution %.1f nm); %d of %d quantised samples differ by one step\n",
-                  closed_loop ? "closed loop" : "open loop", worst * 1e9, c.sensor_resolution_m * 1e9, flips, N);
+                  plant_mechanics_names[mechanics], closed_loop ? "closed loop" : "open loop", worst * 1e9, c.sensor_resolution_m * 1e9, flips, N);
     assert_true(worst < c.sensor_resolution_m);
     free(a);
 }
 
-static void open_loop_converged(void **state) { (void)state; check(false); }
-static void closed_loop_converged(void **state) { (void)state; check(true); }
+static void open_loop_converged(void **state) { (void)state; check(false, PLANT_MECHANICS_CVODE); }
+static void closed_loop_converged(void **state) { (void)state; check(true, PLANT_MECHANICS_CVODE); }
+static void exact_open_loop_converged(void **state) { (void)state; check(false, PLANT_MECHANICS_EXACT); }
+static void exact_closed_loop_converged(void **state) { (void)state; check(true, PLANT_MECHANICS_EXACT); }
 
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(open_loop_converged),
         cmocka_unit_test(closed_loop_converged),
+        cmocka_unit_test(exact_open_loop_converged),
+        cmocka_unit_test(exact_closed_loop_converged),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
