@@ -4,13 +4,18 @@ stage) and, with --check, that the preset holds them.
 
 Seed 001 models its stage with the modified Prandtl-Ishlinskii operator but gives no
 weights. They are identified here the way seed 001 does it (thresholds fixed at equal
-intervals, weights by least squares, pea_identify --model mpi with 10 plays and 4 dead
-zones) from the loop the preset had before: seed 000's Bouc-Wen shape moved to 100 V
+intervals, weights by least squares, pea_identify --model mpi) from the loop the preset
+had before: seed 000's Bouc-Wen shape moved to 100 V
 (the [hysteresis] Bouc-Wen keys of the same file, derive_presets.py), on the input of
 config/experiments/seed001_identification.ini: a 1 Hz 0-100 V sine, 2 periods, here
 sampled at 1 kHz (slow against the 350 Hz stage: the loop is quasi-static, y = d u - h).
 Bouc-Wen n = 1 is integrated in its rate-independent form exactly per sample (a linear
 ODE in u on each side of h = 0, split where h crosses 0).
+
+The plant gets a finer operator (PLAYS plays, DEAD_ZONES dead zones) than the model the
+seed-001 experiments identify and invert (10 and 4, as seed 001's controller): with the
+same structure on both sides the controller's fit would be exact up to the sensor
+noise, a structural match no real stage offers.
 
 usage: derive_p611_mpi.py --identify BUILD/hysteresis/pea_identify [--check p611_1s.ini]
 """
@@ -21,6 +26,8 @@ import os
 import subprocess
 import sys
 import tempfile
+
+PLAYS, DEAD_ZONES = 24, 6  # the plant's; the seed-001 controller fits 10 and 4
 
 
 def bouc_wen_observe(a, beta, gamma, h, du):
@@ -68,8 +75,8 @@ def main():
                 u_prev = u
                 out.write(f"{k / fs:.6f},{u:.12g},{d * u - h:.12g}\n")
         params = os.path.join(tmp, "mpi.ini")
-        subprocess.run([args.identify, "--model", "mpi", "--csv", csv, "--out", params, "--plays", "10",
-                        "--dead-zones", "4"], check=True, stdout=sys.stderr)
+        subprocess.run([args.identify, "--model", "mpi", "--csv", csv, "--out", params, "--plays", str(PLAYS),
+                        "--dead-zones", str(DEAD_ZONES)], check=True, stdout=sys.stderr)
         fit = configparser.ConfigParser(inline_comment_prefixes=(";", "#"))
         fit.read(params)
     keys = ("play_threshold_V", "play_weight_m_per_V", "dead_zone_threshold_m", "dead_zone_weight")
