@@ -24,6 +24,10 @@ if(TARGET pea_emulator)
   pea_warnings(bench_bridge_emulator_speed)
 endif()
 
+# daq_bridge frames/s and CAN -> LCM latency against candump on vcan, one VM boot, the
+# same injected frames (bench/bridge_vcan.py; needs daq_bridge, logger, lcmtypes):
+#   .venv/bin/python bench/bridge_vcan.py --build BUILD
+
 # Logger throughput: ours against lcm-logger, in one run (bench/logger_rate.py):
 #   PYTHONPATH=BUILD/python .venv/bin/python bench/logger_rate.py --build BUILD
 add_executable(bench_logger_publisher logger_publisher.c)

@@ -79,7 +79,8 @@ bridge_t *bridge_create(const bridge_config_t *cfg, const bridge_io_t *io, const
 {
     bridge_t *b = NULL;
     int rc = BRIDGE_E_CONFIG;
-    if (!io || !io->now_us || !io->send || bridge_config_check(cfg, NULL, 0) != 0)
+    if (!io || !io->now_us || !(io->send || io->send_frame) || (cfg->can.fd && !io->send_frame) ||
+        bridge_config_check(cfg, NULL, 0) != 0)
         goto fail;
     rc = BRIDGE_E_NOMEM;
     b = calloc(1, sizeof *b);
@@ -129,12 +130,19 @@ static void send_setpoint(bridge_t *b, int64_t now_us)
 {
     const supervisor_status_t *st = supervisor_status(b->sup);
     can_setpoint_t sp = {.voltage_V = st->setpoint_V, .counter = b->setpoint_counter, .enable = st->enable};
-    struct can_frame f;
-    if (can_pack_setpoint(&b->cfg.can, &sp, &f) != 0)
+    struct canfd_frame f;
+    if (can_encode_setpoint(&b->cfg.can, &sp, &f) != 0)
         return; /* unreachable: the supervisor's output is finite and within limits */
     b->last_send_us = now_us;
     b->setpoint_counter++;   /* per attempt: a frame lost here shows as a Counter gap */
-    const int rc = b->io.send(b->io.ctx, &f);
+    int rc;
+    if (b->io.send_frame) {
+        rc = b->io.send_frame(b->io.ctx, &f);
+    } else {
+        struct can_frame c;
+        can_frame_to_classic(&f, &c);   /* classic: checked at create */
+        rc = b->io.send(b->io.ctx, &c);
+    }
     if (rc == BRIDGE_TX_FULL) {
         b->tx_enobufs++;
         if (!b->tx_full_reported)
@@ -180,7 +188,7 @@ static void set_can_state(bridge_t *b, int8_t state)
                                                   "ramping to safe, re-arm needed after the bus recovers");
 }
 
-static void on_error_frame(bridge_t *b, const struct can_frame *f)
+static void on_error_frame(bridge_t *b, const struct canfd_frame *f)
 {
     b->error_frames++;
     const canid_t e = f->can_id & CAN_ERR_MASK;
@@ -207,10 +215,10 @@ static void on_error_frame(bridge_t *b, const struct can_frame *f)
     }
 }
 
-static void on_sample(bridge_t *b, const struct can_frame *f, int64_t rx_utime_us, int64_t now_us)
+static void on_sample(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_us, int64_t now_us)
 {
     can_sample_t s;
-    if (can_unpack_sample(&b->cfg.can, f, &s) != 0) {
+    if (can_decode_sample(&b->cfg.can, f, &s) != 0) {
         b->unknown_frames++;
         return;
     }
@@ -249,19 +257,26 @@ static void on_sample(bridge_t *b, const struct can_frame *f, int64_t rx_utime_u
 
 void bridge_on_frame(bridge_t *b, const struct can_frame *f, int64_t rx_utime_us)
 {
+    struct canfd_frame g;
+    can_frame_from_classic(f, &g);
+    bridge_on_canfd_frame(b, &g, rx_utime_us);
+}
+
+void bridge_on_canfd_frame(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_us)
+{
     const int64_t now_us = b->io.now_us(b->io.ctx);
     if (f->can_id & CAN_ERR_FLAG) {
         on_error_frame(b, f);
         return;
     }
     b->rx_frames++;
-    switch (can_protocol_classify(&b->cfg.can, f)) {
+    switch (can_protocol_kind(&b->cfg.can, f)) {
     case CAN_MSG_SAMPLE:
         on_sample(b, f, rx_utime_us, now_us);
         break;
     case CAN_MSG_AMP_STATUS: {
         can_amp_status_t a;
-        if (can_unpack_amp_status(&b->cfg.can, f, &a) != 0) {
+        if (can_decode_amp_status(&b->cfg.can, f, &a) != 0) {
             b->unknown_frames++;
             break;
         }

@@ -44,6 +44,9 @@ typedef struct {
     void *ctx;
     int64_t (*now_us)(void *ctx);                                 /* monotonic */
     int (*send)(void *ctx, const struct can_frame *f);            /* 0, BRIDGE_TX_FULL, or < 0 */
+    /* Optional; required for CAN FD (can.fd). When set it sends every frame, classic or
+     * FD (struct canfd_frame in dual use, CANFD_FDF marks FD), and send is not used. */
+    int (*send_frame)(void *ctx, const struct canfd_frame *f);    /* 0, BRIDGE_TX_FULL, or < 0 */
 } bridge_io_t;
 
 typedef struct {
@@ -69,7 +72,10 @@ void bridge_destroy(bridge_t *b);
 
 /* A command from the controller (PEA_COMMAND): through the supervisor, then a frame. */
 int bridge_on_command(bridge_t *b, double voltage_V, bool enable);
-/* A received CAN frame (data or error frame) and its receive time (wall clock, us). */
+/* A received CAN frame (data or error frame) and its receive time (wall clock, us):
+ * struct canfd_frame in dual use (CANFD_FDF marks FD; error frames are classic). */
+void bridge_on_canfd_frame(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_us);
+/* The same for a classic frame. */
 void bridge_on_frame(bridge_t *b, const struct can_frame *f, int64_t rx_utime_us);
 /* Frames the socket dropped so far (SO_RXQ_OVFL's running count). */
 void bridge_on_rx_overflow(bridge_t *b, uint32_t dropped_total);

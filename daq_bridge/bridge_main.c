@@ -45,7 +45,8 @@ static const char usage[] =
     "bridge refuses to arm an interface backed by a device (real hardware; virtual\n"
     "ones such as vcan are allowed, with a warning) unless --insecure is given.\n"
     "\n"
-    "  --config FILE          INI file (sections can, supervisor, bridge); repeatable\n"
+    "  --config FILE          INI file (sections can, supervisor, bridge); repeatable;\n"
+    "                         [can] fd = true: CAN FD frames at data_bitrate_bps\n"
     "  --interface IF         CAN interface (default: [can] interface, can0)\n"
     "  --print-dbc            write the DBC of the configuration to stdout and exit\n"
     "  --check-config         print the bus load of the configuration and exit\n"
@@ -114,7 +115,7 @@ static bool interface_is_hardware(const char *ifname)
 
 static int64_t io_now_us(void *ctx) { (void)ctx; return pea_monotonic_us(); }
 
-static int io_send(void *ctx, const struct can_frame *f)
+static int io_send(void *ctx, const struct canfd_frame *f)
 {
     app_t *app = ctx;
     const int rc = can_socket_send(app->can, f);
@@ -194,8 +195,9 @@ static int run(const node_config_t *cfg, app_t *app)
     pea_node_set_state(app->node, PEA_STATE_RUNNING);
     pea_node_heartbeat(app->node, PEA_STATE_RUNNING);
     pea_node_event(app->node, PEA_SEV_INFO, "bridge_start", -1,
-                   "on %s: bus load %.1f %% (limit %.0f %%), setpoints %g Hz, disarmed",
-                   cfg->interface, 100.0 * can_protocol_bus_load(&cfg->bridge.can),
+                   "on %s (%s): bus load %.1f %% (limit %.0f %%), setpoints %g Hz, disarmed",
+                   cfg->interface, cfg->bridge.can.fd ? "CAN FD" : "classic CAN",
+                   100.0 * can_protocol_bus_load(&cfg->bridge.can),
                    100.0 * cfg->bridge.can.max_bus_load, cfg->bridge.can.rate_Hz[CAN_MSG_SETPOINT]);
     const int64_t period_us = llround(1e6 / cfg->bridge.can.rate_Hz[CAN_MSG_SETPOINT]);
     const int64_t status_period_us = llround(1e6 / cfg->status_rate_Hz);
@@ -217,13 +219,13 @@ static int run(const node_config_t *cfg, app_t *app)
         }
         if (n > 0 && (pfd[0].revents & POLLIN)) {
             for (int i = 0; i < 256; i++) { /* drain, bounded so LCM gets its turn */
-                struct can_frame f;
+                struct canfd_frame f;
                 int64_t rx_us;
                 uint32_t dropped;
                 const int got = can_socket_recv(app->can, &f, &rx_us, &dropped);
                 if (got != CAN_SOCKET_FRAME)
                     break;
-                bridge_on_frame(app->bridge, &f, rx_us);
+                bridge_on_canfd_frame(app->bridge, &f, rx_us);
                 bridge_on_rx_overflow(app->bridge, dropped);
             }
         }
@@ -333,9 +335,14 @@ int main(int argc, char **argv)
     if (print_dbc)
         return can_protocol_write_dbc(&cfg.bridge.can, stdout) == 0 ? 0 : 3;
     if (check_only) {
-        printf("daq_bridge: configuration ok: bus load %.1f %% of %.0f bit/s (limit %.0f %%)\n",
-               100.0 * can_protocol_bus_load(&cfg.bridge.can), cfg.bridge.can.bitrate_bps,
-               100.0 * cfg.bridge.can.max_bus_load);
+        if (cfg.bridge.can.fd)
+            printf("daq_bridge: configuration ok: CAN FD, bus load %.1f %% of %.0f/%.0f bit/s (limit %.0f %%)\n",
+                   100.0 * can_protocol_bus_load(&cfg.bridge.can), cfg.bridge.can.bitrate_bps,
+                   cfg.bridge.can.data_bitrate_bps, 100.0 * cfg.bridge.can.max_bus_load);
+        else
+            printf("daq_bridge: configuration ok: bus load %.1f %% of %.0f bit/s (limit %.0f %%)\n",
+                   100.0 * can_protocol_bus_load(&cfg.bridge.can), cfg.bridge.can.bitrate_bps,
+                   100.0 * cfg.bridge.can.max_bus_load);
         return 0;
     }
 
@@ -356,7 +363,7 @@ int main(int argc, char **argv)
     const can_protocol_config_t *pc = &cfg.bridge.can;
     const uint32_t rx_ids[] = {pc->id[CAN_MSG_SAMPLE], pc->id[CAN_MSG_AMP_STATUS],
                                pc->id[CAN_MSG_AMP_HEARTBEAT], pc->id[CAN_MSG_SENSOR_HEARTBEAT]};
-    app.can = can_socket_open(cfg.interface, rx_ids, 4, pc->extended_ids, why, sizeof why);
+    app.can = can_socket_open(cfg.interface, rx_ids, 4, pc->extended_ids, pc->fd, why, sizeof why);
     if (!app.can) {
         fprintf(stderr, "daq_bridge: cannot open CAN: %s (set it up: daq_bridge/README.md)\n", why);
         goto done;
@@ -371,7 +378,7 @@ int main(int argc, char **argv)
         cfg.bridge.supervisor.auto_arm = false;
         fprintf(stderr, "daq_bridge: arming refused: %s\n", refusal);
     }
-    const bridge_io_t io = {.ctx = &app, .now_us = io_now_us, .send = io_send};
+    const bridge_io_t io = {.ctx = &app, .now_us = io_now_us, .send_frame = io_send};
     const bridge_output_t out = {.ctx = &app, .sensor = out_sensor, .event = out_event};
     app.bridge = bridge_create(&cfg.bridge, &io, &out, &err);
     if (!app.bridge) {

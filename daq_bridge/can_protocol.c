@@ -29,6 +29,10 @@ void can_protocol_config_default(can_protocol_config_t *cfg)
     cfg->rate_Hz[CAN_MSG_AMP_HEARTBEAT] = 1.0;
     cfg->rate_Hz[CAN_MSG_SENSOR_HEARTBEAT] = 1.0;
     cfg->bitrate_bps = 1e6;     /* classic CAN's maximum (ISO 11898-1) */
+    cfg->fd = false;
+    /* 5 Mbit/s: the data rate CAN FD transceivers commonly guarantee (ISO 11898-2:2016
+     * "SIC"/5 Mbit/s parts); used only when fd is set. */
+    cfg->data_bitrate_bps = 5e6;
     /* Design choice, not from a paper: leave 40 % of the bus for retransmissions
      * after errors and for other nodes. */
     cfg->max_bus_load = 0.6;
@@ -41,12 +45,48 @@ int can_frame_worst_case_bits(int dlc, bool extended_id)
     return g + payload + 13 + (g + payload - 1) / 4;
 }
 
+int can_fd_frame_worst_case_bits(int len, bool extended_id, int *nominal_bits, int *data_bits)
+{
+    static const int fd_lengths[] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64};
+    bool valid = false;
+    for (size_t i = 0; i < sizeof fd_lengths / sizeof fd_lengths[0]; i++)
+        valid = valid || fd_lengths[i] == len;
+    if (!valid)
+        return -1;
+    /* Arbitration phase: SOF, ID 11, RRS, IDE, FDF, res, BRS (17 bits), or SOF, ID 11,
+     * SRR, IDE, ID 18, RRS, FDF, res, BRS (36), plus at most one stuff bit per 4 after
+     * the first; ACK slot, ACK delimiter, EOF 7 and the 3-bit interframe space (12). */
+    const int g = extended_id ? 36 : 17;
+    const int nominal = g + (g - 1) / 4 + 12;
+    /* Data phase: ESI + DLC (5) + data, with dynamic stuffing (counted up, a stuff bit
+     * may carry over from the arbitration phase); stuff count (4) + CRC-17 (up to 16
+     * bytes) or CRC-21, with a fixed stuff bit before the stuff count and after every
+     * 4 bits; CRC delimiter. */
+    const int stuffed = 5 + 8 * len;
+    const int crc_field = 4 + (len <= 16 ? 17 : 21);
+    const int data = stuffed + (stuffed + 3) / 4 + crc_field + 1 + (crc_field - 1) / 4 + 1;
+    if (nominal_bits)
+        *nominal_bits = nominal;
+    if (data_bits)
+        *data_bits = data;
+    return nominal + data;
+}
+
+double can_protocol_frame_time_s(const can_protocol_config_t *cfg)
+{
+    if (!cfg->fd)
+        return can_frame_worst_case_bits(8, cfg->extended_ids) / cfg->bitrate_bps;
+    int nominal = 0, data = 0;
+    can_fd_frame_worst_case_bits(8, cfg->extended_ids, &nominal, &data);
+    return nominal / cfg->bitrate_bps + data / cfg->data_bitrate_bps;
+}
+
 double can_protocol_bus_load(const can_protocol_config_t *cfg)
 {
-    double bits_per_s = 0.0;
+    double frames_per_s = 0.0;
     for (int k = 1; k < CAN_MSG_COUNT; k++)
-        bits_per_s += cfg->rate_Hz[k] * can_frame_worst_case_bits(8, cfg->extended_ids);
-    return bits_per_s / cfg->bitrate_bps;
+        frames_per_s += cfg->rate_Hz[k];
+    return frames_per_s * can_protocol_frame_time_s(cfg);
 }
 
 int can_protocol_config_check(const can_protocol_config_t *cfg, char *why, size_t why_bytes)
@@ -72,21 +112,30 @@ int can_protocol_config_check(const can_protocol_config_t *cfg, char *why, size_
         cfg->max_bus_load > 1.0)
         return snprintf(why, why_bytes, "[can] bitrate_bps must be > 0 and max_bus_load in (0, 1]"),
                CAN_PROTO_E_CONFIG;
+    if (cfg->fd && (!isfinite(cfg->data_bitrate_bps) || !(cfg->data_bitrate_bps >= cfg->bitrate_bps)))
+        return snprintf(why, why_bytes, "[can] fd: data_bitrate_bps (%g) must be >= bitrate_bps (%g)",
+                        cfg->data_bitrate_bps, cfg->bitrate_bps), CAN_PROTO_E_CONFIG;
     const double load = can_protocol_bus_load(cfg);
     if (load > cfg->max_bus_load) {
-        const int bits = can_frame_worst_case_bits(8, cfg->extended_ids);
+        const double frame_s = can_protocol_frame_time_s(cfg);
         double frames_per_s = 0.0;
         for (int k = 1; k < CAN_MSG_COUNT; k++)
             frames_per_s += cfg->rate_Hz[k];
+        char frame[96];
+        if (cfg->fd)
+            snprintf(frame, sizeof frame, "8-byte %s CAN FD frames at %.0f/%.0f bit/s",
+                     cfg->extended_ids ? "29-bit" : "11-bit", cfg->bitrate_bps, cfg->data_bitrate_bps);
+        else
+            snprintf(frame, sizeof frame, "%d worst-case bits (8-byte %s frames) on %.0f bit/s",
+                     can_frame_worst_case_bits(8, cfg->extended_ids), cfg->extended_ids ? "29-bit" : "11-bit",
+                     cfg->bitrate_bps);
         return snprintf(why, why_bytes,
-                        "[can] bus load %.1f %% exceeds max_bus_load %.1f %%: %.0f frames/s of %d "
-                        "worst-case bits (8-byte %s frames) on %.0f bit/s, where at most %.0f frames/s "
-                        "fit; lower the rates (setpoint %g Hz, sample %g Hz, amplifier status %g Hz) "
-                        "or raise bitrate_bps",
-                        100.0 * load, 100.0 * cfg->max_bus_load, frames_per_s, bits,
-                        cfg->extended_ids ? "29-bit" : "11-bit", cfg->bitrate_bps,
-                        cfg->bitrate_bps / bits, cfg->rate_Hz[CAN_MSG_SETPOINT],
-                        cfg->rate_Hz[CAN_MSG_SAMPLE], cfg->rate_Hz[CAN_MSG_AMP_STATUS]),
+                        "[can] bus load %.1f %% exceeds max_bus_load %.1f %%: %.0f frames/s of %.1f us "
+                        "worst case (%s), where at most %.0f frames/s fit; lower the rates (setpoint %g Hz, "
+                        "sample %g Hz, amplifier status %g Hz), raise the bit rates%s",
+                        100.0 * load, 100.0 * cfg->max_bus_load, frames_per_s, 1e6 * frame_s, frame,
+                        1.0 / frame_s, cfg->rate_Hz[CAN_MSG_SETPOINT], cfg->rate_Hz[CAN_MSG_SAMPLE],
+                        cfg->rate_Hz[CAN_MSG_AMP_STATUS], cfg->fd ? "" : " or use CAN FD (fd = true)"),
                CAN_PROTO_E_CONFIG;
     }
     return CAN_PROTO_OK;
@@ -97,17 +146,45 @@ static canid_t wire_id(const can_protocol_config_t *cfg, can_msg_kind_t kind)
     return cfg->extended_ids ? (cfg->id[kind] | CAN_EFF_FLAG) : cfg->id[kind];
 }
 
-can_msg_kind_t can_protocol_classify(const can_protocol_config_t *cfg, const struct can_frame *f)
+can_msg_kind_t can_protocol_kind(const can_protocol_config_t *cfg, const struct canfd_frame *f)
 {
     if (f->can_id & (CAN_ERR_FLAG | CAN_RTR_FLAG))
         return CAN_MSG_UNKNOWN;
     if (((f->can_id & CAN_EFF_FLAG) != 0) != cfg->extended_ids)
+        return CAN_MSG_UNKNOWN;
+    if (((f->flags & CANFD_FDF) != 0) != cfg->fd)
         return CAN_MSG_UNKNOWN;
     const uint32_t id = f->can_id & (cfg->extended_ids ? CAN_EFF_MASK : CAN_SFF_MASK);
     for (int k = 1; k < CAN_MSG_COUNT; k++)
         if (cfg->id[k] == id)
             return (can_msg_kind_t)k;
     return CAN_MSG_UNKNOWN;
+}
+
+void can_frame_from_classic(const struct can_frame *in, struct canfd_frame *out)
+{
+    memset(out, 0, sizeof *out);
+    out->can_id = in->can_id;
+    out->len = in->len > CAN_MAX_DLEN ? CAN_MAX_DLEN : in->len;
+    memcpy(out->data, in->data, CAN_MAX_DLEN);
+}
+
+int can_frame_to_classic(const struct canfd_frame *in, struct can_frame *out)
+{
+    if ((in->flags & CANFD_FDF) || in->len > CAN_MAX_DLEN)
+        return CAN_PROTO_E_FRAME;
+    memset(out, 0, sizeof *out);
+    out->can_id = in->can_id;
+    out->len = in->len;
+    memcpy(out->data, in->data, CAN_MAX_DLEN);
+    return CAN_PROTO_OK;
+}
+
+can_msg_kind_t can_protocol_classify(const can_protocol_config_t *cfg, const struct can_frame *f)
+{
+    struct canfd_frame g;
+    can_frame_from_classic(f, &g);
+    return can_protocol_kind(cfg, &g);
 }
 
 /* Little-endian field access: bit 0 is the least significant bit of data[0]. All
@@ -145,14 +222,16 @@ static int to_raw(double value, double scale, int64_t lo, int64_t hi, int32_t *r
     return CAN_PROTO_OK;
 }
 
-static void frame_init(const can_protocol_config_t *cfg, can_msg_kind_t kind, struct can_frame *f)
+static void frame_init(const can_protocol_config_t *cfg, can_msg_kind_t kind, struct canfd_frame *f)
 {
     memset(f, 0, sizeof *f);
     f->can_id = wire_id(cfg, kind);
     f->len = 8;
+    if (cfg->fd)
+        f->flags = (uint8_t)(CANFD_FDF | (cfg->data_bitrate_bps > cfg->bitrate_bps ? CANFD_BRS : 0));
 }
 
-int can_pack_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *m, struct can_frame *f)
+int can_encode_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *m, struct canfd_frame *f)
 {
     int32_t raw;
     if (to_raw(m->voltage_V, cfg->voltage_scale_V, CAN_SIGNED24_MIN, CAN_SIGNED24_MAX, &raw) != 0)
@@ -164,7 +243,7 @@ int can_pack_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *m,
     return CAN_PROTO_OK;
 }
 
-int can_pack_sample(const can_protocol_config_t *cfg, const can_sample_t *m, struct can_frame *f)
+int can_encode_sample(const can_protocol_config_t *cfg, const can_sample_t *m, struct canfd_frame *f)
 {
     int32_t raw;
     if (to_raw(m->displacement_m, cfg->displacement_scale_m, INT32_MIN, INT32_MAX, &raw) != 0)
@@ -176,7 +255,7 @@ int can_pack_sample(const can_protocol_config_t *cfg, const can_sample_t *m, str
     return CAN_PROTO_OK;
 }
 
-int can_pack_amp_status(const can_protocol_config_t *cfg, const can_amp_status_t *m, struct can_frame *f)
+int can_encode_amp_status(const can_protocol_config_t *cfg, const can_amp_status_t *m, struct canfd_frame *f)
 {
     int32_t raw;
     if (to_raw(m->output_V, cfg->voltage_scale_V, CAN_SIGNED24_MIN, CAN_SIGNED24_MAX, &raw) != 0)
@@ -188,8 +267,8 @@ int can_pack_amp_status(const can_protocol_config_t *cfg, const can_amp_status_t
     return CAN_PROTO_OK;
 }
 
-int can_pack_heartbeat(const can_protocol_config_t *cfg, can_msg_kind_t which, const can_heartbeat_t *m,
-                       struct can_frame *f)
+int can_encode_heartbeat(const can_protocol_config_t *cfg, can_msg_kind_t which, const can_heartbeat_t *m,
+                         struct canfd_frame *f)
 {
     if (which != CAN_MSG_AMP_HEARTBEAT && which != CAN_MSG_SENSOR_HEARTBEAT)
         return CAN_PROTO_E_FRAME;
@@ -200,12 +279,12 @@ int can_pack_heartbeat(const can_protocol_config_t *cfg, can_msg_kind_t which, c
     return CAN_PROTO_OK;
 }
 
-static int expect(const can_protocol_config_t *cfg, const struct can_frame *f, can_msg_kind_t kind)
+static int expect(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_msg_kind_t kind)
 {
-    return (can_protocol_classify(cfg, f) == kind && f->len == 8) ? CAN_PROTO_OK : CAN_PROTO_E_FRAME;
+    return (can_protocol_kind(cfg, f) == kind && f->len == 8) ? CAN_PROTO_OK : CAN_PROTO_E_FRAME;
 }
 
-int can_unpack_setpoint(const can_protocol_config_t *cfg, const struct can_frame *f, can_setpoint_t *m)
+int can_decode_setpoint(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_setpoint_t *m)
 {
     if (expect(cfg, f, CAN_MSG_SETPOINT) != 0)
         return CAN_PROTO_E_FRAME;
@@ -215,7 +294,7 @@ int can_unpack_setpoint(const can_protocol_config_t *cfg, const struct can_frame
     return CAN_PROTO_OK;
 }
 
-int can_unpack_sample(const can_protocol_config_t *cfg, const struct can_frame *f, can_sample_t *m)
+int can_decode_sample(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_sample_t *m)
 {
     if (expect(cfg, f, CAN_MSG_SAMPLE) != 0)
         return CAN_PROTO_E_FRAME;
@@ -225,7 +304,7 @@ int can_unpack_sample(const can_protocol_config_t *cfg, const struct can_frame *
     return CAN_PROTO_OK;
 }
 
-int can_unpack_amp_status(const can_protocol_config_t *cfg, const struct can_frame *f, can_amp_status_t *m)
+int can_decode_amp_status(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_amp_status_t *m)
 {
     if (expect(cfg, f, CAN_MSG_AMP_STATUS) != 0)
         return CAN_PROTO_E_FRAME;
@@ -235,15 +314,50 @@ int can_unpack_amp_status(const can_protocol_config_t *cfg, const struct can_fra
     return CAN_PROTO_OK;
 }
 
-int can_unpack_heartbeat(const can_protocol_config_t *cfg, const struct can_frame *f, can_heartbeat_t *m)
+int can_decode_heartbeat(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_heartbeat_t *m)
 {
-    const can_msg_kind_t kind = can_protocol_classify(cfg, f);
+    const can_msg_kind_t kind = can_protocol_kind(cfg, f);
     if ((kind != CAN_MSG_AMP_HEARTBEAT && kind != CAN_MSG_SENSOR_HEARTBEAT) || f->len != 8)
         return CAN_PROTO_E_FRAME;
     m->state = f->data[0];
     m->counter = f->data[1];
     m->uptime_s = (uint16_t)get_le(f->data, 2, 2);
     return CAN_PROTO_OK;
+}
+
+/* The classic entry points: the dual-use functions, refused when the config is FD. */
+#define CLASSIC_PACK(name, msg_t)                                                              \
+    int can_pack_##name(const can_protocol_config_t *cfg, const msg_t *m, struct can_frame *f)  \
+    {                                                                                          \
+        struct canfd_frame g;                                                                  \
+        if (cfg->fd)                                                                           \
+            return CAN_PROTO_E_CONFIG;                                                         \
+        const int rc = can_encode_##name(cfg, m, &g);                                          \
+        return rc != 0 ? rc : can_frame_to_classic(&g, f);                                     \
+    }
+#define CLASSIC_UNPACK(name, msg_t)                                                              \
+    int can_unpack_##name(const can_protocol_config_t *cfg, const struct can_frame *f, msg_t *m) \
+    {                                                                                            \
+        struct canfd_frame g;                                                                    \
+        can_frame_from_classic(f, &g);                                                           \
+        return can_decode_##name(cfg, &g, m);                                                    \
+    }
+CLASSIC_PACK(setpoint, can_setpoint_t)
+CLASSIC_PACK(sample, can_sample_t)
+CLASSIC_PACK(amp_status, can_amp_status_t)
+CLASSIC_UNPACK(setpoint, can_setpoint_t)
+CLASSIC_UNPACK(sample, can_sample_t)
+CLASSIC_UNPACK(amp_status, can_amp_status_t)
+CLASSIC_UNPACK(heartbeat, can_heartbeat_t)
+
+int can_pack_heartbeat(const can_protocol_config_t *cfg, can_msg_kind_t which, const can_heartbeat_t *m,
+                       struct can_frame *f)
+{
+    struct canfd_frame g;
+    if (cfg->fd)
+        return CAN_PROTO_E_CONFIG;
+    const int rc = can_encode_heartbeat(cfg, which, m, &g);
+    return rc != 0 ? rc : can_frame_to_classic(&g, f);
 }
 
 int can_protocol_write_dbc(const can_protocol_config_t *cfg, FILE *out)
@@ -293,8 +407,34 @@ int can_protocol_write_dbc(const can_protocol_config_t *cfg, FILE *out)
             "BA_DEF_DEF_ \"GenMsgCycleTime\" 0;\n",
             dbc_id[CAN_MSG_SETPOINT], dbc_id[CAN_MSG_SAMPLE], dbc_id[CAN_MSG_AMP_STATUS],
             dbc_id[CAN_MSG_AMP_HEARTBEAT], dbc_id[CAN_MSG_SENSOR_HEARTBEAT]);
+    if (cfg->fd) {
+        /* Vector's CAN FD attributes, which cantools (is_fd), CANdb++ and SavvyCAN read:
+         * VFrameFormat 14 StandardCAN_FD / 15 ExtendedCAN_FD, CANFD_BRS, the bus type
+         * and both bit rates. */
+        fprintf(out,
+                "BA_DEF_  \"BusType\" STRING ;\n"
+                "BA_DEF_  \"Baudrate\" INT 0 1000000;\n"
+                "BA_DEF_  \"BaudrateCANFD\" INT 0 16000000;\n"
+                "BA_DEF_ BO_ \"VFrameFormat\" ENUM \"StandardCAN\",\"ExtendedCAN\",\"reserved\",\"J1939PG\","
+                "\"reserved\",\"reserved\",\"reserved\",\"reserved\",\"reserved\",\"reserved\",\"reserved\","
+                "\"reserved\",\"reserved\",\"reserved\",\"StandardCAN_FD\",\"ExtendedCAN_FD\";\n"
+                "BA_DEF_ BO_ \"CANFD_BRS\" ENUM \"0\",\"1\";\n"
+                "BA_DEF_DEF_ \"BusType\" \"CAN FD\";\n"
+                "BA_DEF_DEF_ \"Baudrate\" 1000000;\n"
+                "BA_DEF_DEF_ \"BaudrateCANFD\" 5000000;\n"
+                "BA_DEF_DEF_ \"VFrameFormat\" \"StandardCAN\";\n"
+                "BA_DEF_DEF_ \"CANFD_BRS\" \"1\";\n"
+                "BA_ \"BusType\" \"CAN FD\";\n"
+                "BA_ \"Baudrate\" %ld;\n"
+                "BA_ \"BaudrateCANFD\" %ld;\n",
+                lround(cfg->bitrate_bps), lround(cfg->data_bitrate_bps));
+    }
     for (int k = 1; k < CAN_MSG_COUNT; k++)
         fprintf(out, "BA_ \"GenMsgCycleTime\" BO_ %u %ld;\n", dbc_id[k], lround(1000.0 / cfg->rate_Hz[k]));
+    if (cfg->fd)
+        for (int k = 1; k < CAN_MSG_COUNT; k++)
+            fprintf(out, "BA_ \"VFrameFormat\" BO_ %u %d;\nBA_ \"CANFD_BRS\" BO_ %u %d;\n", dbc_id[k],
+                    cfg->extended_ids ? 15 : 14, dbc_id[k], cfg->data_bitrate_bps > cfg->bitrate_bps ? 1 : 0);
     return fprintf(out, "VAL_ %u Enable 0 \"safe\" 1 \"enabled\" ;\n", dbc_id[CAN_MSG_SETPOINT]) < 0
                ? CAN_PROTO_E_CONFIG : CAN_PROTO_OK;
 }

@@ -18,7 +18,20 @@
  *   HEARTBEAT  each board            State 0|8 (pea heartbeat states), Counter 8|8,
  *                                    Uptime 16|16 [s]
  *
- * IDs, scales, rates and the bit rate are configuration (real boards differ).
+ * CAN FD ([can] fd = true): the same signals at the same bits, in CAN FD frames
+ * (FDF set; BRS when data_bitrate_bps > bitrate_bps) of 8 data bytes. A board's
+ * sample or setpoint must go out the moment it exists, so batching several per frame
+ * would only add latency; what FD buys the loop is the short data phase: an 8-byte
+ * frame takes 56 us at 1/5 Mbit/s against 135 us on classic CAN, so a 5 kHz loop
+ * that classic CAN refuses (136 % load) fits (57 %).
+ *
+ * Frames are struct canfd_frame in the kernel's dual use (linux/can.h): flags &
+ * CANFD_FDF marks a CAN FD frame, otherwise it is a classic frame (len <= 8). The
+ * can_encode_* / can_decode_* / can_protocol_kind functions take that form and serve
+ * both modes; can_pack_* / can_unpack_* / can_protocol_classify take struct
+ * can_frame and serve classic CAN only (CAN_PROTO_E_CONFIG or UNKNOWN when fd).
+ *
+ * IDs, scales, rates and the bit rates are configuration (real boards differ).
  * Pure functions over a value-type config: no allocation, no I/O.
  * Return codes: 0 ok, negative can_protocol_error_t. */
 #ifndef PEA_CAN_PROTOCOL_H
@@ -57,7 +70,9 @@ typedef struct {
     double voltage_scale_V;          /* V per LSB of Voltage and OutputVoltage */
     double displacement_scale_m;     /* m per LSB of Displacement */
     double rate_Hz[CAN_MSG_COUNT];   /* frames per second of each message, for the bus load */
-    double bitrate_bps;              /* nominal bit rate of the bus */
+    double bitrate_bps;              /* nominal (arbitration) bit rate of the bus */
+    bool fd;                         /* CAN FD frames (FDF) instead of classic ones */
+    double data_bitrate_bps;         /* fd: data-phase bit rate (>= bitrate_bps; > : BRS) */
     double max_bus_load;             /* [-] refuse configurations above this fraction */
 } can_protocol_config_t;
 
@@ -69,7 +84,7 @@ typedef struct { uint8_t state; uint8_t counter; uint16_t uptime_s; } can_heartb
 /* Defaults (config/can/bridge.ini): IDs 0x100 setpoint, 0x110 sample, 0x120 amplifier
  * status, 0x701/0x702 heartbeats (CANopen's 0x700 + node id convention), 20 uV and
  * 1 nm per LSB, 1 kHz loop, 100 Hz amplifier status, 1 Hz heartbeats, 1 Mbit/s,
- * limit 60 % bus load. */
+ * limit 60 % bus load; classic CAN (fd false, data_bitrate_bps 5 Mbit/s for when it is set). */
 void can_protocol_config_default(can_protocol_config_t *cfg);
 
 /* 0 when usable; else CAN_PROTO_E_CONFIG with one line in why: IDs in range and
@@ -82,10 +97,39 @@ int can_protocol_config_check(const can_protocol_config_t *cfg, char *why, size_
  * Real-Time Systems 35 (2007), eq. (1): C = (g + 8 s + 13 + floor((g + 8 s - 1) / 4)) bits,
  * g = 34 (11-bit ID) or 54 (29-bit ID). 8 bytes, 11-bit: 135 bits -> 7,407 frames/s at 1 Mbit/s. */
 int can_frame_worst_case_bits(int dlc, bool extended_id);
+/* Worst-case bits of a CAN FD frame with len data bytes (0-8, 12, 16, 20, 24, 32, 48
+ * or 64), split into the arbitration phase (nominal rate: SOF to BRS, its worst-case
+ * stuff bits, ACK, EOF and the 3-bit interframe space) and the data phase (data rate:
+ * ESI, DLC, data and their stuff bits, stuff count, CRC with its fixed stuff bits,
+ * CRC delimiter); ISO 11898-1:2015 frame format, stuffing bounded as in Davis et al.
+ * eq. (1). 8 bytes, 11-bit ID: 33 + 115 bits -> 56 us at 1/5 Mbit/s. -1 for a len
+ * that is not a CAN FD length. */
+int can_fd_frame_worst_case_bits(int len, bool extended_id, int *nominal_bits, int *data_bits);
+/* Worst-case time on the wire of one of this configuration's frames, in s. */
+double can_protocol_frame_time_s(const can_protocol_config_t *cfg);
 /* Worst-case fraction of the bus the configured rates occupy. */
 double can_protocol_bus_load(const can_protocol_config_t *cfg);
 
-/* Which message a received frame is (CAN_MSG_UNKNOWN for other IDs, RTR, error frames). */
+/* Which message a received frame is (CAN_MSG_UNKNOWN for other IDs, RTR, error frames,
+ * and frames of the other kind: a classic frame when fd, an FD frame when not). */
+can_msg_kind_t can_protocol_kind(const can_protocol_config_t *cfg, const struct canfd_frame *f);
+
+int can_encode_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *m, struct canfd_frame *f);
+int can_encode_sample(const can_protocol_config_t *cfg, const can_sample_t *m, struct canfd_frame *f);
+int can_encode_amp_status(const can_protocol_config_t *cfg, const can_amp_status_t *m, struct canfd_frame *f);
+int can_encode_heartbeat(const can_protocol_config_t *cfg, can_msg_kind_t which, const can_heartbeat_t *m,
+                         struct canfd_frame *f);
+int can_decode_setpoint(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_setpoint_t *m);
+int can_decode_sample(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_sample_t *m);
+int can_decode_amp_status(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_amp_status_t *m);
+int can_decode_heartbeat(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_heartbeat_t *m);
+
+/* Classic <-> dual-use form. can_frame_from_classic clears flags; can_frame_to_classic
+ * is CAN_PROTO_E_FRAME for an FD frame or one longer than 8 bytes. */
+void can_frame_from_classic(const struct can_frame *in, struct canfd_frame *out);
+int can_frame_to_classic(const struct canfd_frame *in, struct can_frame *out);
+
+/* Classic CAN only (see above). */
 can_msg_kind_t can_protocol_classify(const can_protocol_config_t *cfg, const struct can_frame *f);
 
 int can_pack_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *m, struct can_frame *f);

@@ -20,6 +20,7 @@
 
 struct can_socket {
     int fd;
+    bool can_fd;
     int last_errno;
     uint32_t dropped_total;
 };
@@ -31,7 +32,7 @@ static int fail_errno(char *why, size_t why_bytes, const char *what, const char 
     return -1;
 }
 
-can_socket_t *can_socket_open(const char *ifname, const uint32_t *ids, int n_ids, bool extended,
+can_socket_t *can_socket_open(const char *ifname, const uint32_t *ids, int n_ids, bool extended, bool fd,
                               char *why, size_t why_bytes)
 {
     can_socket_t *s = NULL;
@@ -58,6 +59,25 @@ can_socket_t *can_socket_open(const char *ifname, const uint32_t *ids, int n_ids
         fail_errno(why, why_bytes, "no CAN interface (SIOCGIFINDEX)", ifname);
         goto fail;
     }
+    const int ifindex = ifr.ifr_ifindex;
+    if (fd) {
+        if (ioctl(s->fd, SIOCGIFMTU, &ifr) < 0) {
+            fail_errno(why, why_bytes, "SIOCGIFMTU", ifname);
+            goto fail;
+        }
+        if (ifr.ifr_mtu != (int)CANFD_MTU) {
+            snprintf(why, why_bytes, "%s has MTU %d, not CAN FD's %d: set it up for CAN FD "
+                     "(ip link set %s type can bitrate B dbitrate D fd on; vcan: ip link set %s mtu 72, "
+                     "while down) or set [can] fd = false", ifname, ifr.ifr_mtu, (int)CANFD_MTU, ifname, ifname);
+            goto fail;
+        }
+        const int on = 1;
+        if (setsockopt(s->fd, SOL_CAN_RAW, CAN_RAW_FD_FRAMES, &on, sizeof on) < 0) {
+            fail_errno(why, why_bytes, "setsockopt(CAN_RAW_FD_FRAMES)", ifname);
+            goto fail;
+        }
+        s->can_fd = true;
+    }
     if (n_ids > 0) {
         filters = calloc((size_t)n_ids, sizeof *filters);
         if (!filters) {
@@ -82,7 +102,7 @@ can_socket_t *can_socket_open(const char *ifname, const uint32_t *ids, int n_ids
         fail_errno(why, why_bytes, "setsockopt(CAN_RAW_ERR_FILTER, SO_RXQ_OVFL, SO_TIMESTAMP)", ifname);
         goto fail;
     }
-    struct sockaddr_can addr = {.can_family = AF_CAN, .can_ifindex = ifr.ifr_ifindex};
+    struct sockaddr_can addr = {.can_family = AF_CAN, .can_ifindex = ifindex};
     if (bind(s->fd, (struct sockaddr *)&addr, sizeof addr) < 0) {
         fail_errno(why, why_bytes, "bind", ifname);
         goto fail;
@@ -107,11 +127,17 @@ void can_socket_close(can_socket_t *s)
 int can_socket_fd(const can_socket_t *s) { return s->fd; }
 int can_socket_errno(const can_socket_t *s) { return s->last_errno; }
 
-int can_socket_send(can_socket_t *s, const struct can_frame *f)
+int can_socket_send(can_socket_t *s, const struct canfd_frame *f)
 {
+    const bool is_fd = (f->flags & CANFD_FDF) != 0;
+    if ((is_fd && !s->can_fd) || (!is_fd && f->len > CAN_MAX_DLEN)) {
+        s->last_errno = EINVAL;
+        return CAN_SOCKET_E_ARG;
+    }
+    const size_t size = is_fd ? CANFD_MTU : CAN_MTU;
     for (;;) {
-        const ssize_t n = write(s->fd, f, sizeof *f);
-        if (n == (ssize_t)sizeof *f)
+        const ssize_t n = write(s->fd, f, size);
+        if (n == (ssize_t)size)
             return CAN_SOCKET_OK;
         if (n < 0 && errno == EINTR)
             continue;
@@ -122,7 +148,7 @@ int can_socket_send(can_socket_t *s, const struct can_frame *f)
     }
 }
 
-int can_socket_recv(can_socket_t *s, struct can_frame *f, int64_t *rx_utime_us, uint32_t *dropped_total)
+int can_socket_recv(can_socket_t *s, struct canfd_frame *f, int64_t *rx_utime_us, uint32_t *dropped_total)
 {
     struct iovec iov = {.iov_base = f, .iov_len = sizeof *f};
     char control[CMSG_SPACE(sizeof(struct timeval)) + CMSG_SPACE(sizeof(uint32_t))];
@@ -138,9 +164,13 @@ int can_socket_recv(can_socket_t *s, struct can_frame *f, int64_t *rx_utime_us, 
         s->last_errno = errno;
         return CAN_SOCKET_E_SYS;
     }
-    if (n != (ssize_t)sizeof *f) {
+    if (n == (ssize_t)CANFD_MTU) {
+        f->flags |= CANFD_FDF;     /* kernels before 6.0 do not set it */
+    } else if (n == (ssize_t)CAN_MTU) {
+        f->flags = 0;              /* a struct can_frame: __pad, not flags */
+    } else {
         s->last_errno = EPROTO;
-        return CAN_SOCKET_E_SYS;   /* a CAN FD frame: not enabled on this socket */
+        return CAN_SOCKET_E_SYS;
     }
     int64_t t_us = -1;
     for (struct cmsghdr *c = CMSG_FIRSTHDR(&msg); c; c = CMSG_NXTHDR(&msg, c)) {

@@ -3,6 +3,10 @@
  * Open: non-blocking, bound to one interface, receive filters for the given IDs only,
  * every error class enabled (CAN_RAW_ERR_FILTER = CAN_ERR_MASK), dropped-frame count
  * (SO_RXQ_OVFL) and kernel receive timestamps (SO_TIMESTAMP) in each recvmsg.
+ * fd: CAN FD frames too (CAN_RAW_FD_FRAMES); the interface must have the CAN FD MTU
+ * (72), else open fails saying how to set it. Frames are struct canfd_frame in the
+ * kernel's dual use: send writes a classic frame (CAN_MTU) unless CANFD_FDF is set;
+ * recv sets CANFD_FDF on an FD frame and clears flags on a classic one.
  * Send never blocks: a full queue (ENOBUFS, or EAGAIN) returns CAN_SOCKET_TX_FULL.
  *
  * Allocation only in can_socket_open. Return codes: 0 ok, positive informational,
@@ -23,17 +27,17 @@ typedef struct can_socket can_socket_t;
 
 /* ids: the 11- or 29-bit IDs to receive (extended: 29-bit). n_ids = 0: receive all.
  * Returns NULL with "why" filled on failure. */
-can_socket_t *can_socket_open(const char *ifname, const uint32_t *ids, int n_ids, bool extended,
+can_socket_t *can_socket_open(const char *ifname, const uint32_t *ids, int n_ids, bool extended, bool fd,
                               char *why, size_t why_bytes);
 void can_socket_close(can_socket_t *s);
 int can_socket_fd(const can_socket_t *s);
 
 /* 0 sent, CAN_SOCKET_TX_FULL (dropped: queue full), CAN_SOCKET_E_SYS. Retries EINTR. */
-int can_socket_send(can_socket_t *s, const struct can_frame *f);
+int can_socket_send(can_socket_t *s, const struct canfd_frame *f);
 /* CAN_SOCKET_FRAME with *f, *rx_utime_us (kernel receive time, wall clock) and
  * *dropped_total (SO_RXQ_OVFL's running count) filled; CAN_SOCKET_NONE when nothing is
  * waiting; CAN_SOCKET_E_SYS. Retries EINTR. */
-int can_socket_recv(can_socket_t *s, struct can_frame *f, int64_t *rx_utime_us, uint32_t *dropped_total);
+int can_socket_recv(can_socket_t *s, struct canfd_frame *f, int64_t *rx_utime_us, uint32_t *dropped_total);
 int can_socket_errno(const can_socket_t *s);
 
 #endif

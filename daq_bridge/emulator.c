@@ -16,6 +16,7 @@ struct emulator {
     double setpoint_V;
     bool enable;
     int64_t setpoint_us;
+    double watchdog_V;             /* the board watchdog's ramping input */
     int64_t amp_every, hb_every;   /* in ticks */
     uint8_t amp_counter, hb_counter[2];
 };
@@ -26,7 +27,8 @@ emulator_t *emulator_create(const emulator_config_t *cfg, int *err)
     int rc = EMULATOR_E_CONFIG;
     const double T = 1.0 / cfg->can.rate_Hz[CAN_MSG_SAMPLE];
     if (can_protocol_config_check(&cfg->can, NULL, 0) != 0 || !(cfg->setpoint_timeout_s > 0.0) ||
-        fabs(cfg->plant.sample_period_s - T) > 1e-9 * T)
+        fabs(cfg->plant.sample_period_s - T) > 1e-9 * T || !(cfg->watchdog_timeout_s >= 0.0) ||
+        (cfg->watchdog_timeout_s > 0.0 && !(cfg->watchdog_ramp_V_per_s > 0.0)))
         goto fail;
     rc = EMULATOR_E_NOMEM;
     e = calloc(1, sizeof *e);
@@ -66,10 +68,10 @@ void emulator_destroy(emulator_t *e)
 const emulator_stats_t *emulator_stats(const emulator_t *e) { return &e->stats; }
 const plant_state_t *emulator_plant_state(const emulator_t *e) { return plant_state(e->plant); }
 
-void emulator_on_frame(emulator_t *e, const struct can_frame *f, int64_t now_us)
+void emulator_on_canfd_frame(emulator_t *e, const struct canfd_frame *f, int64_t now_us)
 {
     can_setpoint_t sp;
-    if (can_unpack_setpoint(&e->cfg.can, f, &sp) != 0)
+    if (can_decode_setpoint(&e->cfg.can, f, &sp) != 0)
         return;
     if (e->have_setpoint)
         e->stats.setpoint_gaps += (uint8_t)(sp.counter - e->last_counter - 1);
@@ -79,47 +81,89 @@ void emulator_on_frame(emulator_t *e, const struct can_frame *f, int64_t now_us)
     e->enable = sp.enable;
     e->setpoint_us = now_us;
     e->stats.setpoints++;
+    if (e->stats.watchdog_tripped && !sp.enable)
+        e->stats.watchdog_tripped = false;   /* a bus master that starts disarmed: trust it again */
 }
 
-int emulator_tick(emulator_t *e, int64_t now_us, bool late, struct can_frame out[EMULATOR_MAX_FRAMES])
+void emulator_on_frame(emulator_t *e, const struct can_frame *f, int64_t now_us)
+{
+    struct canfd_frame g;
+    can_frame_from_classic(f, &g);
+    emulator_on_canfd_frame(e, &g, now_us);
+}
+
+/* The board watchdog: the amplifier input it applies. */
+static double watchdog_input(emulator_t *e, int64_t now_us, double wanted_V)
+{
+    const double min_V = e->cfg.plant.amplifier_min_V;
+    const bool silent = e->have_setpoint && (double)(now_us - e->setpoint_us) > 1e6 * e->cfg.watchdog_timeout_s;
+    if (e->cfg.watchdog_timeout_s > 0.0 && silent && !e->stats.watchdog_tripped) {
+        e->stats.watchdog_tripped = true;
+        e->stats.watchdog_trips++;
+        e->watchdog_V = e->stats.input_V;
+    }
+    if (!e->stats.watchdog_tripped) {
+        e->watchdog_V = wanted_V;
+        return wanted_V;
+    }
+    /* A piezo stack is a capacitor: bounded dV/dt, one sample period per tick. */
+    const double step_V = e->cfg.watchdog_ramp_V_per_s / e->cfg.can.rate_Hz[CAN_MSG_SAMPLE];
+    e->watchdog_V = e->watchdog_V > min_V ? fmax(min_V, e->watchdog_V - step_V) : fmin(min_V, e->watchdog_V + step_V);
+    return e->watchdog_V;
+}
+
+int emulator_tick_canfd(emulator_t *e, int64_t now_us, bool late, struct canfd_frame out[EMULATOR_MAX_FRAMES])
 {
     const int64_t k = e->stats.ticks;
-    const double input_V = e->enable ? e->setpoint_V : e->cfg.plant.amplifier_min_V;
+    const double wanted_V = e->enable ? e->setpoint_V : e->cfg.plant.amplifier_min_V;
+    const double input_V = watchdog_input(e, now_us, wanted_V);
     if (k > 0 && plant_step(e->plant, input_V) != PLANT_OK)
         return EMULATOR_E_PLANT;
     e->stats.input_V = input_V;
-    e->stats.enabled = e->enable;
+    e->stats.enabled = e->enable && !e->stats.watchdog_tripped;
     if (late)
         e->stats.late_ticks++;
     const plant_state_t *ps = plant_state(e->plant);
     int n = 0;
     can_sample_t s = {.displacement_m = ps->measured_m, .counter = (uint16_t)k,
                       .status = late ? CAN_SAMPLE_LATE : 0};
-    if (can_pack_sample(&e->cfg.can, &s, &out[n]) != 0) {
+    if (can_encode_sample(&e->cfg.can, &s, &out[n]) != 0) {
         s.displacement_m = 0.0;
         s.status |= CAN_SAMPLE_SATURATED;
-        can_pack_sample(&e->cfg.can, &s, &out[n]);
+        can_encode_sample(&e->cfg.can, &s, &out[n]);
     }
     n++;
     if (k % e->amp_every == 0) {
         uint8_t faults = 0;
-        if (!e->enable)
+        if (!e->stats.enabled)
             faults |= CAN_AMP_DISABLED;
-        if (e->have_setpoint && (double)(now_us - e->setpoint_us) > 1e6 * e->cfg.setpoint_timeout_s)
+        if (e->stats.watchdog_tripped ||
+            (e->have_setpoint && (double)(now_us - e->setpoint_us) > 1e6 * e->cfg.setpoint_timeout_s))
             faults |= CAN_AMP_SETPOINT_TIMEOUT;
         can_amp_status_t a = {.output_V = ps->amplifier_V, .counter = e->amp_counter++, .faults = faults};
-        if (can_pack_amp_status(&e->cfg.can, &a, &out[n]) == 0)
+        if (can_encode_amp_status(&e->cfg.can, &a, &out[n]) == 0)
             n++;
     }
     if (k % e->hb_every == 0) {
         const uint16_t uptime_s = (uint16_t)((double)k / e->cfg.can.rate_Hz[CAN_MSG_SAMPLE]);
         for (int b = 0; b < 2; b++) {
             can_heartbeat_t h = {.state = HB_STATE_RUNNING, .counter = e->hb_counter[b]++, .uptime_s = uptime_s};
-            if (can_pack_heartbeat(&e->cfg.can, b == 0 ? CAN_MSG_AMP_HEARTBEAT : CAN_MSG_SENSOR_HEARTBEAT, &h,
-                                   &out[n]) == 0)
+            if (can_encode_heartbeat(&e->cfg.can, b == 0 ? CAN_MSG_AMP_HEARTBEAT : CAN_MSG_SENSOR_HEARTBEAT, &h,
+                                     &out[n]) == 0)
                 n++;
         }
     }
     e->stats.ticks++;
+    return n;
+}
+
+int emulator_tick(emulator_t *e, int64_t now_us, bool late, struct can_frame out[EMULATOR_MAX_FRAMES])
+{
+    if (e->cfg.can.fd)
+        return EMULATOR_E_CONFIG;
+    struct canfd_frame g[EMULATOR_MAX_FRAMES];
+    const int n = emulator_tick_canfd(e, now_us, late, g);
+    for (int i = 0; i < n; i++)
+        can_frame_to_classic(&g[i], &out[i]);
     return n;
 }

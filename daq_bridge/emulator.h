@@ -8,6 +8,14 @@
  * of t = k T is framed; tick 0 frames the initial state. A setpoint older than
  * setpoint_timeout_s sets the amplifier's "setpoint timeout" fault bit (the voltage is
  * held: being safe is the bridge's job, and the bit lets tests see the bridge stop).
+ * That is a board that trusts its bus master. With watchdog_timeout_s > 0 the
+ * emulated amplifier has its own watchdog, as a real board's firmware should: no
+ * setpoint for that long -> it ramps its input to amplifier_min_V at
+ * watchdog_ramp_V_per_s and stays there (Faults bit 4, Enable ignored) until it sees
+ * a SETPOINT with Enable 0, i.e. until a bus master restarted disarmed.
+ *
+ * Frames: struct canfd_frame in dual use (CANFD_FDF marks FD; can.fd selects which
+ * the emulator speaks). emulator_on_frame / emulator_tick are the classic-only forms.
  *
  * Allocation only in emulator_create. Return codes: frame counts, or negative. */
 #ifndef PEA_EMULATOR_H
@@ -27,6 +35,8 @@ typedef struct {
     can_protocol_config_t can;
     plant_config_t plant;          /* sample_period_s must be 1 / can.rate_Hz[SAMPLE] */
     double setpoint_timeout_s;
+    double watchdog_timeout_s;     /* 0: no board watchdog (the voltage is held) */
+    double watchdog_ramp_V_per_s;  /* the board watchdog's ramp to amplifier_min_V */
 } emulator_config_t;
 
 typedef struct {
@@ -36,6 +46,8 @@ typedef struct {
     int64_t late_ticks;            /* ticks the caller flagged late */
     double input_V;                /* amplifier input applied over the last sample */
     bool enabled;
+    int64_t watchdog_trips;        /* board watchdog: times it took the output to safe */
+    bool watchdog_tripped;         /* now: ramping or at safe, waiting for Enable 0 */
 } emulator_stats_t;
 
 typedef struct emulator emulator_t;
@@ -44,9 +56,12 @@ emulator_t *emulator_create(const emulator_config_t *cfg, int *err);
 void emulator_destroy(emulator_t *e);
 
 /* A received frame; only SETPOINT frames matter. */
-void emulator_on_frame(emulator_t *e, const struct can_frame *f, int64_t now_us);
+void emulator_on_canfd_frame(emulator_t *e, const struct canfd_frame *f, int64_t now_us);
 /* One sample period. late: the caller missed this tick's deadline (Status bit 2).
  * Fills out[] and returns how many frames to send, or EMULATOR_E_PLANT. */
+int emulator_tick_canfd(emulator_t *e, int64_t now_us, bool late, struct canfd_frame out[EMULATOR_MAX_FRAMES]);
+/* Classic CAN forms of the two (emulator_tick: EMULATOR_E_CONFIG when can.fd). */
+void emulator_on_frame(emulator_t *e, const struct can_frame *f, int64_t now_us);
 int emulator_tick(emulator_t *e, int64_t now_us, bool late, struct can_frame out[EMULATOR_MAX_FRAMES]);
 
 const emulator_stats_t *emulator_stats(const emulator_t *e);

@@ -24,7 +24,11 @@ static const char usage[] =
     "Usage: board_emulator [OPTIONS]\n"
     "Runs the plant_sim actuator core as the amplifier and sensor boards on a CAN\n"
     "interface, speaking config/can/pea.dbc: SETPOINT frames in; SAMPLE frames at\n"
-    "[can] sample_rate_Hz, AMP_STATUS and HEARTBEAT frames out. Paced by its own clock.\n"
+    "[can] sample_rate_Hz, AMP_STATUS and HEARTBEAT frames out (CAN FD frames when\n"
+    "[can] fd = true). Paced by its own clock. The amplifier's own watchdog\n"
+    "([emulator] watchdog_timeout_s, 0 off): no SETPOINT for that long -> the output\n"
+    "ramps to its minimum at watchdog_ramp_V_per_s and stays there until a SETPOINT\n"
+    "with Enable 0 arrives (a bus master that restarted disarmed).\n"
     "\n"
     "  --config FILE          INI with [can] and [emulator] (the bridge's file); repeatable\n"
     "  --plant-config FILE    plant INI (config/actuators/*.ini); repeatable. Its\n"
@@ -106,6 +110,8 @@ int main(int argc, char **argv)
     }
     ecfg.can = ncfg.bridge.can;
     ecfg.setpoint_timeout_s = ncfg.emulator_setpoint_timeout_s;
+    ecfg.watchdog_timeout_s = ncfg.emulator_watchdog_timeout_s;
+    ecfg.watchdog_ramp_V_per_s = ncfg.emulator_watchdog_ramp_V_per_s;
     ecfg.plant.sample_period_s = 1.0 / ecfg.can.rate_Hz[CAN_MSG_SAMPLE];
     if (plant_config_check(&ecfg.plant, why, (int)sizeof why) != 0) {
         fprintf(stderr, "board_emulator: invalid plant configuration: %s\n", why);
@@ -115,7 +121,8 @@ int main(int argc, char **argv)
     int rc = 3, err = 0;
     emulator_t *emu = NULL;
     const uint32_t rx_ids[] = {ecfg.can.id[CAN_MSG_SETPOINT]};
-    can_socket_t *can = can_socket_open(ncfg.interface, rx_ids, 1, ecfg.can.extended_ids, why, sizeof why);
+    can_socket_t *can = can_socket_open(ncfg.interface, rx_ids, 1, ecfg.can.extended_ids, ecfg.can.fd, why,
+                                        sizeof why);
     if (!can) {
         fprintf(stderr, "board_emulator: cannot open CAN: %s\n", why);
         goto done;
@@ -137,14 +144,14 @@ int main(int argc, char **argv)
         const int64_t late_us = now_us - deadline_us;
         if (late_us > max_late_us)
             max_late_us = late_us;
-        struct can_frame f;
+        struct canfd_frame f;
         int64_t rx_us;
         uint32_t dropped;
         /* The newest setpoint first, even when late (then the wait below is skipped). */
         while (can_socket_recv(can, &f, &rx_us, &dropped) == CAN_SOCKET_FRAME)
-            emulator_on_frame(emu, &f, now_us);
-        struct can_frame out[EMULATOR_MAX_FRAMES];
-        const int n = emulator_tick(emu, now_us, late_us > period_us / 2, out);
+            emulator_on_canfd_frame(emu, &f, now_us);
+        struct canfd_frame out[EMULATOR_MAX_FRAMES];
+        const int n = emulator_tick_canfd(emu, now_us, late_us > period_us / 2, out);
         if (n < 0) {
             fprintf(stderr, "board_emulator: the plant solver failed at sample %lld\n", (long long)k);
             rc = 3;
@@ -178,14 +185,16 @@ int main(int argc, char **argv)
             if (p <= 0)
                 continue;
             while (can_socket_recv(can, &f, &rx_us, &dropped) == CAN_SOCKET_FRAME)
-                emulator_on_frame(emu, &f, mono_us());
+                emulator_on_canfd_frame(emu, &f, mono_us());
         }
     }
     const emulator_stats_t *st = emulator_stats(emu);
     fprintf(stderr, "board_emulator: %lld samples at %lld us; %lld late (max %.1f ms), %lld re-anchored; "
-                    "%lld setpoints received (%lld counter gaps); %lld frames dropped (tx queue full)\n",
+                    "%lld setpoints received (%lld counter gaps); %lld frames dropped (tx queue full); "
+                    "board watchdog tripped %lld times%s\n",
             (long long)st->ticks, (long long)period_us, (long long)st->late_ticks, 1e-3 * (double)max_late_us,
-            (long long)reanchors, (long long)st->setpoints, (long long)st->setpoint_gaps, (long long)tx_full);
+            (long long)reanchors, (long long)st->setpoints, (long long)st->setpoint_gaps, (long long)tx_full,
+            (long long)st->watchdog_trips, st->watchdog_tripped ? " (still tripped)" : "");
 done:
     emulator_destroy(emu);
     can_socket_close(can);

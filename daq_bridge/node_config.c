@@ -17,6 +17,8 @@ void node_config_default(node_config_t *cfg)
     cfg->heartbeat_rate_Hz = cfg->bridge.can.rate_Hz[CAN_MSG_AMP_HEARTBEAT];
     cfg->status_rate_Hz = 10.0;
     cfg->emulator_setpoint_timeout_s = 0.1;
+    cfg->emulator_watchdog_timeout_s = 0.5;    /* design choice: 500 missed 1 kHz setpoints */
+    cfg->emulator_watchdog_ramp_V_per_s = 1500.0; /* as [supervisor] ramp_V_per_s */
 }
 
 #define CAN_KEY(name, type, field) PEA_INI_KEY("can", name, type, node_config_t, field)
@@ -25,6 +27,8 @@ static const pea_ini_key_t keys[] = {
     CAN_KEY("interface", PEA_INI_STRING, interface),
     CAN_KEY("bitrate_bps", PEA_INI_DOUBLE, bridge.can.bitrate_bps),
     CAN_KEY("max_bus_load", PEA_INI_DOUBLE, bridge.can.max_bus_load),
+    CAN_KEY("fd", PEA_INI_BOOL, bridge.can.fd),
+    CAN_KEY("data_bitrate_bps", PEA_INI_DOUBLE, bridge.can.data_bitrate_bps),
     CAN_KEY("extended_ids", PEA_INI_BOOL, bridge.can.extended_ids),
     CAN_KEY("setpoint_id", PEA_INI_STRING, id_text[CAN_MSG_SETPOINT]),
     CAN_KEY("sample_id", PEA_INI_STRING, id_text[CAN_MSG_SAMPLE]),
@@ -50,6 +54,9 @@ static const pea_ini_key_t keys[] = {
     PEA_INI_KEY("bridge", "key_file", PEA_INI_STRING, node_config_t, key_file),
     PEA_INI_KEY("bridge", "insecure", PEA_INI_BOOL, node_config_t, insecure),
     PEA_INI_KEY("emulator", "setpoint_timeout_s", PEA_INI_DOUBLE, node_config_t, emulator_setpoint_timeout_s),
+    PEA_INI_KEY("emulator", "watchdog_timeout_s", PEA_INI_DOUBLE, node_config_t, emulator_watchdog_timeout_s),
+    PEA_INI_KEY("emulator", "watchdog_ramp_V_per_s", PEA_INI_DOUBLE, node_config_t,
+                emulator_watchdog_ramp_V_per_s),
 };
 
 int node_config_load(const char *path, node_config_t *cfg, char *why, size_t why_bytes)
@@ -79,5 +86,8 @@ int node_config_resolve(node_config_t *cfg, char *why, size_t why_bytes)
     if (!(cfg->status_rate_Hz > 0.0) || !(cfg->emulator_setpoint_timeout_s > 0.0))
         return snprintf(why, why_bytes, "[bridge] status_rate_Hz and [emulator] setpoint_timeout_s must be > 0"),
                -1;
+    if (!(cfg->emulator_watchdog_timeout_s >= 0.0) || !(cfg->emulator_watchdog_ramp_V_per_s > 0.0))
+        return snprintf(why, why_bytes, "[emulator] watchdog_timeout_s must be >= 0 (0: off) and "
+                        "watchdog_ramp_V_per_s > 0"), -1;
     return bridge_config_check(&cfg->bridge, why, why_bytes) == 0 ? 0 : -1;
 }

@@ -1,10 +1,15 @@
 # config/can/pea.dbc must be what `daq_bridge --config bridge.ini --print-dbc` writes.
-execute_process(COMMAND ${BRIDGE} --config ${INI} --print-dbc OUTPUT_VARIABLE generated RESULT_VARIABLE rc)
+# INI2, when given, is read after INI (bridge_fd.ini over bridge.ini for pea_fd.dbc).
+set(config_args --config ${INI})
+if(DEFINED INI2)
+  list(APPEND config_args --config ${INI2})
+endif()
+execute_process(COMMAND ${BRIDGE} ${config_args} --print-dbc OUTPUT_VARIABLE generated RESULT_VARIABLE rc)
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "daq_bridge --print-dbc failed (${rc})")
 endif()
 file(READ ${DBC} committed)
 if(NOT generated STREQUAL committed)
-  message(FATAL_ERROR "${DBC} differs from `daq_bridge --config ${INI} --print-dbc`: regenerate it")
+  message(FATAL_ERROR "${DBC} differs from `daq_bridge ${config_args} --print-dbc`: regenerate it")
 endif()
-message(STATUS "pea.dbc matches the default configuration")
+message(STATUS "${DBC} matches `daq_bridge ${config_args} --print-dbc`")

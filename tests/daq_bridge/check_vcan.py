@@ -22,6 +22,18 @@ CHECK is one of:
   inject     the SAMPLE frame from cansend reached PEA_SENSOR; the error-passive frame
              (counters 0x88/0x99) and the bus-off frame show in PEA_BRIDGE_STATUS,
              with a bus_off event
+  classic    the classic-CAN stage: only classic frames, SAMPLE frames decoded by
+             cantools (pea.dbc) reached PEA_SENSOR; the CAN FD stages that follow: only
+             FD frames with bit-rate switch, which cantools reads as FD (pea_fd.dbc)
+  auth       the bridge required signed commands (auth_required) and the loop ran on
+             the controller's; of the forged burst (unsigned, another key, replays)
+             every one was counted by kind in PEA_BRIDGE_STATUS and none moved the
+             setpoint off the signed 10 V
+  bridge_kill  daq_bridge SIGKILLed at 60 V: the emulated amplifier's own watchdog
+             brought its output (AMP_STATUS) to 0 V within watchdog_timeout_s + 60 V /
+             ramp (+ slack) at a bounded dV/dt; the restarted bridge sent only Enable 0
+             at safe_V, the amplifier stayed at 0 V until the signed re-arm, then 60 V
+             reached the bus and the amplifier
 
 Exit 0 pass, 1 fail, 77 skip (the scenario was skipped: no vcan on this machine).
 """
@@ -49,9 +61,9 @@ def load_ini(paths):
 
 def read_lcm(path):
     import lcm
-    from pea import sensor_t, reference_t, command_t, event_t, bridge_status_t
+    from pea import sensor_t, reference_t, command_t, event_t, bridge_status_t, param_t
     types = {"PEA_SENSOR": sensor_t, "PEA_REFERENCE": reference_t, "PEA_COMMAND": command_t,
-             "PEA_EVENT": event_t, "PEA_BRIDGE_STATUS": bridge_status_t}
+             "PEA_EVENT": event_t, "PEA_BRIDGE_STATUS": bridge_status_t, "PEA_PARAM": param_t}
     msgs = {k: [] for k in types}
     for ev in lcm.EventLog(path, "r"):
         t = types.get(ev.channel)
@@ -60,30 +72,41 @@ def read_lcm(path):
     return msgs
 
 
-def read_candump(path, db):
-    """(t_s, name, signals) for each frame; error frames as ('ERROR', can_id)."""
+FD_KINDS = {}   # (t, name) -> flags nibble of a CAN FD frame (candump 'ID##F...'), None: classic
+
+
+def read_candump(path, db, fd_db=None):
+    """(t_s, name, signals) for each frame; error frames as ('ERROR', can_id). Classic
+    frames decode with db, CAN FD frames ('ID##F<hex>') with fd_db; FD_KINDS records
+    which each frame was."""
     frames = []
     for line in open(path):
         parts = line.split()
         if len(parts) != 3:
             continue
         t = float(parts[0].strip("()"))
-        ident, data = parts[2].split("#")
+        ident, rest = parts[2].split("#", 1)
+        flags = None
+        if rest.startswith("#"):
+            flags, rest = int(rest[1], 16), rest[2:]
         can_id = int(ident, 16)
-        payload = bytes.fromhex(data)
+        payload = bytes.fromhex(rest)
         if len(ident) == 8 and can_id & 0x20000000:
             frames.append((t, "ERROR", {"id": can_id, "data": payload}))
             continue
-        msg = db.get_message_by_frame_id(can_id)
+        msg = (fd_db if flags is not None and fd_db is not None else db).get_message_by_frame_id(can_id)
+        FD_KINDS[(t, msg.name)] = flags
         frames.append((t, msg.name, msg.decode(payload, decode_choices=False)))
     return frames
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("check", choices=["loop", "candump", "watchdog", "limits", "inject"])
+    ap.add_argument("check", choices=["loop", "candump", "watchdog", "limits", "inject", "classic", "auth",
+                                      "bridge_kill"])
     ap.add_argument("--out", required=True)
     ap.add_argument("--dbc", required=True)
+    ap.add_argument("--fd-dbc", help="the CAN FD DBC (config/can/pea_fd.dbc) for the FD stages")
     ap.add_argument("--bridge-ini", action="append", default=[])
     ap.add_argument("--max-error-um", type=float, default=100.0)
     ap.add_argument("--max-rms-um", type=float, default=25.0)
@@ -109,15 +132,16 @@ def main():
 
     import cantools
     db = cantools.database.load_file(args.dbc)
+    fd_db = cantools.database.load_file(args.fd_dbc) if args.fd_dbc else None
     msgs = read_lcm(os.path.join(args.out, "run.lcmlog"))
-    frames = read_candump(os.path.join(args.out, "can.log"), db)
+    frames = read_candump(os.path.join(args.out, "can.log"), db, fd_db)
     setpoints = [(t, s) for t, n, s in frames if n == "SETPOINT"]
     ph = sc["phases"]
     events = [(t, e.node, e.code) for t, e in msgs["PEA_EVENT"]]
 
     if args.check == "loop":
         ref = {m.sample_index: m.position_m for _, m in msgs["PEA_REFERENCE"]}
-        loop = [m for t, m in msgs["PEA_SENSOR"] if t < ph["kill"]]
+        loop = [m for t, m in msgs["PEA_SENSOR"] if ph["loop_start"] <= t < ph["kill"]]
         errs = [abs(ref[m.sample_index] - m.position_m) for m in loop
                 if m.sample_index in ref and m.t_s >= args.settle_s]
         expected = (ph["kill"] - ph["loop_start"] - args.settle_s) / T
@@ -146,8 +170,10 @@ def main():
     elif args.check == "candump":
         # SAMPLE frames vs PEA_SENSOR: the bridge's sample_index mod 65536 is the Counter
         # only if no frame was lost before the first; match by (counter, position) order.
-        sensor = [m for _, m in msgs["PEA_SENSOR"]]
-        samples = [s for _, n, s in frames if n == "SAMPLE"]
+        # The FD loop's bridge and emulator processes (the classic stage has its own).
+        win = (ph["loop_start"], ph["bridge_kill"])
+        sensor = [m for t, m in msgs["PEA_SENSOR"] if win[0] <= t < win[1]]
+        samples = [s for t, n, s in frames if n == "SAMPLE" and win[0] <= t < win[1]]
         if len(samples) < 500:
             fail(f"only {len(samples)} SAMPLE frames in candump")
         first = samples[0]["Counter"]
@@ -271,6 +297,132 @@ def main():
             fail("CAN_ERR_RESTARTED did not bring can_state back to 0")
         print(f"inject: error-passive (tec {passive[0].tx_error_count}, rec {passive[0].rx_error_count}), "
               f"bus-off (error_frames {off[0].error_frames}) and restart shown in bridge_status; events {codes}")
+
+    elif args.check == "classic":
+        if fd_db is None:
+            fail("--fd-dbc is needed")
+        c0, c1 = ph["classic_start"], ph["classic_end"]
+        data = [(t, n, s) for t, n, s in frames if n != "ERROR"]
+        classic = [(t, n, s) for t, n, s in data if c0 <= t <= c1 + 0.2]
+        fd_stage = [(t, n, s) for t, n, s in data if t >= ph["loop_start"]]
+        if any(FD_KINDS[(t, n)] is not None for t, n, _ in classic):
+            fail("a CAN FD frame in the classic stage")
+        # candump's flags nibble: 1 BRS, 2 ESI, 4 FDF (kernels >= 6.0 set it on FD frames).
+        wrong = [(t, n, FD_KINDS[(t, n)]) for t, n, _ in fd_stage
+                 if FD_KINDS[(t, n)] is None or not FD_KINDS[(t, n)] & 1]
+        # The cansend-injected SAMPLE frame is FD too; nothing classic after the stage.
+        if wrong:
+            fail(f"{len(wrong)} frames of the CAN FD stages are not FD with BRS, e.g. {wrong[:3]}")
+        if not all(m.is_fd for m in fd_db.messages) or any(m.is_fd for m in db.messages):
+            fail("cantools does not read pea_fd.dbc as CAN FD (VFrameFormat) and pea.dbc as classic")
+        expected = (c1 - c0) * float(can["sample_rate_Hz"])
+        samples = [s for t, n, s in classic if n == "SAMPLE"]
+        if len(samples) < 0.5 * expected:
+            fail(f"only {len(samples)} classic SAMPLE frames in {c1 - c0:.1f} s (about {expected:.0f} expected)")
+        published = {round(m.position_m, 12) for t, m in msgs["PEA_SENSOR"] if c0 <= t <= c1 + 0.3}
+        matched = sum(1 for s in samples if round(s["Displacement"], 12) in published)
+        if matched < 0.9 * len(samples):
+            fail(f"only {matched} of {len(samples)} classic SAMPLE frames reached PEA_SENSOR with cantools' value")
+        setpoints_c = [s for t, n, s in classic if n == "SETPOINT"]
+        if not setpoints_c or any(s["Enable"] != 0 for s in setpoints_c):
+            fail("the classic stage's bridge (never armed) sent no SETPOINT frames, or armed ones")
+        print(f"classic: {len(classic)} classic frames in the classic stage ({len(samples)} SAMPLE, {matched} "
+              f"reached PEA_SENSOR as cantools decodes them, {len(setpoints_c)} SETPOINT with Enable 0); "
+              f"{len(fd_stage)} CAN FD frames with BRS after it, all read with pea_fd.dbc (is_fd)")
+
+    elif args.check == "auth":
+        st = msgs["PEA_BRIDGE_STATUS"]
+        in_loop = [m for t, m in st if ph["loop_start"] <= t < ph["kill"]]
+        if not in_loop or not all(m.auth_required == 1 for m in in_loop):
+            fail("daq_bridge did not require signed commands in the loop (auth_required)")
+        signed = [m for t, m in msgs["PEA_COMMAND"] if ph["loop_start"] <= t < ph["kill"] and m.source_id == 2]
+        if not signed or not all(m.mac_0 != 0 or m.mac_1 != 0 for m in signed):
+            fail("the controller's commands in the loop were not signed")
+        before = [m for t, m in st if t < ph["auth_start"]]
+        after = [m for t, m in st if ph["auth_end"] <= t < ph["bridge_kill"]]
+        if not before or not after:
+            fail("no bridge_status around the forged burst")
+        b0, b1 = before[-1], after[-1]
+        got = {"unsigned": b1.auth_unsigned - b0.auth_unsigned, "other_key": b1.auth_bad_mac - b0.auth_bad_mac,
+               "replayed": b1.auth_replayed - b0.auth_replayed}
+        sent = sc["forged"]
+        print(f"auth: forged commands sent {sent}; rejected and counted in bridge_status {got}")
+        # Nobody else sends unsigned or foreign-key commands: those counts are exact. A
+        # signed command of this script that a VM stall made older than the bridge's 2 s
+        # freshness bound is counted as replayed too, so replays are at least those sent.
+        if got["unsigned"] != sent["unsigned"] or got["other_key"] != sent["other_key"] or \
+                got["replayed"] < sent["replayed"]:
+            fail(f"rejections counted {got} differ from the forged commands sent {sent}")
+        burst = [(t, s) for t, s in setpoints if ph["auth_start"] <= t <= ph["auth_end"]]
+        off = [(t, s["Voltage"], s["Enable"]) for t, s in burst if abs(s["Voltage"] - 10.0) > 1e-4 or s["Enable"] != 1]
+        if len(burst) < 10 or off:
+            fail(f"during the forged burst {len(burst)} SETPOINT frames, not all the signed 10 V: {off[:3]}")
+        print(f"auth: {len(burst)} SETPOINT frames during the burst, all the signed 10 V (none at the forged 100 V); "
+              f"the loop ran on {len(signed)} signed controller commands")
+
+    elif args.check == "bridge_kill":
+        emu = ini["emulator"]
+        wd_s, wd_ramp = float(emu["watchdog_timeout_s"]), float(emu["watchdog_ramp_V_per_s"])
+        tk, tr = ph["bridge_kill"], ph["bridge_restart"]
+        amp = [(t, s) for t, n, s in frames if n == "AMP_STATUS" and t >= ph["commands_end"]]
+        at_kill = [s["OutputVoltage"] for t, s in amp if tk - 0.2 <= t <= tk]
+        if not at_kill or not at_kill[-1] > 50.0:
+            fail(f"the amplifier was not near 60 V when daq_bridge was killed: {at_kill[-3:]}")
+        v_kill = at_kill[-1]
+        if any(t for t, n, _ in frames if n == "SETPOINT" and tk + 0.05 < t < tr):
+            fail("SETPOINT frames while daq_bridge was dead")
+        safe = [t for t, s in amp if tk < t < tr + 0.5 and s["OutputVoltage"] <= 0.5]
+        if not safe:
+            fail("the emulated amplifier's watchdog never brought its output to 0 V after daq_bridge died")
+        t_safe = safe[0] - tk
+        budget = wd_s + v_kill / wd_ramp
+        print(f"bridge_kill: amplifier at {v_kill:.2f} V when daq_bridge was killed; its own watchdog reached "
+              f"<= 0.5 V {t_safe:.3f} s later (configured {wd_s} s + {v_kill:.1f} V / {wd_ramp} V/s = {budget:.3f} s, "
+              f"slack {args.slack_s} s)")
+        if t_safe > budget + args.slack_s:
+            fail(f"the board watchdog took {t_safe:.3f} s, configured {budget:.3f} s")
+        if t_safe < wd_s - 0.05:
+            fail(f"the amplifier dropped {t_safe:.3f} s after the kill, before its watchdog timeout {wd_s} s")
+        down = [(t, s) for t, s in amp if tk <= t <= safe[0]]
+        a_T = 1.0 / float(can["amplifier_status_rate_Hz"])
+        for (t1, a), (t2, b) in zip(down, down[1:]):
+            if a["OutputVoltage"] - b["OutputVoltage"] > wd_ramp * (t2 - t1 + a_T) + 0.5:
+                fail(f"amplifier output fell {a['OutputVoltage']:.2f} -> {b['OutputVoltage']:.2f} V in "
+                     f"{1e3 * (t2 - t1):.1f} ms, faster than the watchdog ramp {wd_ramp} V/s")
+        if not any(s["Faults"] & 4 for t, s in amp if safe[0] <= t < tr):
+            fail("AMP_STATUS did not flag the setpoint timeout (Faults bit 4) while the watchdog held the output")
+        acks = [t for t, m in msgs["PEA_PARAM"] if m.is_ack and m.name == "arm" and m.result == 0
+                and m.request_id >= 80 and t > tr]
+        if not acks:
+            fail("the restarted daq_bridge never acknowledged the signed re-arm")
+        t_arm = acks[0]
+        if t_arm < ph["rearm_request"]:
+            fail("the restarted daq_bridge armed before it was asked to")
+        # Until the arm request (the ack may reach the logger after the first armed frame).
+        cmds = [t for t, m in msgs["PEA_COMMAND"] if tr < t < ph["rearm_request"] and abs(m.voltage_V - 60.0) < 1e-9]
+        disarmed = [(t, s) for t, s in setpoints if tr < t < ph["rearm_request"]]
+        if len(cmds) < 50 or len(disarmed) < 10:
+            fail(f"between restart and re-arm: {len(cmds)} 60 V commands, {len(disarmed)} SETPOINT frames (too few)")
+        bad = [(t - tr, s["Voltage"], s["Enable"]) for t, s in disarmed
+               if s["Enable"] != 0 or abs(s["Voltage"] - safe_V) > 1e-9]
+        if bad:
+            fail(f"a setpoint reached the bus before the re-arm: {bad[:3]}")
+        amp_dis = [s["OutputVoltage"] for t, s in amp if tr < t < ph["rearm_request"]]
+        if not amp_dis or max(amp_dis) > 0.5:
+            fail(f"the amplifier left 0 V before the re-arm (max {max(amp_dis or [float('nan')]):.2f} V)")
+        starts = [t for t, n, c in events if n == "daq_bridge" and c == "bridge_start" and t > tr]
+        st_after = [m for t, m in msgs["PEA_BRIDGE_STATUS"] if tr < t < ph["rearm_request"]]
+        if not starts or not st_after or any(m.safety_state != 0 for m in st_after):
+            fail("the restarted daq_bridge did not come up and stay disarmed (bridge_start, safety_state 0)")
+        armed_sp = [(t, s) for t, s in setpoints if t_arm <= t <= ph["bridge_kill_end"] and s["Enable"] == 1
+                    and abs(s["Voltage"] - 60.0) < 1e-4]
+        amp_back = [t for t, s in amp if t_arm <= t <= ph["bridge_kill_end"] + 0.1 and s["OutputVoltage"] > 55.0]
+        if not armed_sp or not amp_back:
+            fail("after the signed re-arm 60 V did not reach the bus and the amplifier")
+        print(f"bridge_kill: restarted disarmed; {len(cmds)} signed 60 V commands in {ph['rearm_request'] - tr:.1f} s "
+              f"and {len(disarmed)} SETPOINT frames, all Enable 0 at {safe_V} V, amplifier max {max(amp_dis):.3f} V; "
+              f"re-armed (signed PEA_PARAM) {t_arm - ph['rearm_request']:.3f} s after the request, 60 V on the bus "
+              f"{armed_sp[0][0] - t_arm:.3f} s and the amplifier above 55 V {amp_back[0] - t_arm:.3f} s after it")
     return 0
 
 

@@ -222,6 +222,57 @@ static void rx_overflow_counted(void **state)
     assert_true(has(&x->fake, "rx_overflow"));
 }
 
+/* CAN FD: every frame through send_frame with FDF and BRS; FD sample frames become
+ * sensor messages; a classic frame of the sample ID is not a sample (counted unknown,
+ * no message). */
+static struct canfd_frame fd_sent[8];
+static int n_fd_sent;
+static int fake_send_fd(void *ctx, const struct canfd_frame *f)
+{
+    (void)ctx;
+    if (n_fd_sent < 8)
+        fd_sent[n_fd_sent++] = *f;
+    return BRIDGE_OK;
+}
+
+static void fd_frames_both_ways(void **state)
+{
+    (void)state;
+    fake_t fake = {.now_us = 1000};
+    bridge_config_t cfg;
+    bridge_config_default(&cfg);
+    cfg.can.fd = true;
+    bridge_io_t io = {.ctx = &fake, .now_us = fake_now, .send = fake_send};
+    bridge_output_t out = {.ctx = &fake, .sensor = fake_sensor, .event = fake_event};
+    assert_null(bridge_create(&cfg, &io, &out, NULL));   /* FD needs send_frame */
+    io.send_frame = fake_send_fd;
+    n_fd_sent = 0;
+    bridge_t *b = bridge_create(&cfg, &io, &out, NULL);
+    assert_non_null(b);
+    fake.now_us += 1000;
+    bridge_tick(b);
+    assert_int_equal(n_fd_sent, 1);
+    assert_int_equal(fake.n_sent, 0);   /* the classic hook is not used */
+    assert_int_equal(fd_sent[0].flags, CANFD_FDF | CANFD_BRS);
+    can_setpoint_t sp;
+    assert_int_equal(can_decode_setpoint(&cfg.can, &fd_sent[0], &sp), 0);
+    assert_false(sp.enable);
+    /* 0.123456789 m, counter 1234, as an FD frame: a sensor message. */
+    struct canfd_frame f = {.can_id = 0x110, .len = 8, .flags = CANFD_FDF | CANFD_BRS,
+                            .data = {0x15, 0xCD, 0x5B, 0x07, 0xD2, 0x04, 0, 0}};
+    bridge_on_canfd_frame(b, &f, 1700000000000000);
+    assert_int_equal(fake.n_sensor, 1);
+    assert_near(fake.sensor[0].position_m, 0.123456789, 1e-15);
+    /* The same bytes in a classic frame: not a sample of this bus. */
+    struct can_frame c = {.can_id = 0x110, .len = 8, .data = {0x15, 0xCD, 0x5B, 0x07, 0xD3, 0x04, 0, 0}};
+    bridge_on_frame(b, &c, 1700000000001000);
+    assert_int_equal(fake.n_sensor, 1);
+    pea_bridge_status_t st;
+    bridge_status(b, &st);
+    assert_int_equal(st.rx_frames, 2);
+    bridge_destroy(b);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -231,6 +282,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(samples_to_sensor_messages, setup, teardown),
         cmocka_unit_test_setup_teardown(error_frames_to_can_state, setup, teardown),
         cmocka_unit_test_setup_teardown(rx_overflow_counted, setup, teardown),
+        cmocka_unit_test(fd_frames_both_ways),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -111,6 +111,73 @@ static void bus_load_check(void **state)
     assert_int_equal(can_protocol_config_check(&cfg, why, sizeof why), CAN_PROTO_E_CONFIG);
 }
 
+static void fd_worst_case_by_hand(void **state)
+{
+    (void)state;
+    /* 8 bytes, 11-bit ID. Nominal: SOF + ID 11 + RRS + IDE + FDF + res + BRS = 17, stuff
+     * floor(16 / 4) = 4, ACK 2 + EOF 7 + IFS 3 = 12: 33. Data: ESI + DLC 4 + 64 = 69,
+     * stuff ceil(69 / 4) = 18, stuff count 4 + CRC-17 = 21 with 6 fixed stuff bits,
+     * CRC delimiter 1: 69 + 18 + 21 + 6 + 1 = 115. */
+    int nominal = 0, data = 0;
+    assert_int_equal(can_fd_frame_worst_case_bits(8, false, &nominal, &data), 148);
+    assert_int_equal(nominal, 33);
+    assert_int_equal(data, 115);
+    /* 29-bit: 36 + floor(35 / 4) = 8 + 12 = 56 nominal. 64 bytes: 5 + 512 = 517, stuff
+     * 130, CRC-21: 25 + 7 fixed stuff bits, delimiter: 517 + 130 + 25 + 7 + 1 = 680. */
+    assert_int_equal(can_fd_frame_worst_case_bits(64, true, &nominal, &data), 56 + 680);
+    assert_int_equal(nominal, 56);
+    assert_int_equal(can_fd_frame_worst_case_bits(9, false, NULL, NULL), -1); /* no such FD length */
+    /* 1 Mbit/s arbitration, 5 Mbit/s data: 33 us + 23 us = 56 us per frame. */
+    cfg.fd = true;
+    assert_near(can_protocol_frame_time_s(&cfg), 33e-6 + 115.0 / 5e6, 1e-15);
+    /* 5 kHz setpoints and samples + 100 + 2: 10102 x 56 us = 56.6 % (classic: 136 %). */
+    cfg.rate_Hz[CAN_MSG_SETPOINT] = cfg.rate_Hz[CAN_MSG_SAMPLE] = 5000.0;
+    assert_near(can_protocol_bus_load(&cfg), 10102.0 * 56e-6, 1e-12);
+    char why[512];
+    assert_int_equal(can_protocol_config_check(&cfg, why, sizeof why), 0);
+    cfg.fd = false;
+    assert_int_equal(can_protocol_config_check(&cfg, why, sizeof why), CAN_PROTO_E_CONFIG);
+    assert_non_null(strstr(why, "or use CAN FD"));
+    /* Without a faster data phase FD is longer than classic: 148 > 135 bits. */
+    cfg.fd = true;
+    cfg.data_bitrate_bps = 1e6;
+    assert_near(can_protocol_frame_time_s(&cfg), 148e-6, 1e-15);
+    cfg.data_bitrate_bps = 0.5e6; /* slower than arbitration: refused */
+    assert_int_equal(can_protocol_config_check(&cfg, why, sizeof why), CAN_PROTO_E_CONFIG);
+    assert_non_null(strstr(why, "data_bitrate_bps"));
+}
+
+static void fd_frames(void **state)
+{
+    (void)state;
+    cfg.fd = true;
+    /* The same bytes as classic (setpoint_bytes_by_hand), in an FD frame with BRS. */
+    can_setpoint_t m = {.voltage_V = 75.5, .counter = 3, .enable = true};
+    struct canfd_frame f;
+    assert_int_equal(can_encode_setpoint(&cfg, &m, &f), 0);
+    const uint8_t want[8] = {0x18, 0x9A, 0x39, 0x03, 0x01, 0, 0, 0};
+    assert_int_equal(f.can_id, 0x100);
+    assert_int_equal(f.len, 8);
+    assert_int_equal(f.flags, CANFD_FDF | CANFD_BRS);
+    assert_memory_equal(f.data, want, 8);
+    can_setpoint_t back;
+    assert_int_equal(can_decode_setpoint(&cfg, &f, &back), 0);
+    assert_near(back.voltage_V, 75.5, 1e-12);
+    /* A classic frame is not an FD configuration's message, and the other way round. */
+    f.flags = 0;
+    assert_int_equal(can_protocol_kind(&cfg, &f), CAN_MSG_UNKNOWN);
+    assert_int_equal(can_decode_setpoint(&cfg, &f, &back), CAN_PROTO_E_FRAME);
+    f.flags = CANFD_FDF;   /* BRS or not is the bus's business: still ours */
+    assert_int_equal(can_protocol_kind(&cfg, &f), CAN_MSG_SETPOINT);
+    cfg.fd = false;
+    assert_int_equal(can_protocol_kind(&cfg, &f), CAN_MSG_UNKNOWN);
+    /* The classic entry points refuse an FD configuration. */
+    cfg.fd = true;
+    struct can_frame c;
+    assert_int_equal(can_pack_setpoint(&cfg, &m, &c), CAN_PROTO_E_CONFIG);
+    assert_int_equal(can_frame_to_classic(&f, &c), CAN_PROTO_E_FRAME);
+}
+
 static void ids_checked(void **state)
 {
     (void)state;
@@ -134,6 +201,8 @@ int main(void)
         cmocka_unit_test_setup(worst_case_bits_by_hand, setup),
         cmocka_unit_test_setup(bus_load_check, setup),
         cmocka_unit_test_setup(ids_checked, setup),
+        cmocka_unit_test_setup(fd_worst_case_by_hand, setup),
+        cmocka_unit_test_setup(fd_frames, setup),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

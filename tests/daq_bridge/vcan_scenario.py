@@ -7,16 +7,31 @@ host from what it wrote into --out:
   run.lcmlog   every LCM channel (logger)
   scenario.json  phase times (wall clock, s), commands sent, what the driver saw, mode
 
+vcan0 is given the CAN FD MTU (72); every stage but the first runs in CAN FD
+(config/can/bridge_fd.ini), and daq_bridge and the controller share a command key
+(a signed loop: daq_bridge --key-file, controller --key-file; this script signs its
+own commands and params with hashlib's BLAKE2b, independently of pea_auth.c).
+
 Phases:
+  classic  daq_bridge and board_emulator in classic CAN for --classic-s seconds: frames
+           flow, samples reach PEA_SENSOR; then both stop
   loop     logger, daq_bridge (auto-arm), controller, board_emulator: the controller
            tracks a 1 Hz sine through the bridge for --loop-s seconds
   kill     the controller is SIGKILLed; wait for daq_bridge's safe_reached event
   commands this script is the controller: arm through PEA_PARAM, then known
            voltages, out-of-range ones, then NaN (must fault) and more after it
+  auth     (inside commands, while 10 V is held) a burst of forged commands at 100 V:
+           unsigned, signed with another key, replays of this script's own signed
+           commands; none may move the setpoint, each is counted in bridge_status
+  bridge_kill  re-armed at 60 V, daq_bridge is SIGKILLed: the emulated amplifier's
+           own watchdog ramps to 0 V; daq_bridge restarts (auto_arm off, as on a rig)
+           disarmed while 60 V commands keep coming; only an explicit signed arm lets
+           them reach the bus
   inject   board_emulator stopped; cansend a SAMPLE frame (must reach PEA_SENSOR),
            then error frames: error-passive with counters, bus-off, restarted
 """
 import argparse
+import hashlib
 import json
 import math
 import os
@@ -36,6 +51,7 @@ def main():
     ap.add_argument("--lcm-url", required=True)
     ap.add_argument("--python-path", required=True, help="folder of the generated pea Python package")
     ap.add_argument("--loop-s", type=float, default=6.0)
+    ap.add_argument("--classic-s", type=float, default=2.0)
     args = ap.parse_args()
     sys.path.insert(0, args.python_path)
     import lcm
@@ -44,9 +60,24 @@ def main():
     out = args.out
     os.makedirs(out, exist_ok=True)
     b, src, url = args.build, args.source, args.lcm_url
-    bridge_cfg = ["--config", f"{src}/config/can/bridge.ini", "--config", f"{src}/tests/daq_bridge/vcan_bridge.ini"]
-    result = {"mode": os.environ.get("PEA_VCAN_MODE", "unknown"), "phases": {}, "commands": [], "seen": {}}
+    classic_cfg = ["--config", f"{src}/config/can/bridge.ini", "--config", f"{src}/tests/daq_bridge/vcan_bridge.ini"]
+    bridge_cfg = classic_cfg + ["--config", f"{src}/config/can/bridge_fd.ini"]
+    result = {"mode": os.environ.get("PEA_VCAN_MODE", "unknown"), "phases": {}, "commands": [], "seen": {},
+              "forged": {}}
     procs = {}
+    # The rig's command key, made here (mode 0600 in the VM's tmpfs), as tools/keygen.sh would.
+    key = os.urandom(32)
+    key_file = os.path.join(os.environ.get("TMPDIR", "/tmp"), f"pea-vcan-{os.getpid()}.key")
+    fdk = os.open(key_file, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    os.write(fdk, key.hex().encode() + b"\n")
+    os.close(fdk)
+    auth_args = ["--key-file", key_file]
+    epoch = time.time_ns() // 1000
+
+    def sign(k, channel, encoded):
+        """pea_auth.h: MAC = BLAKE2b-128(key, channel NUL encoded[:-16]), the last 16 bytes."""
+        mac = hashlib.blake2b(channel.encode() + b"\0" + encoded[:-16], key=k, digest_size=16).digest()
+        return encoded[:-16] + mac
 
     def start(name, cmd, **kw):
         log = open(os.path.join(out, f"{name}.stderr"), "w")
@@ -76,17 +107,51 @@ def main():
         result["phases"][name] = time.time()
 
     seq = [0]
+    sent_log = []   # this script's signed commands, as sent (the replay burst reuses them)
 
-    def publish_command(v, enable=True):
+    def encode_command(v, seq_no, enable=True, ep=None):
         m = command_t()
         m.utime = int(time.time() * 1e6)
-        m.seq = seq[0]
-        seq[0] += 1
+        m.seq = seq_no
         m.source_id = 5
         m.sample_index = 0
         m.voltage_V = v
         m.enable = enable
-        lc.publish("PEA_COMMAND", m.encode())
+        m.auth_epoch = epoch if ep is None else ep
+        return m.encode()
+
+    def publish_command(v, enable=True):
+        data = sign(key, "PEA_COMMAND", encode_command(v, seq[0], enable))
+        seq[0] += 1
+        lc.publish("PEA_COMMAND", data)
+        sent_log.append(data)
+        del sent_log[:-200]
+
+    param_seq = [0]
+
+    def request_arm(request_id, value=1.0):
+        req = param_t()
+        req.utime, req.seq, req.source_id = int(time.time() * 1e6), param_seq[0], 5
+        param_seq[0] += 1
+        req.target_node, req.name, req.value = "daq_bridge", "arm", value
+        req.request_id, req.is_ack, req.result = request_id, False, 0
+        req.auth_epoch = epoch
+        lc.publish("PEA_PARAM", sign(key, "PEA_PARAM", req.encode()))
+
+    def arm(first_id, what):
+        """The signed arming handshake, asked again when refused (e.g. a late command)."""
+        ack = None
+        for attempt in range(5):
+            rid = first_id + attempt
+            request_arm(rid)
+            wait_for(what, lambda s: s["ack"] is not None and s["ack"][0] == rid, 2)
+            with lock:
+                ack = state["ack"]
+            if ack and ack[0] == rid and ack[1] == 0:
+                break
+            time.sleep(0.2)
+        result["seen"][what] = ack
+        return ack
 
     # A steady 250 Hz command stream (as a controller would send), value set by hold().
     current = {"V": None}
@@ -107,19 +172,36 @@ def main():
     running = [True]
     lc = None
     try:
+        # CAN FD on vcan: the MTU of struct canfd_frame, set while the link is down.
+        for cmd in (["ip", "link", "set", "vcan0", "down"], ["ip", "link", "set", "vcan0", "mtu", "72"],
+                    ["ip", "link", "set", "vcan0", "up"]):
+            subprocess.run(cmd, check=True)
         dump = open(os.path.join(out, "can.log"), "w")
         procs["candump"] = subprocess.Popen(["candump", "-L", "vcan0,0:0,#FFFFFFFF"], stdout=dump,
                                             stderr=subprocess.DEVNULL)
         start("logger", [f"{b}/logger/logger", "-o", os.path.join(out, "run.lcmlog"), "--lcm-url", url])
-        start("daq_bridge", [f"{b}/daq_bridge/daq_bridge", *bridge_cfg, "--lcm-url", url])
-        start("controller", [f"{b}/controller/controller", "--config", f"{src}/tests/daq_bridge/vcan_loop.ini",
-                             "--lcm-url", url])
+        # classic: a short stage in classic CAN on the same (FD-capable) interface.
+        start("daq_bridge", [f"{b}/daq_bridge/daq_bridge", *classic_cfg, *auth_args, "--lcm-url", url])
         # The logger records from the start: wait until it wrote something (the bridge's
-        # heartbeat), then give the controller time to subscribe.
+        # heartbeat).
         t_end = time.monotonic() + 30
         log_path = os.path.join(out, "run.lcmlog")
         while time.monotonic() < t_end and not (os.path.exists(log_path) and os.path.getsize(log_path) > 0):
             time.sleep(0.1)
+        mark("classic_start")
+        start("board_emulator", [f"{b}/daq_bridge/board_emulator", *classic_cfg,
+                                 "--plant-config", f"{src}/config/actuators/apa230l.ini",
+                                 "--plant-config", f"{src}/tests/daq_bridge/vcan_stage.ini"])
+        time.sleep(args.classic_s)
+        mark("classic_end")
+        stop("board_emulator")
+        stop("daq_bridge")
+        time.sleep(0.3)
+
+        start("daq_bridge", [f"{b}/daq_bridge/daq_bridge", *bridge_cfg, *auth_args, "--lcm-url", url])
+        start("controller", [f"{b}/controller/controller", "--config", f"{src}/tests/daq_bridge/vcan_loop.ini",
+                             *auth_args, "--lcm-url", url])
+        # Time for both to subscribe.
         time.sleep(1.0)
         mark("loop_start")
         start("board_emulator", [f"{b}/daq_bridge/board_emulator", *bridge_cfg,
@@ -179,21 +261,30 @@ def main():
         threading.Thread(target=commander, daemon=True).start()
         hold(10.0, 0.3)
         mark("arm_request")
-        for attempt in range(5):  # the handshake may be refused (e.g. a late command): ask again
-            req = param_t()
-            req.utime, req.seq, req.source_id = int(time.time() * 1e6), attempt, 5
-            req.target_node, req.name, req.value = "daq_bridge", "arm", 1.0
-            req.request_id, req.is_ack, req.result = 42 + attempt, False, 0
-            lc.publish("PEA_PARAM", req.encode())
-            wait_for("arm_ack", lambda s: s["ack"] is not None and s["ack"][0] == 42 + attempt, 2)
-            with lock:
-                ack = state["ack"]
-            if ack and ack[1] == 0:
-                break
-            time.sleep(0.2)
-        result["seen"]["arm_ack"] = ack
+        ack = arm(42, "arm_ack")
         mark("armed")
         hold(10.0, 0.3)
+        # auth: forged commands at 100 V while the signed 10 V ones keep coming.
+        other_key = os.urandom(32)
+        forged = {"unsigned": 0, "other_key": 0, "replayed": 0}
+        t_end = time.monotonic() + 5
+        while len(sent_log) < 60 and time.monotonic() < t_end:
+            time.sleep(0.05)
+        mark("auth_start")
+        fseq = 10 ** 9
+        for i in range(100):
+            lc.publish("PEA_COMMAND", encode_command(100.0, fseq, ep=2 ** 62))        # no MAC
+            forged["unsigned"] += 1
+            lc.publish("PEA_COMMAND", sign(other_key, "PEA_COMMAND",
+                                           encode_command(100.0, fseq + 1, ep=2 ** 62)))  # another key
+            forged["other_key"] += 1
+            lc.publish("PEA_COMMAND", sent_log[-min(60, len(sent_log))])                # a replay
+            forged["replayed"] += 1
+            fseq += 2
+            time.sleep(0.003)
+        hold(10.0, 0.3)
+        mark("auth_end")
+        result["forged"] = forged
         for v in (10.0, 50.0, 1.0e6, 120.0, -20.0, 30.0):
             hold(v, 0.4)
         mark("nan")
@@ -204,12 +295,33 @@ def main():
             "fault", lambda s: ("daq_bridge", "non_finite_command") in s["events"], 3)
         mark("commands_end")
 
+        # bridge_kill: re-armed at 60 V, then daq_bridge dies without a word.
+        hold(0.0, 0.8)     # the fault's ramp ends at safe_V: arming needs it there
+        arm(60, "rearm_after_fault")
+        hold(60.0, 0.8)
+        mark("bridge_kill")
+        stop("daq_bridge", signal.SIGKILL)
+        time.sleep(3.0)    # the board watchdog: [emulator] watchdog_timeout_s + 60 V / ramp, + VM stalls
+        mark("bridge_restart")
+        # As on a rig: auto_arm off (the default); commands at 60 V keep coming.
+        start("daq_bridge", [f"{b}/daq_bridge/daq_bridge", *bridge_cfg, "--config",
+                             f"{src}/tests/daq_bridge/vcan_rearm.ini", *auth_args, "--lcm-url", url])
+        time.sleep(1.5)
+        mark("rearm_request")
+        with lock:
+            state["ack"] = None
+        arm(80, "rearm_after_restart")
+        mark("rearmed")
+        hold(60.0, 1.0)
+        current["V"] = None
+        mark("bridge_kill_end")
+
         # inject: the emulated boards go quiet; frames from cansend only.
         stop("board_emulator")
         time.sleep(0.3)
         lc.subscribe("PEA_SENSOR", on_sensor)
         mark("inject_sample")
-        subprocess.run(["cansend", "vcan0", "110#15CD5B07D2040000"], check=True)  # 0.123456789 m, counter 1234
+        subprocess.run(["cansend", "vcan0", "110##115CD5B07D2040000"], check=True)  # FD+BRS: 0.123456789 m, counter 1234
         result["seen"]["injected_sample"] = wait_for(
             "injected_sample", lambda s: any(abs(v - 0.123456789) < 1e-12 for v in s["sensor_values"]), 5)
         mark("inject_errors")
@@ -237,6 +349,7 @@ def main():
             result.setdefault("exit_codes", {})[name] = p.returncode
         with open(os.path.join(out, "scenario.json"), "w") as f:
             json.dump(result, f, indent=1)
+        os.unlink(key_file)
     print(f"vcan_scenario: done in {result['mode']} mode; results in {out}")
     return rc
 
