@@ -366,7 +366,7 @@ def main(argv=None):
     ident_data = {}
     for e in idents:
         if e.path in good_ident:
-            ident_data[e.seed] = read_log(ident_log[e.path])
+            ident_data[e.path] = ident_data[e.seed] = read_log(ident_log[e.path])  # by file; by seed: the last
     text, md, orderings = report_tables.render(results, ident_data)
     print(text)
     figures = report_plots.plot_all(results, ident_data, out)

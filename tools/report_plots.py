@@ -105,13 +105,14 @@ def seed003(results, ident, out, plt):
     if not (fb or ff):
         return []
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
-    if "003" in ident:
-        d = ident["003"]
+    tuning = ff["exp"].identification if ff else None  # the run the M(p) levels were fitted to
+    if tuning in ident:
+        d = ident[tuning]
         ax[0].plot(d["t"], d["r"] * UM, "k--", lw=0.8, label="reference")
-        ax[0].plot(d["t"], d["y"] * UM, lw=0.8, label="y (linear feedforward)")
+        ax[0].plot(d["t"], d["y"] * UM, lw=0.8, label="y")
         ax[0].set_xlabel("t [s]")
         ax[0].set_ylabel("um")
-        ax[0].set_title("Fig. 12: staircase tuning run (one M(p) level per amplitude)", fontsize=9)
+        ax[0].set_title(f"Fig. 12: the M(p) tuning run ({os.path.basename(tuning)})", fontsize=9)
         ax[0].legend(fontsize=8)
     for r, c, label in ((fb, "tab:red", "only feedback"), (ff, "tab:blue", "with M(p) feedforward")):
         if r:
