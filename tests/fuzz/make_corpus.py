@@ -50,6 +50,9 @@ def main():
     frames = [(0x110, 8, bytes.fromhex("15CD5B07D2040000"), 0x31), (0x20000040, 8, bytes(8), 0x01),
               (0x100, 8, bytes.fromhex("0000000001000000"), 0x51), (0x111, 8, bytes(8), 0xC1)]
     write("fuzz_can_frames", "frames.bin", b"".join(struct.pack("<IB", i, d) + p + bytes([a]) for i, d, p, a in frames))
+    # The same frames on a CAN FD bus (14 n + 1 bytes; dlc byte: len | 0x80 FDF | 0x40 BRS).
+    write("fuzz_can_frames", "frames_fd.bin", b"\x01" + b"".join(
+        struct.pack("<IB", i, d | (0xC0 if i < 0x20000000 else 0)) + p + bytes([a]) for i, d, p, a in frames))
     # fuzz_auth: records selector (bit 0 param; bits 1-7 clock step, ms), length, bytes:
     # commands signed with the target's fixed key (0x00..0x1f), one replayed, one
     # altered, and a signed param; stamped at the target's clock.
