@@ -3,19 +3,22 @@ add_executable(bench_plant_speed plant_speed.c)
 target_link_libraries(bench_plant_speed PRIVATE pea_plant pea_control)
 target_include_directories(bench_plant_speed PRIVATE ${PROJECT_SOURCE_DIR}/tests/plant)
 pea_warnings(bench_plant_speed)
-# plant_sim + controller over LCM in lockstep (spawns both): bench_plant_lockstep [PORT]
+# plant_sim + controller + logger over LCM in lockstep (spawns all three): bench_plant_lockstep [PORT]
 add_executable(bench_plant_lockstep plant_lockstep.c)
 target_compile_definitions(bench_plant_lockstep PRIVATE
-  PLANT_SIM="$<TARGET_FILE:plant_sim>" CONTROLLER="$<TARGET_FILE:controller>")
+  PLANT_SIM="$<TARGET_FILE:plant_sim>" CONTROLLER="$<TARGET_FILE:controller>" LOGGER="$<TARGET_FILE:logger>")
 target_link_libraries(bench_plant_lockstep PRIVATE pea_plant pea_control)
-add_dependencies(bench_plant_lockstep plant_sim controller)
+add_dependencies(bench_plant_lockstep plant_sim controller logger)
 pea_warnings(bench_plant_lockstep)
 
+# Loop round trip against the raw UDP floor: bench_loop_latency CONTROLLER [SAMPLES] [PORT_BASE]
 add_executable(bench_loop_latency loop_latency.c)
-target_link_libraries(bench_loop_latency PRIVATE pea_lcmtypes lcm)
+target_link_libraries(bench_loop_latency PRIVATE pea_node)
 pea_warnings(bench_loop_latency)
 
+# Deadline misses, plain clock_nanosleep against pea_wait_until: bench_rt_jitter [SECONDS] [SPIN_US,...]
 add_executable(bench_rt_jitter rt_jitter.c)
+target_link_libraries(bench_rt_jitter PRIVATE pea_util)
 pea_warnings(bench_rt_jitter)
 
 if(TARGET pea_emulator)

@@ -2,12 +2,16 @@
  * loopback, against a raw UDP multicast ping-pong of the same message sizes (the
  * floor), measured in the same run, as distributions and their ratio.
  *
- *   bench_loop_latency CONTROLLER_BINARY [SAMPLES]
+ *   bench_loop_latency CONTROLLER_BINARY [SAMPLES] [PORT_BASE]
  *
- * LCM: this program plays the plant: publishes PEA_SENSOR(k) and waits for the
- * PEA_COMMAND answering k from the real controller process.
+ * LCM: this program plays the plant through pea_node, as plant_sim does: publishes
+ * PEA_SENSOR(k) and waits for the PEA_COMMAND answering k from the real controller
+ * process. Twice: both ends receiving through liblcm (URL pea_direct=0: its reader
+ * thread and notify pipe), then pea_node's defaults (direct receive where the node
+ * uses it); the summary is the defaults'.
  * Floor: a forked echo process answers each datagram of sensor size with one of
- * command size, over two multicast groups, with plain sockets. */
+ * command size, over two multicast groups, with plain sockets.
+ * Ports PORT_BASE .. PORT_BASE + 3 (default 27210). */
 #include <arpa/inet.h>
 #include <errno.h>
 #include <netinet/in.h>
@@ -25,6 +29,8 @@
 #include <pea/pea_command_t.h>
 #include <pea/pea_sensor_t.h>
 
+#include "pea_node.h"
+
 #include "bench_stats.h"
 
 static double now_us(void)
@@ -35,7 +41,7 @@ static double now_us(void)
 }
 
 static const char *const group_ping = "239.255.76.91", *const group_pong = "239.255.76.92";
-enum { PORT_PING = 7891, PORT_PONG = 7892 };
+static int port_ping = 27210, port_pong = 27211;
 
 static int mcast_receiver(const char *group, int port)
 {
@@ -74,8 +80,8 @@ static size_t sensor_bytes, command_bytes;
 
 static void echo_process(void)
 {
-    int rx = mcast_receiver(group_ping, PORT_PING), tx = mcast_sender();
-    struct sockaddr_in to = group_addr(group_pong, PORT_PONG);
+    int rx = mcast_receiver(group_ping, port_ping), tx = mcast_sender();
+    struct sockaddr_in to = group_addr(group_pong, port_pong);
     char buf[2048] = {0};
     for (;;) {
         ssize_t n = recv(rx, buf, sizeof buf, 0);
@@ -92,8 +98,8 @@ static int udp_floor(double *rtt_us, int n)
     pid_t child = fork();
     if (child == 0)
         echo_process();
-    int rx = mcast_receiver(group_pong, PORT_PONG), tx = mcast_sender();
-    struct sockaddr_in to = group_addr(group_ping, PORT_PING);
+    int rx = mcast_receiver(group_pong, port_pong), tx = mcast_sender();
+    struct sockaddr_in to = group_addr(group_ping, port_ping);
     char buf[2048] = {0};
     usleep(200000);
     int got = 0;
@@ -119,49 +125,49 @@ typedef struct {
     int answered;
 } inbox_t;
 
-static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, const pea_command_t *msg, void *user)
+static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
 {
-    (void)rbuf;
     (void)channel;
     inbox_t *in = user;
-    if (msg->sample_index == in->awaited)
+    pea_command_t msg;
+    if (pea_command_t_decode(rbuf->data, 0, (int)rbuf->data_size, &msg) >= 0 && msg.sample_index == in->awaited)
         in->answered = 1;
 }
 
-static int lcm_round_trip(const char *controller, double *rtt_us, int n)
+/* Round trips through pea_node against the controller binary on url. */
+static int lcm_round_trip(const char *controller, const char *url, double *rtt_us, int n)
 {
-    const char *url = "udpm://239.255.76.93:7893?ttl=0";
     pid_t child = fork();
     if (child == 0) {
         execl(controller, controller, "--lcm-url", url, (char *)NULL);
         _exit(127);
     }
-    lcm_t *lcm = lcm_create(url);
-    if (!lcm)
+    pea_node_config_t cfg;
+    pea_node_config_default(&cfg);
+    cfg.node_name = "bench_plant";
+    cfg.source_id = PEA_SOURCE_PLANT;
+    cfg.lcm_url = url;
+    int err;
+    pea_node_t *node = pea_node_create(&cfg, &err);
+    if (!node)
         return -1;
     inbox_t in = {0};
-    pea_command_t_subscribe(lcm, "PEA_COMMAND", on_command, &in);
+    pea_node_subscribe(node, PEA_CH_COMMAND, on_command, &in);
     usleep(500000);
-    uint8_t buf[256];
     int got = 0;
     for (int64_t k = 0; k < n + 100; k++) {
-        pea_sensor_t s = {.seq = k, .source_id = 1, .sample_index = k, .t_s = (double)k * 1e-4,
-                          .position_m = 20e-6, .utime = k * 100};
-        int bytes = pea_sensor_t_encode(buf, 0, sizeof buf, &s);
+        pea_sensor_t s = {.sample_index = k, .t_s = (double)k * 1e-4, .position_m = 20e-6};
         in.awaited = k;
         in.answered = 0;
         double t0 = now_us();
-        lcm_publish(lcm, "PEA_SENSOR", buf, (unsigned)bytes);
+        PEA_NODE_PUBLISH(node, PEA_CH_SENSOR, pea_sensor_t, &s, k * 100);
         double deadline = t0 + 1e6;
-        while (!in.answered && now_us() < deadline) {
-            struct pollfd pfd = {.fd = lcm_get_fileno(lcm), .events = POLLIN};
-            if (poll(&pfd, 1, 100) == 1)
-                lcm_handle(lcm);
-        }
+        while (!in.answered && now_us() < deadline)
+            pea_node_handle_timeout(node, 100000);
         if (in.answered && k >= 100)
             rtt_us[got++] = now_us() - t0;
     }
-    lcm_destroy(lcm);
+    pea_node_destroy(node);
     kill(child, SIGTERM);
     waitpid(child, NULL, 0);
     return got;
@@ -171,7 +177,7 @@ static void print_row(const char *name, double *v, int n, double floor_p50)
 {
     bench_sort(v, (size_t)n);
     double p50 = bench_percentile(v, (size_t)n, 50);
-    printf("| %-34s | %6d | %8.1f | %8.1f | %8.1f | %8.1f | %5.2fx |\n", name, n, p50,
+    printf("| %-40s | %6d | %8.1f | %8.1f | %8.1f | %8.1f | %5.2fx |\n", name, n, p50,
            bench_percentile(v, (size_t)n, 99), bench_percentile(v, (size_t)n, 99.9), v[n - 1],
            floor_p50 > 0 ? p50 / floor_p50 : 1.0);
 }
@@ -183,36 +189,46 @@ int main(int argc, char **argv)
         return 2;
     }
     int n = argc > 2 ? atoi(argv[2]) : 20000;
-    if (n < 100) {
-        fprintf(stderr, "SAMPLES must be >= 100\n");
+    int port_base = argc > 3 ? atoi(argv[3]) : 27210;
+    if (n < 100 || port_base < 1024 || port_base > 65000) {
+        fprintf(stderr, "SAMPLES must be >= 100, PORT_BASE in 1024..65000\n");
         return 2;
     }
+    port_ping = port_base;
+    port_pong = port_base + 1;
+    char url_lcm[96], url_default[96];
+    snprintf(url_lcm, sizeof url_lcm, "udpm://239.255.76.93:%d?ttl=0&pea_direct=0", port_base + 2);
+    snprintf(url_default, sizeof url_default, "udpm://239.255.76.93:%d?ttl=0", port_base + 3);
     /* LCM short message: 8-byte header + channel + NUL + payload. */
     pea_sensor_t s = {0};
     pea_command_t c = {0};
     sensor_bytes = 8 + strlen("PEA_SENSOR") + 1 + (size_t)pea_sensor_t_encoded_size(&s);
     command_bytes = 8 + strlen("PEA_COMMAND") + 1 + (size_t)pea_command_t_encoded_size(&c);
     double *floor_us = calloc((size_t)n + 100, sizeof *floor_us);
+    double *liblcm_us = calloc((size_t)n + 100, sizeof *liblcm_us);
     double *lcm_us = calloc((size_t)n + 100, sizeof *lcm_us);
     int n_floor = udp_floor(floor_us, n);
-    int n_lcm = lcm_round_trip(argv[1], lcm_us, n);
-    if (n_floor < 100 || n_lcm < 100) {
-        fprintf(stderr, "too few round trips (floor %d, lcm %d)\n", n_floor, n_lcm);
+    int n_liblcm = lcm_round_trip(argv[1], url_lcm, liblcm_us, n);
+    int n_lcm = lcm_round_trip(argv[1], url_default, lcm_us, n);
+    if (n_floor < 100 || n_lcm < 100 || n_liblcm < 100) {
+        fprintf(stderr, "too few round trips (floor %d, liblcm %d, defaults %d)\n", n_floor, n_liblcm, n_lcm);
         return 1;
     }
     printf("Loop round trip on loopback, %zu-byte sensor / %zu-byte command datagrams [us]\n",
            sensor_bytes, command_bytes);
-    printf("| %-34s | %6s | %8s | %8s | %8s | %8s | %6s |\n", "path", "n", "p50", "p99", "p99.9", "max",
+    printf("| %-40s | %6s | %8s | %8s | %8s | %8s | %6s |\n", "path", "n", "p50", "p99", "p99.9", "max",
            "p50/floor");
-    printf("|%s|\n", "------------------------------------|--------|----------|----------|----------|----------|--------");
+    printf("|%s|\n", "------------------------------------------|--------|----------|----------|----------|----------|--------");
     bench_sort(floor_us, (size_t)n_floor);
     double floor_p50 = bench_percentile(floor_us, (size_t)n_floor, 50);
     print_row("raw UDP multicast ping-pong (floor)", floor_us, n_floor, floor_p50);
-    print_row("sensor -> controller -> command (LCM)", lcm_us, n_lcm, floor_p50);
+    print_row("LCM, liblcm receive (pea_direct=0)", liblcm_us, n_liblcm, floor_p50);
+    print_row("LCM, pea_node defaults", lcm_us, n_lcm, floor_p50);
     double lcm_p50 = bench_percentile(lcm_us, (size_t)n_lcm, 50);
     printf("summary: loop round trip p50 / UDP floor | %.1f us / %.1f us = %.2fx | <= 1.5x | %s\n", lcm_p50,
            floor_p50, lcm_p50 / floor_p50, lcm_p50 <= 1.5 * floor_p50 ? "met" : "MISSED");
     free(floor_us);
+    free(liblcm_us);
     free(lcm_us);
     return 0;
 }

@@ -1,7 +1,9 @@
-/* plant_lockstep: real-time factor of plant_sim + controller over LCM in lockstep
- * (two real processes on this machine, udpm on loopback), next to the same loop
- * in-process. Start-up is taken out by running two durations and using the
- * difference. Usage: bench_plant_lockstep [PORT] (default 7899). */
+/* plant_lockstep: real-time factor of plant_sim + controller + logger over LCM in
+ * lockstep (three real processes on this machine, udpm on loopback, the logger writing
+ * every message to a file), next to the same loop in-process. Start-up is taken out by
+ * running two durations and using the difference. Twice in the same run: every node
+ * receiving through liblcm (URL pea_direct=0), then pea_node's defaults; the figure is
+ * the defaults'. Usage: bench_plant_lockstep [PORT] (default 27230; uses PORT, PORT+1). */
 #include <math.h>
 #include <signal.h>
 #include <spawn.h>
@@ -25,34 +27,74 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* Wall seconds of one lockstep run of duration_s, or a negative value. */
-static double lockstep_run(const char *url, double duration_s, long *steps_out)
+/* Waits up to timeout_s for pid; true when it exited with status 0. A process still
+ * running then is killed and counted as failed (a node that missed run_complete). */
+static int exited_ok(pid_t pid, double timeout_s)
 {
-    char dur[32];
+    int status = 0;
+    double end_s = now_s() + timeout_s;
+    for (;;) {
+        pid_t got = waitpid(pid, &status, WNOHANG);
+        if (got == pid)
+            return WIFEXITED(status) && WEXITSTATUS(status) == 0;
+        if (got < 0)
+            return 0;
+        if (now_s() > end_s) {
+            fprintf(stderr, "plant_lockstep: pid %ld still running %.0f s after the plant: killed\n",
+                    (long)pid, timeout_s);
+            kill(pid, SIGKILL);
+            waitpid(pid, NULL, 0);
+            return 0;
+        }
+        usleep(2000);
+    }
+}
+
+/* Wall seconds of one lockstep run of duration_s, or a negative value. */
+static double lockstep_run(const char *url, double duration_s)
+{
+    char dur[32], log_path[64];
     snprintf(dur, sizeof dur, "%g", duration_s);
+    snprintf(log_path, sizeof log_path, "/tmp/bench_plant_lockstep-%ld.lcmlog", (long)getpid());
+    char *logger_argv[] = {LOGGER, "-o", log_path, "--exit-after-run", "--lcm-url", (char *)url, NULL};
     char *ctrl_argv[] = {CONTROLLER, "--exit-after-run", "--lcm-url", (char *)url, NULL};
-    char *plant_argv[] = {PLANT_SIM, "--wait-for", "controller", "--duration-s", dur, "--lcm-url", (char *)url, NULL};
-    pid_t ctrl, plant;
+    char *plant_argv[] = {PLANT_SIM, "--wait-for", "controller,logger", "--duration-s", dur,
+                          "--lcm-url", (char *)url, NULL};
+    pid_t logger = -1, ctrl = -1, plant = -1;
     posix_spawn_file_actions_t quiet;
     posix_spawn_file_actions_init(&quiet);
     posix_spawn_file_actions_addopen(&quiet, 1, "/dev/null", 1 /* O_WRONLY */, 0);
+    posix_spawn_file_actions_t silent; /* the logger's summary goes to stderr */
+    posix_spawn_file_actions_init(&silent);
+    posix_spawn_file_actions_addopen(&silent, 1, "/dev/null", 1 /* O_WRONLY */, 0);
+    posix_spawn_file_actions_addopen(&silent, 2, "/dev/null", 1 /* O_WRONLY */, 0);
+    double wall = -1.0;
+    if (posix_spawn(&logger, LOGGER, &silent, NULL, logger_argv, environ) != 0)
+        goto done;
     if (posix_spawn(&ctrl, CONTROLLER, &quiet, NULL, ctrl_argv, environ) != 0)
-        return -1.0;
+        goto done;
     double t0 = now_s();
-    if (posix_spawn(&plant, PLANT_SIM, &quiet, NULL, plant_argv, environ) != 0) {
+    if (posix_spawn(&plant, PLANT_SIM, &quiet, NULL, plant_argv, environ) != 0)
+        goto done;
+    int plant_ok = exited_ok(plant, 600.0);
+    wall = now_s() - t0;
+    plant = -1;
+    int ctrl_ok = exited_ok(ctrl, 10.0), logger_ok = exited_ok(logger, 10.0);
+    ctrl = logger = -1;
+    if (!plant_ok || !ctrl_ok || !logger_ok)
+        wall = -1.0;
+done:
+    if (ctrl > 0) {
         kill(ctrl, SIGTERM);
         waitpid(ctrl, NULL, 0);
-        return -1.0;
     }
-    int status = 0;
-    waitpid(plant, &status, 0);
-    double wall = now_s() - t0;
-    int cstatus = 0;
-    waitpid(ctrl, &cstatus, 0);
+    if (logger > 0) {
+        kill(logger, SIGTERM);
+        waitpid(logger, NULL, 0);
+    }
     posix_spawn_file_actions_destroy(&quiet);
-    (void)steps_out;
-    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0 || !WIFEXITED(cstatus) || WEXITSTATUS(cstatus) != 0)
-        return -1.0;
+    posix_spawn_file_actions_destroy(&silent);
+    unlink(log_path);
     return wall;
 }
 
@@ -83,26 +125,41 @@ static double in_process_s(double duration_s)
     return wall;
 }
 
+/* Real-time factor from a short and a long run (start-up cancels); negative on failure. */
+static double lockstep_factor(const char *url, double short_s, double long_s, double *wall_s)
+{
+    double a = lockstep_run(url, short_s), b = lockstep_run(url, long_s);
+    if (a < 0.0 || b < 0.0)
+        return -1.0;
+    *wall_s = b - a;
+    return (long_s - short_s) / (b - a);
+}
+
 int main(int argc, char **argv)
 {
-    int port = argc > 1 ? atoi(argv[1]) : 7899;
-    char url[96];
-    snprintf(url, sizeof url, "udpm://239.255.76.67:%d?ttl=0", port);
+    int port = argc > 1 ? atoi(argv[1]) : 27230;
+    char url_lcm[112], url[96];
+    snprintf(url_lcm, sizeof url_lcm, "udpm://239.255.76.67:%d?ttl=0&pea_direct=0", port);
+    snprintf(url, sizeof url, "udpm://239.255.76.67:%d?ttl=0", port + 1);
     const double short_s = 0.5, long_s = 2.0;
-    double a = lockstep_run(url, short_s, NULL), b = lockstep_run(url, long_s, NULL);
-    if (a < 0.0 || b < 0.0) {
+    double wall_lcm = 0.0, wall = 0.0;
+    double factor_lcm = lockstep_factor(url_lcm, short_s, long_s, &wall_lcm);
+    double factor = lockstep_factor(url, short_s, long_s, &wall);
+    if (factor_lcm < 0.0 || factor < 0.0) {
         fprintf(stderr, "plant_lockstep: a run failed (is there a multicast route? "
                         "ip route add 224.0.0.0/4 dev lo)\n");
         return 1;
     }
-    double lcm_factor = (long_s - short_s) / (b - a);
-    double inproc = in_process_s(long_s);
-    printf("plant_sim + controller over LCM lockstep at 10 kHz (%s): %.2f s simulated in %.2f s wall "
+    double inproc = long_s / in_process_s(long_s);
+    const double samples = (long_s - short_s) * 1e4;
+    printf("plant_sim + controller + logger over LCM lockstep at 10 kHz, liblcm receive (%s): "
+           "real-time factor %.2fx (%.1f us per loop sample)\n",
+           url_lcm, factor_lcm, 1e6 * wall_lcm / samples);
+    printf("plant_sim + controller + logger over LCM lockstep at 10 kHz (%s): %.2f s simulated in %.2f s wall "
            "(difference of a %.1f s and a %.1f s run, so start-up cancels): real-time factor %.2fx; "
            "%.1f us per loop sample\n",
-           url, long_s - short_s, b - a, short_s, long_s, lcm_factor,
-           1e6 * (b - a) / ((long_s - short_s) * 1e4));
-    printf("same loop in-process: real-time factor %.2fx; LCM lockstep / in-process = %.2f\n",
-           long_s / inproc, lcm_factor / (long_s / inproc));
+           url, long_s - short_s, wall, short_s, long_s, factor, 1e6 * wall / samples);
+    printf("same loop in-process: real-time factor %.2fx; LCM lockstep / in-process = %.2f\n", inproc,
+           factor / inproc);
     return 0;
 }

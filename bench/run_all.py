@@ -29,8 +29,12 @@ def parse_plant_lockstep(out):
     m = re.search(r"real-time factor ([\d.]+)x; ([\d.]+) us per loop sample", out)
     if m:
         rtf = float(m.group(1))
-        yield ["plant + controller, LCM lockstep, 10 kHz", f"{rtf:.2f}x real time ({m.group(2)} us/sample)",
+        yield ["plant + controller + logger, LCM lockstep, 10 kHz", f"{rtf:.2f}x real time ({m.group(2)} us/sample)",
                ">= 2x", verdict(rtf >= 2)]
+    m = re.search(r"liblcm receive .*?real-time factor ([\d.]+)x \(([\d.]+) us per loop sample\)", out)
+    if m:
+        yield ["same, every node receiving through liblcm (pea_direct=0)",
+               f"{float(m.group(1)):.2f}x real time ({m.group(2)} us/sample)", "", ""]
 
 
 def parse_controller_step(out):
@@ -70,8 +74,9 @@ def main():
     here = os.path.dirname(os.path.abspath(__file__))
     benches = [  # (command, parser of its output or None)
         ([f"{build}/bench/bench_plant_speed"], parse_plant_speed),
-        ([f"{build}/bench/bench_plant_lockstep"], parse_plant_lockstep),
-        ([f"{build}/bench/bench_loop_latency", f"{build}/controller/controller", "20000"], None),
+        # Multicast ports: lockstep 27230-27231, loop latency 27210-27213.
+        ([f"{build}/bench/bench_plant_lockstep", "27230"], parse_plant_lockstep),
+        ([f"{build}/bench/bench_loop_latency", f"{build}/controller/controller", "20000", "27210"], None),
         ([f"{build}/bench/bench_rt_jitter", "10"], None),
         ([f"{build}/bench/bench_controller_step"], parse_controller_step),
         ([sys.executable, f"{here}/logger_rate.py", "--build", build], parse_logger_rate),

@@ -1,6 +1,7 @@
 # pea_util: strict number parsing and table-driven INI loading (no LCM, no INI library:
-# inih cut lines at 200 characters, too short for identified model lists).
-add_library(pea_util STATIC pea_parse.c pea_ini.c)
+# inih cut lines at 200 characters, too short for identified model lists); pea_wait,
+# the hybrid sleep-then-spin pacing on absolute deadlines.
+add_library(pea_util STATIC pea_parse.c pea_ini.c pea_wait.c)
 target_include_directories(pea_util PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/pea>)
 target_link_libraries(pea_util PUBLIC ${MATH_LIBRARY})
@@ -19,4 +20,4 @@ target_include_directories(pea_node SYSTEM PRIVATE ${SODIUM_INCLUDE_DIR})
 target_link_libraries(pea_node PUBLIC pea_util pea_lcmtypes lcm ${SODIUM_LIBRARY})
 pea_warnings(pea_node)
 
-install(FILES pea_node.h pea_auth.h pea_cli.h pea_parse.h pea_ini.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/pea)
+install(FILES pea_node.h pea_auth.h pea_cli.h pea_parse.h pea_ini.h pea_wait.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/pea)

@@ -1,12 +1,16 @@
 #include "pea_node.h"
 
+#include <arpa/inet.h>
 #include <errno.h>
+#include <netinet/in.h>
 #include <poll.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/socket.h>
 #include <time.h>
+#include <unistd.h>
 
 #include <pea/pea_event_t.h>
 #include <pea/pea_heartbeat_t.h>
@@ -14,6 +18,15 @@
 #include "pea_wire.h"
 
 #define PEA_MAX_PEERS 16
+#define PEA_MAX_SUBSCRIPTIONS 32
+
+/* LCM's udpm wire format (liblcm lcm_udpm.c, udpm_util.h): big-endian headers. */
+#define LCM_MAGIC_SHORT 0x4c433032u /* "LC02": header, channel NUL, payload */
+#define LCM_MAGIC_LONG 0x4c433033u  /* "LC03": one fragment of a larger message */
+#define LCM_SHORT_HEADER_BYTES 8    /* magic, seqno */
+#define LCM_LONG_HEADER_BYTES 20    /* magic, seqno, size, offset, fragment no, count */
+#define LCM_CHANNEL_MAX 63          /* LCM_MAX_CHANNEL_NAME_LENGTH */
+#define UDP_DATAGRAM_MAX 65536
 
 static const char *const channel_suffix[PEA_CH_COUNT] = {
     [PEA_CH_SENSOR] = "SENSOR",
@@ -35,6 +48,26 @@ typedef struct {
 
 static void handle_heartbeat(pea_node_t *node, const pea_heartbeat_t *msg);
 
+/* A subscription of the direct path. Handed out as an lcm_subscription_t pointer
+ * (opaque to callers); pea_node_unsubscribe tells the two kinds apart by address. */
+typedef struct {
+    char channel[PEA_CHANNEL_NAME_MAX];
+    lcm_msg_handler_t handler;
+    void *user;
+    bool active;
+} direct_sub_t;
+
+/* The one LC03 message being reassembled: keyed by sender and its LCM seqno. */
+typedef struct {
+    bool active;
+    struct sockaddr_in from;
+    uint32_t seqno;
+    uint32_t size_bytes;
+    uint32_t fragments_left;
+    char channel[LCM_CHANNEL_MAX + 1];
+    uint8_t *data; /* max_message_bytes, allocated at create */
+} reassembly_t;
+
 struct pea_node {
     lcm_t *lcm;
     char name[PEA_NODE_NAME_MAX];
@@ -49,6 +82,18 @@ struct pea_node {
     int buffer_bytes;
     peer_t peers[PEA_MAX_PEERS];
     int n_peers;
+    /* direct receive */
+    bool direct;                  /* configured and the URL is udpm */
+    bool lcm_exposed;             /* pea_node_lcm was called: liblcm receives too */
+    int fd;                       /* the node's multicast socket; -1 until the first direct subscription */
+    struct in_addr group;
+    uint16_t port_be;
+    int recv_buf_bytes;
+    uint8_t *datagram;            /* UDP_DATAGRAM_MAX + 1 */
+    int max_message_bytes;
+    reassembly_t frag;
+    direct_sub_t subs[PEA_MAX_SUBSCRIPTIONS];
+    pea_node_rx_stats_t rx;
 };
 
 void pea_node_config_default(pea_node_config_t *cfg)
@@ -56,6 +101,97 @@ void pea_node_config_default(pea_node_config_t *cfg)
     memset(cfg, 0, sizeof *cfg);
     cfg->node_name = "node";
     cfg->source_id = PEA_SOURCE_TOOL;
+    cfg->direct_receive = true;
+}
+
+/* "udpm://GROUP[:PORT][?k=v&...]" -> group, port, recv_buf_size, as liblcm reads it
+ * (defaults 239.255.76.67:7667). 0: udpm, 1: another provider, -1: malformed. */
+static int parse_udpm_url(const char *url, struct in_addr *group, uint16_t *port_be, int *recv_buf)
+{
+    if (strncmp(url, "udpm://", 7) != 0)
+        return 1;
+    const char *target = url + 7;
+    size_t target_len = strcspn(target, "?");
+    char addr[64] = "239.255.76.67";
+    long port = 7667;
+    if (target_len > 0) {
+        size_t addr_len = strcspn(target, ":?");
+        if (addr_len >= sizeof addr)
+            return -1;
+        memcpy(addr, target, addr_len);
+        addr[addr_len] = '\0';
+        if (target[addr_len] == ':') {
+            char *end;
+            port = strtol(target + addr_len + 1, &end, 0);
+            if (end == target + addr_len + 1 || port < 0 || port > 65535)
+                return -1;
+        }
+    }
+    if (inet_aton(addr, group) == 0)
+        return -1;
+    *port_be = htons((uint16_t)port);
+    *recv_buf = 0;
+    const char *arg = strstr(target, "recv_buf_size=");
+    if (arg && arg > target + target_len)
+        *recv_buf = atoi(arg + strlen("recv_buf_size="));
+    return 0;
+}
+
+/* Copies url without its "pea_direct=0|1" argument, which sets *direct (a per-process
+ * switch for comparisons and field diagnosis through every node's --lcm-url). */
+static int strip_direct_option(const char *url, char *out, size_t out_size, bool *direct)
+{
+    if (strlen(url) >= out_size)
+        return -1;
+    const char *query = strchr(url, '?');
+    size_t head = query ? (size_t)(query - url) : strlen(url);
+    memcpy(out, url, head);
+    out[head] = '\0';
+    if (!query)
+        return 0;
+    char sep = '?';
+    for (const char *arg = query + 1; *arg;) {
+        size_t len = strcspn(arg, "&,");
+        if (len > 0 && strncmp(arg, "pea_direct=", 11) == 0) {
+            if (len != 12 || (arg[11] != '0' && arg[11] != '1'))
+                return -1;
+            *direct = arg[11] == '1';
+        } else if (len > 0) {
+            size_t at = strlen(out);
+            out[at] = sep;
+            memcpy(out + at + 1, arg, len);
+            out[at + 1 + len] = '\0';
+            sep = '&';
+        }
+        arg += len;
+        if (*arg)
+            arg++;
+    }
+    return 0;
+}
+
+/* The node's own receive socket, joined to the group as liblcm joins it: bound to the
+ * group address and port, SO_REUSEADDR so every process on the host gets every
+ * datagram, kernel receive timestamps for recv_utime. */
+static int open_direct_socket(pea_node_t *node)
+{
+    int fd = socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+    if (fd < 0)
+        return PEA_NODE_E_LCM;
+    int one = 1;
+    struct sockaddr_in addr = {.sin_family = AF_INET, .sin_port = node->port_be, .sin_addr = node->group};
+    struct ip_mreq mreq = {.imr_multiaddr = node->group, .imr_interface.s_addr = htonl(INADDR_ANY)};
+    if (setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one) != 0 ||
+        setsockopt(fd, SOL_SOCKET, SO_TIMESTAMP, &one, sizeof one) != 0 ||
+        (node->recv_buf_bytes > 0 &&
+         setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &node->recv_buf_bytes, sizeof node->recv_buf_bytes) != 0) ||
+        bind(fd, (struct sockaddr *)&addr, sizeof addr) != 0 ||
+        setsockopt(fd, IPPROTO_IP, IP_ADD_MEMBERSHIP, &mreq, sizeof mreq) != 0) {
+        close(fd);
+        return PEA_NODE_E_LCM;
+    }
+    node->fd = fd;
+    return PEA_NODE_OK;
 }
 
 static int64_t clock_us(clockid_t id)
@@ -90,23 +226,43 @@ pea_node_t *pea_node_create(const pea_node_config_t *cfg, int *err)
             goto fail;
     }
     rc = PEA_NODE_E_LCM;
-    /* lcm_create(NULL) reads LCM_DEFAULT_URL itself, then falls back to its default;
-     * a receive buffer size needs the URL spelled out. */
+    /* The URL as lcm_create(NULL) would resolve it, spelled out: a receive buffer size
+     * is added to it, pea_direct= taken out of it (liblcm warns on unknown arguments). */
     const char *url = cfg->lcm_url;
+    if (!url || !url[0])
+        url = getenv("LCM_DEFAULT_URL");
+    if (!url || !url[0])
+        url = "udpm://239.255.76.67:7667";
     char url_buffer[512];
-    if (cfg->recv_buffer_bytes > 0) {
-        const char *base = url ? url : getenv("LCM_DEFAULT_URL");
-        if (!base || !base[0])
-            base = "udpm://239.255.76.67:7667?ttl=0";
-        if (strncmp(base, "udpm://", 7) == 0 && !strstr(base, "recv_buf_size=")) {
-            snprintf(url_buffer, sizeof url_buffer, "%s%crecv_buf_size=%d", base,
-                     strchr(base, '?') ? '&' : '?', cfg->recv_buffer_bytes);
-            url = url_buffer;
-        }
+    bool direct = cfg->direct_receive;
+    rc = PEA_NODE_E_ARG;
+    if (strip_direct_option(url, url_buffer, sizeof url_buffer, &direct) != 0)
+        goto fail;
+    rc = PEA_NODE_E_LCM;
+    size_t used = strlen(url_buffer);
+    if (cfg->recv_buffer_bytes > 0 && strncmp(url_buffer, "udpm://", 7) == 0 &&
+        !strstr(url_buffer, "recv_buf_size=")) {
+        int n = snprintf(url_buffer + used, sizeof url_buffer - used, "%crecv_buf_size=%d",
+                         strchr(url_buffer, '?') ? '&' : '?', cfg->recv_buffer_bytes);
+        if (n < 0 || (size_t)n >= sizeof url_buffer - used)
+            goto fail;
     }
-    node->lcm = lcm_create(url);
+    node->fd = -1;
+    node->lcm = lcm_create(url_buffer);
     if (!node->lcm)
         goto fail;
+    node->direct = direct && parse_udpm_url(url_buffer, &node->group, &node->port_be, &node->recv_buf_bytes) == 0;
+    if (node->direct) {
+        rc = PEA_NODE_E_ARG;
+        if (cfg->max_message_bytes < 0)
+            goto fail;
+        rc = PEA_NODE_E_NOMEM;
+        node->max_message_bytes = cfg->max_message_bytes ? cfg->max_message_bytes : 256 * 1024;
+        node->datagram = malloc(UDP_DATAGRAM_MAX + 1);
+        node->frag.data = malloc((size_t)node->max_message_bytes);
+        if (!node->datagram || !node->frag.data)
+            goto fail;
+    }
     node->start_us = pea_monotonic_us();
     node->last_heartbeat_us = INT64_MIN / 2;
     node->last_hello_reply_us = INT64_MIN / 2;
@@ -126,12 +282,23 @@ void pea_node_destroy(pea_node_t *node)
         return;
     if (node->lcm)
         lcm_destroy(node->lcm);
+    if (node->fd >= 0)
+        close(node->fd);
     for (int ch = 0; ch < PEA_CH_COUNT; ch++)
         free(node->buffer[ch]);
+    free(node->datagram);
+    free(node->frag.data);
     free(node);
 }
 
-lcm_t *pea_node_lcm(pea_node_t *node) { return node->lcm; }
+lcm_t *pea_node_lcm(pea_node_t *node)
+{
+    node->lcm_exposed = true;
+    return node->lcm;
+}
+
+bool pea_node_direct_active(const pea_node_t *node) { return node->fd >= 0; }
+void pea_node_rx_stats(const pea_node_t *node, pea_node_rx_stats_t *out) { *out = node->rx; }
 const char *pea_node_channel(const pea_node_t *node, pea_channel_t ch) { return node->channel[ch]; }
 const char *pea_node_name(const pea_node_t *node) { return node->name; }
 int32_t pea_node_source_id(const pea_node_t *node) { return node->source_id; }
@@ -223,10 +390,36 @@ static void handle_heartbeat(pea_node_t *node, const pea_heartbeat_t *msg)
 lcm_subscription_t *pea_node_subscribe(pea_node_t *node, pea_channel_t ch,
                                        lcm_msg_handler_t handler, void *user)
 {
+    if (node->direct && !node->lcm_exposed) {
+        int i = 0;
+        while (i < PEA_MAX_SUBSCRIPTIONS && node->subs[i].active)
+            i++;
+        if (i == PEA_MAX_SUBSCRIPTIONS || (node->fd < 0 && open_direct_socket(node) != 0))
+            return NULL;
+        direct_sub_t *d = &node->subs[i];
+        memcpy(d->channel, node->channel[ch], sizeof d->channel); /* both PEA_CHANNEL_NAME_MAX */
+        d->handler = handler;
+        d->user = user;
+        d->active = true;
+        return (lcm_subscription_t *)(void *)d;
+    }
     lcm_subscription_t *sub = lcm_subscribe(node->lcm, node->channel[ch], handler, user);
     if (sub)
         lcm_subscription_set_queue_capacity(sub, PEA_NODE_QUEUE_CAPACITY);
     return sub;
+}
+
+int pea_node_unsubscribe(pea_node_t *node, lcm_subscription_t *sub)
+{
+    for (int i = 0; i < PEA_MAX_SUBSCRIPTIONS; i++) {
+        if ((void *)sub == (void *)&node->subs[i]) {
+            if (!node->subs[i].active)
+                return PEA_NODE_E_ARG;
+            node->subs[i].active = false;
+            return PEA_NODE_OK;
+        }
+    }
+    return sub && lcm_unsubscribe(node->lcm, sub) == 0 ? PEA_NODE_OK : PEA_NODE_E_ARG;
 }
 
 int pea_node_track_peers(pea_node_t *node)
@@ -252,14 +445,209 @@ int pea_node_heartbeat_tick(pea_node_t *node, int64_t period_us)
     return pea_node_heartbeat(node, node->state);
 }
 
+/* Hands one complete message to every direct subscription of its channel. A handler
+ * may unsubscribe (itself or another): the table never moves. */
+static void dispatch(pea_node_t *node, const char *channel, uint8_t *data, uint32_t size_bytes,
+                     int64_t recv_utime)
+{
+    lcm_recv_buf_t rbuf = {.data = data, .data_size = size_bytes, .recv_utime = recv_utime, .lcm = node->lcm};
+    bool any = false;
+    for (int i = 0; i < PEA_MAX_SUBSCRIPTIONS; i++) {
+        direct_sub_t *d = &node->subs[i];
+        if (d->active && strcmp(d->channel, channel) == 0) {
+            any = true;
+            d->handler(&rbuf, channel, d->user);
+        }
+    }
+    if (any)
+        node->rx.dispatched++;
+    else
+        node->rx.unsubscribed++;
+}
+
+static bool subscribed(const pea_node_t *node, const char *channel)
+{
+    for (int i = 0; i < PEA_MAX_SUBSCRIPTIONS; i++)
+        if (node->subs[i].active && strcmp(node->subs[i].channel, channel) == 0)
+            return true;
+    return false;
+}
+
+static uint32_t be32(const uint8_t *p)
+{
+    return (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | (uint32_t)p[3];
+}
+static uint16_t be16(const uint8_t *p) { return (uint16_t)(p[0] << 8 | p[1]); }
+
+/* The channel at p (at most `left` bytes), NUL-terminated within LCM's limit; its
+ * length, or -1. */
+static int channel_length(const uint8_t *p, size_t left)
+{
+    size_t limit = left < LCM_CHANNEL_MAX + 1 ? left : LCM_CHANNEL_MAX + 1;
+    const uint8_t *nul = memchr(p, 0, limit);
+    return nul ? (int)(nul - p) : -1;
+}
+
+/* One LC03 fragment. liblcm sends fragment 0 (which carries the channel) first and
+ * the rest in order; one message is reassembled at a time, and only for a channel
+ * subscribed here, so the buffer is never spent on traffic nobody reads. */
+static void on_fragment(pea_node_t *node, uint8_t *pkt, size_t size, const struct sockaddr_in *from,
+                        int64_t recv_utime)
+{
+    reassembly_t *f = &node->frag;
+    if (size < LCM_LONG_HEADER_BYTES) {
+        node->rx.bad++;
+        return;
+    }
+    const uint32_t seqno = be32(pkt + 4), msg_bytes = be32(pkt + 8), offset = be32(pkt + 12);
+    const uint16_t fragment_no = be16(pkt + 16), fragments = be16(pkt + 18);
+    uint8_t *data = pkt + LCM_LONG_HEADER_BYTES;
+    size_t data_bytes = size - LCM_LONG_HEADER_BYTES;
+    if (fragment_no == 0) {
+        int n = channel_length(data, data_bytes);
+        if (n < 0 || fragments == 0 || offset != 0) {
+            node->rx.bad++;
+            return;
+        }
+        if (f->active)
+            node->rx.fragments_dropped++; /* the previous message never completed */
+        f->active = false;
+        if (!subscribed(node, (const char *)data)) {
+            node->rx.unsubscribed++;
+            return;
+        }
+        if (msg_bytes > (uint32_t)node->max_message_bytes) {
+            node->rx.fragments_dropped++;
+            return;
+        }
+        memcpy(f->channel, data, (size_t)n + 1);
+        data += n + 1;
+        data_bytes -= (size_t)n + 1;
+        f->active = true;
+        f->from = *from;
+        f->seqno = seqno;
+        f->size_bytes = msg_bytes;
+        f->fragments_left = fragments;
+    } else if (!f->active || f->seqno != seqno || f->from.sin_addr.s_addr != from->sin_addr.s_addr ||
+               f->from.sin_port != from->sin_port) {
+        return; /* a fragment of a message not being reassembled (unsubscribed, or lost its start) */
+    }
+    if (msg_bytes != f->size_bytes || (uint64_t)offset + data_bytes > f->size_bytes) {
+        f->active = false;
+        node->rx.bad++;
+        return;
+    }
+    memcpy(f->data + offset, data, data_bytes);
+    if (--f->fragments_left == 0) {
+        f->active = false;
+        dispatch(node, f->channel, f->data, f->size_bytes, recv_utime);
+    }
+}
+
+static void on_datagram(pea_node_t *node, size_t size, const struct sockaddr_in *from, int64_t recv_utime)
+{
+    uint8_t *pkt = node->datagram;
+    node->rx.datagrams++;
+    if (size < LCM_SHORT_HEADER_BYTES) {
+        node->rx.bad++;
+        return;
+    }
+    const uint32_t magic = be32(pkt);
+    if (magic == LCM_MAGIC_SHORT) {
+        int n = channel_length(pkt + LCM_SHORT_HEADER_BYTES, size - LCM_SHORT_HEADER_BYTES);
+        if (n < 0) {
+            node->rx.bad++;
+            return;
+        }
+        size_t offset = LCM_SHORT_HEADER_BYTES + (size_t)n + 1;
+        dispatch(node, (const char *)pkt + LCM_SHORT_HEADER_BYTES, pkt + offset, (uint32_t)(size - offset),
+                 recv_utime);
+    } else if (magic == LCM_MAGIC_LONG) {
+        on_fragment(node, pkt, size, from, recv_utime);
+    } else {
+        node->rx.bad++;
+    }
+}
+
+/* Reads one datagram without blocking: 1 read, 0 none queued, negative error. */
+static int read_datagram(pea_node_t *node)
+{
+    struct sockaddr_in from;
+    struct iovec iov = {.iov_base = node->datagram, .iov_len = UDP_DATAGRAM_MAX};
+    union {
+        struct cmsghdr align;
+        char bytes[CMSG_SPACE(sizeof(struct timeval))];
+    } control;
+    struct msghdr msg = {.msg_name = &from, .msg_namelen = sizeof from, .msg_iov = &iov, .msg_iovlen = 1,
+                         .msg_control = control.bytes, .msg_controllen = sizeof control.bytes};
+    ssize_t n;
+    do
+        n = recvmsg(node->fd, &msg, MSG_DONTWAIT);
+    while (n < 0 && errno == EINTR);
+    if (n < 0)
+        return errno == EAGAIN || errno == EWOULDBLOCK ? 0 : PEA_NODE_E_LCM;
+    int64_t recv_utime = 0;
+    for (struct cmsghdr *c = CMSG_FIRSTHDR(&msg); c; c = CMSG_NXTHDR(&msg, c))
+        if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_TIMESTAMP) {
+            struct timeval tv;
+            memcpy(&tv, CMSG_DATA(c), sizeof tv);
+            recv_utime = (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
+        }
+    if (recv_utime == 0)
+        recv_utime = pea_wall_us();
+    on_datagram(node, (size_t)n, &from, recv_utime);
+    return 1;
+}
+
+/* Every datagram already queued, up to PEA_NODE_DRAIN_MAX: count read, or negative. */
+static int drain_direct(pea_node_t *node)
+{
+    int count = 0;
+    while (count < PEA_NODE_DRAIN_MAX) {
+        int rc = read_datagram(node);
+        if (rc < 0)
+            return rc;
+        if (rc == 0)
+            break;
+        count++;
+    }
+    return count;
+}
+
 int pea_node_handle_timeout(pea_node_t *node, int64_t timeout_us)
 {
-    struct pollfd pfd = {.fd = lcm_get_fileno(node->lcm), .events = POLLIN};
-    int timeout_ms = (int)((timeout_us + 999) / 1000);
-    int n = poll(&pfd, 1, timeout_ms);
+    const bool direct = node->fd >= 0;
+    /* A direct node that never exposed its LCM handle has nothing for liblcm to
+     * receive: asking for LCM's fd would start its reader thread for nothing. */
+    const bool via_lcm = !node->direct || node->lcm_exposed;
+    struct pollfd pfd[2];
+    int n_fds = 0, lcm_slot = -1;
+    if (direct)
+        pfd[n_fds++] = (struct pollfd){.fd = node->fd, .events = POLLIN};
+    if (via_lcm) {
+        lcm_slot = n_fds;
+        pfd[n_fds++] = (struct pollfd){.fd = lcm_get_fileno(node->lcm), .events = POLLIN};
+    }
+    if (timeout_us < 0)
+        timeout_us = 0;
+    const struct timespec timeout = {.tv_sec = (time_t)(timeout_us / 1000000),
+                                     .tv_nsec = (long)(timeout_us % 1000000) * 1000};
+    int n = ppoll(pfd, (nfds_t)n_fds, &timeout, NULL);
     if (n < 0)
         return errno == EINTR ? 0 : PEA_NODE_E_LCM;
     if (n == 0)
         return 0;
-    return lcm_handle(node->lcm) == 0 ? 1 : PEA_NODE_E_LCM;
+    int handled = 0;
+    if (direct && (pfd[0].revents & POLLIN)) {
+        int got = drain_direct(node);
+        if (got < 0)
+            return got;
+        handled |= got > 0;
+    }
+    if (lcm_slot >= 0 && (pfd[lcm_slot].revents & POLLIN)) {
+        if (lcm_handle(node->lcm) != 0)
+            return PEA_NODE_E_LCM;
+        handled = 1;
+    }
+    return handled;
 }

@@ -48,6 +48,16 @@ typedef struct {
     int recv_buffer_bytes;      /* udpm socket receive buffer; 0: LCM's default. Added to
                                    the URL as recv_buf_size unless the URL sets it. The
                                    kernel caps it at net.core.rmem_max. */
+    bool direct_receive;        /* default true. udpm URLs only: pea_node_subscribe'd
+                                   channels are read from the node's own multicast socket
+                                   in pea_node_handle_timeout and dispatched at once, in
+                                   the caller's thread (no LCM reader thread, no notify
+                                   pipe, no LCM queue: the socket buffer is the queue).
+                                   Same wire format as liblcm (LC02, fragmented LC03), so
+                                   stock LCM peers see no difference. See pea_node_lcm. */
+    int max_message_bytes;      /* direct receive: largest fragmented (LC03) message it
+                                   reassembles, allocated at create; 0: 256 KiB. Larger
+                                   ones are counted (pea_node_rx_stats) and dropped. */
 } pea_node_config_t;
 
 typedef struct pea_node pea_node_t;
@@ -57,6 +67,11 @@ void pea_node_config_default(pea_node_config_t *cfg);
 pea_node_t *pea_node_create(const pea_node_config_t *cfg, int *err);
 void pea_node_destroy(pea_node_t *node);
 
+/* The LCM handle, for publishing and for receiving through liblcm. Asking for it says
+ * the caller will use LCM's receive side itself (lcm_subscribe, lcm_get_fileno,
+ * lcm_handle), which the direct path cannot see: from this call on, pea_node_subscribe
+ * subscribes through liblcm and pea_node_handle_timeout also services LCM's handle.
+ * A node that receives only through pea_node never needs it (pea_node_unsubscribe). */
 lcm_t *pea_node_lcm(pea_node_t *node);
 const char *pea_node_channel(const pea_node_t *node, pea_channel_t ch);
 const char *pea_node_name(const pea_node_t *node);
@@ -87,6 +102,23 @@ int pea_node_send(pea_node_t *node, pea_channel_t ch, int encoded_bytes);
 #define PEA_NODE_QUEUE_CAPACITY 1024
 lcm_subscription_t *pea_node_subscribe(pea_node_t *node, pea_channel_t ch,
                                        lcm_msg_handler_t handler, void *user);
+/* Releases a subscription of pea_node_subscribe (either path). 0 ok, E_ARG if sub is
+ * not one of this node's. Direct subscriptions are the node's, not LCM's: lcm_unsubscribe
+ * on one returns -1 and does nothing. Safe inside a handler. */
+int pea_node_unsubscribe(pea_node_t *node, lcm_subscription_t *sub);
+
+/* Direct receive: what the node's socket read. */
+typedef struct {
+    int64_t datagrams;          /* read from the socket */
+    int64_t dispatched;         /* messages handed to at least one handler */
+    int64_t unsubscribed;       /* complete messages on channels nobody here subscribed */
+    int64_t bad;                /* too short, bad magic, channel not terminated, bad fragment */
+    int64_t fragments_dropped;  /* LC03 fragments of a message not reassembled (too large,
+                                   out of order, superseded by another message) */
+} pea_node_rx_stats_t;
+/* True when the node's subscriptions are served by its own socket. */
+bool pea_node_direct_active(const pea_node_t *node);
+void pea_node_rx_stats(const pea_node_t *node, pea_node_rx_stats_t *out);
 
 /* Wall clock in microseconds (CLOCK_REALTIME) and monotonic microseconds. */
 int64_t pea_wall_us(void);
@@ -109,8 +141,11 @@ void pea_node_set_state(pea_node_t *node, int8_t state);
 /* Publishes a heartbeat when period_us has passed since the last one. */
 int pea_node_heartbeat_tick(pea_node_t *node, int64_t period_us);
 
-/* Waits up to timeout_us for LCM traffic and dispatches it. Returns 1 when
- * messages were handled, 0 on timeout, negative on error. Retries EINTR. */
+/* Waits up to timeout_us for LCM traffic and dispatches it: on the direct path every
+ * datagram already queued on the socket (at most PEA_NODE_DRAIN_MAX per call), through
+ * liblcm one message. Returns 1 when traffic was handled, 0 on timeout (or EINTR),
+ * negative on error. Never allocates. */
+#define PEA_NODE_DRAIN_MAX 64
 int pea_node_handle_timeout(pea_node_t *node, int64_t timeout_us);
 
 #endif

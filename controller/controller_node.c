@@ -372,7 +372,6 @@ int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *no
         pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
         return -1;
     }
-    lcm_t *lcm = pea_node_lcm(node);
     lcm_subscription_t *sensor_sub = pea_node_subscribe(node, PEA_CH_SENSOR, on_sensor, &c);
     lcm_subscription_t *event_sub = pea_node_subscribe(node, PEA_CH_EVENT, on_event_raw, &c);
     lcm_subscription_t *param_sub = pea_node_subscribe(node, PEA_CH_PARAM, on_param_raw, &c);
@@ -406,11 +405,11 @@ int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *no
     pea_node_heartbeat(node, PEA_STATE_STOPPING);
 done:
     if (sensor_sub)
-        lcm_unsubscribe(lcm, sensor_sub);
+        pea_node_unsubscribe(node, sensor_sub);
     if (event_sub)
-        lcm_unsubscribe(lcm, event_sub);
+        pea_node_unsubscribe(node, event_sub);
     if (param_sub)
-        lcm_unsubscribe(lcm, param_sub);
+        pea_node_unsubscribe(node, param_sub);
     control_law_destroy(c.law);
     return rc;
 }

@@ -14,6 +14,7 @@
 
 #include "pea_auth.h"
 #include "pea_ini.h"
+#include "pea_wait.h"
 
 const char *const plant_mode_names[] = {"lockstep", "realtime", NULL};
 const char *const plant_timeout_action_names[] = {"hold", "zero", NULL};
@@ -265,26 +266,7 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
     return 0;
 }
 
-static void timespec_add_ns(struct timespec *t, int64_t ns)
-{
-    int64_t total = (int64_t)t->tv_nsec + ns;
-    t->tv_sec += (time_t)(total / 1000000000);
-    total %= 1000000000;
-    if (total < 0) {
-        total += 1000000000;
-        t->tv_sec--;
-    }
-    t->tv_nsec = (long)total;
-}
-
-static int64_t timespec_us(const struct timespec *t) { return (int64_t)t->tv_sec * 1000000 + t->tv_nsec / 1000; }
-
-/* Sleeps to an absolute CLOCK_MONOTONIC deadline; retries EINTR. */
-static void sleep_until(const struct timespec *deadline)
-{
-    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, deadline, NULL) == EINTR)
-        ;
-}
+static int64_t timespec_us(const struct timespec *t) { return pea_timespec_ns(t) / 1000; }
 
 /* Asks for SCHED_FIFO and locked memory as configured; says what it got. */
 static void realtime_setup(const plant_node_config_t *cfg, pea_node_t *node)
@@ -324,16 +306,16 @@ static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
     const int64_t command_timeout_us = (int64_t)(cfg->command_timeout_s * 1e6);
     struct timespec deadline, next;
     clock_gettime(CLOCK_MONOTONIC, &deadline);
-    timespec_add_ns(&deadline, 1000000);     /* sample 0 one millisecond from now */
+    pea_timespec_add_ns(&deadline, 1000000);     /* sample 0 one millisecond from now */
     int64_t last_valid_us = timespec_us(&deadline);
     int64_t last_late_event_us = 0, late_reported = 0;
     bool late = false, timed_out = false;
     for (int64_t k = 0; k < n_samples; k++) {
         if (*stop)
             return 1;
-        sleep_until(&deadline);
+        pea_wait_until(&deadline, 0);
         next = deadline;
-        timespec_add_ns(&next, period_ns);
+        pea_timespec_add_ns(&next, period_ns);
         int64_t next_us = timespec_us(&next);
         if (pea_monotonic_us() > next_us)
             L->stats.overruns++;          /* the plant itself is behind by a whole period */
@@ -393,7 +375,7 @@ static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         pea_node_heartbeat_tick(L->node, 1000000);
         deadline = next;
     }
-    sleep_until(&deadline);
+    pea_wait_until(&deadline, 0);
     return 0;
 }
 
@@ -495,7 +477,7 @@ done:
     pea_node_set_state(node, rc < 0 ? PEA_STATE_FAULT : PEA_STATE_STOPPING);
     pea_node_heartbeat(node, rc < 0 ? PEA_STATE_FAULT : PEA_STATE_STOPPING);
     if (sub)
-        lcm_unsubscribe(pea_node_lcm(node), sub);
+        pea_node_unsubscribe(node, sub);
     L.stats.stale_commands = L.inbox.stale_commands;
     if (stats_out)
         *stats_out = L.stats;

@@ -39,9 +39,10 @@ def main():
     logger = subprocess.Popen([f"{args.build}/logger/logger", "-o", replayed, "--lcm-url", url,
                                "--source-id", "99"])
     time.sleep(0.5)
-    # At the speed it was recorded: the rate the original logger kept up with. Faster
-    # bursts overflow socket buffers on a loaded machine, and a lost tail leaves no gap.
-    subprocess.run([args.logplayer, "-s", "1", "-l", url, args.log], check=True,
+    # At half the speed it was recorded: the lockstep loop paces itself (each node waits
+    # for the others, ~60k events/s here), lcm-logplayer does not and sends in bursts
+    # that overflow socket buffers on a loaded machine; a lost tail leaves no gap.
+    subprocess.run([args.logplayer, "-s", "0.5", "-l", url, args.log], check=True,
                    stdout=subprocess.DEVNULL)
     time.sleep(0.5)
     logger.terminate()

@@ -1,0 +1,264 @@
+/* pea_node's direct receive path against stock liblcm on a real udpm group
+ * (PEA_TEST_URL, loopback, ttl=0): the bytes a liblcm publisher sends, short and
+ * fragmented, arrive unchanged through the node's own socket; what the node must not
+ * dispatch (other channels, garbage, oversized messages) is counted instead; and the
+ * node falls back to liblcm when its LCM handle is used directly or the URL says
+ * pea_direct=0. The reference bytes are built here, independently of the code under
+ * test, and compared byte for byte. */
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include "pea_test.h"
+
+#include "pea_node.h"
+
+#ifndef PEA_TEST_URL
+#error "PEA_TEST_URL (udpm://GROUP:PORT?ttl=0) comes from tests/unit/CMakeLists.txt"
+#endif
+
+typedef struct {
+    int count;
+    size_t size_bytes;
+    uint8_t data[300000];
+    char channel[64];
+    int64_t recv_utime;
+} inbox_t;
+
+static void on_message(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
+{
+    inbox_t *in = user;
+    in->count++;
+    in->size_bytes = rbuf->data_size;
+    if (rbuf->data_size <= sizeof in->data)
+        memcpy(in->data, rbuf->data, rbuf->data_size);
+    snprintf(in->channel, sizeof in->channel, "%s", channel);
+    in->recv_utime = rbuf->recv_utime;
+}
+
+static pea_node_t *make_node(const char *url, int max_message_bytes)
+{
+    pea_node_config_t cfg;
+    pea_node_config_default(&cfg);
+    cfg.node_name = "direct_test";
+    cfg.lcm_url = url;
+    cfg.channel_prefix = "DT_";
+    cfg.max_message_bytes = max_message_bytes;
+    int err = 0;
+    pea_node_t *node = pea_node_create(&cfg, &err);
+    assert_non_null(node);
+    assert_int_equal(err, PEA_NODE_OK);
+    return node;
+}
+
+/* Handles traffic for up to timeout_us or until want messages arrived. */
+static void pump(pea_node_t *node, inbox_t *in, int want, int64_t timeout_us)
+{
+    int64_t end_us = pea_monotonic_us() + timeout_us;
+    while (in->count < want && pea_monotonic_us() < end_us)
+        assert_true(pea_node_handle_timeout(node, 20000) >= 0);
+}
+
+static void fill_pattern(uint8_t *p, size_t n, unsigned seed)
+{
+    for (size_t i = 0; i < n; i++)
+        p[i] = (uint8_t)((i * 131u + seed) ^ (i >> 8));
+}
+
+static void short_message_from_stock_lcm(void **state)
+{
+    (void)state;
+    pea_node_t *node = make_node(PEA_TEST_URL, 0);
+    static inbox_t in;
+    memset(&in, 0, sizeof in);
+    lcm_subscription_t *sub = pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in);
+    assert_non_null(sub);
+    assert_true(pea_node_direct_active(node));
+    lcm_t *stock = lcm_create(PEA_TEST_URL);
+    assert_non_null(stock);
+    uint8_t payload[77];
+    fill_pattern(payload, sizeof payload, 7);
+    int64_t before_us = pea_wall_us();
+    assert_int_equal(lcm_publish(stock, "DT_SENSOR", payload, sizeof payload), 0);
+    assert_int_equal(lcm_publish(stock, "DT_OTHER", payload, sizeof payload), 0);
+    pump(node, &in, 1, 2000000);
+    pea_node_handle_timeout(node, 50000); /* the other channel's datagram */
+    assert_int_equal(in.count, 1);
+    assert_int_equal(in.size_bytes, sizeof payload);
+    assert_memory_equal(in.data, payload, sizeof payload);
+    assert_string_equal(in.channel, "DT_SENSOR");
+    assert_true(in.recv_utime >= before_us - 1000 && in.recv_utime <= pea_wall_us() + 1000);
+    pea_node_rx_stats_t st;
+    pea_node_rx_stats(node, &st);
+    assert_int_equal(st.dispatched, 1);
+    assert_int_equal(st.unsubscribed, 1);
+    assert_int_equal(st.bad, 0);
+    /* The handle is the node's, not LCM's. */
+    assert_int_equal(lcm_unsubscribe(stock, sub), -1);
+    assert_int_equal(pea_node_unsubscribe(node, sub), PEA_NODE_OK);
+    assert_int_equal(pea_node_unsubscribe(node, sub), PEA_NODE_E_ARG);
+    assert_int_equal(lcm_publish(stock, "DT_SENSOR", payload, sizeof payload), 0);
+    pea_node_handle_timeout(node, 100000);
+    assert_int_equal(in.count, 1);
+    lcm_destroy(stock);
+    pea_node_destroy(node);
+}
+
+static void fragmented_message_from_stock_lcm(void **state)
+{
+    (void)state;
+    pea_node_t *node = make_node(PEA_TEST_URL "&recv_buf_size=2097152", 250000);
+    static inbox_t in;
+    memset(&in, 0, sizeof in);
+    assert_non_null(pea_node_subscribe(node, PEA_CH_TRUTH, on_message, &in));
+    lcm_t *stock = lcm_create(PEA_TEST_URL);
+    assert_non_null(stock);
+    /* 200,000 bytes: four LC03 fragments of at most 65,487 bytes (liblcm, Linux). */
+    static uint8_t big[200000];
+    fill_pattern(big, sizeof big, 3);
+    assert_int_equal(lcm_publish(stock, "DT_TRUTH", big, sizeof big), 0);
+    pump(node, &in, 1, 2000000);
+    assert_int_equal(in.count, 1);
+    assert_int_equal(in.size_bytes, sizeof big);
+    assert_memory_equal(in.data, big, sizeof big);
+    /* Larger than max_message_bytes: counted, never dispatched; the next one arrives. */
+    static uint8_t huge[260000];
+    fill_pattern(huge, sizeof huge, 5);
+    assert_int_equal(lcm_publish(stock, "DT_TRUTH", huge, sizeof huge), 0);
+    assert_int_equal(lcm_publish(stock, "DT_TRUTH", big, 1000), 0);
+    pump(node, &in, 2, 2000000);
+    assert_int_equal(in.count, 2);
+    assert_int_equal(in.size_bytes, 1000);
+    pea_node_rx_stats_t st;
+    pea_node_rx_stats(node, &st);
+    assert_int_equal(st.fragments_dropped, 1);
+    assert_int_equal(st.dispatched, 2);
+    lcm_destroy(stock);
+    pea_node_destroy(node);
+}
+
+/* What a stock LCM subscriber reads of what the node publishes (publishing is
+ * lcm_publish either way; this pins the pair). */
+static void node_publishes_to_stock_lcm(void **state)
+{
+    (void)state;
+    pea_node_t *node = make_node(PEA_TEST_URL, 0);
+    static inbox_t in;
+    memset(&in, 0, sizeof in);
+    lcm_t *stock = lcm_create(PEA_TEST_URL);
+    assert_non_null(lcm_subscribe(stock, "DT_COMMAND", on_message, &in));
+    int cap;
+    uint8_t *buf = pea_node_buffer(node, PEA_CH_COMMAND, &cap);
+    fill_pattern(buf, 40, 9);
+    assert_int_equal(pea_node_send(node, PEA_CH_COMMAND, 40), 0);
+    while (in.count < 1 && lcm_handle_timeout(stock, 2000) > 0)
+        ;
+    assert_int_equal(in.count, 1);
+    assert_memory_equal(in.data, buf, 40);
+    lcm_destroy(stock);
+    pea_node_destroy(node);
+}
+
+/* Datagrams liblcm would discard must be discarded and counted, not dispatched. */
+static void garbage_is_counted(void **state)
+{
+    (void)state;
+    pea_node_t *node = make_node(PEA_TEST_URL, 0);
+    static inbox_t in;
+    memset(&in, 0, sizeof in);
+    assert_non_null(pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in));
+    struct in_addr group;
+    int port = 0;
+    char addr[32];
+    assert_int_equal(sscanf(PEA_TEST_URL, "udpm://%31[0-9.]:%d", addr, &port), 2);
+    assert_int_equal(inet_aton(addr, &group), 1);
+    int fd = socket(AF_INET, SOCK_DGRAM, 0);
+    unsigned char ttl = 0;
+    setsockopt(fd, IPPROTO_IP, IP_MULTICAST_TTL, &ttl, sizeof ttl);
+    struct sockaddr_in to = {.sin_family = AF_INET, .sin_port = htons((uint16_t)port), .sin_addr = group};
+    uint8_t pkt[128] = {'L', 'C', '0', '2', 0, 0, 0, 1};
+    memset(pkt + 8, 'A', 100); /* channel never terminated within 64 bytes */
+    const size_t sizes[] = {3, 108, 20};
+    sendto(fd, pkt, sizes[0], 0, (struct sockaddr *)&to, sizeof to);
+    sendto(fd, pkt, sizes[1], 0, (struct sockaddr *)&to, sizeof to);
+    memcpy(pkt, "XX02", 4); /* bad magic */
+    sendto(fd, pkt, sizes[2], 0, (struct sockaddr *)&to, sizeof to);
+    uint8_t frag[24] = {'L', 'C', '0', '3'}; /* fragment 0 without a channel terminator */
+    memset(frag + 20, 'B', 4);
+    frag[19] = 1;
+    sendto(fd, frag, sizeof frag, 0, (struct sockaddr *)&to, sizeof to);
+    /* then a good one, built by hand: LC02, seqno, "DT_SENSOR\0", 3 bytes */
+    uint8_t good[8 + 10 + 3] = {'L', 'C', '0', '2', 0, 0, 0, 2, 'D', 'T', '_', 'S', 'E', 'N', 'S', 'O', 'R', 0, 1, 2, 3};
+    sendto(fd, good, sizeof good, 0, (struct sockaddr *)&to, sizeof to);
+    pump(node, &in, 1, 2000000);
+    assert_int_equal(in.count, 1);
+    assert_int_equal(in.size_bytes, 3);
+    assert_int_equal(in.data[2], 3);
+    pea_node_rx_stats_t st;
+    pea_node_rx_stats(node, &st);
+    assert_int_equal(st.bad, 4);
+    assert_int_equal(st.datagrams, 5);
+    close(fd);
+    pea_node_destroy(node);
+}
+
+static void falls_back_to_liblcm(void **state)
+{
+    (void)state;
+    static inbox_t in;
+    lcm_t *stock = lcm_create(PEA_TEST_URL);
+    uint8_t payload[16];
+    fill_pattern(payload, sizeof payload, 1);
+    /* Handle exposed before subscribing: liblcm subscriptions, real LCM handles. */
+    pea_node_t *node = make_node(PEA_TEST_URL, 0);
+    memset(&in, 0, sizeof in);
+    lcm_t *lcm = pea_node_lcm(node);
+    lcm_subscription_t *sub = pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in);
+    assert_non_null(sub);
+    assert_false(pea_node_direct_active(node));
+    assert_int_equal(lcm_publish(stock, "DT_SENSOR", payload, sizeof payload), 0);
+    pump(node, &in, 1, 2000000);
+    assert_int_equal(in.count, 1);
+    assert_int_equal(lcm_unsubscribe(lcm, sub), 0);
+    pea_node_destroy(node);
+    /* pea_direct=0 in the URL: off, and taken out before liblcm sees it. */
+    node = make_node(PEA_TEST_URL "&pea_direct=0", 0);
+    memset(&in, 0, sizeof in);
+    sub = pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in);
+    assert_non_null(sub);
+    assert_false(pea_node_direct_active(node));
+    assert_int_equal(lcm_publish(stock, "DT_SENSOR", payload, sizeof payload), 0);
+    pump(node, &in, 1, 2000000);
+    assert_int_equal(in.count, 1);
+    assert_int_equal(pea_node_unsubscribe(node, sub), PEA_NODE_OK);
+    pea_node_destroy(node);
+    /* A malformed switch is a configuration error. */
+    pea_node_config_t cfg;
+    pea_node_config_default(&cfg);
+    cfg.lcm_url = PEA_TEST_URL "&pea_direct=yes";
+    int err = 0;
+    assert_null(pea_node_create(&cfg, &err));
+    assert_int_equal(err, PEA_NODE_E_ARG);
+    /* memq: nothing to read directly; liblcm as before. */
+    node = make_node("memq://", 0);
+    memset(&in, 0, sizeof in);
+    assert_non_null(pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in));
+    assert_false(pea_node_direct_active(node));
+    lcm_destroy(stock);
+    pea_node_destroy(node);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(short_message_from_stock_lcm),
+        cmocka_unit_test(fragmented_message_from_stock_lcm),
+        cmocka_unit_test(node_publishes_to_stock_lcm),
+        cmocka_unit_test(garbage_is_counted),
+        cmocka_unit_test(falls_back_to_liblcm),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
