@@ -11,7 +11,11 @@
  * uses it); the summary is the defaults'.
  * Floor: a forked echo process answers each datagram of sensor size with one of
  * command size, over two multicast groups, with plain sockets.
- * Ports PORT_BASE .. PORT_BASE + 3 (default 27210). */
+ * Each path twice: back to back (the next sensor as soon as the command is in: the
+ * target's figure, and the controller's later publishes of that sample, reference
+ * and status, delay the next round trip), then paced at the 10 kHz sample rate (a
+ * sensor every 100 us, as the loop runs: the round trip alone).
+ * Ports PORT_BASE .. PORT_BASE + 5 (default 27210). */
 #include <arpa/inet.h>
 #include <errno.h>
 #include <netinet/in.h>
@@ -93,7 +97,21 @@ static void echo_process(void)
     }
 }
 
-static int udp_floor(double *rtt_us, int n)
+/* Waits (sleep, then spin for the last 50 us) until start + k * period; no wait when
+ * period_us is 0. */
+static void pace(double start_us, int64_t k, double period_us)
+{
+    if (period_us <= 0)
+        return;
+    const double at = start_us + (double)k * period_us;
+    const double sleep_us = at - now_us() - 50.0;
+    if (sleep_us > 0)
+        usleep((useconds_t)sleep_us);
+    while (now_us() < at)
+        ;
+}
+
+static int udp_floor(double *rtt_us, int n, double period_us)
 {
     pid_t child = fork();
     if (child == 0)
@@ -103,8 +121,10 @@ static int udp_floor(double *rtt_us, int n)
     char buf[2048] = {0};
     usleep(200000);
     int got = 0;
+    const double start_us = now_us();
     for (int i = 0; i < n + 100; i++) {
         buf[0] = 'p';
+        pace(start_us, i, period_us);
         double t0 = now_us();
         sendto(tx, buf, sensor_bytes, 0, (struct sockaddr *)&to, sizeof to);
         struct pollfd pfd = {.fd = rx, .events = POLLIN};
@@ -135,7 +155,7 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *us
 }
 
 /* Round trips through pea_node against the controller binary on url. */
-static int lcm_round_trip(const char *controller, const char *url, double *rtt_us, int n)
+static int lcm_round_trip(const char *controller, const char *url, double *rtt_us, int n, double period_us)
 {
     pid_t child = fork();
     if (child == 0) {
@@ -155,10 +175,12 @@ static int lcm_round_trip(const char *controller, const char *url, double *rtt_u
     pea_node_subscribe(node, PEA_CH_COMMAND, on_command, &in);
     usleep(500000);
     int got = 0;
+    const double start_us = now_us();
     for (int64_t k = 0; k < n + 100; k++) {
         pea_sensor_t s = {.sample_index = k, .t_s = (double)k * 1e-4, .position_m = 20e-6};
         in.awaited = k;
         in.answered = 0;
+        pace(start_us, k, period_us);
         double t0 = now_us();
         PEA_NODE_PUBLISH(node, PEA_CH_SENSOR, pea_sensor_t, &s, k * 100);
         double deadline = t0 + 1e6;
@@ -196,9 +218,6 @@ int main(int argc, char **argv)
     }
     port_ping = port_base;
     port_pong = port_base + 1;
-    char url_lcm[96], url_default[96];
-    snprintf(url_lcm, sizeof url_lcm, "udpm://239.255.76.93:%d?ttl=0&pea_direct=0", port_base + 2);
-    snprintf(url_default, sizeof url_default, "udpm://239.255.76.93:%d?ttl=0", port_base + 3);
     /* LCM short message: 8-byte header + channel + NUL + payload. */
     pea_sensor_t s = {0};
     pea_command_t c = {0};
@@ -207,26 +226,43 @@ int main(int argc, char **argv)
     double *floor_us = calloc((size_t)n + 100, sizeof *floor_us);
     double *liblcm_us = calloc((size_t)n + 100, sizeof *liblcm_us);
     double *lcm_us = calloc((size_t)n + 100, sizeof *lcm_us);
-    int n_floor = udp_floor(floor_us, n);
-    int n_liblcm = lcm_round_trip(argv[1], url_lcm, liblcm_us, n);
-    int n_lcm = lcm_round_trip(argv[1], url_default, lcm_us, n);
-    if (n_floor < 100 || n_lcm < 100 || n_liblcm < 100) {
-        fprintf(stderr, "too few round trips (floor %d, liblcm %d, defaults %d)\n", n_floor, n_liblcm, n_lcm);
-        return 1;
-    }
     printf("Loop round trip on loopback, %zu-byte sensor / %zu-byte command datagrams [us]\n",
            sensor_bytes, command_bytes);
     printf("| %-40s | %6s | %8s | %8s | %8s | %8s | %6s |\n", "path", "n", "p50", "p99", "p99.9", "max",
            "p50/floor");
     printf("|%s|\n", "------------------------------------------|--------|----------|----------|----------|----------|--------");
-    bench_sort(floor_us, (size_t)n_floor);
-    double floor_p50 = bench_percentile(floor_us, (size_t)n_floor, 50);
-    print_row("raw UDP multicast ping-pong (floor)", floor_us, n_floor, floor_p50);
-    print_row("LCM, liblcm receive (pea_direct=0)", liblcm_us, n_liblcm, floor_p50);
-    print_row("LCM, pea_node defaults", lcm_us, n_lcm, floor_p50);
-    double lcm_p50 = bench_percentile(lcm_us, (size_t)n_lcm, 50);
-    printf("summary: loop round trip p50 / UDP floor | %.1f us / %.1f us = %.2fx | <= 1.5x | %s\n", lcm_p50,
-           floor_p50, lcm_p50 / floor_p50, lcm_p50 <= 1.5 * floor_p50 ? "met" : "MISSED");
+    const double period_us[2] = {0.0, 100.0};
+    double ratio[2] = {0};
+    for (int pass = 0; pass < 2; pass++) {
+        char url_lcm[96], url_default[96];
+        snprintf(url_lcm, sizeof url_lcm, "udpm://239.255.76.93:%d?ttl=0&pea_direct=0", port_base + 2 + 2 * pass);
+        snprintf(url_default, sizeof url_default, "udpm://239.255.76.93:%d?ttl=0", port_base + 3 + 2 * pass);
+        int n_floor = udp_floor(floor_us, n, period_us[pass]);
+        int n_liblcm = lcm_round_trip(argv[1], url_lcm, liblcm_us, n, period_us[pass]);
+        int n_lcm = lcm_round_trip(argv[1], url_default, lcm_us, n, period_us[pass]);
+        if (n_floor < 100 || n_lcm < 100 || n_liblcm < 100) {
+            fprintf(stderr, "too few round trips (floor %d, liblcm %d, defaults %d)\n", n_floor, n_liblcm, n_lcm);
+            return 1;
+        }
+        const char *how = pass ? ", paced 10 kHz" : ", back to back";
+        char name[64];
+        bench_sort(floor_us, (size_t)n_floor);
+        double floor_p50 = bench_percentile(floor_us, (size_t)n_floor, 50);
+        snprintf(name, sizeof name, "raw UDP ping-pong (floor)%s", how);
+        print_row(name, floor_us, n_floor, floor_p50);
+        snprintf(name, sizeof name, "LCM, liblcm receive%s", how);
+        print_row(name, liblcm_us, n_liblcm, floor_p50);
+        snprintf(name, sizeof name, "LCM, pea_node defaults%s", how);
+        print_row(name, lcm_us, n_lcm, floor_p50);
+        double lcm_p50 = bench_percentile(lcm_us, (size_t)n_lcm, 50);
+        ratio[pass] = lcm_p50 / floor_p50;
+        if (pass == 0)
+            printf("summary: loop round trip p50 / UDP floor | %.1f us / %.1f us = %.2fx | <= 1.5x | %s\n", lcm_p50,
+                   floor_p50, ratio[0], ratio[0] <= 1.5 ? "met" : "MISSED");
+        else
+            printf("summary: loop round trip p50 / UDP floor, paced at 10 kHz | %.1f us / %.1f us = %.2fx | | "
+                   "(back to back: %.2fx)\n", lcm_p50, floor_p50, ratio[1], ratio[0]);
+    }
     free(floor_us);
     free(liblcm_us);
     free(lcm_us);

@@ -8,6 +8,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <linux/filter.h>
 #include <sys/socket.h>
 #include <time.h>
 #include <unistd.h>
@@ -55,6 +56,7 @@ typedef struct {
     lcm_msg_handler_t handler;
     void *user;
     bool active;
+    bool all;     /* every channel (pea_node_subscribe_all) */
 } direct_sub_t;
 
 /* The one LC03 message being reassembled: keyed by sender and its LCM seqno. */
@@ -85,6 +87,7 @@ struct pea_node {
     /* direct receive */
     bool direct;                  /* configured and the URL is udpm */
     bool lcm_exposed;             /* pea_node_lcm was called: liblcm receives too */
+    bool kernel_filter;           /* configured */
     int fd;                       /* the node's multicast socket; -1 until the first direct subscription */
     struct in_addr group;
     uint16_t port_be;
@@ -102,6 +105,7 @@ void pea_node_config_default(pea_node_config_t *cfg)
     cfg->node_name = "node";
     cfg->source_id = PEA_SOURCE_TOOL;
     cfg->direct_receive = true;
+    cfg->kernel_filter = true;
 }
 
 /* "udpm://GROUP[:PORT][?k=v&...]" -> group, port, recv_buf_size, as liblcm reads it
@@ -183,13 +187,18 @@ static int open_direct_socket(pea_node_t *node)
     struct ip_mreq mreq = {.imr_multiaddr = node->group, .imr_interface.s_addr = htonl(INADDR_ANY)};
     if (setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one) != 0 ||
         setsockopt(fd, SOL_SOCKET, SO_TIMESTAMP, &one, sizeof one) != 0 ||
-        (node->recv_buf_bytes > 0 &&
+        (node->recv_buf_bytes > 0 && /* past net.core.rmem_max when permitted (CAP_NET_ADMIN) */
+         setsockopt(fd, SOL_SOCKET, SO_RCVBUFFORCE, &node->recv_buf_bytes, sizeof node->recv_buf_bytes) != 0 &&
          setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &node->recv_buf_bytes, sizeof node->recv_buf_bytes) != 0) ||
         bind(fd, (struct sockaddr *)&addr, sizeof addr) != 0 ||
         setsockopt(fd, IPPROTO_IP, IP_ADD_MEMBERSHIP, &mreq, sizeof mreq) != 0) {
         close(fd);
         return PEA_NODE_E_LCM;
     }
+    int granted = 0;
+    socklen_t len = sizeof granted;
+    if (getsockopt(fd, SOL_SOCKET, SO_RCVBUF, &granted, &len) == 0)
+        node->rx.recv_buffer_bytes = granted / 2; /* Linux reports twice what it books for data */
     node->fd = fd;
     return PEA_NODE_OK;
 }
@@ -251,6 +260,7 @@ pea_node_t *pea_node_create(const pea_node_config_t *cfg, int *err)
     node->lcm = lcm_create(url_buffer);
     if (!node->lcm)
         goto fail;
+    node->kernel_filter = cfg->kernel_filter;
     node->direct = direct && parse_udpm_url(url_buffer, &node->group, &node->port_be, &node->recv_buf_bytes) == 0;
     if (node->direct) {
         rc = PEA_NODE_E_ARG;
@@ -387,26 +397,109 @@ static void handle_heartbeat(pea_node_t *node, const pea_heartbeat_t *msg)
     }
 }
 
+/* The channel filter of the direct socket, classic BPF over the datagram from its UDP
+ * header (an LC02 message: magic at byte 8, seqno at 12, the channel and its NUL from
+ * 16): accept what is not LC02, and LC02 whose channel, NUL included, is one of the
+ * active subscriptions' (the length checked first, so a short datagram never aborts
+ * the program); drop the rest. Words and halfwords load big-endian, as the bytes
+ * stand. Called at every subscribe / unsubscribe: not on the real-time path. */
+#define FILTER_MAX_INSNS (3 + PEA_MAX_SUBSCRIPTIONS * (2 + 2 * (PEA_CHANNEL_NAME_MAX / 4 + 2) + 1) + 1)
+static void update_filter(pea_node_t *node)
+{
+    if (node->fd < 0 || !node->kernel_filter)
+        return;
+    struct sock_filter prog[FILTER_MAX_INSNS];
+    int n = 0;
+    prog[n++] = (struct sock_filter)BPF_STMT(BPF_LD | BPF_W | BPF_ABS, 8);
+    prog[n++] = (struct sock_filter)BPF_JUMP(BPF_JMP | BPF_JEQ | BPF_K, LCM_MAGIC_SHORT, 1, 0);
+    prog[n++] = (struct sock_filter)BPF_STMT(BPF_RET | BPF_K, 0xffffffffu);
+    for (int i = 0; i < PEA_MAX_SUBSCRIPTIONS; i++)
+        if (node->subs[i].active && node->subs[i].all)
+            n = 0; /* one subscription takes everything: the program is "accept" */
+    for (int i = 0; i < PEA_MAX_SUBSCRIPTIONS && n > 0; i++) {
+        const direct_sub_t *d = &node->subs[i];
+        if (!d->active)
+            continue;
+        const uint8_t *c = (const uint8_t *)d->channel;
+        const int bytes = (int)strlen(d->channel) + 1; /* with its NUL */
+        const int words = bytes / 4, rem = bytes % 4;
+        const int block = 2 + 2 * words + (rem == 3 ? 4 : rem ? 2 : 0) + 1;
+        const int start = n;
+        /* jf of the instruction at n: to the next block, start + block */
+#define JF_NEXT ((uint8_t)(start + block - (n + 1)))
+        prog[n++] = (struct sock_filter)BPF_STMT(BPF_LD | BPF_W | BPF_LEN, 0);
+        prog[n] = (struct sock_filter)BPF_JUMP(BPF_JMP | BPF_JGE | BPF_K, (uint32_t)(16 + bytes), 0, JF_NEXT);
+        n++;
+        int at = 0;
+        for (int w = 0; w < words; w++, at += 4) {
+            prog[n++] = (struct sock_filter)BPF_STMT(BPF_LD | BPF_W | BPF_ABS, (uint32_t)(16 + at));
+            const uint32_t k = (uint32_t)c[at] << 24 | (uint32_t)c[at + 1] << 16 | (uint32_t)c[at + 2] << 8 | c[at + 3];
+            prog[n] = (struct sock_filter)BPF_JUMP(BPF_JMP | BPF_JEQ | BPF_K, k, 0, JF_NEXT);
+            n++;
+        }
+        if (rem >= 2) {
+            prog[n++] = (struct sock_filter)BPF_STMT(BPF_LD | BPF_H | BPF_ABS, (uint32_t)(16 + at));
+            prog[n] = (struct sock_filter)BPF_JUMP(BPF_JMP | BPF_JEQ | BPF_K, (uint32_t)c[at] << 8 | c[at + 1], 0,
+                                                   JF_NEXT);
+            n++;
+            at += 2;
+        }
+        if (rem % 2) {
+            prog[n++] = (struct sock_filter)BPF_STMT(BPF_LD | BPF_B | BPF_ABS, (uint32_t)(16 + at));
+            prog[n] = (struct sock_filter)BPF_JUMP(BPF_JMP | BPF_JEQ | BPF_K, c[at], 0, JF_NEXT);
+            n++;
+        }
+#undef JF_NEXT
+        prog[n++] = (struct sock_filter)BPF_STMT(BPF_RET | BPF_K, 0xffffffffu);
+    }
+    const uint32_t last = n == 0 ? 0xffffffffu : 0; /* accept all, or drop what no block took */
+    prog[n++] = (struct sock_filter)BPF_STMT(BPF_RET | BPF_K, last);
+    struct sock_fprog fprog = {.len = (unsigned short)n, .filter = prog};
+    node->rx.kernel_filter = setsockopt(node->fd, SOL_SOCKET, SO_ATTACH_FILTER, &fprog, sizeof fprog) == 0;
+}
+
+/* A direct subscription to channel (NULL: every channel); NULL when the table is full
+ * or the socket cannot be opened. */
+static lcm_subscription_t *direct_add(pea_node_t *node, const char *channel, lcm_msg_handler_t handler, void *user)
+{
+    int i = 0;
+    while (i < PEA_MAX_SUBSCRIPTIONS && node->subs[i].active)
+        i++;
+    if (i == PEA_MAX_SUBSCRIPTIONS || (node->fd < 0 && open_direct_socket(node) != 0))
+        return NULL;
+    direct_sub_t *d = &node->subs[i];
+    snprintf(d->channel, sizeof d->channel, "%s", channel ? channel : "");
+    d->all = channel == NULL;
+    d->handler = handler;
+    d->user = user;
+    d->active = true;
+    update_filter(node);
+    return (lcm_subscription_t *)(void *)d;
+}
+
+static lcm_subscription_t *lcm_add(pea_node_t *node, const char *regex, lcm_msg_handler_t handler, void *user,
+                                   int queue_capacity)
+{
+    lcm_subscription_t *sub = lcm_subscribe(node->lcm, regex, handler, user);
+    if (sub)
+        lcm_subscription_set_queue_capacity(sub, queue_capacity);
+    return sub;
+}
+
 lcm_subscription_t *pea_node_subscribe(pea_node_t *node, pea_channel_t ch,
                                        lcm_msg_handler_t handler, void *user)
 {
-    if (node->direct && !node->lcm_exposed) {
-        int i = 0;
-        while (i < PEA_MAX_SUBSCRIPTIONS && node->subs[i].active)
-            i++;
-        if (i == PEA_MAX_SUBSCRIPTIONS || (node->fd < 0 && open_direct_socket(node) != 0))
-            return NULL;
-        direct_sub_t *d = &node->subs[i];
-        memcpy(d->channel, node->channel[ch], sizeof d->channel); /* both PEA_CHANNEL_NAME_MAX */
-        d->handler = handler;
-        d->user = user;
-        d->active = true;
-        return (lcm_subscription_t *)(void *)d;
-    }
-    lcm_subscription_t *sub = lcm_subscribe(node->lcm, node->channel[ch], handler, user);
-    if (sub)
-        lcm_subscription_set_queue_capacity(sub, PEA_NODE_QUEUE_CAPACITY);
-    return sub;
+    if (node->direct && !node->lcm_exposed)
+        return direct_add(node, node->channel[ch], handler, user);
+    return lcm_add(node, node->channel[ch], handler, user, PEA_NODE_QUEUE_CAPACITY);
+}
+
+lcm_subscription_t *pea_node_subscribe_all(pea_node_t *node, const char *regex, lcm_msg_handler_t handler,
+                                           void *user, int queue_capacity)
+{
+    if (node->direct && !node->lcm_exposed && strcmp(regex, ".*") == 0)
+        return direct_add(node, NULL, handler, user);
+    return lcm_add(node, regex, handler, user, queue_capacity);
 }
 
 int pea_node_unsubscribe(pea_node_t *node, lcm_subscription_t *sub)
@@ -416,6 +509,7 @@ int pea_node_unsubscribe(pea_node_t *node, lcm_subscription_t *sub)
             if (!node->subs[i].active)
                 return PEA_NODE_E_ARG;
             node->subs[i].active = false;
+            update_filter(node);
             return PEA_NODE_OK;
         }
     }
@@ -454,7 +548,7 @@ static void dispatch(pea_node_t *node, const char *channel, uint8_t *data, uint3
     bool any = false;
     for (int i = 0; i < PEA_MAX_SUBSCRIPTIONS; i++) {
         direct_sub_t *d = &node->subs[i];
-        if (d->active && strcmp(d->channel, channel) == 0) {
+        if (d->active && (d->all || strcmp(d->channel, channel) == 0)) {
             any = true;
             d->handler(&rbuf, channel, d->user);
         }
@@ -468,7 +562,7 @@ static void dispatch(pea_node_t *node, const char *channel, uint8_t *data, uint3
 static bool subscribed(const pea_node_t *node, const char *channel)
 {
     for (int i = 0; i < PEA_MAX_SUBSCRIPTIONS; i++)
-        if (node->subs[i].active && strcmp(node->subs[i].channel, channel) == 0)
+        if (node->subs[i].active && (node->subs[i].all || strcmp(node->subs[i].channel, channel) == 0))
             return true;
     return false;
 }
@@ -620,6 +714,21 @@ int pea_node_handle_timeout(pea_node_t *node, int64_t timeout_us)
     /* A direct node that never exposed its LCM handle has nothing for liblcm to
      * receive: asking for LCM's fd would start its reader thread for nothing. */
     const bool via_lcm = !node->direct || node->lcm_exposed;
+    if (direct && !via_lcm) {
+        /* One datagram a call, and the wait only when none is queued: a message that
+         * is already there costs one recvmsg, one that comes costs ppoll + recvmsg
+         * (no drain ending in EAGAIN). Callers loop until what they wait for came. */
+        int got = read_datagram(node);
+        if (got != 0 || timeout_us <= 0)
+            return got;
+        const struct timespec wait = {.tv_sec = (time_t)(timeout_us / 1000000),
+                                      .tv_nsec = (long)(timeout_us % 1000000) * 1000};
+        struct pollfd one = {.fd = node->fd, .events = POLLIN};
+        int n = ppoll(&one, 1, &wait, NULL);
+        if (n < 0)
+            return errno == EINTR ? 0 : PEA_NODE_E_LCM;
+        return n == 0 ? 0 : read_datagram(node);
+    }
     struct pollfd pfd[2];
     int n_fds = 0, lcm_slot = -1;
     if (direct)

@@ -58,6 +58,13 @@ typedef struct {
     int max_message_bytes;      /* direct receive: largest fragmented (LC03) message it
                                    reassembles, allocated at create; 0: 256 KiB. Larger
                                    ones are counted (pea_node_rx_stats) and dropped. */
+    bool kernel_filter;         /* default true. direct receive: a socket filter (classic
+                                   BPF) drops short (LC02) messages on channels this node
+                                   did not subscribe, its own looped-back publishes among
+                                   them, in the kernel: no wake-up, no read for them.
+                                   Fragments (LC03) always pass. Rebuilt at every
+                                   subscribe / unsubscribe; without it (refused by the
+                                   kernel, or false) the node reads and counts them. */
 } pea_node_config_t;
 
 typedef struct pea_node pea_node_t;
@@ -107,6 +114,13 @@ lcm_subscription_t *pea_node_subscribe(pea_node_t *node, pea_channel_t ch,
  * on one returns -1 and does nothing. Safe inside a handler. */
 int pea_node_unsubscribe(pea_node_t *node, lcm_subscription_t *sub);
 
+/* Subscribes to the channels matching an LCM regex (the logger's "record these").
+ * ".*" on a direct node is served by the node's own socket like pea_node_subscribe
+ * (every channel, no kernel filter); any other regex goes through liblcm with a queue
+ * of queue_capacity messages. Release with pea_node_unsubscribe. */
+lcm_subscription_t *pea_node_subscribe_all(pea_node_t *node, const char *regex, lcm_msg_handler_t handler,
+                                           void *user, int queue_capacity);
+
 /* Direct receive: what the node's socket read. */
 typedef struct {
     int64_t datagrams;          /* read from the socket */
@@ -115,6 +129,10 @@ typedef struct {
     int64_t bad;                /* too short, bad magic, channel not terminated, bad fragment */
     int64_t fragments_dropped;  /* LC03 fragments of a message not reassembled (too large,
                                    out of order, superseded by another message) */
+    int kernel_filter;          /* 1: the channel filter is attached (unsubscribed short
+                                   messages never reach the node, so are not counted) */
+    int recv_buffer_bytes;      /* the socket receive buffer the kernel granted (data
+                                   bytes; 0 before the socket exists) */
 } pea_node_rx_stats_t;
 /* True when the node's subscriptions are served by its own socket. */
 bool pea_node_direct_active(const pea_node_t *node);

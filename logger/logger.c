@@ -368,17 +368,21 @@ int logger_run(const logger_config_t *cfg, pea_node_t *node, const logger_signal
     if (pthread_create(&lg.writer, NULL, writer_main, &lg) != 0)
         goto done;
     lg.writer_started = true;
-    sub = lcm_subscribe(pea_node_lcm(node), cfg->channels_regex, on_message, &lg);
+    /* Every channel: read from the node's own socket (no LCM reader thread, no pipe, no
+     * LCM queue); another regex: through liblcm, whose receive thread drops a message
+     * when its subscription queue is full (default 30 messages), so a large one. */
+    sub = pea_node_subscribe_all(node, cfg->channels_regex, on_message, &lg, cfg->queue_capacity);
     if (!sub || pea_node_track_peers(node) != 0)
         goto done;
-    /* LCM's receive thread drops a message when its subscription queue is full
-     * (default 30 messages): a logger descheduled for a few ms would lose data. */
-    lcm_subscription_set_queue_capacity(sub, cfg->queue_capacity);
-    if (cfg->rmem_max_bytes >= 0 && cfg->rmem_max_bytes < cfg->recv_buffer_bytes)
+    pea_node_rx_stats_t rx;
+    pea_node_rx_stats(node, &rx);
+    if (pea_node_direct_active(node) ? rx.recv_buffer_bytes < cfg->recv_buffer_bytes
+                                     : cfg->rmem_max_bytes >= 0 && cfg->rmem_max_bytes < cfg->recv_buffer_bytes)
         pea_node_event(node, PEA_SEV_WARNING, "recv_buffer_capped", -1,
-                       "socket receive buffer %d bytes requested, net.core.rmem_max caps it at %" PRId64
-                       " bytes: bursts beyond it are lost before the logger sees them",
-                       cfg->recv_buffer_bytes, cfg->rmem_max_bytes);
+                       "socket receive buffer %d bytes requested, the kernel granted %" PRId64
+                       " bytes (net.core.rmem_max): bursts beyond it are lost before the logger sees them",
+                       cfg->recv_buffer_bytes,
+                       pea_node_direct_active(node) ? (int64_t)rx.recv_buffer_bytes : cfg->rmem_max_bytes);
     pea_node_set_state(node, PEA_STATE_READY);
     pea_node_heartbeat(node, PEA_STATE_READY);
     int64_t last_status_us = pea_monotonic_us();
@@ -438,7 +442,7 @@ int logger_run(const logger_config_t *cfg, pea_node_t *node, const logger_signal
     rc = LOGGER_OK; /* losses (rotate on disk full) are in the summary and the status */
 done:
     if (sub)
-        lcm_unsubscribe(pea_node_lcm(node), sub);
+        pea_node_unsubscribe(node, sub);
     if (lg.writer_started) {
         atomic_store(&lg.writer_stop, 1);
         pthread_join(lg.writer, NULL);

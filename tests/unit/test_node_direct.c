@@ -39,10 +39,11 @@ static void on_message(const lcm_recv_buf_t *rbuf, const char *channel, void *us
     in->recv_utime = rbuf->recv_utime;
 }
 
-static pea_node_t *make_node(const char *url, int max_message_bytes)
+static pea_node_t *make_node_filtered(const char *url, int max_message_bytes, bool kernel_filter)
 {
     pea_node_config_t cfg;
     pea_node_config_default(&cfg);
+    cfg.kernel_filter = kernel_filter;
     cfg.node_name = "direct_test";
     cfg.lcm_url = url;
     cfg.channel_prefix = "DT_";
@@ -52,6 +53,11 @@ static pea_node_t *make_node(const char *url, int max_message_bytes)
     assert_non_null(node);
     assert_int_equal(err, PEA_NODE_OK);
     return node;
+}
+
+static pea_node_t *make_node(const char *url, int max_message_bytes)
+{
+    return make_node_filtered(url, max_message_bytes, true);
 }
 
 /* Handles traffic for up to timeout_us or until want messages arrived. */
@@ -94,7 +100,10 @@ static void short_message_from_stock_lcm(void **state)
     pea_node_rx_stats_t st;
     pea_node_rx_stats(node, &st);
     assert_int_equal(st.dispatched, 1);
-    assert_int_equal(st.unsubscribed, 1);
+    /* DT_OTHER never reached the node: the kernel's channel filter dropped it. */
+    assert_int_equal(st.kernel_filter, 1);
+    assert_int_equal(st.datagrams, 1);
+    assert_int_equal(st.unsubscribed, 0);
     assert_int_equal(st.bad, 0);
     /* The handle is the node's, not LCM's. */
     assert_int_equal(lcm_unsubscribe(stock, sub), -1);
@@ -163,13 +172,14 @@ static void node_publishes_to_stock_lcm(void **state)
 }
 
 /* Datagrams liblcm would discard must be discarded and counted, not dispatched. */
-static void garbage_is_counted(void **state)
+/* The node's own parser (kernel filter off, so everything reaches it), then the same
+ * datagrams with the filter: of the garbage only what is not LC02 passes it (the node
+ * counts it bad); the 3-byte one is too short to load the magic and the unterminated
+ * LC02 channel is nobody's, so the kernel drops both. */
+static void send_garbage_then_good(pea_node_t *node, inbox_t *in)
 {
-    (void)state;
-    pea_node_t *node = make_node(PEA_TEST_URL, 0);
-    static inbox_t in;
-    memset(&in, 0, sizeof in);
-    assert_non_null(pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in));
+    memset(in, 0, sizeof *in);
+    assert_non_null(pea_node_subscribe(node, PEA_CH_SENSOR, on_message, in));
     struct in_addr group;
     int port = 0;
     char addr[32];
@@ -193,15 +203,118 @@ static void garbage_is_counted(void **state)
     /* then a good one, built by hand: LC02, seqno, "DT_SENSOR\0", 3 bytes */
     uint8_t good[8 + 10 + 3] = {'L', 'C', '0', '2', 0, 0, 0, 2, 'D', 'T', '_', 'S', 'E', 'N', 'S', 'O', 'R', 0, 1, 2, 3};
     sendto(fd, good, sizeof good, 0, (struct sockaddr *)&to, sizeof to);
-    pump(node, &in, 1, 2000000);
-    assert_int_equal(in.count, 1);
-    assert_int_equal(in.size_bytes, 3);
-    assert_int_equal(in.data[2], 3);
+    pump(node, in, 1, 2000000);
+    assert_int_equal(in->count, 1);
+    assert_int_equal(in->size_bytes, 3);
+    assert_int_equal(in->data[2], 3);
+    close(fd);
+}
+
+static void garbage_is_counted(void **state)
+{
+    (void)state;
+    static inbox_t in;
+    pea_node_t *node = make_node_filtered(PEA_TEST_URL, 0, false);
+    send_garbage_then_good(node, &in);
     pea_node_rx_stats_t st;
     pea_node_rx_stats(node, &st);
+    assert_int_equal(st.kernel_filter, 0);
     assert_int_equal(st.bad, 4);
     assert_int_equal(st.datagrams, 5);
-    close(fd);
+    pea_node_destroy(node);
+
+    node = make_node_filtered(PEA_TEST_URL, 0, true);
+    send_garbage_then_good(node, &in);
+    pea_node_rx_stats(node, &st);
+    assert_int_equal(st.kernel_filter, 1);
+    assert_int_equal(st.bad, 2);      /* XX02, the LC03 fragment */
+    assert_int_equal(st.datagrams, 3);
+    pea_node_destroy(node);
+}
+
+/* The kernel filter on channel names of every length mod 4 (the NUL included: "DT_"
+ * + SENSOR 10 bytes, COMMAND 11, HEARTBEAT 13; "DT4_" + COMMAND 12): each subscribed
+ * channel arrives, near misses (last byte changed, one byte longer, one shorter) are
+ * dropped before the node reads them. */
+static void kernel_filter_matches_whole_names(void **state)
+{
+    (void)state;
+    static const char *const prefixes[] = {"DT_", "DT4_"};
+    for (int pi = 0; pi < 2; pi++) {
+        pea_node_config_t cfg;
+        pea_node_config_default(&cfg);
+        cfg.node_name = "direct_filter_test";
+        cfg.lcm_url = PEA_TEST_URL;
+        cfg.channel_prefix = prefixes[pi];
+        int err = 0;
+        pea_node_t *node = pea_node_create(&cfg, &err);
+        assert_non_null(node);
+        static inbox_t in;
+        memset(&in, 0, sizeof in);
+        const pea_channel_t chans[] = {PEA_CH_SENSOR, PEA_CH_COMMAND, PEA_CH_HEARTBEAT};
+        for (int i = 0; i < 3; i++)
+            assert_non_null(pea_node_subscribe(node, chans[i], on_message, &in));
+        lcm_t *stock = lcm_create(PEA_TEST_URL);
+        assert_non_null(stock);
+        uint8_t payload[9] = {1, 2, 3, 4, 5, 6, 7, 8, 9};
+        int sent = 0;
+        for (int i = 0; i < 3; i++) {
+            char name[64], miss[64];
+            snprintf(name, sizeof name, "%s", pea_node_channel(node, chans[i]));
+            const size_t len = strlen(name);
+            snprintf(miss, sizeof miss, "%s", name);
+            miss[len - 1] ^= 1; /* last byte changed */
+            assert_int_equal(lcm_publish(stock, miss, payload, sizeof payload), 0);
+            snprintf(miss, sizeof miss, "%sX", name); /* one longer */
+            assert_int_equal(lcm_publish(stock, miss, payload, sizeof payload), 0);
+            snprintf(miss, sizeof miss, "%.*s", (int)len - 1, name); /* one shorter */
+            assert_int_equal(lcm_publish(stock, miss, payload, sizeof payload), 0);
+            assert_int_equal(lcm_publish(stock, name, payload, sizeof payload), 0);
+            sent++;
+        }
+        pump(node, &in, sent, 2000000);
+        pea_node_handle_timeout(node, 50000);
+        pea_node_rx_stats_t st;
+        pea_node_rx_stats(node, &st);
+        assert_int_equal(in.count, sent);
+        assert_int_equal(st.kernel_filter, 1);
+        assert_int_equal(st.datagrams, sent);
+        assert_int_equal(st.unsubscribed, 0);
+        lcm_destroy(stock);
+        pea_node_destroy(node);
+    }
+}
+
+/* The logger's subscription: ".*" takes every channel through the node's socket (the
+ * kernel filter then accepts all), beside an exact one, which still gets its own. */
+static void subscribe_all_takes_every_channel(void **state)
+{
+    (void)state;
+    pea_node_t *node = make_node(PEA_TEST_URL, 0);
+    static inbox_t all, sensor;
+    memset(&all, 0, sizeof all);
+    memset(&sensor, 0, sizeof sensor);
+    lcm_subscription_t *sub = pea_node_subscribe_all(node, ".*", on_message, &all, 1000);
+    assert_non_null(sub);
+    assert_non_null(pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &sensor));
+    assert_true(pea_node_direct_active(node));
+    lcm_t *stock = lcm_create(PEA_TEST_URL);
+    assert_non_null(stock);
+    uint8_t payload[5] = {5, 4, 3, 2, 1};
+    static const char *const names[] = {"DT_SENSOR", "ANYTHING", "X"};
+    for (int i = 0; i < 3; i++)
+        assert_int_equal(lcm_publish(stock, names[i], payload, sizeof payload), 0);
+    pump(node, &all, 3, 2000000);
+    assert_int_equal(all.count, 3);
+    assert_string_equal(all.channel, "X");
+    assert_int_equal(sensor.count, 1);
+    pea_node_rx_stats_t st;
+    pea_node_rx_stats(node, &st);
+    assert_int_equal(st.datagrams, 3);
+    assert_int_equal(st.dispatched, 3);
+    assert_true(st.recv_buffer_bytes > 0);
+    assert_int_equal(pea_node_unsubscribe(node, sub), PEA_NODE_OK);
+    lcm_destroy(stock);
     pea_node_destroy(node);
 }
 
@@ -258,6 +371,8 @@ int main(void)
         cmocka_unit_test(fragmented_message_from_stock_lcm),
         cmocka_unit_test(node_publishes_to_stock_lcm),
         cmocka_unit_test(garbage_is_counted),
+        cmocka_unit_test(kernel_filter_matches_whole_names),
+        cmocka_unit_test(subscribe_all_takes_every_channel),
         cmocka_unit_test(falls_back_to_liblcm),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
