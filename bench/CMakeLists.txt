@@ -28,8 +28,13 @@ if(TARGET pea_emulator)
 endif()
 
 # daq_bridge frames/s and CAN -> LCM latency against candump on vcan, one VM boot, the
-# same injected frames (bench/bridge_vcan.py; needs daq_bridge, logger, lcmtypes):
+# same injected frames (bench/bridge_vcan.py; needs daq_bridge and these two: a bare
+# CAN -> datagram relay, the floor, and a sink that timestamps what arrives):
 #   .venv/bin/python bench/bridge_vcan.py --build BUILD
+foreach(b relay sink)
+  add_executable(bench_bridge_${b} bridge_${b}.c)
+  pea_warnings(bench_bridge_${b})
+endforeach()
 
 # Logger throughput: ours against lcm-logger, in one run (bench/logger_rate.py):
 #   PYTHONPATH=BUILD/python .venv/bin/python bench/logger_rate.py --build BUILD

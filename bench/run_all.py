@@ -74,7 +74,7 @@ def main():
     here = os.path.dirname(os.path.abspath(__file__))
     benches = [  # (command, parser of its output or None)
         ([f"{build}/bench/bench_plant_speed"], parse_plant_speed),
-        # Multicast ports: lockstep 27230-27231, loop latency 27210-27213.
+        # Multicast ports: lockstep 27230-27231, loop latency 27210-27215, bridge 27250-27251.
         ([f"{build}/bench/bench_plant_lockstep", "27230"], parse_plant_lockstep),
         ([f"{build}/bench/bench_loop_latency", f"{build}/controller/controller", "20000", "27210"], None),
         ([f"{build}/bench/bench_rt_jitter", "10"], None),
@@ -82,6 +82,9 @@ def main():
         ([sys.executable, f"{here}/logger_rate.py", "--build", build], parse_logger_rate),
         ([f"{build}/bench/bench_auth_overhead"], parse_auth),
         ([f"{build}/bench/bench_bridge_emulator_speed"], None),
+        # The CAN bridge against candump on vcan: boots the qemu VM where the kernel has no CAN.
+        ([sys.executable, f"{here}/bridge_vcan.py", "--build", build, "--lcm-url",
+          "udpm://239.255.76.67:27250?ttl=0"], None),
     ]
     # Not run here: bench_logger_publisher (logger_rate.py drives it) and bench_narx_mpc
     # (tools/narx_compare.py --bench runs it with a trained network).
@@ -100,7 +103,11 @@ def main():
                 print(line)
         if parse:
             summary.extend(parse(proc.stdout))
-        if proc.returncode != 0:
+        if proc.returncode == 77:
+            print(proc.stderr)
+            summary.append([os.path.basename(cmd[1] if cmd[0] == sys.executable else cmd[0]),
+                            "SKIPPED (see its output above)", "", ""])
+        elif proc.returncode != 0:
             print(proc.stderr)
             summary.append([os.path.basename(cmd[-1] if cmd[0] == sys.executable else cmd[0]),
                             f"failed ({proc.returncode})", "", "MISSED"])

@@ -308,6 +308,13 @@ lcm_t *pea_node_lcm(pea_node_t *node)
 }
 
 bool pea_node_direct_active(const pea_node_t *node) { return node->fd >= 0; }
+
+int pea_node_fileno(pea_node_t *node)
+{
+    if (node->direct && !node->lcm_exposed)
+        return node->fd;
+    return lcm_get_fileno(node->lcm);
+}
 void pea_node_rx_stats(const pea_node_t *node, pea_node_rx_stats_t *out) { *out = node->rx; }
 const char *pea_node_channel(const pea_node_t *node, pea_channel_t ch) { return node->channel[ch]; }
 const char *pea_node_name(const pea_node_t *node) { return node->name; }

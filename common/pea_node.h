@@ -159,10 +159,18 @@ void pea_node_set_state(pea_node_t *node, int8_t state);
 /* Publishes a heartbeat when period_us has passed since the last one. */
 int pea_node_heartbeat_tick(pea_node_t *node, int64_t period_us);
 
-/* Waits up to timeout_us for LCM traffic and dispatches it: on the direct path every
- * datagram already queued on the socket (at most PEA_NODE_DRAIN_MAX per call), through
- * liblcm one message. Returns 1 when traffic was handled, 0 on timeout (or EINTR),
- * negative on error. Never allocates. */
+/* The file descriptor to poll for this node's traffic, for a caller with a poll loop
+ * of its own (daq_bridge: CAN and LCM): the direct socket when the node receives
+ * directly (its first subscription opens it), else liblcm's. When it is readable, call
+ * pea_node_handle_timeout(node, 0) until it returns 0. -1: a direct node without a
+ * subscription yet. */
+int pea_node_fileno(pea_node_t *node);
+
+/* Waits up to timeout_us for LCM traffic and dispatches it: a node on the direct path
+ * alone reads one datagram per call (the one queued, else the first to come); one that
+ * also receives through liblcm every datagram queued on its socket (at most
+ * PEA_NODE_DRAIN_MAX) and one LCM message. Returns 1 when traffic was handled, 0 on
+ * timeout (or EINTR), negative on error. Never allocates. */
 #define PEA_NODE_DRAIN_MAX 64
 int pea_node_handle_timeout(pea_node_t *node, int64_t timeout_us);
 

@@ -40,6 +40,9 @@ struct bridge {
     int64_t amp_event_us;        /* last amplifier_faults event: at most one a second */
     int64_t board_seen_us[N_BOARDS];
     bool board_silent[N_BOARDS];
+    /* bridge_drain's batch */
+    struct canfd_frame rx_frame[BRIDGE_RX_BATCH];
+    int64_t rx_utime_us[BRIDGE_RX_BATCH];
 };
 
 void bridge_config_default(bridge_config_t *cfg)
@@ -262,9 +265,40 @@ void bridge_on_frame(bridge_t *b, const struct can_frame *f, int64_t rx_utime_us
     bridge_on_canfd_frame(b, &g, rx_utime_us);
 }
 
+static void on_frame(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_us, int64_t now_us);
+
 void bridge_on_canfd_frame(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_us)
 {
-    const int64_t now_us = b->io.now_us(b->io.ctx);
+    on_frame(b, f, rx_utime_us, b->io.now_us(b->io.ctx));
+}
+
+int bridge_drain(bridge_t *b, int max_frames)
+{
+    if (!b->io.recv_batch)
+        return BRIDGE_E_CONFIG;
+    int handled = 0;
+    while (handled < max_frames) {
+        const int want = max_frames - handled < BRIDGE_RX_BATCH ? max_frames - handled : BRIDGE_RX_BATCH;
+        uint32_t dropped = 0;
+        const int n = b->io.recv_batch(b->io.ctx, b->rx_frame, b->rx_utime_us, want, &dropped);
+        if (n < 0)
+            return BRIDGE_E_IO;
+        if (n == 0)
+            break;
+        /* One clock read per batch: the frames of a batch were all waiting at this time. */
+        const int64_t now_us = b->io.now_us(b->io.ctx);
+        for (int i = 0; i < n && i < want; i++)
+            on_frame(b, &b->rx_frame[i], b->rx_utime_us[i], now_us);
+        bridge_on_rx_overflow(b, dropped);
+        handled += n < want ? n : want;
+        if (n < want)
+            break;   /* short batch: the socket ran dry, no empty call to find it out */
+    }
+    return handled;
+}
+
+static void on_frame(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_us, int64_t now_us)
+{
     if (f->can_id & CAN_ERR_FLAG) {
         on_error_frame(b, f);
         return;

@@ -13,6 +13,11 @@
  * received is 0); gaps and repeats are counted; t_s = sample_index x sample period;
  * utime is the frame's receive time (kernel timestamp).
  *
+ * Receiving: bridge_drain empties the socket through io.recv_batch (recvmmsg, up to
+ * BRIDGE_RX_BATCH frames a call) before the caller does its periodic work, so a
+ * burst costs one system call per batch rather than one per frame and never waits
+ * behind a tick. bridge_on_canfd_frame is the same for one frame.
+ *
  * Allocation only in bridge_create. Return codes: 0 ok, negative bridge_error_t. */
 #ifndef PEA_BRIDGE_H
 #define PEA_BRIDGE_H
@@ -47,7 +52,16 @@ typedef struct {
     /* Optional; required for CAN FD (can.fd). When set it sends every frame, classic or
      * FD (struct canfd_frame in dual use, CANFD_FDF marks FD), and send is not used. */
     int (*send_frame)(void *ctx, const struct canfd_frame *f);    /* 0, BRIDGE_TX_FULL, or < 0 */
+    /* Optional; required by bridge_drain. Receives what is waiting, without waiting:
+     * up to max frames into f[] with their receive times (wall clock, us), and the
+     * socket's running count of dropped frames (SO_RXQ_OVFL). Returns the number of
+     * frames (0: none waiting; fewer than max: the socket ran dry), or < 0 on error. */
+    int (*recv_batch)(void *ctx, struct canfd_frame *f, int64_t *rx_utime_us, int max,
+                      uint32_t *dropped_total);
 } bridge_io_t;
+
+/* Frames bridge_drain asks io.recv_batch for at a time (the buffer is the bridge's). */
+#define BRIDGE_RX_BATCH 64
 
 typedef struct {
     void *ctx;
@@ -77,6 +91,12 @@ int bridge_on_command(bridge_t *b, double voltage_V, bool enable);
 void bridge_on_canfd_frame(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_us);
 /* The same for a classic frame. */
 void bridge_on_frame(bridge_t *b, const struct can_frame *f, int64_t rx_utime_us);
+/* Receives and handles the frames waiting on the socket (io.recv_batch), in order,
+ * batch after batch until a batch comes back short (the socket is empty) or
+ * max_frames were handled (so the caller's LCM and ticks get their turn in a flood).
+ * Returns the frames handled (>= 0), BRIDGE_E_CONFIG without io.recv_batch, or
+ * BRIDGE_E_IO when recv_batch failed (the frames before it are handled). */
+int bridge_drain(bridge_t *b, int max_frames);
 /* Frames the socket dropped so far (SO_RXQ_OVFL's running count). */
 void bridge_on_rx_overflow(bridge_t *b, uint32_t dropped_total);
 /* Once per setpoint period: supervisor watchdogs and ramp, keep-alive frame, boards. */

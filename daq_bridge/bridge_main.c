@@ -52,6 +52,10 @@ static const char usage[] =
     "  --check-config         print the bus load of the configuration and exit\n"
     "  --key-file FILE        command key (mode 0600; tools/keygen.sh writes one)\n"
     "  --insecure             no key: accept unsigned commands, even on real hardware\n"
+    "  --can-rx-buffer-bytes N  CAN socket receive buffer to ask for (default 8 MiB: a\n"
+    "                         burst waits there instead of being dropped; SO_RCVBUFFORCE\n"
+    "                         as root, else capped by net.core.rmem_max); the granted\n"
+    "                         size is in the bridge_start event\n"
     PEA_CLI_COMMON_HELP
     "  -h, --help             this text\n"
     "\n"
@@ -59,7 +63,11 @@ static const char usage[] =
     "max_bus_load), 3 CAN or LCM failure.\n";
 
 enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_INTERFACE, OPT_PRINT_DBC, OPT_CHECK_CONFIG, OPT_KEY_FILE,
-       OPT_INSECURE };
+       OPT_INSECURE, OPT_CAN_RX_BUFFER };
+
+/* Frames handled per wake-up before LCM and the tick get their turn (a flood cannot
+ * starve commands); the rest wait in the socket buffer. */
+enum { RX_DRAIN_MAX = 256, CAN_RX_BUFFER_DEFAULT_BYTES = 8 << 20 };
 
 typedef struct {
     pea_node_t *node;
@@ -69,6 +77,7 @@ typedef struct {
     const char *arm_refusal;      /* non-NULL: arming is refused, for this reason */
     int64_t rejected_reported;    /* rejections already told in an event */
     int64_t last_reject_event_us; /* monotonic; such events at most once a second */
+    int rx_buffer_asked_bytes, rx_buffer_granted_bytes;
 } app_t;
 
 static int64_t auth_rejected(const pea_auth_stats_t *st)
@@ -120,6 +129,13 @@ static int io_send(void *ctx, const struct canfd_frame *f)
     app_t *app = ctx;
     const int rc = can_socket_send(app->can, f);
     return rc == CAN_SOCKET_TX_FULL ? BRIDGE_TX_FULL : rc < 0 ? BRIDGE_E_IO : BRIDGE_OK;
+}
+
+static int io_recv_batch(void *ctx, struct canfd_frame *f, int64_t *rx_utime_us, int max, uint32_t *dropped_total)
+{
+    app_t *app = ctx;
+    const int n = can_socket_recv_batch(app->can, f, rx_utime_us, max, dropped_total);
+    return n < 0 ? BRIDGE_E_IO : n;
 }
 
 static void out_sensor(void *ctx, pea_sensor_t *msg)
@@ -187,28 +203,38 @@ static int publish_status(app_t *app)
 
 static int run(const node_config_t *cfg, app_t *app)
 {
-    lcm_t *lcm = pea_node_lcm(app->node);
     lcm_subscription_t *cmd_sub = pea_node_subscribe(app->node, PEA_CH_COMMAND, on_command, app);
     lcm_subscription_t *param_sub = pea_node_subscribe(app->node, PEA_CH_PARAM, on_param, app);
     if (!cmd_sub || !param_sub || pea_node_track_peers(app->node) != 0)
         return -1;
     pea_node_set_state(app->node, PEA_STATE_RUNNING);
     pea_node_heartbeat(app->node, PEA_STATE_RUNNING);
-    pea_node_event(app->node, PEA_SEV_INFO, "bridge_start", -1,
-                   "on %s (%s): bus load %.1f %% (limit %.0f %%), setpoints %g Hz, disarmed",
+    pea_node_event(app->node, app->rx_buffer_granted_bytes < app->rx_buffer_asked_bytes ? PEA_SEV_WARNING
+                                                                                        : PEA_SEV_INFO,
+                   "bridge_start", -1,
+                   "on %s (%s): bus load %.1f %% (limit %.0f %%), setpoints %g Hz, disarmed; CAN receive "
+                   "buffer %d bytes granted for %d asked%s",
                    cfg->interface, cfg->bridge.can.fd ? "CAN FD" : "classic CAN",
                    100.0 * can_protocol_bus_load(&cfg->bridge.can),
-                   100.0 * cfg->bridge.can.max_bus_load, cfg->bridge.can.rate_Hz[CAN_MSG_SETPOINT]);
+                   100.0 * cfg->bridge.can.max_bus_load, cfg->bridge.can.rate_Hz[CAN_MSG_SETPOINT],
+                   app->rx_buffer_granted_bytes, app->rx_buffer_asked_bytes,
+                   app->rx_buffer_granted_bytes < app->rx_buffer_asked_bytes
+                       ? " (capped: run as root or raise net.core.rmem_max)" : "");
     const int64_t period_us = llround(1e6 / cfg->bridge.can.rate_Hz[CAN_MSG_SETPOINT]);
     const int64_t status_period_us = llround(1e6 / cfg->status_rate_Hz);
-    int64_t next_tick_us = pea_monotonic_us() + period_us;
-    int64_t next_status_us = pea_monotonic_us();
+    const int64_t heartbeat_period_us = 1000000;
+    int64_t now_us = pea_monotonic_us();
+    int64_t next_tick_us = now_us + period_us;
+    int64_t next_status_us = now_us;
+    int64_t next_heartbeat_check_us = now_us;
     int8_t last_can_state = -1, last_safety = -1;
     int rc = 0;
+    /* One clock read per wake-up: frames first (drained in batches, bridge_drain), then
+     * LCM, then the tick and the status when due. Nothing here waits but ppoll. */
     while (!stop_requested) {
         struct pollfd pfd[2] = {{.fd = can_socket_fd(app->can), .events = POLLIN},
-                                {.fd = lcm_get_fileno(lcm), .events = POLLIN}};
-        int64_t wait_us = next_tick_us - pea_monotonic_us();
+                                {.fd = pea_node_fileno(app->node), .events = POLLIN}};
+        int64_t wait_us = next_tick_us - now_us;
         if (wait_us < 0)
             wait_us = 0;
         const struct timespec timeout = {.tv_sec = wait_us / 1000000, .tv_nsec = (wait_us % 1000000) * 1000};
@@ -217,23 +243,20 @@ static int run(const node_config_t *cfg, app_t *app)
             rc = -1;
             break;
         }
-        if (n > 0 && (pfd[0].revents & POLLIN)) {
-            for (int i = 0; i < 256; i++) { /* drain, bounded so LCM gets its turn */
-                struct canfd_frame f;
-                int64_t rx_us;
-                uint32_t dropped;
-                const int got = can_socket_recv(app->can, &f, &rx_us, &dropped);
-                if (got != CAN_SOCKET_FRAME)
-                    break;
-                bridge_on_canfd_frame(app->bridge, &f, rx_us);
-                bridge_on_rx_overflow(app->bridge, dropped);
-            }
-        }
-        if (n > 0 && (pfd[1].revents & POLLIN) && lcm_handle(lcm) != 0) {
+        if (n > 0 && (pfd[0].revents & POLLIN) && bridge_drain(app->bridge, RX_DRAIN_MAX) < 0) {
+            fprintf(stderr, "daq_bridge: CAN receive failed: %s\n", strerror(can_socket_errno(app->can)));
             rc = -1;
             break;
         }
-        const int64_t now_us = pea_monotonic_us();
+        int got = 0;
+        for (int i = 0; n > 0 && (pfd[1].revents & POLLIN) && i < RX_DRAIN_MAX; i++) /* what is queued */
+            if ((got = pea_node_handle_timeout(app->node, 0)) <= 0)
+                break;
+        if (got < 0) {
+            rc = -1;
+            break;
+        }
+        now_us = pea_monotonic_us();
         if (now_us >= next_tick_us) {
             bridge_tick(app->bridge);
             next_tick_us += period_us;
@@ -248,12 +271,15 @@ static int run(const node_config_t *cfg, app_t *app)
             last_safety = st.safety_state;
             next_status_us = now_us + status_period_us;
         }
-        pea_node_heartbeat_tick(app->node, 1000000);
+        if (now_us >= next_heartbeat_check_us) {   /* it reads the clock itself: not every wake-up */
+            pea_node_heartbeat_tick(app->node, heartbeat_period_us);
+            next_heartbeat_check_us = now_us + heartbeat_period_us / 20;
+        }
     }
     publish_status(app);
     pea_node_heartbeat(app->node, PEA_STATE_STOPPING);
-    lcm_unsubscribe(lcm, cmd_sub);
-    lcm_unsubscribe(lcm, param_sub);
+    pea_node_unsubscribe(app->node, cmd_sub);
+    pea_node_unsubscribe(app->node, param_sub);
     return rc;
 }
 
@@ -266,6 +292,7 @@ int main(int argc, char **argv)
         {"check-config", no_argument, NULL, OPT_CHECK_CONFIG},
         {"key-file", required_argument, NULL, OPT_KEY_FILE},
         {"insecure", no_argument, NULL, OPT_INSECURE},
+        {"can-rx-buffer-bytes", required_argument, NULL, OPT_CAN_RX_BUFFER},
         {"help", no_argument, NULL, 'h'},
         PEA_CLI_COMMON_OPTIONS,
         {NULL, 0, NULL, 0},
@@ -278,6 +305,7 @@ int main(int argc, char **argv)
     node_cfg.source_id = PEA_SOURCE_BRIDGE;
     const char *interface = NULL, *key_file = NULL;
     bool insecure = false;
+    long rx_buffer_bytes = CAN_RX_BUFFER_DEFAULT_BYTES;
     bool print_dbc = false, check_only = false;
     char why[768];
     int opt, common;
@@ -309,6 +337,16 @@ int main(int argc, char **argv)
         case OPT_INSECURE:
             insecure = true;
             break;
+        case OPT_CAN_RX_BUFFER: {
+            char *end = NULL;
+            errno = 0;
+            rx_buffer_bytes = strtol(optarg, &end, 0);
+            if (errno || !end || *end || rx_buffer_bytes < 1024 || rx_buffer_bytes > (1L << 30)) {
+                fprintf(stderr, "daq_bridge: --can-rx-buffer-bytes: want 1024 .. 2^30 bytes, got '%s'\n", optarg);
+                return 2;
+            }
+            break;
+        }
         case 'h':
             fputs(usage, stdout);
             return 0;
@@ -368,6 +406,11 @@ int main(int argc, char **argv)
         fprintf(stderr, "daq_bridge: cannot open CAN: %s (set it up: daq_bridge/README.md)\n", why);
         goto done;
     }
+    app.rx_buffer_asked_bytes = (int)rx_buffer_bytes;
+    if (can_socket_set_rx_buffer(app.can, app.rx_buffer_asked_bytes, &app.rx_buffer_granted_bytes) != 0) {
+        fprintf(stderr, "daq_bridge: setting the CAN receive buffer: %s\n", strerror(can_socket_errno(app.can)));
+        goto done;
+    }
     if (!(app.node = pea_cli_create_node("daq_bridge", &node_cfg)))
         goto done;
     char refusal[200];
@@ -378,7 +421,7 @@ int main(int argc, char **argv)
         cfg.bridge.supervisor.auto_arm = false;
         fprintf(stderr, "daq_bridge: arming refused: %s\n", refusal);
     }
-    const bridge_io_t io = {.ctx = &app, .now_us = io_now_us, .send_frame = io_send};
+    const bridge_io_t io = {.ctx = &app, .now_us = io_now_us, .send_frame = io_send, .recv_batch = io_recv_batch};
     const bridge_output_t out = {.ctx = &app, .sensor = out_sensor, .event = out_event};
     app.bridge = bridge_create(&cfg.bridge, &io, &out, &err);
     if (!app.bridge) {

@@ -18,11 +18,17 @@
 #define SO_RXQ_OVFL 40
 #endif
 
+#define CAN_SOCKET_CONTROL_BYTES (CMSG_SPACE(sizeof(struct timeval)) + CMSG_SPACE(sizeof(uint32_t)))
+
 struct can_socket {
     int fd;
     bool can_fd;
     int last_errno;
     uint32_t dropped_total;
+    /* can_socket_recv_batch's headers, allocated at open */
+    struct mmsghdr msgs[CAN_SOCKET_BATCH_MAX];
+    struct iovec iov[CAN_SOCKET_BATCH_MAX];
+    char control[CAN_SOCKET_BATCH_MAX][CAN_SOCKET_CONTROL_BYTES];
 };
 
 static int fail_errno(char *why, size_t why_bytes, const char *what, const char *ifname)
@@ -148,32 +154,20 @@ int can_socket_send(can_socket_t *s, const struct canfd_frame *f)
     }
 }
 
-int can_socket_recv(can_socket_t *s, struct canfd_frame *f, int64_t *rx_utime_us, uint32_t *dropped_total)
+/* The frame's size to flags, and its kernel timestamp and the drop count from the
+ * control messages. CAN_SOCKET_FRAME, or CAN_SOCKET_E_SYS (EPROTO) for a bad size. */
+static int finish_frame(can_socket_t *s, struct msghdr *msg, size_t n, struct canfd_frame *f, int64_t *rx_utime_us)
 {
-    struct iovec iov = {.iov_base = f, .iov_len = sizeof *f};
-    char control[CMSG_SPACE(sizeof(struct timeval)) + CMSG_SPACE(sizeof(uint32_t))];
-    struct msghdr msg = {.msg_iov = &iov, .msg_iovlen = 1, .msg_control = control,
-                         .msg_controllen = sizeof control};
-    ssize_t n;
-    do {
-        n = recvmsg(s->fd, &msg, 0);
-    } while (n < 0 && errno == EINTR);
-    if (n < 0) {
-        if (errno == EAGAIN || errno == EWOULDBLOCK)
-            return CAN_SOCKET_NONE;
-        s->last_errno = errno;
-        return CAN_SOCKET_E_SYS;
-    }
-    if (n == (ssize_t)CANFD_MTU) {
+    if (n == CANFD_MTU) {
         f->flags |= CANFD_FDF;     /* kernels before 6.0 do not set it */
-    } else if (n == (ssize_t)CAN_MTU) {
+    } else if (n == CAN_MTU) {
         f->flags = 0;              /* a struct can_frame: __pad, not flags */
     } else {
         s->last_errno = EPROTO;
         return CAN_SOCKET_E_SYS;
     }
     int64_t t_us = -1;
-    for (struct cmsghdr *c = CMSG_FIRSTHDR(&msg); c; c = CMSG_NXTHDR(&msg, c)) {
+    for (struct cmsghdr *c = CMSG_FIRSTHDR(msg); c; c = CMSG_NXTHDR(msg, c)) {
         if (c->cmsg_level != SOL_SOCKET)
             continue;
         if (c->cmsg_type == SO_TIMESTAMP) {
@@ -190,6 +184,78 @@ int can_socket_recv(can_socket_t *s, struct canfd_frame *f, int64_t *rx_utime_us
         t_us = (int64_t)ts.tv_sec * 1000000 + ts.tv_nsec / 1000;
     }
     *rx_utime_us = t_us;
-    *dropped_total = s->dropped_total;
     return CAN_SOCKET_FRAME;
+}
+
+int can_socket_recv(can_socket_t *s, struct canfd_frame *f, int64_t *rx_utime_us, uint32_t *dropped_total)
+{
+    struct iovec iov = {.iov_base = f, .iov_len = sizeof *f};
+    char control[CAN_SOCKET_CONTROL_BYTES];
+    struct msghdr msg = {.msg_iov = &iov, .msg_iovlen = 1, .msg_control = control,
+                         .msg_controllen = sizeof control};
+    ssize_t n;
+    do {
+        n = recvmsg(s->fd, &msg, 0);
+    } while (n < 0 && errno == EINTR);
+    if (n < 0) {
+        if (errno == EAGAIN || errno == EWOULDBLOCK)
+            return CAN_SOCKET_NONE;
+        s->last_errno = errno;
+        return CAN_SOCKET_E_SYS;
+    }
+    const int rc = finish_frame(s, &msg, (size_t)n, f, rx_utime_us);
+    *dropped_total = s->dropped_total;
+    return rc;
+}
+
+int can_socket_recv_batch(can_socket_t *s, struct canfd_frame *f, int64_t *rx_utime_us, int max,
+                          uint32_t *dropped_total)
+{
+    if (max <= 0)
+        return 0;
+    if (max > CAN_SOCKET_BATCH_MAX)
+        max = CAN_SOCKET_BATCH_MAX;
+    for (int i = 0; i < max; i++) {
+        s->iov[i] = (struct iovec){.iov_base = &f[i], .iov_len = sizeof f[i]};
+        s->msgs[i].msg_hdr = (struct msghdr){.msg_iov = &s->iov[i], .msg_iovlen = 1,
+                                             .msg_control = s->control[i],
+                                             .msg_controllen = sizeof s->control[i]};
+        s->msgs[i].msg_len = 0;
+    }
+    int n;
+    do {
+        n = recvmmsg(s->fd, s->msgs, (unsigned)max, MSG_DONTWAIT, NULL);
+    } while (n < 0 && errno == EINTR);
+    if (n < 0) {
+        *dropped_total = s->dropped_total;
+        if (errno == EAGAIN || errno == EWOULDBLOCK)
+            return 0;
+        s->last_errno = errno;
+        return CAN_SOCKET_E_SYS;
+    }
+    for (int i = 0; i < n; i++) {
+        if (finish_frame(s, &s->msgs[i].msg_hdr, s->msgs[i].msg_len, &f[i], &rx_utime_us[i]) != CAN_SOCKET_FRAME) {
+            *dropped_total = s->dropped_total;
+            return i > 0 ? i : CAN_SOCKET_E_SYS;
+        }
+    }
+    *dropped_total = s->dropped_total;
+    return n;
+}
+
+int can_socket_set_rx_buffer(can_socket_t *s, int bytes, int *granted_bytes)
+{
+    if (setsockopt(s->fd, SOL_SOCKET, SO_RCVBUFFORCE, &bytes, sizeof bytes) != 0 &&
+        setsockopt(s->fd, SOL_SOCKET, SO_RCVBUF, &bytes, sizeof bytes) != 0) {
+        s->last_errno = errno;
+        return CAN_SOCKET_E_SYS;
+    }
+    int granted = 0;
+    socklen_t len = sizeof granted;
+    if (getsockopt(s->fd, SOL_SOCKET, SO_RCVBUF, &granted, &len) != 0) {
+        s->last_errno = errno;
+        return CAN_SOCKET_E_SYS;
+    }
+    *granted_bytes = granted;
+    return CAN_SOCKET_OK;
 }

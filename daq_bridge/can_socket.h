@@ -38,6 +38,20 @@ int can_socket_send(can_socket_t *s, const struct canfd_frame *f);
  * *dropped_total (SO_RXQ_OVFL's running count) filled; CAN_SOCKET_NONE when nothing is
  * waiting; CAN_SOCKET_E_SYS. Retries EINTR. */
 int can_socket_recv(can_socket_t *s, struct canfd_frame *f, int64_t *rx_utime_us, uint32_t *dropped_total);
+/* What is waiting, in one recvmmsg (MSG_DONTWAIT): up to max (at most
+ * CAN_SOCKET_BATCH_MAX) frames into f[] with their kernel receive times, and
+ * *dropped_total as in can_socket_recv. Returns the number of frames, 0 when nothing
+ * is waiting (fewer than max: the socket was empty after them), or CAN_SOCKET_E_SYS.
+ * A frame of an unexpected size fails the call (EPROTO) after the frames before it. */
+#define CAN_SOCKET_BATCH_MAX 64
+int can_socket_recv_batch(can_socket_t *s, struct canfd_frame *f, int64_t *rx_utime_us, int max,
+                          uint32_t *dropped_total);
+/* Asks for a receive buffer of `bytes` (SO_RCVBUFFORCE, which needs CAP_NET_ADMIN,
+ * else SO_RCVBUF, capped by net.core.rmem_max) and stores in *granted_bytes what the
+ * kernel granted (getsockopt: it doubles the request for its bookkeeping). Frames that
+ * arrive while the buffer is full are dropped by the kernel (counted, SO_RXQ_OVFL).
+ * 0 ok (granted may be less than asked), CAN_SOCKET_E_SYS. */
+int can_socket_set_rx_buffer(can_socket_t *s, int bytes, int *granted_bytes);
 int can_socket_errno(const can_socket_t *s);
 
 #endif

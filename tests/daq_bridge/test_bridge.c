@@ -18,6 +18,9 @@ typedef struct {
     int refuse;                 /* send returns BRIDGE_TX_FULL while > 0 */
     pea_sensor_t sensor[8];
     int n_sensor;
+    int n_sensor_total;         /* every sensor message, not only the first 8 */
+    pea_sensor_t last_sensor;
+    int index_not_next;         /* messages whose sample_index is not the previous + 1 */
     char codes[16][32];
     int n_events;
 } fake_t;
@@ -39,6 +42,10 @@ static void fake_sensor(void *ctx, pea_sensor_t *m)
     fake_t *k = ctx;
     if (k->n_sensor < 8)
         k->sensor[k->n_sensor++] = *m;
+    if (k->n_sensor_total > 0 && m->sample_index != k->last_sensor.sample_index + 1)
+        k->index_not_next++;
+    k->n_sensor_total++;
+    k->last_sensor = *m;
 }
 static void fake_event(void *ctx, int sev, const char *code, int64_t k_, const char *text)
 {
@@ -222,6 +229,106 @@ static void rx_overflow_counted(void **state)
     assert_true(has(&x->fake, "rx_overflow"));
 }
 
+/* bridge_drain: a fake socket holding queued sample frames, served in batches as
+ * recvmmsg would (up to max, fewer when it runs dry). */
+typedef struct {
+    fake_t fake;
+    bridge_config_t cfg;
+    struct canfd_frame queue[512];
+    int n_queued, next;
+    int calls, fail;
+    uint32_t dropped_total;
+} sock_t;
+
+static int sock_recv_batch(void *ctx, struct canfd_frame *f, int64_t *rx_utime_us, int max, uint32_t *dropped)
+{
+    sock_t *k = ctx;
+    k->calls++;
+    if (k->fail)
+        return -1;
+    int n = 0;
+    for (; n < max && k->next < k->n_queued; n++, k->next++) {
+        f[n] = k->queue[k->next];
+        rx_utime_us[n] = 1700000000000000 + 1000 * (int64_t)k->next;
+    }
+    *dropped = k->dropped_total;
+    return n;
+}
+static int64_t sock_now(void *ctx) { return ((sock_t *)ctx)->fake.now_us; }
+static int sock_send(void *ctx, const struct can_frame *f) { return fake_send(&((sock_t *)ctx)->fake, f); }
+static void sock_sensor(void *ctx, pea_sensor_t *m) { fake_sensor(&((sock_t *)ctx)->fake, m); }
+static void sock_event(void *ctx, int sev, const char *code, int64_t k_, const char *text)
+{
+    fake_event(&((sock_t *)ctx)->fake, sev, code, k_, text);
+}
+
+static void queue_samples(sock_t *k, int n, int gap_at, uint16_t gap)
+{
+    assert_true(k->n_queued + n <= (int)(sizeof k->queue / sizeof k->queue[0]));
+    for (int i = 0; i < n; i++) {
+        can_sample_t smp = {.displacement_m = 1e-9 * i, .counter = (uint16_t)(i + (i >= gap_at ? gap : 0))};
+        struct can_frame c;
+        assert_int_equal(can_pack_sample(&k->cfg.can, &smp, &c), 0);
+        can_frame_from_classic(&c, &k->queue[k->n_queued++]);
+    }
+}
+
+static void drain_empties_socket_in_batches(void **state)
+{
+    (void)state;
+    sock_t *k = calloc(1, sizeof *k);
+    k->fake.now_us = 1000;
+    bridge_config_default(&k->cfg);
+    bridge_io_t io = {.ctx = k, .now_us = sock_now, .send = sock_send, .recv_batch = sock_recv_batch};
+    bridge_output_t out = {.ctx = k, .sensor = sock_sensor, .event = sock_event};
+    bridge_t *b = bridge_create(&k->cfg, &io, &out, NULL);
+    assert_non_null(b);
+    /* Nothing waiting: one call, nothing handled. */
+    assert_int_equal(bridge_drain(b, 256), 0);
+    assert_int_equal(k->calls, 1);
+    /* 150 frames, counters 0..99 then 103..152 (3 missing), 7 dropped by the socket:
+     * batches of 64, 64, 22; the short one ends it without an empty call. */
+    queue_samples(k, 150, 100, 3);
+    k->dropped_total = 7;
+    k->calls = 0;
+    assert_int_equal(bridge_drain(b, 256), 150);
+    assert_int_equal(k->calls, 3);
+    assert_int_equal(k->fake.n_sensor_total, 150);
+    assert_int_equal(k->fake.last_sensor.sample_index, 152);
+    assert_int_equal(k->fake.last_sensor.utime, 1700000000000000 + 1000 * 149);
+    assert_near(k->fake.last_sensor.position_m, 149e-9, 1e-15);
+    pea_bridge_status_t st;
+    bridge_status(b, &st);
+    assert_int_equal(st.sample_gaps, 3);
+    assert_int_equal(st.rx_overflows, 7);
+    assert_int_equal(st.rx_frames, 150);
+    assert_true(has(&k->fake, "rx_overflow"));
+    /* 300 more in order: the bound (256) stops the first drain after 4 full batches;
+     * the next takes the 44 left, in one short batch. */
+    queue_samples(k, 300, 300, 0);
+    k->calls = 0;
+    k->fake.index_not_next = 0;
+    assert_int_equal(bridge_drain(b, 256), 256);
+    assert_int_equal(k->calls, 4);
+    assert_int_equal(bridge_drain(b, 256), 44);
+    assert_int_equal(k->calls, 5);
+    assert_int_equal(k->fake.n_sensor_total, 450);
+    /* The second run's counters restart at 0: 153 -> 0 is a wrap of 65383 frames, then
+     * every message is the previous index + 1. */
+    assert_int_equal(k->fake.index_not_next, 1);
+    assert_int_equal(k->fake.last_sensor.sample_index, 152 + (65536 - 153) + 299 + 1);
+    /* A failing receive is an error; without recv_batch bridge_drain refuses. */
+    k->fail = 1;
+    assert_int_equal(bridge_drain(b, 256), BRIDGE_E_IO);
+    bridge_destroy(b);
+    io.recv_batch = NULL;
+    b = bridge_create(&k->cfg, &io, &out, NULL);
+    assert_non_null(b);
+    assert_int_equal(bridge_drain(b, 256), BRIDGE_E_CONFIG);
+    bridge_destroy(b);
+    free(k);
+}
+
 /* CAN FD: every frame through send_frame with FDF and BRS; FD sample frames become
  * sensor messages; a classic frame of the sample ID is not a sample (counted unknown,
  * no message). */
@@ -283,6 +390,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(error_frames_to_can_state, setup, teardown),
         cmocka_unit_test_setup_teardown(rx_overflow_counted, setup, teardown),
         cmocka_unit_test(fd_frames_both_ways),
+        cmocka_unit_test(drain_empties_socket_in_batches),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
