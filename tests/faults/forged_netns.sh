@@ -43,9 +43,11 @@ attacker_pid=$!; pids+=($attacker_pid)
 # Datagrams lost on the way (a receive buffer full while the plant was descheduled,
 # an interface queue): the kernel's own counters, before and after, so the per-kind
 # counts are judged against what reached the plant's host, not assumed lossless.
-ns_drops() {  # the rig's UDP receive errors + every interface's drops in the LAN
+ns_drops() {  # the rig's UDP receive-buffer and memory drops (RcvbufErrors, MemErrors: not
+  # InErrors, which also counts what the nodes' channel filters drop on purpose) + every
+  # interface's drops in the LAN
   local n=0 ns v
-  v=$(ip netns exec "$tag-rig" awk '/^Udp:/ && $2 ~ /^[0-9]+$/ {print $4}' /proc/net/snmp)
+  v=$(ip netns exec "$tag-rig" awk '/^Udp:/ && $2 ~ /^[0-9]+$/ {print $6 + $10}' /proc/net/snmp)
   n=$((n + v))
   for ns in "$tag-rig" "$tag-lan" "$tag-sw"; do
     v=$(ip netns exec "$ns" sh -c 'cat /sys/class/net/*/statistics/rx_dropped /sys/class/net/*/statistics/tx_dropped' |

@@ -95,8 +95,11 @@ def main():
         elif not timeouts:
             fail.append("no command_timeout event")
         else:
-            k = timeouts[0].sample_index
-            print(f"controller killed at sample ~{killed_at}; command_timeout at {k}: {timeouts[0].text}")
+            # The last timeout is the kill's: a controller that starts slowly, or a stall
+            # of the machine, may time out earlier and resume (command_resumed).
+            k = timeouts[-1].sample_index
+            print(f"controller killed at sample ~{killed_at}; command_timeout at {k}: {timeouts[-1].text}"
+                  + (f" ({len(timeouts) - 1} earlier, resumed)" if len(timeouts) > 1 else ""))
             # Python sees the samples a little late, and a plant behind its schedule
             # catches up faster than real time: only the order is asserted.
             if not killed_at - 50 <= k < max(truth):
