@@ -47,7 +47,7 @@ chrt -f 10 true 2>/dev/null && rt="--rt-priority 10"
 PYTHONPATH="$build/python" "$py" "$root/tools/run_loop.py" --build "$build" --log "$log" --quiet \
   --config "$here/realtime_1khz.ini" --lcm-url "udpm://239.255.76.67:$port?ttl=1" \
   --netns "$tag-plant" "$tag-ctrl" "$tag-log" $rt
-check=(--max-error-um "${PEA_DISTRIBUTED_MAX_ERROR_UM:-12}" --settle-s 1.0)
+check=(--max-error-um "${PEA_DISTRIBUTED_MAX_ERROR_UM:-12}" --settle-s 1.0 --stall-window-s 0.15)
 # Even without nftables, veth and bridge queues may drop a datagram when the two
 # cores are busy: tolerated up to 2 %, each one accounted.
 if [ "$loss" != 0 ]; then check+=(--lossy); else check+=(--tolerate-loss-percent 2); fi

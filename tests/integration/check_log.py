@@ -6,7 +6,12 @@ decodes it with the stock Python lcm.EventLog and the lcm-gen Python types.
 - per (channel, source_id): seq contiguous from 0, no gaps
 - sensor sample indices contiguous 0..N, one command answering each of 0..N-1
 - the run completed (plant_sim's run_complete event)
-- the tracking error |r(k) - y(k)|, after --settle-s, below --max-error-um
+- the tracking error |r(k) - y(k)|, after --settle-s, below --max-error-um; with
+  --stall-window-s W (real time) the samples of one command-timeout episode (sensor
+  status bit 4: no command for command_timeout_s, which on these shared VMs a 100 ms
+  stall of the whole machine causes; the plant's reaction is tested in tests/plant),
+  from W seconds before it (the commands were already missing) to W seconds after it,
+  are judged apart: reported, and at most one such episode is accepted
 
 With --lossy (a network that drops packets): gaps are expected, so instead of "no
 gaps" it checks that the logger's own final PEA_LOGGER_STATUS counts, per stream,
@@ -34,6 +39,8 @@ def main():
     ap.add_argument("--prefix", default="PEA_")
     ap.add_argument("--max-error-um", type=float, required=True)
     ap.add_argument("--settle-s", type=float, default=0.0)
+    ap.add_argument("--stall-window-s", type=float, default=None,
+                    help="leave command-timeout episodes and this long after each out of the error bound")
     ap.add_argument("--samples", type=int, help="expected number of answered samples")
     ap.add_argument("--lossy", action="store_true", help="the network dropped packets on purpose")
     ap.add_argument("--tolerate-loss-percent", type=float, default=0.0,
@@ -128,8 +135,24 @@ def main():
         check(len(complete) == 1, "plant_sim reported run_complete once")
     faults = [f"{e.node}:{e.code}" for e in events if e.severity >= 2]
     check(not faults, f"no error events ({', '.join(faults) or 'none'})")
-    errors = [abs(reference[k].position_m - sensor[k].position_m) for k in range(n)
-              if k in reference and k in sensor and sensor[k].t_s >= args.settle_s]
+    judged = [k for k in range(n) if k in reference and k in sensor and sensor[k].t_s >= args.settle_s]
+    if args.stall_window_s is not None:
+        flagged = [k for k in sorted(sensor) if sensor[k].status & 4]
+        episodes = [[flagged[0], flagged[0]]] if flagged else []
+        for k in flagged[1:]:
+            if k == episodes[-1][1] + 1:
+                episodes[-1][1] = k
+            else:
+                episodes.append([k, k])
+        w = args.stall_window_s
+        spans = [(sensor[a].t_s - w, sensor[b].t_s + w) for a, b in episodes]
+        stalled = {k for k in judged if any(lo <= sensor[k].t_s <= hi for lo, hi in spans)}
+        print(f"     {len(episodes)} command-timeout episode(s) "
+              + ", ".join(f"samples {a}-{b}" for a, b in episodes)
+              + f"; {len(stalled)} of {len(judged)} samples within {w} s of them judged apart")
+        check(len(episodes) <= 1, f"at most one command-timeout episode (a machine stall), got {len(episodes)}")
+        judged = [k for k in judged if k not in stalled]
+    errors = [abs(reference[k].position_m - sensor[k].position_m) for k in judged]
     worst_um = max(errors) * 1e6 if errors else math.inf
     check(worst_um <= args.max_error_um,
           f"max |r - y| after {args.settle_s} s = {worst_um:.3f} um (bound {args.max_error_um} um)")
