@@ -15,11 +15,16 @@
  * target's figure, and the controller's later publishes of that sample, reference
  * and status, delay the next round trip), then paced at the 10 kHz sample rate (a
  * sensor every 100 us, as the loop runs: the round trip alone).
+ * Both ends are pinned, the same way for every path: this program to CPU 0, the
+ * echo or controller to CPU 1 (where there are two), as a HIL host would pin its
+ * nodes; unpinned, the scheduler sometimes puts both on one core and a whole run then
+ * pays a ~50 us wake-up per round trip (seen here: p50 11 or 55 us from run to run).
  * Ports PORT_BASE .. PORT_BASE + 5 (default 27210). */
 #include <arpa/inet.h>
 #include <errno.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <sched.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -42,6 +47,16 @@ static double now_us(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec * 1e6 + (double)ts.tv_nsec * 1e-3;
+}
+
+/* Pins the calling process to cpu when the machine has more than one. */
+static void pin_to(int cpu)
+{
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET((size_t)cpu, &set);
+    if (sysconf(_SC_NPROCESSORS_ONLN) > 1)
+        sched_setaffinity(0, sizeof set, &set);
 }
 
 static const char *const group_ping = "239.255.76.91", *const group_pong = "239.255.76.92";
@@ -114,8 +129,10 @@ static void pace(double start_us, int64_t k, double period_us)
 static int udp_floor(double *rtt_us, int n, double period_us)
 {
     pid_t child = fork();
-    if (child == 0)
+    if (child == 0) {
+        pin_to(0);
         echo_process();
+    }
     int rx = mcast_receiver(group_pong, port_pong), tx = mcast_sender();
     struct sockaddr_in to = group_addr(group_ping, port_ping);
     char buf[2048] = {0};
@@ -159,6 +176,7 @@ static int lcm_round_trip(const char *controller, const char *url, double *rtt_u
 {
     pid_t child = fork();
     if (child == 0) {
+        pin_to(0);
         execl(controller, controller, "--lcm-url", url, (char *)NULL);
         _exit(127);
     }
@@ -216,6 +234,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "SAMPLES must be >= 100, PORT_BASE in 1024..65000\n");
         return 2;
     }
+    pin_to(0);
     port_ping = port_base;
     port_pong = port_base + 1;
     /* LCM short message: 8-byte header + channel + NUL + payload. */

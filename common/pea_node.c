@@ -722,19 +722,20 @@ int pea_node_handle_timeout(pea_node_t *node, int64_t timeout_us)
      * receive: asking for LCM's fd would start its reader thread for nothing. */
     const bool via_lcm = !node->direct || node->lcm_exposed;
     if (direct && !via_lcm) {
-        /* One datagram a call, and the wait only when none is queued: a message that
-         * is already there costs one recvmsg, one that comes costs ppoll + recvmsg
-         * (no drain ending in EAGAIN). Callers loop until what they wait for came. */
-        int got = read_datagram(node);
-        if (got != 0 || timeout_us <= 0)
-            return got;
-        const struct timespec wait = {.tv_sec = (time_t)(timeout_us / 1000000),
-                                      .tv_nsec = (long)(timeout_us % 1000000) * 1000};
-        struct pollfd one = {.fd = node->fd, .events = POLLIN};
-        int n = ppoll(&one, 1, &wait, NULL);
-        if (n < 0)
-            return errno == EINTR ? 0 : PEA_NODE_E_LCM;
-        return n == 0 ? 0 : read_datagram(node);
+        /* One datagram a call: ppoll (which returns at once when one is queued), then
+         * one recvmsg; with timeout 0 the recvmsg alone. No drain ending in EAGAIN.
+         * Callers loop until what they wait for came. */
+        if (timeout_us > 0) {
+            const struct timespec wait = {.tv_sec = (time_t)(timeout_us / 1000000),
+                                          .tv_nsec = (long)(timeout_us % 1000000) * 1000};
+            struct pollfd one = {.fd = node->fd, .events = POLLIN};
+            int n = ppoll(&one, 1, &wait, NULL);
+            if (n < 0)
+                return errno == EINTR ? 0 : PEA_NODE_E_LCM;
+            if (n == 0)
+                return 0;
+        }
+        return read_datagram(node);
     }
     struct pollfd pfd[2];
     int n_fds = 0, lcm_slot = -1;
