@@ -46,11 +46,15 @@ def parse_controller_step(out):
 
 
 def parse_logger_rate(out):
-    m = re.search(r"max zero-drop rate: ours (\d+) msg/s, lcm-logger (\d+) msg/s, ratio ([\d.]+)", out)
+    m = re.search(r"max zero-drop rate: ours (\d+) msg/s, lcm-logger (\d+) msg/s, ratio (\S+)", out)
     if m:
-        ratio = float(m.group(3))
-        yield ["logger zero-drop rate / lcm-logger", f"{m.group(1)} / {m.group(2)} msg/s = {ratio:.2f}x",
-               ">= 1.0x", verdict(ratio >= 1.0)]
+        ours, theirs = int(m.group(1)), int(m.group(2))
+        if theirs == 0:  # lcm-logger lost messages at every rate tried
+            yield ["logger zero-drop rate / lcm-logger", f"{ours} msg/s; lcm-logger lost messages at every rate "
+                   "tried (from 2,000 msg/s)", ">= 1.0x", verdict(ours > 0)]
+        else:
+            yield ["logger zero-drop rate / lcm-logger", f"{ours} / {theirs} msg/s = {ours / theirs:.2f}x",
+                   ">= 1.0x", verdict(ours >= theirs)]
 
 
 def parse_auth(out):

@@ -506,6 +506,11 @@ lcm_subscription_t *pea_node_subscribe_all(pea_node_t *node, const char *regex, 
 {
     if (node->direct && !node->lcm_exposed && strcmp(regex, ".*") == 0)
         return direct_add(node, NULL, handler, user);
+    /* A plain channel name (no regex syntax) is one exact channel: direct too. */
+    if (node->direct && !node->lcm_exposed && strlen(regex) < PEA_CHANNEL_NAME_MAX &&
+        strpbrk(regex, ".*+?[](){}|^$\\") == NULL)
+        return direct_add(node, regex, handler, user);
+    node->lcm_exposed = true; /* liblcm receives for it: pea_node_handle_timeout serves both */
     return lcm_add(node, regex, handler, user, queue_capacity);
 }
 

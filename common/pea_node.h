@@ -116,8 +116,9 @@ int pea_node_unsubscribe(pea_node_t *node, lcm_subscription_t *sub);
 
 /* Subscribes to the channels matching an LCM regex (the logger's "record these").
  * ".*" on a direct node is served by the node's own socket like pea_node_subscribe
- * (every channel, no kernel filter); any other regex goes through liblcm with a queue
- * of queue_capacity messages. Release with pea_node_unsubscribe. */
+ * (every channel, no kernel filter), and so is a plain channel name (no regex syntax);
+ * any other regex goes through liblcm with a queue of queue_capacity messages.
+ * Release with pea_node_unsubscribe. */
 lcm_subscription_t *pea_node_subscribe_all(pea_node_t *node, const char *regex, lcm_msg_handler_t handler,
                                            void *user, int queue_capacity);
 

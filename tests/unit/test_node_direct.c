@@ -314,6 +314,18 @@ static void subscribe_all_takes_every_channel(void **state)
     assert_int_equal(st.dispatched, 3);
     assert_true(st.recv_buffer_bytes > 0);
     assert_int_equal(pea_node_unsubscribe(node, sub), PEA_NODE_OK);
+    /* Another regex goes through liblcm, and pea_node_handle_timeout serves it too. */
+    static inbox_t some;
+    memset(&some, 0, sizeof some);
+    lcm_subscription_t *regex_sub = pea_node_subscribe_all(node, "ANY.*", on_message, &some, 1000);
+    assert_non_null(regex_sub);
+    assert_int_equal(lcm_publish(stock, "ANYTHING", payload, sizeof payload), 0);
+    assert_int_equal(lcm_publish(stock, "OTHER", payload, sizeof payload), 0);
+    pump(node, &some, 1, 2000000);
+    pea_node_handle_timeout(node, 50000);
+    assert_int_equal(some.count, 1);
+    assert_string_equal(some.channel, "ANYTHING");
+    assert_int_equal(pea_node_unsubscribe(node, regex_sub), PEA_NODE_OK);
     lcm_destroy(stock);
     pea_node_destroy(node);
 }
