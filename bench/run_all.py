@@ -15,14 +15,21 @@ def verdict(ok):
 
 
 def parse_plant_speed(out):
-    m = re.search(r"PI tracking .*?real-time factor ([\d.]+)x \(wall\) ([\d.]+)x \(CPU\); ([\d.]+) CVODE steps", out)
-    if m:
-        rtf = float(m.group(1))
-        yield ["plant in-process, 10 kHz, closed loop", f"{rtf:.1f}x real time ({m.group(3)} CVODE steps/sample)",
-               ">= 50x", verdict(rtf >= 50)]
-    m = re.search(r"held: real-time factor ([\d.]+)x \(wall\).*?; ([\d.]+) CVODE steps", out)
-    if m:
-        yield ["plant in-process, 10 kHz, command held", f"{float(m.group(1)):.1f}x real time", "", ""]
+    """The default (exact) mode against the target, the CVODE reference beside it."""
+    exact = re.search(r"mechanics = exact \(default\), PI tracking .*?real-time factor ([\d.]+)x \(wall\) "
+                      r"([\d.]+)x \(CPU\).*?([\d.]+) us CPU per sample", out)
+    cvode = re.search(r"mechanics = cvode, PI tracking .*?real-time factor ([\d.]+)x \(wall\) ([\d.]+)x \(CPU\); "
+                      r"([\d.]+) CVODE steps", out)
+    if exact:
+        rtf = float(exact.group(1))
+        ref = f"; CVODE reference, same run: {float(cvode.group(1)):.1f}x, {cvode.group(3)} steps/sample" if cvode else ""
+        yield ["plant in-process, 10 kHz, closed loop",
+               f"{rtf:.0f}x real time (exact mechanics, {exact.group(3)} us/sample{ref})", ">= 50x", verdict(rtf >= 50)]
+    held = re.search(r"mechanics = exact \(default\), 100 V step then held: real-time factor ([\d.]+)x", out)
+    held_cv = re.search(r"mechanics = cvode, 100 V step then held: real-time factor ([\d.]+)x", out)
+    if held:
+        yield ["plant in-process, 10 kHz, command held", f"{float(held.group(1)):.0f}x real time"
+               + (f" (CVODE: {float(held_cv.group(1)):.0f}x)" if held_cv else ""), "", ""]
 
 
 def parse_plant_lockstep(out):
