@@ -4,7 +4,9 @@
  * Beside each 1 kHz case, in the same run, the hybrid wait of common/pea_wait
  * (sleep to deadline - spin, then spin on the clock) for the spins of SPIN_US.
  * A sample misses its deadline when the loop wakes a whole period late or more
- * (the next sample's deadline has passed).
+ * (the next sample's deadline has passed). The floor, in the same run: the same loop
+ * spinning the whole period, never sleeping (SCHED_OTHER, 1 kHz): what it misses, the
+ * machine took from it (a VM descheduled, a host stall), not the wake-up path.
  *
  *   bench_rt_jitter [SECONDS_PER_CASE] [SPIN_US,...]   (default 10, "50,200") */
 #include <errno.h>
@@ -85,6 +87,7 @@ int main(int argc, char **argv)
     printf("|-------------|----------------------|-----------|----------|----------|----------|----------|-----------|"
            "------------|\n");
     double miss_other[1 + MAX_SPINS], miss_fifo[1 + MAX_SPINS];
+    const double floor_pct = run_case("SCHED_OTHER", 1000.0, seconds, 999000, late_us); /* never sleeps */
     run_1k_cases("SCHED_OTHER", seconds, spins_ns, n_spins, late_us, miss_other);
     run_case("SCHED_OTHER", 10000.0, seconds, -1, late_us);
     bool fifo = false;
@@ -99,14 +102,14 @@ int main(int argc, char **argv)
         run_case("SCHED_FIFO", 10000.0, seconds, -1, late_us);
     }
     /* The figure is the plain sleep, as plant_sim paces today; the hybrid rows beside it. */
-    printf("summary: deadline misses at 1 kHz, SCHED_OTHER | %.4f %% | <= 0.1 %% | %s\n", miss_other[0],
-           miss_other[0] <= 0.1 ? "met" : "MISSED");
+    printf("summary: deadline misses at 1 kHz, SCHED_OTHER | %.4f %% (floor, a loop that never sleeps: %.4f %%) "
+           "| <= 0.1 %% | %s\n", miss_other[0], floor_pct, miss_other[0] <= 0.1 ? "met" : "MISSED");
     for (int i = 0; i < n_spins; i++)
         printf("summary: deadline misses at 1 kHz, SCHED_OTHER, hybrid wait (spin %lld us) | %.4f %% | <= 0.1 %% | %s\n",
                (long long)(spins_ns[i] / 1000), miss_other[1 + i], miss_other[1 + i] <= 0.1 ? "met" : "MISSED");
     if (fifo)
-        printf("summary: deadline misses at 1 kHz, SCHED_FIFO | %.4f %% | <= 0.1 %% | %s\n", miss_fifo[0],
-               miss_fifo[0] <= 0.1 ? "met" : "MISSED");
+        printf("summary: deadline misses at 1 kHz, SCHED_FIFO | %.4f %% (floor: %.4f %%) | <= 0.1 %% | %s\n",
+               miss_fifo[0], floor_pct, miss_fifo[0] <= 0.1 ? "met" : "MISSED");
     free(late_us);
     return 0;
 }
