@@ -15,7 +15,7 @@ import lcm.lcm.LCMSubscriber;
 import lcm.spy.LCMTypeDatabase;
 
 public class SpyDecodeCheck implements LCMSubscriber {
-    static final double T_S = 1e-4;
+    static double T_S = 1e-4; /* the run's sample period [s]: args[2], default 1e-4 */
     final LCMTypeDatabase types = new LCMTypeDatabase();
     final Map<String, Integer> decoded = new TreeMap<>();
     int failures = 0, unknown = 0, sensors = 0, references = 0, commands = 0;
@@ -69,6 +69,8 @@ public class SpyDecodeCheck implements LCMSubscriber {
     }
 
     public static void main(String[] args) throws Exception {
+        if (args.length > 2)
+            T_S = Double.parseDouble(args[2]);
         SpyDecodeCheck check = new SpyDecodeCheck();
         LCM lcm = new LCM(args[0]);
         lcm.subscribe(".*", check);
