@@ -38,8 +38,9 @@ static const char usage[] =
     "                           oldest file, go on in a new one, count the lost events\n"
     "  --queue-mb MB            write queue between the LCM and writer threads (default 64);\n"
     "                           when full, messages are dropped and counted\n"
-    "  --recv-buffer-bytes N    UDP socket receive buffer (default 4194304); warns when\n"
-    "                           net.core.rmem_max is smaller, since the kernel caps it\n"
+    "  --recv-buffer-bytes N    UDP socket receive buffer (default 16777216); root gets it\n"
+    "                           whatever net.core.rmem_max says (SO_RCVBUFFORCE), others\n"
+    "                           are capped there: the logger warns when it is smaller\n"
     "  --status-period-s S      PEA_LOGGER_STATUS period (default 1)\n"
     "  --git-revision REV       recorded in the metadata (default: git describe of the\n"
     "                           source tree, else \"unknown\")\n"
@@ -124,7 +125,10 @@ int main(int argc, char **argv)
     pea_node_config_default(&node_cfg);
     node_cfg.node_name = "logger";
     node_cfg.source_id = PEA_SOURCE_LOGGER;
-    node_cfg.recv_buffer_bytes = 4 << 20; /* ~20,000 small messages of slack while descheduled */
+    /* Slack while descheduled: a lockstep loop runs several times faster than real time
+     * (~150,000 messages/s here) and does not wait for the logger; 16 MiB of socket
+     * buffer (~13,000 small datagrams at their ~1.2 KiB kernel truesize) hold ~90 ms. */
+    node_cfg.recv_buffer_bytes = 16 << 20;
     char git[128] = "";
     double v;
     int opt, common;
@@ -228,7 +232,7 @@ int main(int argc, char **argv)
     cfg.lcm_url = node_cfg.lcm_url ? node_cfg.lcm_url : getenv("LCM_DEFAULT_URL");
     cfg.recv_buffer_bytes = node_cfg.recv_buffer_bytes;
     cfg.rmem_max_bytes = logger_read_rmem_max("/proc/sys/net/core/rmem_max");
-    if (cfg.rmem_max_bytes >= 0 && cfg.rmem_max_bytes < cfg.recv_buffer_bytes)
+    if (geteuid() != 0 && cfg.rmem_max_bytes >= 0 && cfg.rmem_max_bytes < cfg.recv_buffer_bytes)
         fprintf(stderr,
                 "logger: WARNING: socket receive buffer of %d bytes requested, but net.core.rmem_max is %lld:\n"
                 "  the kernel caps the buffer there, and a burst larger than that while the logger is\n"
