@@ -173,8 +173,14 @@ static void *writer_main(void *arg)
         }
         publish_counters(lg);
         if (moved == 0) {
-            if (atomic_load(&lg->writer_stop))
-                break;
+            /* Stop only on a queue found empty after the stop was seen: what the LCM
+             * thread pushed before setting it (the final status) may have come between
+             * this round's last peek and the load of the flag. */
+            if (atomic_load(&lg->writer_stop)) {
+                if (!write_queue_peek(lg->queue, &rec))
+                    break;
+                continue;
+            }
             sleep_us(WRITER_IDLE_US);
         }
     }
