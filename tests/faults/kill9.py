@@ -64,8 +64,12 @@ class Watch:
             self.lc.handle_timeout(20)
         return pred()
 
-    def event(self, node, code):
-        return next((e for e in self.events if e[1] == node and e[2] == code), None)
+    def event(self, node, code, after=None):
+        """The first such event, or the first received after monotonic time `after`: a
+        stall of the whole shared VM before the kill may cause an earlier one, from
+        which the loop resumed; the kill's reaction is the one after it."""
+        return next((e for e in self.events if e[1] == node and e[2] == code and (after is None or e[0] >= after)),
+                    None)
 
 
 def start(cmd, **kw):
@@ -85,11 +89,11 @@ def case_controller_killed(args, url):
     t_kill = time.monotonic()
     ctl.send_signal(signal.SIGKILL)
     ctl.wait()
-    w.until(lambda: w.event("plant_sim", "command_timeout"), 3)
+    w.until(lambda: w.event("plant_sim", "command_timeout", after=t_kill), 3)
     w.run(0.3)
     plant.send_signal(signal.SIGTERM)
     plant.wait(10)
-    ev = w.event("plant_sim", "command_timeout")
+    ev = w.event("plant_sim", "command_timeout", after=t_kill)
     check(ev is not None, "controller killed: plant_sim reports command_timeout")
     if ev:
         print(f"     command_timeout {1e3 * (ev[0] - t_kill):.0f} ms after the kill (command_timeout_s 100 ms)")
@@ -109,10 +113,10 @@ def case_plant_killed(args, url):
     t_kill = time.monotonic()
     plant.send_signal(signal.SIGKILL)
     plant.wait()
-    w.until(lambda: w.event("controller", "sensor_silence"), 5)
+    w.until(lambda: w.event("controller", "sensor_silence", after=t_kill), 5)
     ctl.send_signal(signal.SIGTERM)
     ctl.wait(10)
-    ev = w.event("controller", "sensor_silence")
+    ev = w.event("controller", "sensor_silence", after=t_kill)
     check(ev is not None, "plant_sim killed: the controller reports sensor_silence")
     if ev:
         print(f"     sensor_silence {1e3 * (ev[0] - t_kill):.0f} ms after the kill (300 periods = 300 ms)")
@@ -168,22 +172,24 @@ def case_restart(args, url):
     plant = start(node_cmd(args.build, "plant_sim", url, "--config", INI, "--key-file", key, "--wait-for", "",
                            "--on-command-timeout", "zero"))
     w.until(lambda: len(w.truth) > 800, 10)
+    t_kill = time.monotonic()
     c1.send_signal(signal.SIGKILL)
     c1.wait()
-    w.until(lambda: w.event("plant_sim", "command_timeout"), 3)
+    w.until(lambda: w.event("plant_sim", "command_timeout", after=t_kill), 3)
     t_restart = time.monotonic()
     c2 = legit(os.path.join(args.out, "restart2.json"))
-    w.until(lambda: w.event("plant_sim", "command_resumed"), 5)
+    w.until(lambda: w.event("plant_sim", "command_resumed", after=t_restart), 5)
     w.run(0.3)
     plant.send_signal(signal.SIGTERM)
     plant.wait(10)
     c2.send_signal(signal.SIGTERM)
     c2.wait(10)
     stderr = plant.stderr.read()
-    check(w.event("plant_sim", "command_timeout") is not None, "signing controller killed: command_timeout")
-    ev = w.event("plant_sim", "sender_restarted")
+    check(w.event("plant_sim", "command_timeout", after=t_kill) is not None,
+          "signing controller killed: command_timeout")
+    ev = w.event("plant_sim", "sender_restarted", after=t_restart)
     check(ev is not None, "restarted controller: plant_sim reports sender_restarted (a new signing session)")
-    res = w.event("plant_sim", "command_resumed")
+    res = w.event("plant_sim", "command_resumed", after=t_restart)
     check(res is not None, "... and the loop resumes (command_resumed)")
     if res:
         print(f"     resumed {1e3 * (res[0] - t_restart):.0f} ms after the restart was launched")
