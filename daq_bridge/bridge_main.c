@@ -20,6 +20,7 @@
 #include "node_config.h"
 #include "pea_auth.h"
 #include "pea_cli.h"
+#include "pea_parse.h"
 #include "pea_wire.h"
 
 static volatile sig_atomic_t stop_requested;
@@ -305,7 +306,7 @@ int main(int argc, char **argv)
     node_cfg.source_id = PEA_SOURCE_BRIDGE;
     const char *interface = NULL, *key_file = NULL;
     bool insecure = false;
-    long rx_buffer_bytes = CAN_RX_BUFFER_DEFAULT_BYTES;
+    int64_t rx_buffer_bytes = CAN_RX_BUFFER_DEFAULT_BYTES;
     bool print_dbc = false, check_only = false;
     char why[768];
     int opt, common;
@@ -337,16 +338,13 @@ int main(int argc, char **argv)
         case OPT_INSECURE:
             insecure = true;
             break;
-        case OPT_CAN_RX_BUFFER: {
-            char *end = NULL;
-            errno = 0;
-            rx_buffer_bytes = strtol(optarg, &end, 0);
-            if (errno || !end || *end || rx_buffer_bytes < 1024 || rx_buffer_bytes > (1L << 30)) {
+        case OPT_CAN_RX_BUFFER:
+            if (pea_parse_int64(optarg, &rx_buffer_bytes) != 0 || rx_buffer_bytes < 1024 ||
+                rx_buffer_bytes > (1L << 30)) {
                 fprintf(stderr, "daq_bridge: --can-rx-buffer-bytes: want 1024 .. 2^30 bytes, got '%s'\n", optarg);
                 return 2;
             }
             break;
-        }
         case 'h':
             fputs(usage, stdout);
             return 0;
