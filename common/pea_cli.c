@@ -2,6 +2,7 @@
 
 #include <signal.h>
 #include <stdio.h>
+#include <unistd.h> /* optind */
 #include <stdlib.h>
 #include <string.h>
 
@@ -63,4 +64,21 @@ void pea_cli_on_stop_signals(void (*handler)(int))
     struct sigaction sa = {.sa_handler = handler};
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
+}
+
+int pea_cli_usage(int opt, const char *usage, const char *more)
+{
+    FILE *out = opt == 'h' ? stdout : stderr;
+    fputs(usage, out);
+    if (more)
+        fputs(more, out);
+    return opt == 'h' ? 0 : 2;
+}
+
+int pea_cli_no_arguments(const char *prog, int argc, char **argv, const char *usage, const char *more)
+{
+    if (optind >= argc)
+        return 0;
+    fprintf(stderr, "%s: unexpected argument '%s'\n", prog, argv[optind]);
+    return pea_cli_usage('?', usage, more);
 }

@@ -29,6 +29,13 @@ enum { PEA_OPT_LCM_URL = 0x100, PEA_OPT_CHANNEL_PREFIX, PEA_OPT_SOURCE_ID, PEA_O
  * is not, negative (after printing why on stderr) when its value is bad. */
 int pea_cli_common(int opt, const char *arg, pea_node_config_t *cfg);
 
+/* The end of a node's option switch (its default case): -h prints the usage (usage,
+ * then more unless NULL) on stdout and gives exit code 0, anything else on stderr and 2. */
+int pea_cli_usage(int opt, const char *usage, const char *more);
+/* After the options: 0 when no argument is left, else prints "PROG: unexpected
+ * argument 'X'" and the usage on stderr and gives exit code 2. */
+int pea_cli_no_arguments(const char *prog, int argc, char **argv, const char *usage, const char *more);
+
 
 /* Every node's start-up, said once:
  * the node, or NULL after printing why on stderr (with the multicast-route hint); */

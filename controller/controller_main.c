@@ -105,18 +105,12 @@ int main(int argc, char **argv)
         case OPT_KEY_FILE:
             key_file = optarg;
             break;
-        case 'h':
-            fputs(usage, stdout);
-            return 0;
         default:
-            fputs(usage, stderr);
-            return 2;
+            return pea_cli_usage(opt, usage, NULL);
         }
     }
-    if (optind < argc) {
-        fprintf(stderr, "controller: unexpected argument '%s'\n%s", argv[optind], usage);
+    if (pea_cli_no_arguments("controller", argc, argv, usage, NULL) != 0)
         return 2;
-    }
     if (controller_node_config_check(&cfg, why, sizeof why) != 0) {
         fprintf(stderr, "controller: invalid configuration: %s\n", why);
         return 2;

@@ -345,18 +345,12 @@ int main(int argc, char **argv)
                 return 2;
             }
             break;
-        case 'h':
-            fputs(usage, stdout);
-            return 0;
         default:
-            fputs(usage, stderr);
-            return 2;
+            return pea_cli_usage(opt, usage, NULL);
         }
     }
-    if (optind < argc) {
-        fprintf(stderr, "daq_bridge: unexpected argument '%s'\n%s", argv[optind], usage);
+    if (pea_cli_no_arguments("daq_bridge", argc, argv, usage, NULL) != 0)
         return 2;
-    }
     if (interface) {
         if (strlen(interface) >= sizeof cfg.interface) {
             fprintf(stderr, "daq_bridge: --interface: name too long\n");

@@ -90,18 +90,12 @@ int main(int argc, char **argv)
                 return 2;
             }
             break;
-        case 'h':
-            fputs(usage, stdout);
-            return 0;
         default:
-            fputs(usage, stderr);
-            return 2;
+            return pea_cli_usage(opt, usage, NULL);
         }
     }
-    if (optind < argc) {
-        fprintf(stderr, "board_emulator: unexpected argument '%s'\n%s", argv[optind], usage);
+    if (pea_cli_no_arguments("board_emulator", argc, argv, usage, NULL) != 0)
         return 2;
-    }
     if (interface)
         snprintf(ncfg.interface, sizeof ncfg.interface, "%s", interface);
     if (node_config_resolve(&ncfg, why, sizeof why) != 0) {

@@ -197,18 +197,12 @@ int main(int argc, char **argv)
         case OPT_GIT:
             snprintf(git, sizeof git, "%s", optarg);
             break;
-        case 'h':
-            fputs(usage, stdout);
-            return 0;
         default:
-            fputs(usage, stderr);
-            return 2;
+            return pea_cli_usage(opt, usage, NULL);
         }
     }
-    if (optind < argc) {
-        fprintf(stderr, "logger: unexpected argument '%s'\n%s", argv[optind], usage);
+    if (pea_cli_no_arguments("logger", argc, argv, usage, NULL) != 0)
         return 2;
-    }
     /* The folder of the first file (the pattern expanded now). */
     char first[LOGGER_PATH_MAX];
     time_t now = time(NULL);

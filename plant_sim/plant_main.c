@@ -187,18 +187,12 @@ int main(int argc, char **argv)
         case OPT_INSECURE:
             insecure = true;
             break;
-        case 'h':
-            fputs(usage, stdout), fputs(usage_keys, stdout);
-            return 0;
         default:
-            fputs(usage, stderr), fputs(usage_keys, stderr);
-            return 2;
+            return pea_cli_usage(opt, usage, usage_keys);
         }
     }
-    if (optind < argc) {
-        fprintf(stderr, "plant_sim: unexpected argument '%s'\n%s%s", argv[optind], usage, usage_keys);
+    if (pea_cli_no_arguments("plant_sim", argc, argv, usage, usage_keys) != 0)
         return 2;
-    }
     if (plant_config_check(&plant_cfg, why, sizeof why) != 0) {
         fprintf(stderr, "plant_sim: invalid plant configuration: %s\n", why);
         return 2;
