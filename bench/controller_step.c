@@ -40,7 +40,7 @@ static void report(const char *what, double *t, int n, const char *target)
 }
 
 /* The APA230L at 1 kHz seen through a KPZ101-like driver (gain 15): an ARX(1,1) of
- * the kind tests/controller/identify_from_log.py fits (a = 0.19, b = 1.24 um/V). */
+ * the kind tools/identify_from_log.py fits (a = 0.19, b = 1.24 um/V). */
 static const double A1[1] = {0.19}, B1[1] = {1.24e-6 * 15.0}, C1[1] = {1.0};
 
 static double mpc_bench(int np, int nc, bool soft, double *t, long long *admm, long long *at_max, int *max_it)

@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Exports LCM event logs of pea-hil (one run, or the parts of a rotated run in
 order) into one CSV file per channel and into plots (tracking, tracking error,
-hysteresis loop, loop timing). Reads the logs with the stock lcm.EventLog and
-decodes every message whose fingerprint is one of the generated pea types (package
-`pea` on PYTHONPATH, e.g. build/python); other messages are counted and skipped.
+hysteresis loop, loop timing: tools/export_plots.py), printing each file it writes.
+The logs are read by tools/loop_log.py; every message whose fingerprint is one of the
+generated pea types (package `pea` on PYTHONPATH, e.g. build/python) is decoded;
+other messages are counted and skipped.
 
 CSV: <dir>/<channel>.csv (a second type on one channel goes to
 <channel>.<type>.csv). Columns: log_timestamp_us (the logger's receive time),
@@ -11,7 +12,12 @@ then every field of the type in its .lcm order. Cells round-trip exactly:
 integers in decimal, floats as Python repr (shortest exact form; nan, inf),
 booleans 1/0, strings as they are, arrays as JSON, byte arrays as hex.
 
+Exit status: 0 written (a log torn in the middle of an event is exported up to the
+tear, with a warning), 1 some events did not decode, 2 a log that is empty or not an
+LCM event log.
+
 Examples:
+  ./hil export out/run.lcmlog out/export          (CSV and PNG into one directory)
   PYTHONPATH=build/python tools/export_log.py out/run.lcmlog --csv out/csv --plots out/plots
   tools/export_log.py out/logs/pea-20260509-101500*.lcmlog --csv out/csv"""
 import argparse
@@ -22,7 +28,8 @@ import os
 import re
 import sys
 
-import lcm
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import loop_log  # noqa: E402
 
 
 def pea_types():
@@ -93,7 +100,7 @@ class CsvWriter:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("logs", nargs="+", help="event log(s), in order")
+    ap.add_argument("logs", nargs="+", metavar="LOG", help="event log(s), in order")
     ap.add_argument("--csv", metavar="DIR", help="write one CSV per channel into DIR")
     ap.add_argument("--plots", metavar="DIR", help="write tracking, error, hysteresis and timing PNGs into DIR")
     ap.add_argument("--prefix", default="PEA_", help="channel prefix of the run (default PEA_)")
@@ -103,41 +110,35 @@ def main(argv=None):
         ap.error("nothing to do: give --csv DIR and/or --plots DIR")
     types = pea_types()
     writer = CsvWriter(args.csv) if args.csv else None
-    run = None
-    if args.plots:
-        import export_plots
-        run = export_plots.RunData()
+    run = loop_log.Run()
     unknown, undecodable = collections.Counter(), collections.Counter()
-    for path in args.logs:
-        for ev in lcm.EventLog(path, "r"):
-            cls = types.get(bytes(ev.data[:8]))
-            if cls is None:
-                unknown[ev.channel] += 1
-                continue
-            try:
-                msg = cls.decode(ev.data)
-            except Exception:  # noqa: BLE001  (a truncated or corrupt payload)
-                undecodable[ev.channel] += 1
-                continue
-            if writer:
-                writer.write(ev.channel, cls, ev.timestamp, msg)
-            if run is not None and ev.channel.startswith(args.prefix) and hasattr(msg, "sample_index"):
-                run.add(ev.channel[len(args.prefix):], msg, ev.timestamp)
+    for ev in loop_log.events(args.logs):
+        cls = types.get(bytes(ev.data[:8]))
+        if cls is None:
+            unknown[ev.channel] += 1
+            continue
+        try:
+            msg = cls.decode(ev.data)
+        except Exception:  # noqa: BLE001  (a corrupt payload)
+            undecodable[ev.channel] += 1
+            continue
+        if writer:
+            writer.write(ev.channel, cls, ev.timestamp, msg)
+        if args.plots and ev.channel.startswith(args.prefix):
+            run.add(ev.channel[len(args.prefix):], msg, ev.timestamp)
     if writer:
         writer.close()
     for channel, n in sorted(unknown.items()):
         print(f"skipped {channel}: {n} events of a type not in package pea")
     for channel, n in sorted(undecodable.items()):
         print(f"skipped {channel}: {n} events that do not decode", file=sys.stderr)
-    if run is not None:
+    if args.plots:
         import export_plots
         os.makedirs(args.plots, exist_ok=True)
-        for plot in export_plots.ALL:
-            path, why = plot(run, args.plots, args.title)
+        for path, why in export_plots.write_all(run, args.plots, args.title):
             print(f"plot: {path}" if path else f"plot skipped: {why}")
     return 1 if undecodable else 0
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    sys.exit(main())
+    sys.exit(loop_log.exit_code(main))

@@ -1,39 +1,54 @@
 #!/usr/bin/env python3
-"""Identification from a logged excitation run, as a user would do it: pairs the
-command u(k) (PEA_COMMAND voltage_V, held over [k, k+1)) with the measured response
-y(k+1) (PEA_SENSOR position_m), then
+"""Identification from a logged excitation run (./hil identify): pairs the command u(k)
+(PEA_COMMAND voltage_V, held over [k, k+1); disabled commands left out) with the
+measured response y(k+1) (PEA_SENSOR position_m), read by tools/loop_log.py, then
 
-  --model bouc-wen|pi|mpi|memory-pi: writes them as CSV (t_s,u_V,y_m) and runs
-      pea_identify, which writes the params INI the controller's [feedforward] reads;
+  --model bouc-wen|pi|mpi|memory-pi: writes them as CSV (t_s,u_V,y_m; t_s = t(k+1))
+      beside --out and runs pea_identify on it, which prints its progress and fit
+      report and writes the params INI the controller's [feedforward] reads; options
+      this tool does not know go to pea_identify (after -- or not): --amplification
+      11.5, --plays 7, --zero-start, ... (pea_identify --help);
   --model arx: fits y(k) = sum a_i y(k-i) + sum b_j u(k-j) by linear least squares
       (numpy) at the log's sample period (or every --decimate-th sample) and writes
-      the [model] INI the controller's [mpc] reads.
+      the [model] INI the controller's [mpc] reads;
+  --csv-only OUT.csv: writes the CSV only (for pea_identify by hand, or
+      tools/train_narx.py --csv with --decimate 1).
 
-Models come from logged data only, never from the plant's preset."""
+Models come from logged data only, never from the plant's preset.
+
+Examples:
+  ./hil identify --model bouc-wen --log run.lcmlog --out bw.ini --amplification 11.5
+  tools/identify_from_log.py --identify build/hysteresis/pea_identify --log run.lcmlog \\
+      --model mpi --out mpi.ini -- --plays 7 --dead-zones 3
+  tools/identify_from_log.py --log run.lcmlog --model arx --na 1 --nb 1 --out arx.ini
+  tools/identify_from_log.py --log run.lcmlog --csv-only uy.csv --decimate 10 --from-s 0.5
+
+Exit status: pea_identify's (0 ok, 1 the fit failed, 2 bad input), or 2 for a log
+that cannot be read or holds too few (u, y) pairs. A log torn in the middle of an
+event is used up to the tear, with a warning."""
 import argparse
 import os
 import subprocess
 import sys
 
-import lcm
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import loop_log  # noqa: E402
 
-def read_pairs(path, prefix):
-    import pea
-    u, y, t = {}, {}, {}
-    for ev in lcm.EventLog(path, "r"):
-        if ev.channel == prefix + "COMMAND":
-            m = pea.command_t.decode(ev.data)
-            u[m.sample_index] = m.voltage_V
-        elif ev.channel == prefix + "SENSOR":
-            m = pea.sensor_t.decode(ev.data)
-            y[m.sample_index] = m.position_m
-            t[m.sample_index] = m.t_s
-    ks = [k for k in sorted(u) if k + 1 in y]
-    if len(ks) < 100:
-        sys.exit(f"identify_from_log: only {len(ks)} (u, y) pairs in {path}")
-    return (np.array([t[k] for k in ks]), np.array([u[k] for k in ks]), np.array([y[k + 1] for k in ks]))
+MIN_PAIRS = 100
+
+
+def read_pairs(path, prefix="PEA_", from_s=0.0):
+    """(t_s, u_V, y_m) arrays: t(k+1), u(k), y(k+1) for each enabled command k whose
+    sensor sample k+1 is logged, from t(k+1) >= from_s on."""
+    run = loop_log.read(path, prefix)
+    ks = [k for k in sorted(run.command) if run.command[k].enable and k + 1 in run.y and run.t[k + 1] >= from_s]
+    if len(ks) < MIN_PAIRS:
+        raise loop_log.LogError(f"{path}: only {len(ks)} (command, sensor) pairs"
+                                f"{f' from t = {from_s:g} s' if from_s else ''}; identification needs {MIN_PAIRS}")
+    return (np.array([run.t[k + 1] for k in ks]), np.array([run.u[k] for k in ks]),
+            np.array([run.y[k + 1] for k in ks]))
 
 
 def fit_arx(t, u, y, na, nb, decimate):
@@ -49,33 +64,57 @@ def fit_arx(t, u, y, na, nb, decimate):
     return theta[:na], theta[na:], float(np.median(np.diff(t))), rmse
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--log", required=True)
-    ap.add_argument("--model", required=True, choices=["bouc-wen", "pi", "mpi", "memory-pi", "arx"])
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--identify", help="pea_identify binary (hysteresis models)")
-    ap.add_argument("--prefix", default="PEA_")
-    ap.add_argument("--na", type=int, default=1)
-    ap.add_argument("--nb", type=int, default=1)
-    ap.add_argument("--decimate", type=int, default=1)
-    ap.add_argument("extra", nargs="*", help="further pea_identify options (after --)")
-    args = ap.parse_args()
-    t, u, y = read_pairs(args.log, args.prefix)
-    if args.model == "arx":
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 allow_abbrev=False)
+    ap.add_argument("--log", required=True, help="LCM event log of the excitation run")
+    ap.add_argument("--model", choices=["bouc-wen", "pi", "mpi", "memory-pi", "arx"],
+                    help="hysteresis model (fitted by pea_identify) or arx")
+    ap.add_argument("--out", metavar="PARAMS.ini", help="params INI to write")
+    ap.add_argument("--csv-only", metavar="OUT.csv", help="write the (t_s,u_V,y_m) CSV only, no fit")
+    ap.add_argument("--identify", metavar="PEA_IDENTIFY", help="pea_identify binary (hysteresis models)")
+    ap.add_argument("--prefix", default="PEA_", help="channel prefix of the run (default PEA_)")
+    ap.add_argument("--decimate", type=int, default=1, metavar="N", help="keep every Nth pair (default 1)")
+    ap.add_argument("--from-s", type=float, default=0.0, metavar="T_S", help="leave out pairs before t = T_S [s]")
+    ap.add_argument("--na", type=int, default=1, help="arx: past outputs (default 1)")
+    ap.add_argument("--nb", type=int, default=1, help="arx: past inputs (default 1)")
+    ap.add_argument("--quiet", action="store_true", help="print only warnings and errors (not pea_identify's report)")
+    args, extra = ap.parse_known_args(argv)
+    extra = extra[1:] if extra[:1] == ["--"] else extra
+    if args.decimate < 1:
+        ap.error("--decimate: expected a positive integer")
+    if not args.csv_only and not (args.model and args.out):
+        ap.error("give --model MODEL --out PARAMS.ini, or --csv-only OUT.csv")
+    if extra and (args.csv_only or args.model == "arx"):
+        ap.error(f"unknown options {' '.join(extra)} (pea_identify options go with a hysteresis model)")
+    if args.model not in (None, "arx") and not args.csv_only and not args.identify:
+        ap.error(f"--model {args.model} needs --identify PEA_IDENTIFY (./hil identify gives it)")
+    say = (lambda *a, **k: None) if args.quiet else print
+    t, u, y = read_pairs(args.log, args.prefix, args.from_s)
+    if args.model == "arx" and not args.csv_only:
         a, b, period, rmse = fit_arx(t, u, y, args.na, args.nb, args.decimate)
         with open(args.out, "w") as f:
             f.write(f"# ARX({args.na},{args.nb}) fitted by identify_from_log.py to {os.path.basename(args.log)}\n"
                     f"# ({len(u) // args.decimate} samples), one-step RMSE {rmse:.4g} m.\n[model]\nkind = arx\n"
                     f"a = {', '.join(f'{v:.12g}' for v in a)}\nb = {', '.join(f'{v:.12g}' for v in b)}\n"
                     f"sample_period_s = {period:.12g}\n")
-        print(f"identify_from_log: arx a = {a}, b = {b}, T = {period:g} s, one-step RMSE {rmse:.3g} m")
+        say(f"identify_from_log: arx a = {a}, b = {b}, T = {period:g} s, one-step RMSE {rmse:.3g} m -> {args.out}")
         return 0
-    csv = os.path.splitext(args.out)[0] + ".csv"
-    np.savetxt(csv, np.column_stack([t, u, y]), delimiter=",", header="t_s,u_V,y_m", comments="", fmt="%.12g")
-    cmd = [args.identify, "--model", args.model, "--csv", csv, "--out", args.out, "--zero-start"] + args.extra
-    return subprocess.run(cmd, stdout=subprocess.DEVNULL).returncode
+    t, u, y = t[::args.decimate], u[::args.decimate], y[::args.decimate]
+    csv = args.csv_only or os.path.splitext(args.out)[0] + ".csv"
+    with open(csv, "w") as f:
+        f.write(f"# from {args.log}: u = command(k), y = sensor(k+1)\nt_s,u_V,y_m\n")
+        f.writelines(f"{a:.9g},{b:.17g},{c:.17g}\n" for a, b, c in zip(t, u, y))
+    say(f"identify_from_log: {len(t)} (u, y) pairs -> {csv}", flush=True)
+    if args.csv_only:
+        return 0
+    cmd = [args.identify, "--model", args.model, "--csv", csv, "--out", args.out] + extra
+    try:
+        return subprocess.run(cmd, stdout=subprocess.DEVNULL if args.quiet else None).returncode
+    except OSError as err:
+        print(f"identify_from_log: cannot run {args.identify}: {err.strerror}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(loop_log.exit_code(main))

@@ -1,61 +1,122 @@
-"""Reads a logged closed-loop run (the stock lcm.EventLog and the generated Python
-types, package pea) into the messages of each sample, keyed by sample_index:
+"""The one reader of pea-hil event logs (the stock lcm.EventLog and the generated Python
+types, package pea), so every tool and test reads a log the same way:
 
     run = loop_log.read(path)          # prefix "PEA_" by default
-    run.y[k], run.t[k]                 # PEA_SENSOR position_m, t_s
+    run.y[k], run.t[k]                 # PEA_SENSOR position_m, t_s, by sample_index k
     run.r[k]                           # PEA_REFERENCE position_m
-    run.u[k]                           # PEA_COMMAND voltage_V
+    run.u[k], run.command[k]           # PEA_COMMAND voltage_V, the whole message (enable)
     run.status[k], run.truth[k]        # PEA_CONTROLLER_STATUS, PEA_TRUTH messages
+    run.sensor_recv_us                 # the logger's receive times of PEA_SENSOR, in log order
     run.events                         # PEA_EVENT messages, in log order
     run.acks                           # PEA_PARAM acknowledgements by request_id
     run.common("y", "r")               # sorted sample indices present in each named map
 
-Used by the tools and the tests that judge a run, so each reads a log the same way."""
+    for ev in loop_log.events(paths):  # every event of one log or of a rotated run's parts
+
+A file that is empty or holds no LCM event raises LogError (its message names the file
+and what is wrong: tools print it and exit 2, through exit_code); a log torn in the
+middle of an event (a killed logger, a copy cut short) gives the events before the tear
+and a warning saying where it is."""
+import collections
+import os
+import sys
+
 import lcm
+
+# Channel (after the prefix) -> the pea type it carries, for the channels Run keeps.
+TYPES = {"SENSOR": "sensor_t", "REFERENCE": "reference_t", "COMMAND": "command_t",
+         "CONTROLLER_STATUS": "controller_status_t", "TRUTH": "plant_truth_t", "EVENT": "event_t",
+         "PARAM": "param_t"}
+
+
+class LogError(RuntimeError):
+    """A log that cannot be used; the message is one line naming the file."""
+
+
+def warn(message):
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def events(paths, on_warning=warn):
+    """The events of the logs `paths` (one path or a list, in order), each a lcm.Event."""
+    for path in [paths] if isinstance(paths, (str, os.PathLike)) else paths:
+        try:
+            log = lcm.EventLog(path, "r")
+        except OSError as err:
+            raise LogError(f"{path}: cannot open: {err.strerror or err}") from None
+        size, n, end = log.size(), 0, 0
+        if size == 0:
+            raise LogError(f"{path}: empty file, no events")
+        for ev in log:
+            yield ev
+            n, end = n + 1, log.tell()
+        log.close()
+        if n == 0:
+            raise LogError(f"{path}: not an LCM event log (no event in its {size} bytes)")
+        if end != size:
+            on_warning(f"{path}: torn at byte {end} of {size} (after {n} events); using the {n} events before it")
 
 
 class Run:
     def __init__(self):
-        self.y, self.t, self.r, self.u, self.status, self.truth = {}, {}, {}, {}, {}, {}
-        self.events, self.acks = [], {}
+        self.y, self.t, self.r, self.u, self.command, self.status, self.truth = {}, {}, {}, {}, {}, {}, {}
+        self.sensor_recv_us, self.events, self.acks = [], [], {}
+        self.undecodable = collections.Counter()  # channel -> events that did not decode
 
     def common(self, *names):
         maps = [getattr(self, n) for n in names]
         return sorted(k for k in maps[0] if all(k in m for m in maps[1:]))
 
+    def add(self, name, m, recv_us):
+        """One decoded message of channel prefix + `name`; other types on it are ignored."""
+        if TYPES.get(name) != type(m).__name__:
+            return
+        if name == "SENSOR":
+            self.y[m.sample_index], self.t[m.sample_index] = m.position_m, m.t_s
+            self.sensor_recv_us.append(recv_us)
+        elif name == "REFERENCE":
+            self.r[m.sample_index] = m.position_m
+        elif name == "COMMAND":
+            self.u[m.sample_index], self.command[m.sample_index] = m.voltage_V, m
+        elif name == "CONTROLLER_STATUS":
+            self.status[m.sample_index] = m
+        elif name == "TRUTH":
+            self.truth[m.sample_index] = m
+        elif name == "EVENT":
+            self.events.append(m)
+        elif name == "PARAM" and m.is_ack:
+            self.acks[m.request_id] = m
 
-def read(path, prefix="PEA_"):
+
+def read(paths, prefix="PEA_", on_warning=warn):
     import pea
+    classes = {name: getattr(pea, type_name) for name, type_name in TYPES.items()}
     run = Run()
-    for ev in lcm.EventLog(path, "r"):
-        ch = ev.channel[len(prefix):] if ev.channel.startswith(prefix) else None
-        if ch == "SENSOR":
-            m = pea.sensor_t.decode(ev.data)
-            run.y[m.sample_index], run.t[m.sample_index] = m.position_m, m.t_s
-        elif ch == "REFERENCE":
-            m = pea.reference_t.decode(ev.data)
-            run.r[m.sample_index] = m.position_m
-        elif ch == "COMMAND":
-            m = pea.command_t.decode(ev.data)
-            run.u[m.sample_index] = m.voltage_V
-        elif ch == "CONTROLLER_STATUS":
-            m = pea.controller_status_t.decode(ev.data)
-            run.status[m.sample_index] = m
-        elif ch == "TRUTH":
-            m = pea.plant_truth_t.decode(ev.data)
-            run.truth[m.sample_index] = m
-        elif ch == "EVENT":
-            run.events.append(pea.event_t.decode(ev.data))
-        elif ch == "PARAM":
-            m = pea.param_t.decode(ev.data)
-            if m.is_ack:
-                run.acks[m.request_id] = m
+    for ev in events(paths, on_warning):
+        name = ev.channel[len(prefix):] if ev.channel.startswith(prefix) else None
+        if name in classes:
+            try:
+                m = classes[name].decode(ev.data)
+            except Exception:  # noqa: BLE001  (a corrupt payload: counted, reported below)
+                run.undecodable[ev.channel] += 1
+                continue
+            run.add(name, m, ev.timestamp)
+    for channel, n in sorted(run.undecodable.items()):
+        on_warning(f"{n} events on {channel} do not decode; skipped")
     return run
+
+
+def exit_code(main, argv=None):
+    """main(argv)'s exit code; a LogError becomes its one-line message and exit code 2."""
+    try:
+        return main(argv)
+    except LogError as err:
+        print(f"{os.path.splitext(os.path.basename(sys.argv[0]))[0]}: {err}", file=sys.stderr)
+        return 2
 
 
 def run_loop_command(run_loop, build, log, port, duration_s, configs=(), plant_configs=(), extra=()):
     """The tools/run_loop.py command line of the tests: lockstep on udpm port `port`."""
-    import sys
     cmd = [sys.executable, run_loop, "--build", build, "--log", log, "--duration-s", str(duration_s),
            "--lcm-url", f"udpm://239.255.76.67:{port}?ttl=0", "--quiet", "--timeout-s", "120"]
     cmd += [a for c in configs for a in ("--config", c)]

@@ -12,7 +12,7 @@ tool starts with a small MLP (no LSTM: numpy only, and see the report in
 tools/narx_compare.py for what the MLP reaches).
 
 Data: --log (an LCM event log; PYTHONPATH must hold the generated pea types) or --csv
-(tools/log_to_uy.py --decimate 1 output: t_s,u_V,y_m with u = command(k), y =
+(tools/identify_from_log.py --csv-only output: t_s,u_V,y_m with u = command(k), y =
 sensor(k+1)). Split in time order, 70/20/10 (seed 004, Table 4): training,
 validation (keeps the best epoch), test (reported). Training: mini-batch Adam on the
 mean squared error of the normalised increments; seed 004 uses SGD with momentum,
@@ -35,7 +35,7 @@ FORMAT_VERSION = 1
 
 def series_from_csv(path):
     """(u, y, Ts) aligned by sample: u[k] = command answering sensor k, y[k] = sensor k.
-    The CSV rows hold (t(k+1), u(k), y(k+1)) (log_to_uy.py), consecutive samples."""
+    The CSV rows hold (t(k+1), u(k), y(k+1)) (identify_from_log.py --csv-only), consecutive samples."""
     with open(path) as f:
         lines = [ln for ln in f if ln.strip() and not ln.startswith("#")]
     head = [h.strip() for h in lines[0].split(",")]
@@ -49,7 +49,7 @@ def series_from_csv(path):
     Ts = float(np.median(dt))
     if np.any(np.abs(dt - Ts) > 1e-6 * Ts + 1e-12):
         raise SystemExit(f"train_narx: {path} is not evenly sampled (decimated or with gaps): "
-                         "use log_to_uy.py --decimate 1 on a run without lost samples")
+                         "use tools/identify_from_log.py --csv-only on a run without lost samples")
     # y(k) is row k-1's y, u(k) is row k's u.
     return u[1:].copy(), y[:-1].copy(), Ts
 
@@ -287,7 +287,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     src = ap.add_mutually_exclusive_group(required=True)
     src.add_argument("--log", help="LCM event log of the excitation run")
-    src.add_argument("--csv", help="t_s,u_V,y_m CSV (log_to_uy.py --decimate 1)")
+    src.add_argument("--csv", help="t_s,u_V,y_m CSV (tools/identify_from_log.py --csv-only)")
     ap.add_argument("--prefix", default="PEA_", help="channel prefix of --log")
     ap.add_argument("--from-s", type=float, default=0.0, help="drop samples before this time")
     ap.add_argument("-o", "--out", required=True, help="weights file to write")

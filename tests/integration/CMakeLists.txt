@@ -35,8 +35,14 @@ add_test(NAME loop_plot_written COMMAND ${CMAKE_COMMAND}
 # Bouc-Wen parameters identified from the logged run match the simulated ones.
 add_test(NAME identify_bouc_wen_from_loop_log COMMAND ${py} ${here}/check_identify.py
   --identify $<TARGET_FILE:pea_identify> --log ${out}/loop.lcmlog --out ${out})
+# Empty, random-bytes, missing and torn copies of that log: identification, export and
+# plot give one-line messages and defined exit codes (a torn log: a warning, then its
+# events before the tear).
+add_test(NAME identify_export_plot_bad_logs COMMAND ${py} ${here}/check_bad_logs.py
+  --identify $<TARGET_FILE:pea_identify> --log ${out}/loop.lcmlog --out ${out})
 set_tests_properties(loop_log_complete loop_metrics_match_numpy loop_log_replays_with_lcm_logplayer
-  loop_plot_written identify_bouc_wen_from_loop_log PROPERTIES FIXTURES_REQUIRED loop_log LABELS integration TIMEOUT 300)
+  loop_plot_written identify_bouc_wen_from_loop_log identify_export_plot_bad_logs
+  PROPERTIES FIXTURES_REQUIRED loop_log LABELS integration TIMEOUT 300)
 
 port(3)
 set(port_a ${test_port})

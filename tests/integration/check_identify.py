@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Identification from a logged closed-loop run recovers the simulated actuator:
-log -> (u, y) CSV (tools/log_to_uy.py) -> pea_identify --model bouc-wen -> INI, whose
-values must be close to the seed-000 Table 1 parameters the plant simulated.
+log -> tools/identify_from_log.py --model bouc-wen (./hil identify: the (u, y) pairs,
+every 10th, into pea_identify) -> INI, whose values must be close to the seed-000
+Table 1 parameters the plant simulated.
 Tolerances reflect what the data can tell: d is fixed by the gain; alpha and beta
 by the loop's width and shape; gamma alone is the least determined (reported, not
 judged), but the loop bound alpha d / (beta + gamma) it enters is judged."""
@@ -27,11 +28,10 @@ def main():
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
     here = os.path.dirname(os.path.abspath(__file__))
-    csv, ini = os.path.join(args.out, "identify.csv"), os.path.join(args.out, "identified.ini")
-    subprocess.run([sys.executable, os.path.join(here, "..", "..", "tools", "log_to_uy.py"), args.log, "-o", csv],
-                   check=True)
-    subprocess.run([args.identify, "--model", "bouc-wen", "--csv", csv, "--out", ini, "--amplification", "11.5"],
-                   check=True, stdout=subprocess.DEVNULL)
+    ini = os.path.join(args.out, "identified.ini")
+    subprocess.run([sys.executable, os.path.join(here, "..", "..", "tools", "identify_from_log.py"),
+                    "--identify", args.identify, "--log", args.log, "--model", "bouc-wen", "--out", ini,
+                    "--decimate", "10", "--quiet", "--amplification", "11.5"], check=True)
     cfg = configparser.ConfigParser(inline_comment_prefixes=(";", "#"))
     cfg.read(ini)
     failures = 0

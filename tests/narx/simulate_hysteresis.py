@@ -7,7 +7,7 @@ is far above the 1 kHz sample rate, so the stack is taken as static), excited by
 perturbation: a slow triangle alone shows the network only u(k) ~ u(k-1), so an MPC
 asking "what if u jumps" would get an extrapolation. Integrated with RK4 at 20
 substeps per sample (the amplifier's time constant is 0.16 ms: 20 substeps resolve it).
-Writes the CSV of tools/log_to_uy.py: rows (t(k+1), u(k), y(k+1)).
+Writes the CSV of tools/identify_from_log.py --csv-only: rows (t(k+1), u(k), y(k+1)).
 
   Bouc-Wen (seed 000's form, n = 1): y = d v - h, h' = alpha d v' - beta |v'| h - gamma v' |h|
   amplifier: v' = 2 pi f_a (u - v)"""
