@@ -124,7 +124,10 @@ void log_file_destroy(log_file_t *lf)
     free(lf);
 }
 
-/* pattern expanded at wall_s, ".NNN" before the extension for parts after the first. */
+/* pattern expanded at wall_s, "_NNN" before the extension for parts after the first:
+ * '_' sorts after '.', so that byte order of the names (sorted(), LC_ALL=C ls) is
+ * part order also for parts opened in the same second as part 0 ("run.lcmlog",
+ * "run_001.lcmlog"; ".001" sorted before it). */
 static int make_name(const log_file_t *lf, int part, int64_t wall_s, char *out, size_t out_bytes)
 {
     time_t t = (time_t)wall_s;
@@ -140,7 +143,7 @@ static int make_name(const log_file_t *lf, int part, int64_t wall_s, char *out, 
     const char *slash = strrchr(expanded, '/');
     const char *dot = strrchr(slash ? slash + 1 : expanded, '.');
     int stem = dot ? (int)(dot - expanded) : (int)strlen(expanded);
-    if ((size_t)snprintf(out, out_bytes, "%.*s.%03d%s", stem, expanded, part, dot ? dot : "") >= out_bytes)
+    if ((size_t)snprintf(out, out_bytes, "%.*s_%03d%s", stem, expanded, part, dot ? dot : "") >= out_bytes)
         return LOG_FILE_E_ARG;
     return LOG_FILE_OK;
 }

@@ -8,8 +8,9 @@
  * room) until log_file_discard or log_file_close, which count its events lost.
  *
  * File names: path_pattern is expanded by strftime(3) at each open (local time);
- * part 0 is the expansion itself, part k > 0 inserts ".k" (3 digits at least)
- * before the extension: out/pea-20260509-101500.lcmlog, ...-101730.001.lcmlog.
+ * part 0 is the expansion itself, part k > 0 inserts "_k" (3 digits at least)
+ * before the extension: out/pea-20260509-101500.lcmlog, ...-101730_001.lcmlog;
+ * byte order of the names is part order (up to 999 parts in one second).
  * The names of the last LOG_FILE_PARTS_KEPT parts are kept so that the oldest can
  * be deleted (log_file_delete_oldest) when the disk is full and rotation is wanted.
  *

@@ -147,6 +147,7 @@ static void *writer_main(void *arg)
     const int64_t flush_us = (int64_t)(lg->cfg->flush_interval_s * 1e6);
     int64_t next_flush_us = pea_monotonic_us() + flush_us;
     int rotations_done = 0;
+    bool part_has_records = false; /* besides its metadata event */
     int rc = LOG_FILE_OK;
     for (;;) {
         int moved = 0;
@@ -155,15 +156,23 @@ static void *writer_main(void *arg)
             rc = log_file_write(lg->file, rec.timestamp_us, rec.channel, rec.data, (size_t)rec.data_bytes);
             write_queue_pop(lg->queue);
             moved++;
+            part_has_records = true;
             if (rc != LOG_FILE_OK && (rc = handle_write_error(lg, rc)) != LOG_FILE_OK)
                 goto failed;
+            /* A part ends with the event that brings it to max_file_bytes, not up to a
+             * batch of records (up to 1024 messages of any size) later. */
+            if (log_file_wants_rotation(lg->file))
+                break;
         }
+        /* By size only once the part holds a record: a metadata event alone at or above
+         * max_file_bytes would otherwise open a new part every round, even when idle. */
         int wanted = atomic_load(&lg->rotate_requests);
-        if (wanted != rotations_done || log_file_wants_rotation(lg->file)) {
+        if (wanted != rotations_done || (part_has_records && log_file_wants_rotation(lg->file))) {
             rotations_done = wanted;
             if ((rc = sync_or_make_room(lg)) != LOG_FILE_OK || (rc = log_file_close(lg->file)) != LOG_FILE_OK ||
                 (rc = open_part(lg)) != LOG_FILE_OK)
                 goto failed;
+            part_has_records = false;
         }
         int64_t now_us = pea_monotonic_us();
         if (now_us >= next_flush_us) {

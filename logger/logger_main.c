@@ -27,7 +27,7 @@ static const char usage[] =
     "\n"
     "  -o, --output PATTERN     log file name, strftime(3) conversions expanded at each\n"
     "                           open (default out/logs/pea-%Y%m%d-%H%M%S.lcmlog); later\n"
-    "                           parts get .001, .002, ... before the extension; the\n"
+    "                           parts get _001, _002, ... before the extension; the\n"
     "                           folder is created\n"
     "  --channels REGEX         channels to record (default .*)\n"
     "  --exit-after-run         close and exit when plant_sim reports run_complete\n"

@@ -66,3 +66,18 @@ set_tests_properties(logger_help_lists_options PROPERTIES LABELS integration
 
 # Timing-sensitive (kill -9 timing, a replay at recorded speed): run alone.
 set_tests_properties(logger_kill9_log_reads_cleanly logger_replay_gives_identical_payloads PROPERTIES RUN_SERIAL TRUE)
+
+# Rotation and stop signals under traffic, nothing lost (ports PEA_TEST_PORT_BASE +
+# 17..19): SIGHUP mid-stream, --max-file-mb, SIGINT/SIGTERM while a fast publisher is
+# still sending. Fast publishers and drain timing: run alone.
+logger_port(17 port_sighup)
+logger_port(18 port_size)
+logger_port(19 port_stop)
+add_test(NAME logger_sighup_rotation_loses_nothing COMMAND ${py} ${here}/check_rotation.py --case sighup
+  --build ${PROJECT_BINARY_DIR} --out ${out} --port ${port_sighup})
+add_test(NAME logger_size_rotation_loses_nothing COMMAND ${py} ${here}/check_rotation.py --case size
+  --build ${PROJECT_BINARY_DIR} --out ${out} --port ${port_size})
+add_test(NAME logger_stop_signals_drain_under_traffic COMMAND ${py} ${here}/check_stop_drain.py
+  --build ${PROJECT_BINARY_DIR} --out ${out} --port ${port_stop})
+set_tests_properties(logger_sighup_rotation_loses_nothing logger_size_rotation_loses_nothing
+  logger_stop_signals_drain_under_traffic PROPERTIES LABELS integration TIMEOUT 90 RUN_SERIAL TRUE)

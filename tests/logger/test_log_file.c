@@ -173,7 +173,7 @@ static void parts_are_named_rotated_and_deleted(void **state)
     struct tm tm;
     localtime_r(&t, &tm);
     snprintf(expect0, sizeof expect0, "%s/run-%d.lcmlog", dir, tm.tm_year + 1900);
-    snprintf(expect1, sizeof expect1, "%s/run-%d.001.lcmlog", dir, tm.tm_year + 1900);
+    snprintf(expect1, sizeof expect1, "%s/run-%d_001.lcmlog", dir, tm.tm_year + 1900);
     log_file_config_t cfg;
     log_file_config_default(&cfg);
     cfg.path_pattern = pattern;
