@@ -28,6 +28,7 @@
 #define LCM_LONG_HEADER_BYTES 20    /* magic, seqno, size, offset, fragment no, count */
 #define LCM_CHANNEL_MAX 63          /* LCM_MAX_CHANNEL_NAME_LENGTH */
 #define UDP_DATAGRAM_MAX 65536
+#define LCM_SHORT_MESSAGE_MAX 1400  /* larger messages go out as LC03 fragments (liblcm) */
 
 static const char *const channel_suffix[PEA_CH_COUNT] = {
     [PEA_CH_SENSOR] = "SENSOR",
@@ -41,6 +42,14 @@ static const char *const channel_suffix[PEA_CH_COUNT] = {
     [PEA_CH_EVENT] = "EVENT",
     [PEA_CH_LOGGER_STATUS] = "LOGGER_STATUS",
 };
+
+static void put_be32(uint8_t *p, uint32_t v)
+{
+    p[0] = (uint8_t)(v >> 24);
+    p[1] = (uint8_t)(v >> 16);
+    p[2] = (uint8_t)(v >> 8);
+    p[3] = (uint8_t)v;
+}
 
 typedef struct {
     char name[PEA_NODE_NAME_MAX];
@@ -58,6 +67,12 @@ typedef struct {
     bool active;
     bool all;     /* every channel (pea_node_subscribe_all) */
 } direct_sub_t;
+
+/* One LC02 datagram of direct publishing: its header and the three parts' iovecs. */
+typedef struct {
+    uint8_t header[LCM_SHORT_HEADER_BYTES];
+    struct iovec iov[3];
+} tx_datagram_t;
 
 /* The one LC03 message being reassembled: keyed by sender and its LCM seqno. */
 typedef struct {
@@ -88,10 +103,19 @@ struct pea_node {
     bool direct;                  /* configured and the URL is udpm */
     bool lcm_exposed;             /* pea_node_lcm was called: liblcm receives too */
     bool kernel_filter;           /* configured */
+    bool kernel_timestamps;       /* configured */
     int fd;                       /* the node's multicast socket; -1 until the first direct subscription */
     struct in_addr group;
     uint16_t port_be;
     int recv_buf_bytes;
+    int tx_fd;                    /* direct publish: LC02 datagrams to group:port; -1: liblcm */
+    uint32_t tx_seqno;            /* LCM's per-sender message number */
+    bool batching;                /* between pea_node_batch_begin and _end */
+    bool tx_failed;               /* a flush in pea_node_buffer failed: the next send says so */
+    int n_batched;
+    tx_datagram_t batch[PEA_NODE_BATCH_MAX];
+    struct mmsghdr batch_msg[PEA_NODE_BATCH_MAX];
+    int64_t rcvtimeo_us;          /* SO_RCVTIMEO now set on fd; 0: none (blocks forever) */
     uint8_t *datagram;            /* UDP_DATAGRAM_MAX + 1 */
     int max_message_bytes;
     reassembly_t frag;
@@ -108,9 +132,9 @@ void pea_node_config_default(pea_node_config_t *cfg)
     cfg->kernel_filter = true;
 }
 
-/* "udpm://GROUP[:PORT][?k=v&...]" -> group, port, recv_buf_size, as liblcm reads it
- * (defaults 239.255.76.67:7667). 0: udpm, 1: another provider, -1: malformed. */
-static int parse_udpm_url(const char *url, struct in_addr *group, uint16_t *port_be, int *recv_buf)
+/* "udpm://GROUP[:PORT][?k=v&...]" -> group, port, recv_buf_size, ttl, as liblcm reads
+ * them (defaults 239.255.76.67:7667, ttl 0). 0: udpm, 1: another provider, -1: malformed. */
+static int parse_udpm_url(const char *url, struct in_addr *group, uint16_t *port_be, int *recv_buf, int *ttl)
 {
     if (strncmp(url, "udpm://", 7) != 0)
         return 1;
@@ -138,7 +162,11 @@ static int parse_udpm_url(const char *url, struct in_addr *group, uint16_t *port
     const char *arg = strstr(target, "recv_buf_size=");
     if (arg && arg > target + target_len)
         *recv_buf = atoi(arg + strlen("recv_buf_size="));
-    return 0;
+    *ttl = 0;
+    arg = strstr(target, "ttl=");
+    if (arg && arg > target + target_len)
+        *ttl = atoi(arg + strlen("ttl="));
+    return *ttl >= 0 && *ttl <= 255 ? 0 : -1;
 }
 
 /* Copies url without its "pea_direct=0|1" argument, which sets *direct (a per-process
@@ -186,7 +214,7 @@ static int open_direct_socket(pea_node_t *node)
     struct sockaddr_in addr = {.sin_family = AF_INET, .sin_port = node->port_be, .sin_addr = node->group};
     struct ip_mreq mreq = {.imr_multiaddr = node->group, .imr_interface.s_addr = htonl(INADDR_ANY)};
     if (setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one) != 0 ||
-        setsockopt(fd, SOL_SOCKET, SO_TIMESTAMP, &one, sizeof one) != 0 ||
+        (node->kernel_timestamps && setsockopt(fd, SOL_SOCKET, SO_TIMESTAMP, &one, sizeof one) != 0) ||
         (node->recv_buf_bytes > 0 && /* past net.core.rmem_max when permitted (CAP_NET_ADMIN) */
          setsockopt(fd, SOL_SOCKET, SO_RCVBUFFORCE, &node->recv_buf_bytes, sizeof node->recv_buf_bytes) != 0 &&
          setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &node->recv_buf_bytes, sizeof node->recv_buf_bytes) != 0) ||
@@ -200,6 +228,26 @@ static int open_direct_socket(pea_node_t *node)
     if (getsockopt(fd, SOL_SOCKET, SO_RCVBUF, &granted, &len) == 0)
         node->rx.recv_buffer_bytes = granted / 2; /* Linux reports twice what it books for data */
     node->fd = fd;
+    return PEA_NODE_OK;
+}
+
+/* The socket of direct publishing: LCM's own settings (multicast ttl from the URL,
+ * loopback on, so the nodes of this host hear it), connected to group:port so the
+ * kernel keeps its route instead of looking it up for every datagram. */
+static int open_tx_socket(pea_node_t *node, int ttl)
+{
+    int fd = socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+    const unsigned char ttl_byte = (unsigned char)ttl, loop = 1;
+    if (fd < 0)
+        return PEA_NODE_E_LCM;
+    const struct sockaddr_in to = {.sin_family = AF_INET, .sin_port = node->port_be, .sin_addr = node->group};
+    if (setsockopt(fd, IPPROTO_IP, IP_MULTICAST_TTL, &ttl_byte, sizeof ttl_byte) != 0 ||
+        setsockopt(fd, IPPROTO_IP, IP_MULTICAST_LOOP, &loop, sizeof loop) != 0 ||
+        connect(fd, (const struct sockaddr *)&to, sizeof to) != 0) {
+        close(fd);
+        return PEA_NODE_E_LCM;
+    }
+    node->tx_fd = fd;
     return PEA_NODE_OK;
 }
 
@@ -257,12 +305,17 @@ pea_node_t *pea_node_create(const pea_node_config_t *cfg, int *err)
             goto fail;
     }
     node->fd = -1;
+    node->tx_fd = -1;
     node->lcm = lcm_create(url_buffer);
     if (!node->lcm)
         goto fail;
     node->kernel_filter = cfg->kernel_filter;
-    node->direct = direct && parse_udpm_url(url_buffer, &node->group, &node->port_be, &node->recv_buf_bytes) == 0;
+    node->kernel_timestamps = cfg->kernel_timestamps;
+    int ttl = 0;
+    node->direct = direct && parse_udpm_url(url_buffer, &node->group, &node->port_be, &node->recv_buf_bytes, &ttl) == 0;
     if (node->direct) {
+        if (open_tx_socket(node, ttl) != 0)
+            goto fail;
         rc = PEA_NODE_E_ARG;
         if (cfg->max_message_bytes < 0)
             goto fail;
@@ -294,6 +347,8 @@ void pea_node_destroy(pea_node_t *node)
         lcm_destroy(node->lcm);
     if (node->fd >= 0)
         close(node->fd);
+    if (node->tx_fd >= 0)
+        close(node->tx_fd);
     for (int ch = 0; ch < PEA_CH_COUNT; ch++)
         free(node->buffer[ch]);
     free(node->datagram);
@@ -320,8 +375,16 @@ const char *pea_node_channel(const pea_node_t *node, pea_channel_t ch) { return 
 const char *pea_node_name(const pea_node_t *node) { return node->name; }
 int32_t pea_node_source_id(const pea_node_t *node) { return node->source_id; }
 
+static int flush_batch(pea_node_t *node);
+
 void *pea_node_buffer(pea_node_t *node, pea_channel_t ch, int *capacity_bytes)
 {
+    /* A channel already in the batch goes out before its buffer is written again. */
+    for (int i = 0; i < node->n_batched; i++)
+        if (node->batch[i].iov[2].iov_base == node->buffer[ch]) {
+            node->tx_failed |= flush_batch(node) != 0;
+            break;
+        }
     *capacity_bytes = node->buffer_bytes;
     return node->buffer[ch];
 }
@@ -332,9 +395,59 @@ int pea_node_send(pea_node_t *node, pea_channel_t ch, int encoded_bytes)
 {
     if (encoded_bytes < 0)
         return PEA_NODE_E_ENCODE;
+    const size_t channel_bytes = strlen(node->channel[ch]) + 1;
+    if (node->tx_fd >= 0 && LCM_SHORT_HEADER_BYTES + channel_bytes + (size_t)encoded_bytes <= LCM_SHORT_MESSAGE_MAX) {
+        /* One LC02 datagram, written as liblcm writes it; one system call, or a place in
+         * the batch. */
+        if (node->tx_failed) { /* pea_node_buffer's flush, for a channel batched twice */
+            node->tx_failed = false;
+            return PEA_NODE_E_LCM;
+        }
+        if (node->n_batched == PEA_NODE_BATCH_MAX && flush_batch(node) != 0)
+            return PEA_NODE_E_LCM;
+        tx_datagram_t *d = &node->batch[node->n_batched];
+        put_be32(d->header, LCM_MAGIC_SHORT);
+        put_be32(d->header + 4, node->tx_seqno++);
+        d->iov[0] = (struct iovec){d->header, sizeof d->header};
+        d->iov[1] = (struct iovec){node->channel[ch], channel_bytes};
+        d->iov[2] = (struct iovec){node->buffer[ch], (size_t)encoded_bytes};
+        node->n_batched++;
+        return node->batching ? PEA_NODE_OK : flush_batch(node);
+    }
+    if (flush_batch(node) != 0) /* what was batched before goes first */
+        return PEA_NODE_E_LCM;
     if (lcm_publish(node->lcm, node->channel[ch], node->buffer[ch], (unsigned)encoded_bytes) != 0)
         return PEA_NODE_E_LCM;
     return PEA_NODE_OK;
+}
+
+/* Sends the batched datagrams in one sendmmsg (more if it sends fewer). A datagram the
+ * kernel refuses (a firewall's drop: EPERM) is skipped, the others still go. */
+static int flush_batch(pea_node_t *node)
+{
+    for (int i = 0; i < node->n_batched; i++)
+        node->batch_msg[i] = (struct mmsghdr){.msg_hdr = {.msg_iov = node->batch[i].iov, .msg_iovlen = 3}};
+    int sent = 0, rc = PEA_NODE_OK;
+    while (sent < node->n_batched) {
+        int n = sendmmsg(node->tx_fd, node->batch_msg + sent, (unsigned)(node->n_batched - sent), 0);
+        if (n < 0 && errno == EINTR)
+            continue;
+        if (n <= 0) {
+            rc = PEA_NODE_E_LCM;
+            n = 1;
+        }
+        sent += n;
+    }
+    node->n_batched = 0;
+    return rc;
+}
+
+void pea_node_batch_begin(pea_node_t *node) { node->batching = true; }
+
+int pea_node_batch_end(pea_node_t *node)
+{
+    node->batching = false;
+    return flush_batch(node);
 }
 
 int pea_node_heartbeat(pea_node_t *node, int8_t state)
@@ -676,8 +789,18 @@ static void on_datagram(pea_node_t *node, size_t size, const struct sockaddr_in 
 }
 
 /* Reads one datagram without blocking: 1 read, 0 none queued, negative error. */
-static int read_datagram(pea_node_t *node)
+/* One datagram: with timeout_us 0 only one already queued (MSG_DONTWAIT), else waits
+ * up to timeout_us in recvmsg itself (SO_RCVTIMEO, set when it changes: one system
+ * call a wait instead of ppoll then recvmsg). 1: read, 0: none (or a signal came). */
+static int read_datagram(pea_node_t *node, int64_t timeout_us)
 {
+    if (timeout_us > 0 && timeout_us != node->rcvtimeo_us) {
+        const struct timeval tv = {.tv_sec = (time_t)(timeout_us / 1000000),
+                                   .tv_usec = (suseconds_t)(timeout_us % 1000000)};
+        if (setsockopt(node->fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv) != 0)
+            return PEA_NODE_E_LCM;
+        node->rcvtimeo_us = timeout_us;
+    }
     struct sockaddr_in from;
     struct iovec iov = {.iov_base = node->datagram, .iov_len = UDP_DATAGRAM_MAX};
     union {
@@ -686,12 +809,9 @@ static int read_datagram(pea_node_t *node)
     } control;
     struct msghdr msg = {.msg_name = &from, .msg_namelen = sizeof from, .msg_iov = &iov, .msg_iovlen = 1,
                          .msg_control = control.bytes, .msg_controllen = sizeof control.bytes};
-    ssize_t n;
-    do
-        n = recvmsg(node->fd, &msg, MSG_DONTWAIT);
-    while (n < 0 && errno == EINTR);
+    ssize_t n = recvmsg(node->fd, &msg, timeout_us > 0 ? 0 : MSG_DONTWAIT);
     if (n < 0)
-        return errno == EAGAIN || errno == EWOULDBLOCK ? 0 : PEA_NODE_E_LCM;
+        return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR ? 0 : PEA_NODE_E_LCM;
     int64_t recv_utime = 0;
     for (struct cmsghdr *c = CMSG_FIRSTHDR(&msg); c; c = CMSG_NXTHDR(&msg, c))
         if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_TIMESTAMP) {
@@ -710,7 +830,7 @@ static int drain_direct(pea_node_t *node)
 {
     int count = 0;
     while (count < PEA_NODE_DRAIN_MAX) {
-        int rc = read_datagram(node);
+        int rc = read_datagram(node, 0);
         if (rc < 0)
             return rc;
         if (rc == 0)
@@ -727,20 +847,9 @@ int pea_node_handle_timeout(pea_node_t *node, int64_t timeout_us)
      * receive: asking for LCM's fd would start its reader thread for nothing. */
     const bool via_lcm = !node->direct || node->lcm_exposed;
     if (direct && !via_lcm) {
-        /* One datagram a call: ppoll (which returns at once when one is queued), then
-         * one recvmsg; with timeout 0 the recvmsg alone. No drain ending in EAGAIN.
-         * Callers loop until what they wait for came. */
-        if (timeout_us > 0) {
-            const struct timespec wait = {.tv_sec = (time_t)(timeout_us / 1000000),
-                                          .tv_nsec = (long)(timeout_us % 1000000) * 1000};
-            struct pollfd one = {.fd = node->fd, .events = POLLIN};
-            int n = ppoll(&one, 1, &wait, NULL);
-            if (n < 0)
-                return errno == EINTR ? 0 : PEA_NODE_E_LCM;
-            if (n == 0)
-                return 0;
-        }
-        return read_datagram(node);
+        /* One datagram a call, waited for in recvmsg itself; no drain ending in
+         * EAGAIN. Callers loop until what they wait for came. */
+        return read_datagram(node, timeout_us);
     }
     struct pollfd pfd[2];
     int n_fds = 0, lcm_slot = -1;

@@ -65,6 +65,10 @@ typedef struct {
                                    Fragments (LC03) always pass. Rebuilt at every
                                    subscribe / unsubscribe; without it (refused by the
                                    kernel, or false) the node reads and counts them. */
+    bool kernel_timestamps;     /* default false. direct receive: recv_utime is the kernel's
+                                   receive time (SO_TIMESTAMP) instead of the wall clock
+                                   read when the datagram is taken; for the logger, whose
+                                   events carry it. A control loop does not need it. */
 } pea_node_config_t;
 
 typedef struct pea_node pea_node_t;
@@ -90,6 +94,14 @@ void *pea_node_buffer(pea_node_t *node, pea_channel_t ch, int *capacity_bytes);
 int64_t pea_node_next_seq(pea_node_t *node, pea_channel_t ch);
 /* Publishes encoded_bytes of the channel's buffer; negative encoded_bytes -> E_ENCODE. */
 int pea_node_send(pea_node_t *node, pea_channel_t ch, int encoded_bytes);
+
+/* Batching (direct publishing only; otherwise sends go out at once): the publishes
+ * between pea_node_batch_begin and pea_node_batch_end leave in one sendmmsg, in order,
+ * at the end (or earlier when the batch is full or a channel comes twice). A sample's
+ * messages in one system call: the first is on the wire as soon as alone. */
+#define PEA_NODE_BATCH_MAX 8
+void pea_node_batch_begin(pea_node_t *node);
+int pea_node_batch_end(pea_node_t *node);
 
 /* Fills utime, seq and source_id, encodes into the channel buffer and publishes.
  * No allocation. Evaluates to an int return code. */

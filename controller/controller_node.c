@@ -234,6 +234,7 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
         out.u_V = control_law_safe_voltage(c->law);
     }
     c->last_command = (pea_command_t){.sample_index = s.sample_index, .voltage_V = out.u_V, .enable = enable};
+    pea_node_batch_begin(c->node); /* command, reference and status: one system call */
     PEA_AUTH_PUBLISH(c->node, c->auth, PEA_CH_COMMAND, pea_command_t, &c->last_command, s.utime);
     int64_t t1_us = pea_monotonic_us();
     double step_us = (double)(t1_us - t0_us);
@@ -263,6 +264,7 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
         .solver_status = (int8_t)mi.status,
     };
     PEA_NODE_PUBLISH(c->node, PEA_CH_CONTROLLER_STATUS, pea_controller_status_t, &st, s.utime);
+    pea_node_batch_end(c->node);
 }
 
 static void report_run(controller_t *c)

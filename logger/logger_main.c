@@ -129,6 +129,7 @@ int main(int argc, char **argv)
      * (~150,000 messages/s here) and does not wait for the logger; 16 MiB of socket
      * buffer (~13,000 small datagrams at their ~1.2 KiB kernel truesize) hold ~90 ms. */
     node_cfg.recv_buffer_bytes = 16 << 20;
+    node_cfg.kernel_timestamps = true; /* each event's time is the kernel's receive time */
     char git[128] = "";
     double v;
     int opt, common;

@@ -177,10 +177,13 @@ static int publish_sample(pea_node_t *node, const plant_t *plant, const pea_auth
         .auth_bad_mac = as.bad_mac + as.too_short,
         .auth_replayed = as.replayed,
     };
-    int rc = PEA_NODE_PUBLISH(node, PEA_CH_TRUTH, pea_plant_truth_t, &truth, utime);
+    /* The sensor sample first (the controller waits for it), both in one system call. */
+    pea_node_batch_begin(node);
+    int rc = PEA_NODE_PUBLISH(node, PEA_CH_SENSOR, pea_sensor_t, &sensor, utime);
     if (rc == 0)
-        rc = PEA_NODE_PUBLISH(node, PEA_CH_SENSOR, pea_sensor_t, &sensor, utime);
-    return rc;
+        rc = PEA_NODE_PUBLISH(node, PEA_CH_TRUTH, pea_plant_truth_t, &truth, utime);
+    int sent = pea_node_batch_end(node);
+    return rc ? rc : sent;
 }
 
 /* The loop state both modes share. */

@@ -171,6 +171,104 @@ static void node_publishes_to_stock_lcm(void **state)
     pea_node_destroy(node);
 }
 
+/* Messages in the order stock liblcm hands them over, by channel and first byte. */
+typedef struct {
+    int count;
+    char channel[8][64];
+    uint8_t first_byte[8];
+} ordered_t;
+
+static void on_ordered(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
+{
+    ordered_t *o = user;
+    if (o->count < 8) {
+        snprintf(o->channel[o->count], sizeof o->channel[0], "%s", channel);
+        o->first_byte[o->count] = rbuf->data_size ? ((const uint8_t *)rbuf->data)[0] : 0;
+    }
+    o->count++;
+}
+
+static void publish_byte(pea_node_t *node, pea_channel_t ch, uint8_t b)
+{
+    int cap;
+    uint8_t *buf = pea_node_buffer(node, ch, &cap);
+    memset(buf, b, 16);
+    assert_int_equal(pea_node_send(node, ch, 16), 0);
+}
+
+/* A batch leaves at its end, in order; a channel batched a second time sends what was
+ * batched before its buffer is reused, so no message is overwritten. */
+static void batch_leaves_at_end_in_order(void **state)
+{
+    (void)state;
+    pea_node_t *node = make_node(PEA_TEST_URL, 0);
+    static ordered_t got;
+    memset(&got, 0, sizeof got);
+    lcm_t *stock = lcm_create(PEA_TEST_URL);
+    assert_non_null(lcm_subscribe(stock, "DT_.*", on_ordered, &got));
+    pea_node_batch_begin(node);
+    publish_byte(node, PEA_CH_COMMAND, 1);
+    publish_byte(node, PEA_CH_REFERENCE, 2);
+    publish_byte(node, PEA_CH_CONTROLLER_STATUS, 3);
+    while (lcm_handle_timeout(stock, 100) > 0)
+        ;
+    assert_int_equal(got.count, 0); /* nothing before the end */
+    publish_byte(node, PEA_CH_COMMAND, 4); /* the command again: the three go first */
+    while (got.count < 3 && lcm_handle_timeout(stock, 2000) > 0)
+        ;
+    assert_int_equal(got.count, 3);
+    assert_int_equal(pea_node_batch_end(node), 0);
+    while (got.count < 4 && lcm_handle_timeout(stock, 2000) > 0)
+        ;
+    assert_int_equal(got.count, 4);
+    const char *want[4] = {"DT_COMMAND", "DT_REFERENCE", "DT_CONTROLLER_STATUS", "DT_COMMAND"};
+    for (int i = 0; i < 4; i++) {
+        assert_string_equal(got.channel[i], want[i]);
+        assert_int_equal(got.first_byte[i], i + 1);
+    }
+    publish_byte(node, PEA_CH_SENSOR, 5); /* outside a batch: at once */
+    while (got.count < 5 && lcm_handle_timeout(stock, 2000) > 0)
+        ;
+    assert_int_equal(got.count, 5);
+    lcm_destroy(stock);
+    pea_node_destroy(node);
+}
+
+/* recv_utime: the kernel's receive time when asked (the logger), else the time the
+ * datagram is taken. A datagram left queued for 50 ms tells them apart. */
+static void receive_time_kernel_or_taken(void **state)
+{
+    (void)state;
+    for (int kernel = 0; kernel < 2; kernel++) {
+        pea_node_config_t cfg;
+        pea_node_config_default(&cfg);
+        cfg.node_name = "direct_test";
+        cfg.lcm_url = PEA_TEST_URL;
+        cfg.channel_prefix = "DT_";
+        cfg.kernel_timestamps = kernel;
+        int err = 0;
+        pea_node_t *node = pea_node_create(&cfg, &err);
+        assert_non_null(node);
+        static inbox_t in;
+        memset(&in, 0, sizeof in);
+        assert_non_null(pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in));
+        lcm_t *stock = lcm_create(PEA_TEST_URL);
+        uint8_t payload[8] = {0};
+        const int64_t sent_us = pea_wall_us();
+        assert_int_equal(lcm_publish(stock, "DT_SENSOR", payload, sizeof payload), 0);
+        usleep(50000);
+        const int64_t taken_us = pea_wall_us();
+        pump(node, &in, 1, 2000000);
+        assert_int_equal(in.count, 1);
+        if (kernel)
+            assert_true(in.recv_utime >= sent_us - 1000 && in.recv_utime < taken_us - 25000);
+        else
+            assert_true(in.recv_utime >= taken_us);
+        lcm_destroy(stock);
+        pea_node_destroy(node);
+    }
+}
+
 /* Datagrams liblcm would discard must be discarded and counted, not dispatched. */
 /* The node's own parser (kernel filter off, so everything reaches it), then the same
  * datagrams with the filter: of the garbage only what is not LC02 passes it (the node
@@ -382,6 +480,8 @@ int main(void)
         cmocka_unit_test(short_message_from_stock_lcm),
         cmocka_unit_test(fragmented_message_from_stock_lcm),
         cmocka_unit_test(node_publishes_to_stock_lcm),
+        cmocka_unit_test(batch_leaves_at_end_in_order),
+        cmocka_unit_test(receive_time_kernel_or_taken),
         cmocka_unit_test(garbage_is_counted),
         cmocka_unit_test(kernel_filter_matches_whole_names),
         cmocka_unit_test(subscribe_all_takes_every_channel),
