@@ -150,3 +150,29 @@ set_tests_properties(ctl_cli_print_config_round_trip PROPERTIES FIXTURES_REQUIRE
 add_test(NAME ctl_metrics_per_level_match_numpy COMMAND ${py} ${here}/check_per_level.py
   --metrics $<TARGET_FILE:pea_metrics> --config ${cfg}/seed003_staircase_excitation.ini --log ${out}/exc003.lcmlog)
 set_tests_properties(ctl_metrics_per_level_match_numpy PROPERTIES LABELS integration FIXTURES_REQUIRED ctl_exc003)
+
+# Seed 003's acceleration feedforward u_ff = k_fa r'' on the P-611.1S-like stage (350 Hz):
+# seed 001's identification run (0-100 V, 1 Hz) -> MPI (10 plays, 4 dead zones, as seed
+# 001's controller), then FF alone on a 150 Hz sine of 58 um: run 1 at k_fa = 0, three
+# steps of tools/tune_acceleration_ff.py, each followed by a run. The tuned k_fa must
+# match the optimum computed from the preset (m/(k G) with the lags, G from its MPI:
+# within 5 %; a steady-state model of the stage: within 1.5 %), decorrelate the error
+# from r'' (|corr| <= 0.02) and cut the RMSE >= 1.8x; what is left (<= 3.2 um RMSE)
+# is the lag of amplifier, sample-hold and damping, in quadrature with r'', which no
+# acceleration term removes.
+file(WRITE ${out}/use_mpi_p611.ini "[feedforward]\nparams_file = ${out}/mpi_p611.ini\n")
+set(p611 ${PROJECT_SOURCE_DIR}/config/actuators/p611_1s.ini)
+ctl_port(22 p)
+ctl_test(ctl_excitation_p611 SETUP ctl_exc611 COMMAND ${loop} --log ${out}/exc611.lcmlog --port ${p}
+  --config ${PROJECT_SOURCE_DIR}/config/experiments/seed001_identification.ini --plant-config ${p611}
+  --duration-s 2 --max-error-um 1e9 --rmse-um 1e9 --mode 2)
+ctl_test(ctl_identify_mpi_p611 SETUP ctl_mpi611 REQUIRES ctl_exc611 COMMAND ${identify}
+  --log ${out}/exc611.lcmlog --model mpi --out ${out}/mpi_p611.ini -- --plays 10 --dead-zones 4)
+ctl_port(23 p)
+ctl_test(ctl_loop_acceleration_ff_tuning REQUIRES ctl_mpi611 COMMAND ${py} ${here}/check_acceleration_ff.py
+  --build ${PROJECT_BINARY_DIR} --run-loop ${PROJECT_SOURCE_DIR}/tools/run_loop.py
+  --tool ${PROJECT_SOURCE_DIR}/tools/tune_acceleration_ff.py --out ${out}/acceleration_ff --port ${p}
+  --config ${cfg}/seed003_acceleration_ff.ini --config ${out}/use_mpi_p611.ini --plant-config ${p611}
+  --preset ${p611} --duration-s 1 --settle-s 0.1 --steps 3 --max-correlation 0.02 --rmse-factor 1.8
+  --max-error-um 5.0 --rmse-um 3.2 --reference-tolerance 0.05 --steady-state-tolerance 0.015
+  --converged-fraction 0.02)
