@@ -272,7 +272,7 @@ void bridge_on_canfd_frame(bridge_t *b, const struct canfd_frame *f, int64_t rx_
     on_frame(b, f, rx_utime_us, b->io.now_us(b->io.ctx));
 }
 
-int bridge_drain(bridge_t *b, int max_frames)
+int bridge_drain(bridge_t *b, int max_frames, int64_t now_us)
 {
     if (!b->io.recv_batch)
         return BRIDGE_E_CONFIG;
@@ -286,7 +286,8 @@ int bridge_drain(bridge_t *b, int max_frames)
         if (n == 0)
             break;
         /* One clock read per batch: the frames of a batch were all waiting at this time. */
-        const int64_t now_us = b->io.now_us(b->io.ctx);
+        if (handled > 0)
+            now_us = b->io.now_us(b->io.ctx);
         for (int i = 0; i < n && i < want; i++)
             on_frame(b, &b->rx_frame[i], b->rx_utime_us[i], now_us);
         bridge_on_rx_overflow(b, dropped);

@@ -94,9 +94,11 @@ void bridge_on_frame(bridge_t *b, const struct can_frame *f, int64_t rx_utime_us
 /* Receives and handles the frames waiting on the socket (io.recv_batch), in order,
  * batch after batch until a batch comes back short (the socket is empty) or
  * max_frames were handled (so the caller's LCM and ticks get their turn in a flood).
+ * now_us: the caller's clock read of this wake-up, the time of the first batch (its
+ * frames were all waiting then); later batches read io.now_us.
  * Returns the frames handled (>= 0), BRIDGE_E_CONFIG without io.recv_batch, or
  * BRIDGE_E_IO when recv_batch failed (the frames before it are handled). */
-int bridge_drain(bridge_t *b, int max_frames);
+int bridge_drain(bridge_t *b, int max_frames, int64_t now_us);
 /* Frames the socket dropped so far (SO_RXQ_OVFL's running count). */
 void bridge_on_rx_overflow(bridge_t *b, uint32_t dropped_total);
 /* Once per setpoint period: supervisor watchdogs and ramp, keep-alive frame, boards. */

@@ -244,7 +244,8 @@ static int run(const node_config_t *cfg, app_t *app)
             rc = -1;
             break;
         }
-        if (n > 0 && (pfd[0].revents & POLLIN) && bridge_drain(app->bridge, RX_DRAIN_MAX) < 0) {
+        now_us = pea_monotonic_us();
+        if (n > 0 && (pfd[0].revents & POLLIN) && bridge_drain(app->bridge, RX_DRAIN_MAX, now_us) < 0) {
             fprintf(stderr, "daq_bridge: CAN receive failed: %s\n", strerror(can_socket_errno(app->can)));
             rc = -1;
             break;
@@ -257,7 +258,6 @@ static int run(const node_config_t *cfg, app_t *app)
             rc = -1;
             break;
         }
-        now_us = pea_monotonic_us();
         if (now_us >= next_tick_us) {
             bridge_tick(app->bridge);
             next_tick_us += period_us;

@@ -284,14 +284,14 @@ static void drain_empties_socket_in_batches(void **state)
     bridge_t *b = bridge_create(&k->cfg, &io, &out, NULL);
     assert_non_null(b);
     /* Nothing waiting: one call, nothing handled. */
-    assert_int_equal(bridge_drain(b, 256), 0);
+    assert_int_equal(bridge_drain(b, 256, k->fake.now_us), 0);
     assert_int_equal(k->calls, 1);
     /* 150 frames, counters 0..99 then 103..152 (3 missing), 7 dropped by the socket:
      * batches of 64, 64, 22; the short one ends it without an empty call. */
     queue_samples(k, 150, 100, 3);
     k->dropped_total = 7;
     k->calls = 0;
-    assert_int_equal(bridge_drain(b, 256), 150);
+    assert_int_equal(bridge_drain(b, 256, k->fake.now_us), 150);
     assert_int_equal(k->calls, 3);
     assert_int_equal(k->fake.n_sensor_total, 150);
     assert_int_equal(k->fake.last_sensor.sample_index, 152);
@@ -308,9 +308,9 @@ static void drain_empties_socket_in_batches(void **state)
     queue_samples(k, 300, 300, 0);
     k->calls = 0;
     k->fake.index_not_next = 0;
-    assert_int_equal(bridge_drain(b, 256), 256);
+    assert_int_equal(bridge_drain(b, 256, k->fake.now_us), 256);
     assert_int_equal(k->calls, 4);
-    assert_int_equal(bridge_drain(b, 256), 44);
+    assert_int_equal(bridge_drain(b, 256, k->fake.now_us), 44);
     assert_int_equal(k->calls, 5);
     assert_int_equal(k->fake.n_sensor_total, 450);
     /* The second run's counters restart at 0: 153 -> 0 is a wrap of 65383 frames, then
@@ -319,12 +319,12 @@ static void drain_empties_socket_in_batches(void **state)
     assert_int_equal(k->fake.last_sensor.sample_index, 152 + (65536 - 153) + 299 + 1);
     /* A failing receive is an error; without recv_batch bridge_drain refuses. */
     k->fail = 1;
-    assert_int_equal(bridge_drain(b, 256), BRIDGE_E_IO);
+    assert_int_equal(bridge_drain(b, 256, k->fake.now_us), BRIDGE_E_IO);
     bridge_destroy(b);
     io.recv_batch = NULL;
     b = bridge_create(&k->cfg, &io, &out, NULL);
     assert_non_null(b);
-    assert_int_equal(bridge_drain(b, 256), BRIDGE_E_CONFIG);
+    assert_int_equal(bridge_drain(b, 256, k->fake.now_us), BRIDGE_E_CONFIG);
     bridge_destroy(b);
     free(k);
 }
