@@ -176,3 +176,24 @@ ctl_test(ctl_loop_acceleration_ff_tuning REQUIRES ctl_mpi611 COMMAND ${py} ${her
   --preset ${p611} --duration-s 1 --settle-s 0.1 --steps 3 --max-correlation 0.02 --rmse-factor 1.8
   --max-error-um 5.0 --rmse-um 3.2 --reference-tolerance 0.05 --steady-state-tolerance 0.015
   --converged-fraction 0.02)
+
+# PID with a filtered derivative (kd 100 V s/m, tau 0.5 ms) on a 20-200 um staircase:
+# the logged u_fb recomputed with pid.h's law from the logged error (identical here:
+# 0 V difference measured), the derivative peaking at 23 % of u_fb's span (>= 15 %);
+# from 10 ms after each step |e| <= 2 nm (measured 0.15 nm), overshoot <= 1 um
+# (measured 0.58 um; kd 250 overshoots 2.3 um).
+ctl_port(24 p)
+ctl_test(ctl_loop_pid_derivative COMMAND ${py} ${here}/check_pid_derivative.py --build ${PROJECT_BINARY_DIR}
+  --run-loop ${PROJECT_SOURCE_DIR}/tools/run_loop.py --log ${out}/pid_derivative.lcmlog --port ${p}
+  --config ${cfg}/pid_derivative.ini --duration-s 1 --rel-tol 1e-9 --min-derivative-share 0.15
+  --settle-after-step-s 0.01 --max-settled-error-um 0.002 --max-overshoot-um 1.0)
+
+# M(p) FF alone (seed 003's memory_pi_fb with the feedback off) on the same triangle.
+# Measured: max |e| 5.93 um, RMSE 2.54 um (4.0 % and 1.7 % of the 150 um range); FF + PI
+# above stays within 0.2 / 0.1 um. The bounds (8 / 3.5 um) keep 35 % margin and still
+# fail a linear feedforward (model = linear: 15.1 / 9.05 um).
+file(WRITE ${out}/mode_ff.ini "[controller]\nmode = ff\n")
+ctl_port(25 p)
+ctl_test(ctl_loop_memory_pi_ff REQUIRES ctl_mp COMMAND ${loop} --log ${out}/memory_pi_ff.lcmlog --port ${p}
+  --config ${cfg}/seed003_memory_pi_fb.ini --config ${out}/use_memory_pi.ini --config ${out}/mode_ff.ini
+  --duration-s 2 --settle-s 1 --max-error-um 8.0 --rmse-um 3.5 --mode 2)

@@ -51,12 +51,7 @@ class Logger:
     def stop(self, sig=signal.SIGTERM, timeout_s=20):
         if self.proc.poll() is None:
             self.proc.send_signal(sig)
-        try:
-            _, self.stderr = self.proc.communicate(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            _, self.stderr = self.proc.communicate()
-        return self.proc.returncode
+        return self.wait(timeout_s)
 
 
 def sensor(seq, source_id, utime, k=None, position_m=0.0):

@@ -149,8 +149,8 @@ static void fragmented_message_from_stock_lcm(void **state)
     pea_node_destroy(node);
 }
 
-/* What a stock LCM subscriber reads of what the node publishes (publishing is
- * lcm_publish either way; this pins the pair). */
+/* What a stock LCM subscriber reads of what the node publishes: its own LC02
+ * datagrams for a short message, liblcm's LC03 fragments for one past a datagram. */
 static void node_publishes_to_stock_lcm(void **state)
 {
     (void)state;
@@ -167,6 +167,13 @@ static void node_publishes_to_stock_lcm(void **state)
         ;
     assert_int_equal(in.count, 1);
     assert_memory_equal(in.data, buf, 40);
+    fill_pattern(buf, 5000, 3);
+    assert_int_equal(pea_node_send(node, PEA_CH_COMMAND, 5000), 0);
+    while (in.count < 2 && lcm_handle_timeout(stock, 2000) > 0)
+        ;
+    assert_int_equal(in.count, 2);
+    assert_int_equal(in.size_bytes, 5000);
+    assert_memory_equal(in.data, buf, 5000);
     lcm_destroy(stock);
     pea_node_destroy(node);
 }
@@ -253,17 +260,25 @@ static void receive_time_kernel_or_taken(void **state)
         memset(&in, 0, sizeof in);
         assert_non_null(pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in));
         lcm_t *stock = lcm_create(PEA_TEST_URL);
-        uint8_t payload[8] = {0};
-        const int64_t sent_us = pea_wall_us();
-        assert_int_equal(lcm_publish(stock, "DT_SENSOR", payload, sizeof payload), 0);
-        usleep(50000);
-        const int64_t taken_us = pea_wall_us();
-        pump(node, &in, 1, 2000000);
-        assert_int_equal(in.count, 1);
-        if (kernel)
-            assert_true(in.recv_utime >= sent_us - 1000 && in.recv_utime < taken_us - 25000);
-        else
-            assert_true(in.recv_utime >= taken_us);
+        /* The kernel turns receive timestamping on in deferred work after the node's
+         * socket asks for it: datagrams before that carry no kernel time. So up to 20
+         * tries for the kernel's time; one try shows the time taken. */
+        bool kernel_time = false;
+        for (int attempt = 0; attempt < (kernel ? 20 : 1) && !kernel_time; attempt++) {
+            uint8_t payload[8] = {0};
+            in.count = 0;
+            const int64_t sent_us = pea_wall_us();
+            assert_int_equal(lcm_publish(stock, "DT_SENSOR", payload, sizeof payload), 0);
+            usleep(50000);
+            const int64_t taken_us = pea_wall_us();
+            pump(node, &in, 1, 2000000);
+            assert_int_equal(in.count, 1);
+            assert_true(in.recv_utime >= sent_us - 1000);
+            kernel_time = in.recv_utime < taken_us - 25000;
+            if (!kernel)
+                assert_true(in.recv_utime >= taken_us);
+        }
+        assert_int_equal(kernel_time, kernel);
         lcm_destroy(stock);
         pea_node_destroy(node);
     }
