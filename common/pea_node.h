@@ -1,6 +1,12 @@
 /* pea_node: what every pea-hil node shares: clock, channel names, publishing with
  * seq and source_id from a buffer allocated once, heartbeats and events.
  *
+ * On a udpm URL (unless it says pea_direct=0) the node speaks LCM's wire format on
+ * its own sockets: short messages (LC02) are sent as single datagrams on a connected
+ * socket (optionally batched into one sendmmsg), longer ones through liblcm (LC03
+ * fragments); receiving is direct too (see direct_receive below). Any LCM peer
+ * (liblcm, lcm-spy, lcm-logger) reads and writes the same datagrams.
+ *
  * Ownership: pea_node_create allocates every buffer; publishing never allocates.
  * Return codes: 0 ok, negative pea_node_error_t. */
 #ifndef PEA_NODE_H
@@ -14,7 +20,7 @@ typedef enum {
     PEA_NODE_OK = 0,
     PEA_NODE_E_ARG = -1,      /* bad argument or config */
     PEA_NODE_E_NOMEM = -2,
-    PEA_NODE_E_LCM = -3,      /* lcm_create or lcm_publish failed */
+    PEA_NODE_E_LCM = -3,      /* lcm_create, a socket call or lcm_publish failed */
     PEA_NODE_E_ENCODE = -4,   /* message larger than the channel's buffer */
 } pea_node_error_t;
 
@@ -54,7 +60,9 @@ typedef struct {
                                    the caller's thread (no LCM reader thread, no notify
                                    pipe, no LCM queue: the socket buffer is the queue).
                                    Same wire format as liblcm (LC02, fragmented LC03), so
-                                   stock LCM peers see no difference. See pea_node_lcm. */
+                                   stock LCM peers see no difference. See pea_node_lcm.
+                                   It also turns on the direct publishing above; false
+                                   (or pea_direct=0 in the URL): liblcm does both. */
     int max_message_bytes;      /* direct receive: largest fragmented (LC03) message it
                                    reassembles, allocated at create; 0: 256 KiB. Larger
                                    ones are counted (pea_node_rx_stats) and dropped. */
