@@ -13,12 +13,24 @@ types, package pea), so every tool and test reads a log the same way:
 
     for ev in loop_log.events(paths):  # every event of one log or of a rotated run's parts
 
+The checks that close a loop through tools/run_loop.py and judge its log share their
+options, their run and their verdict lines:
+
+    loop_log.add_run_arguments(ap)     # --build --run-loop --log --port --config --plant-config
+                                       # --duration-s (required unless duration_default) --no-run
+    run = loop_log.run_and_read(args)  # run_loop_command(...) unless --no-run, then read(args.log);
+                                       # None after "FAIL run_loop" (run_loop.py exited non-zero)
+    check = loop_log.Checks()
+    check(cond, text)                  # prints "ok   text" or "FAIL text"
+    check.ok                           # every check so far passed
+
 A file that is empty or holds no LCM event raises LogError (its message names the file
 and what is wrong: tools print it and exit 2, through exit_code); a log torn in the
 middle of an event (a killed logger, a copy cut short) gives the events before the tear
 and a warning saying where it is."""
 import collections
 import os
+import subprocess
 import sys
 
 import lcm
@@ -122,3 +134,39 @@ def run_loop_command(run_loop, build, log, port, duration_s, configs=(), plant_c
     cmd += [a for c in configs for a in ("--config", c)]
     cmd += [a for c in plant_configs for a in ("--plant-config", c)]
     return cmd + list(extra)
+
+
+def add_run_arguments(ap, duration_default=None):
+    """The options of a check that closes one loop with run_and_read; --run-loop defaults to
+    the tools/run_loop.py beside this file, --duration-s is required when no default is given."""
+    ap.add_argument("--build", required=True)
+    ap.add_argument("--run-loop", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "run_loop.py"))
+    ap.add_argument("--log", required=True)
+    ap.add_argument("--port", type=int, required=True)
+    ap.add_argument("--config", action="append", default=[])
+    ap.add_argument("--plant-config", action="append", default=[])
+    ap.add_argument("--duration-s", type=float, default=duration_default, required=duration_default is None)
+    ap.add_argument("--no-run", action="store_true", help="only check an existing log")
+
+
+def run_and_read(args, extra=()):
+    """The Run of args.log, after closing the loop that add_run_arguments' options describe
+    (not with --no-run); None, after printing "FAIL run_loop", when run_loop.py exits non-zero."""
+    if not args.no_run:
+        cmd = run_loop_command(args.run_loop, args.build, args.log, args.port, args.duration_s,
+                               args.config, args.plant_config, extra)
+        if subprocess.run(cmd).returncode != 0:
+            print("FAIL run_loop")
+            return None
+    return read(args.log)
+
+
+class Checks:
+    """check(cond, text) prints "ok   text" or "FAIL text"; check.ok: every check so far passed."""
+
+    def __init__(self):
+        self.ok = True
+
+    def __call__(self, cond, text):
+        self.ok &= bool(cond)
+        print(("ok   " if cond else "FAIL ") + text)

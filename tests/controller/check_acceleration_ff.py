@@ -217,12 +217,7 @@ def main():
     ap.add_argument("--converged-fraction", type=float, required=True)
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
-    ok = True
-
-    def check(cond, text):
-        nonlocal ok
-        ok &= bool(cond)
-        print(("ok   " if cond else "FAIL ") + text)
+    check = loop_log.Checks()
 
     # the tool's command line
     h = subprocess.run([sys.executable, args.tool, "--help"], capture_output=True, text=True)
@@ -291,7 +286,7 @@ def main():
         rel = (k_final - value) / value
         check(abs(rel) <= tol, f"tuned k_fa {k_final:.6g} = preset optimum, {name}, {value:.6g} V s^2/m "
               f"within {tol:.1%} ({rel:+.2%})")
-    return 0 if ok else 1
+    return 0 if check.ok else 1
 
 
 if __name__ == "__main__":

@@ -10,7 +10,6 @@ checks the log independently of the C code (stock lcm.EventLog + numpy):
 Prints the metrics and one line per check; exit 0 when all pass."""
 import argparse
 import os
-import subprocess
 import sys
 
 import numpy as np
@@ -21,35 +20,19 @@ import loop_log  # noqa: E402
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--build", required=True)
-    ap.add_argument("--run-loop", required=True)
-    ap.add_argument("--log", required=True)
-    ap.add_argument("--port", type=int, required=True)
-    ap.add_argument("--config", action="append", default=[])
-    ap.add_argument("--plant-config", action="append", default=[])
-    ap.add_argument("--duration-s", type=float, required=True)
+    loop_log.add_run_arguments(ap)
     ap.add_argument("--settle-s", type=float, default=0.0)
     ap.add_argument("--max-error-um", type=float, required=True)
     ap.add_argument("--rmse-um", type=float, required=True)
     ap.add_argument("--mode", type=int)
     ap.add_argument("--multirate", type=int, help="feedback decimation N to verify")
-    ap.add_argument("--no-run", action="store_true", help="only check an existing log")
     args = ap.parse_args()
 
-    if not args.no_run:
-        cmd = loop_log.run_loop_command(args.run_loop, args.build, args.log, args.port, args.duration_s,
-                                        args.config, args.plant_config)
-        if subprocess.run(cmd).returncode != 0:
-            print("FAIL run_loop")
-            return 1
-    run = loop_log.read(args.log)
+    run = loop_log.run_and_read(args)
+    if run is None:
+        return 1
     y, t, r, u, st = run.y, run.t, run.r, run.u, run.status
-    ok = True
-
-    def check(cond, text):
-        nonlocal ok
-        ok &= bool(cond)
-        print(("ok   " if cond else "FAIL ") + text)
+    check = loop_log.Checks()
 
     n = max(y) if y else 0
     check(n > 0 and all(k in u for k in range(n)), f"{n} samples, each answered by a command")
@@ -74,7 +57,7 @@ def main():
         check(not unclamped_off and len(fb_changes) > 10, f"feedback changes only every {N}th sample "
               f"({len(fb_changes)} changes, {len(unclamped_off)} off the slow grid)")
         check(len(ff_changes_between) > len(s) // 2, "feedforward changes at the fast rate")
-    return 0 if ok else 1
+    return 0 if check.ok else 1
 
 
 if __name__ == "__main__":

@@ -32,17 +32,15 @@ import pea_param  # noqa: E402
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--build", required=True)
-    ap.add_argument("--run-loop", required=True)
-    ap.add_argument("--log", required=True)
-    ap.add_argument("--port", type=int, required=True)
-    ap.add_argument("--duration-s", type=float, default=2.0)
+    loop_log.add_run_arguments(ap, duration_default=2.0)
     ap.add_argument("--at-s", type=float, default=1.2)
     ap.add_argument("--kp", type=float, default=6.6e4)
     ap.add_argument("--settle-s", type=float, default=1.0)
     ap.add_argument("--max-error-um", type=float, required=True)
     ap.add_argument("--key-file", help="run keyed; requests signed with this key")
     args = ap.parse_args()
+    if args.no_run:
+        ap.error("--no-run: the requests are sent during the run, so this check always closes the loop")
     import pea
     url = f"udpm://239.255.76.67:{args.port}?ttl=0"
     key = pea_param.load_key(args.key_file) if args.key_file else None
@@ -71,19 +69,15 @@ def main():
     th = threading.Thread(target=pump, daemon=True)
     th.start()
     rc = subprocess.run(loop_log.run_loop_command(args.run_loop, args.build, args.log, args.port, args.duration_s,
+                                                  args.config, args.plant_config,
                                                   extra=["--key-file", args.key_file] if key else [])).returncode
     stop.set()
     th.join(2)
-    ok = rc == 0 and sent["done"]
-    print(("ok   " if ok else "FAIL ") + f"run completed, requests sent: {sent['done']}")
+    check = loop_log.Checks()
+    check(rc == 0 and sent["done"], f"run completed, requests sent: {sent['done']}")
     run = loop_log.read(args.log)
     acks, events, u, r, y, t = run.acks, run.events, run.u, run.r, run.y, run.t
     first_ack_sample = next((e.sample_index for e in events if e.code == "param_applied"), None)
-
-    def check(cond, text):
-        nonlocal ok
-        ok &= bool(cond)
-        print(("ok   " if cond else "FAIL ") + text)
 
     check(41 in acks and acks[41].result == 0 and acks[41].name == "kp_V_per_m", "kp change acknowledged, result 0")
     check(42 in acks and acks[42].result < 0, "unknown parameter acknowledged with a negative result")
@@ -104,7 +98,7 @@ def main():
         check(False, "the change was applied during the run")
     e = [abs(r[k] - y[k]) * 1e6 for k in r if k in y and t[k] >= args.settle_s]
     check(max(e) <= args.max_error_um, f"tracking after the change: max |e| {max(e):.4f} <= {args.max_error_um} um")
-    return 0 if ok else 1
+    return 0 if check.ok else 1
 
 
 if __name__ == "__main__":

@@ -23,7 +23,6 @@ import argparse
 import configparser
 import math
 import os
-import subprocess
 import sys
 
 import numpy as np
@@ -81,13 +80,7 @@ def recompute_pid(error_m, u_ff_V, kp_V_per_m, ki_V_per_m_s, kd_V_s_per_m, deriv
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--build", required=True)
-    ap.add_argument("--run-loop", required=True)
-    ap.add_argument("--log", required=True)
-    ap.add_argument("--port", type=int, required=True)
-    ap.add_argument("--config", action="append", default=[])
-    ap.add_argument("--plant-config", action="append", default=[])
-    ap.add_argument("--duration-s", type=float, required=True)
+    loop_log.add_run_arguments(ap)
     ap.add_argument("--rel-tol", type=float, default=1e-9, help="u_fb recompute, relative (floor 1 V)")
     ap.add_argument("--min-derivative-share", type=float, required=True,
                     help="max |d| / (max u_fb - min u_fb) at least this")
@@ -95,7 +88,6 @@ def main():
     ap.add_argument("--max-settled-error-um", type=float, required=True)
     ap.add_argument("--max-overshoot-um", type=float, required=True)
     ap.add_argument("--model-kd-V-s-per-m", type=float, help="kd of the recompute only (to show it can fail)")
-    ap.add_argument("--no-run", action="store_true", help="only check an existing log")
     args = ap.parse_args()
 
     c = controller_section(args.config)
@@ -110,20 +102,11 @@ def main():
         model["kd_V_s_per_m"] = args.model_kd_V_s_per_m
     print("     law: " + ", ".join(f"{g} {model[g]:.6g}" for g in GAINS))
 
-    if not args.no_run:
-        cmd = loop_log.run_loop_command(args.run_loop, args.build, args.log, args.port, args.duration_s,
-                                        args.config, args.plant_config)
-        if subprocess.run(cmd).returncode != 0:
-            print("FAIL run_loop")
-            return 1
-    run = loop_log.read(args.log)
+    run = loop_log.run_and_read(args)
+    if run is None:
+        return 1
     y, r, u, t, st = run.y, run.r, run.u, run.t, run.status
-    ok = True
-
-    def check(cond, text):
-        nonlocal ok
-        ok &= bool(cond)
-        print(("ok   " if cond else "FAIL ") + text)
+    check = loop_log.Checks()
 
     n = max(y) + 1 if y else 0
     ks = list(range(n))
@@ -181,7 +164,7 @@ def main():
     check(max_settled <= args.max_settled_error_um,
           f"settled max |e| {max_settled:.4g} <= {args.max_settled_error_um} um")
     check(max(overshoot) <= args.max_overshoot_um, f"overshoot {max(overshoot):.4g} <= {args.max_overshoot_um} um")
-    return 0 if ok else 1
+    return 0 if check.ok else 1
 
 
 if __name__ == "__main__":

@@ -4,11 +4,15 @@ script, answered with enable = true; then nothing for longer than
 sensor_timeout_periods sample periods: it must publish a sensor_silence error event,
 and sample 5, arriving after it, is answered with enable = false and status fault 1."""
 import argparse
+import os
 import subprocess
 import sys
 import time
 
 import lcm
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
+import loop_log  # noqa: E402
 
 
 def main():
@@ -34,7 +38,6 @@ def main():
 
     lc.subscribe("PEA_HEARTBEAT", hb)
     proc = subprocess.Popen([args.controller, "--config", args.config, "--lcm-url", url], stdout=subprocess.DEVNULL)
-    ok = True
     try:
         t_end = time.monotonic() + 10
         while not got["ready"] and time.monotonic() < t_end:
@@ -61,11 +64,7 @@ def main():
         proc.terminate()
         proc.wait(5)
 
-    def check(cond, text):
-        nonlocal ok
-        ok &= bool(cond)
-        print(("ok   " if cond else "FAIL ") + text)
-
+    check = loop_log.Checks()
     c = got["commands"]
     check(got["ready"], "controller up")
     check(all(k in c and c[k].enable for k in range(5)), "samples 0..4 answered with enable = true")
@@ -74,7 +73,7 @@ def main():
           f"({waited:.2f} s)")
     check(5 in c and not c[5].enable, "sample 5 after the silence answered with enable = false")
     check(5 in got["status"] and got["status"][5].fault == 1 and got["status"][5].mode == 0, "status: fault 1, mode idle")
-    return 0 if ok else 1
+    return 0 if check.ok else 1
 
 
 if __name__ == "__main__":

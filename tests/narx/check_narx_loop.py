@@ -15,7 +15,6 @@ code (stock lcm.EventLog, numpy, the weights read by tools/train_narx.py):
 Exit 0 when all pass."""
 import argparse
 import os
-import subprocess
 import sys
 
 import numpy as np
@@ -30,13 +29,8 @@ import simulate_hysteresis as sim  # noqa: E402
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--build", required=True)
-    ap.add_argument("--log", required=True)
-    ap.add_argument("--port", type=int, required=True)
-    ap.add_argument("--config", action="append", default=[])
-    ap.add_argument("--plant-config", action="append", default=[])
+    loop_log.add_run_arguments(ap, duration_default=3.0)
     ap.add_argument("--weights", required=True)
-    ap.add_argument("--duration-s", type=float, default=3.0)
     ap.add_argument("--settle-s", type=float, default=1.0)
     ap.add_argument("--gain", type=float, default=15.0, help="driver gain (the config's)")
     ap.add_argument("--max-move", type=float, default=1.0, help="trust region, driver V (the config's)")
@@ -46,25 +40,17 @@ def main():
     ap.add_argument("--fraction-max", type=float, default=0.2, help="max |e| bound, of the open loop's")
     args = ap.parse_args()
 
-    cmd = loop_log.run_loop_command(os.path.join(HERE, "..", "..", "tools", "run_loop.py"), args.build, args.log,
-                                    args.port, args.duration_s, args.config, args.plant_config)
-    if subprocess.run(cmd).returncode != 0:
-        print("FAIL run_loop")
+    run = loop_log.run_and_read(args)
+    if run is None:
         return 1
-    run = loop_log.read(args.log)
     y, t, r, u = run.y, run.t, run.r, run.u
     mode = {k: m.mode for k, m in run.status.items()}
-    ok = True
-
-    def check(cond, text):
-        nonlocal ok
-        ok &= bool(cond)
-        print(("ok   " if cond else "FAIL ") + text)
+    check = loop_log.Checks()
 
     n = max(y) + 1 if y else 0
     check(n > 100 and all(k in u and k in r for k in range(n)), f"{n} samples, each answered by a command")
     check(all(mode.get(k) == 4 for k in range(n)), "status mode 4 (MPC) on every sample")
-    if not ok:
+    if not check.ok:
         return 1
     Y = np.array([y[k] for k in range(n)])
     U = np.array([u[k] for k in range(n)])
@@ -117,7 +103,7 @@ def main():
           f"open loop (u = r / d, numpy model) RMSE {rmse_ol:.4f} um, max {emax_ol:.4f} um")
     check(rmse <= args.fraction * rmse_ol, f"RMSE {rmse:.4f} <= {args.fraction} x {rmse_ol:.4f} um")
     check(emax <= args.fraction_max * emax_ol, f"max |e| {emax:.4f} <= {args.fraction_max} x {emax_ol:.4f} um")
-    return 0 if ok else 1
+    return 0 if check.ok else 1
 
 
 def sim_open_loop(u, Ts):
