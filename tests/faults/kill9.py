@@ -81,14 +81,23 @@ def node_cmd(build, name, url, *extra):
     return [os.path.join(build, paths[name]), "--lcm-url", url, *extra]
 
 
-def case_controller_killed(args, url):
+def loop_then_kill(args, url, victim):
+    """Controller and plant_sim in a loop under a Watch; once 1000 samples ran, victim
+    ("controller" or "plant_sim") is killed with SIGKILL. Returns (watch, ctl, plant,
+    the monotonic time of the kill)."""
     w = Watch(url)
     ctl = start(node_cmd(args.build, "controller", url, "--config", INI))
     plant = start(node_cmd(args.build, "plant_sim", url, "--config", INI, "--insecure", "--wait-for", "controller"))
     w.until(lambda: len(w.truth) > 1000, 10)
     t_kill = time.monotonic()
-    ctl.send_signal(signal.SIGKILL)
-    ctl.wait()
+    killed = ctl if victim == "controller" else plant
+    killed.send_signal(signal.SIGKILL)
+    killed.wait()
+    return w, ctl, plant, t_kill
+
+
+def case_controller_killed(args, url):
+    w, ctl, plant, t_kill = loop_then_kill(args, url, "controller")
     w.until(lambda: w.event("plant_sim", "command_timeout", after=t_kill), 3)
     w.run(0.3)
     plant.send_signal(signal.SIGTERM)
@@ -106,13 +115,7 @@ def case_controller_killed(args, url):
 
 
 def case_plant_killed(args, url):
-    w = Watch(url)
-    ctl = start(node_cmd(args.build, "controller", url, "--config", INI))
-    plant = start(node_cmd(args.build, "plant_sim", url, "--config", INI, "--insecure", "--wait-for", "controller"))
-    w.until(lambda: len(w.truth) > 1000, 10)
-    t_kill = time.monotonic()
-    plant.send_signal(signal.SIGKILL)
-    plant.wait()
+    w, ctl, plant, t_kill = loop_then_kill(args, url, "plant_sim")
     w.until(lambda: w.event("controller", "sensor_silence", after=t_kill), 5)
     ctl.send_signal(signal.SIGTERM)
     ctl.wait(10)

@@ -15,20 +15,9 @@
 #include "plant_config.h"
 
 #include "counting_alloc.h"
+#include "narx_test_load.h"
 
 static const char *weights_np6, *weights_np1, *plant_ini;
-
-static narx_t *load(const char *path)
-{
-    narx_config_t cfg;
-    narx_config_default(&cfg);
-    snprintf(cfg.weights_file, sizeof cfg.weights_file, "%s", path);
-    char why[512] = "";
-    narx_t *n = narx_create(&cfg, why, sizeof why);
-    if (!n)
-        fail_msg("narx_create(%s): %s", path, why);
-    return n;
-}
 
 static mpc_narx_t *make(narx_t *n, const mpc_narx_config_t *cfg)
 {

@@ -12,21 +12,10 @@
 #include "pea_test.h"
 
 #include "counting_alloc.h"
+#include "narx_test_load.h"
 
 static int n_cases;
 static char **case_args;
-
-static narx_t *load(const char *path)
-{
-    narx_config_t cfg;
-    narx_config_default(&cfg);
-    snprintf(cfg.weights_file, sizeof cfg.weights_file, "%s", path);
-    char why[512] = "";
-    narx_t *n = narx_create(&cfg, why, sizeof why);
-    if (!n)
-        fail_msg("narx_create(%s): %s", path, why);
-    return n;
-}
 
 /* Agreement with numpy to 1e-9 um (1e-15 m): the two compute the same sums in a
  * different order, so they differ by rounding (~1e-16 relative), far below this. */
