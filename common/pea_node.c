@@ -28,7 +28,7 @@
 #define LCM_LONG_HEADER_BYTES 20    /* magic, seqno, size, offset, fragment no, count */
 #define LCM_CHANNEL_MAX 63          /* LCM_MAX_CHANNEL_NAME_LENGTH */
 #define UDP_DATAGRAM_MAX 65536
-#define LCM_SHORT_MESSAGE_MAX 1400  /* larger messages go out as LC03 fragments (liblcm) */
+#define LCM_SHORT_MESSAGE_MAX_BYTES 65499 /* channel, NUL, payload; liblcm 1.5 udpm_util.h on Linux */
 
 static const char *const channel_suffix[PEA_CH_COUNT] = {
     [PEA_CH_SENSOR] = "SENSOR",
@@ -396,7 +396,7 @@ int pea_node_send(pea_node_t *node, pea_channel_t ch, int encoded_bytes)
     if (encoded_bytes < 0)
         return PEA_NODE_E_ENCODE;
     const size_t channel_bytes = strlen(node->channel[ch]) + 1;
-    if (node->tx_fd >= 0 && LCM_SHORT_HEADER_BYTES + channel_bytes + (size_t)encoded_bytes <= LCM_SHORT_MESSAGE_MAX) {
+    if (node->tx_fd >= 0 && channel_bytes + (size_t)encoded_bytes <= LCM_SHORT_MESSAGE_MAX_BYTES) {
         /* One LC02 datagram, written as liblcm writes it; one system call, or a place in
          * the batch. */
         if (node->tx_failed) { /* pea_node_buffer's flush, for a channel batched twice */

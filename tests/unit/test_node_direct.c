@@ -150,7 +150,7 @@ static void fragmented_message_from_stock_lcm(void **state)
 }
 
 /* What a stock LCM subscriber reads of what the node publishes: its own LC02
- * datagrams for a short message, liblcm's LC03 fragments for one past a datagram. */
+ * datagram for a message that fits one, liblcm's LC03 fragments for a larger one. */
 static void node_publishes_to_stock_lcm(void **state)
 {
     (void)state;
@@ -167,13 +167,33 @@ static void node_publishes_to_stock_lcm(void **state)
         ;
     assert_int_equal(in.count, 1);
     assert_memory_equal(in.data, buf, 40);
-    fill_pattern(buf, 5000, 3);
-    assert_int_equal(pea_node_send(node, PEA_CH_COMMAND, 5000), 0);
-    while (in.count < 2 && lcm_handle_timeout(stock, 2000) > 0)
+    const int sizes[2] = {5000, 65499 - (int)strlen("DT_COMMAND") - 1}; /* the largest LC02 */
+    for (int i = 0; i < 2; i++) {
+        fill_pattern(buf, (size_t)sizes[i], 3 + (unsigned)i);
+        assert_int_equal(pea_node_send(node, PEA_CH_COMMAND, sizes[i]), 0);
+        while (in.count < 2 + i && lcm_handle_timeout(stock, 2000) > 0)
+            ;
+        assert_int_equal(in.count, 2 + i);
+        assert_int_equal(in.size_bytes, sizes[i]);
+        assert_memory_equal(in.data, buf, (size_t)sizes[i]);
+    }
+    pea_node_destroy(node); /* a larger one, through liblcm's fragments */
+    pea_node_config_t cfg;
+    pea_node_config_default(&cfg);
+    cfg.node_name = "direct_test";
+    cfg.lcm_url = PEA_TEST_URL;
+    cfg.channel_prefix = "DT_";
+    cfg.publish_buffer_bytes = 200000;
+    node = pea_node_create(&cfg, NULL);
+    assert_non_null(node);
+    buf = pea_node_buffer(node, PEA_CH_COMMAND, &cap);
+    fill_pattern(buf, 150000, 5);
+    assert_int_equal(pea_node_send(node, PEA_CH_COMMAND, 150000), 0);
+    while (in.count < 4 && lcm_handle_timeout(stock, 2000) > 0)
         ;
-    assert_int_equal(in.count, 2);
-    assert_int_equal(in.size_bytes, 5000);
-    assert_memory_equal(in.data, buf, 5000);
+    assert_int_equal(in.count, 4);
+    assert_int_equal(in.size_bytes, 150000);
+    assert_memory_equal(in.data, buf, 150000);
     lcm_destroy(stock);
     pea_node_destroy(node);
 }
