@@ -104,11 +104,23 @@ def main(argv=None):
 
     codes = {}
     try:
-        codes["plant_sim"] = procs["plant_sim"].wait(timeout=args.timeout_s)
+        # Until the plant ends the run; a node that fails before that (a bad config:
+        # exit 2) ends it at once rather than leaving the plant to wait for it.
+        while procs["plant_sim"].poll() is None:
+            failed = {n: procs[n].poll() for n in ("controller", "logger") if procs[n].poll() not in (None, 0)}
+            if failed:
+                print(f"run_loop: {', '.join(failed)} exited (code {', '.join(map(str, failed.values()))}) "
+                      f"before the run ended; stopping the run", file=sys.stderr)
+                break
+            if time.monotonic() - t0 > args.timeout_s:
+                raise subprocess.TimeoutExpired(plant_cmd, args.timeout_s)
+            time.sleep(0.05)
+        else:
+            codes["plant_sim"] = procs["plant_sim"].returncode
         # The others exit on the plant's run_complete event; on a lossy network that
         # one event may be lost, so after a grace period they get SIGTERM, on which
         # they drain and close cleanly (exit 0) all the same.
-        for name in ("controller", "logger"):
+        for name in ("controller", "logger") if "plant_sim" in codes else ():
             try:
                 procs[name].wait(timeout=3)
             except subprocess.TimeoutExpired:
