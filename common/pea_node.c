@@ -788,18 +788,31 @@ static void on_datagram(pea_node_t *node, size_t size, const struct sockaddr_in 
     }
 }
 
-/* Reads one datagram without blocking: 1 read, 0 none queued, negative error. */
+/* timeout_us rounded down to 1, 2 or 5 times a power of ten (>= 40 % of it): the
+ * receive timeout a wait sets, so that the next wait, asking for a little less, finds
+ * it already set. */
+static int64_t timeout_step_us(int64_t timeout_us)
+{
+    int64_t decade = 1;
+    while (decade <= timeout_us / 10)
+        decade *= 10;
+    return timeout_us >= 5 * decade ? 5 * decade : timeout_us >= 2 * decade ? 2 * decade : decade;
+}
+
 /* One datagram: with timeout_us 0 only one already queued (MSG_DONTWAIT), else waits
- * up to timeout_us in recvmsg itself (SO_RCVTIMEO, set when it changes: one system
- * call a wait instead of ppoll then recvmsg). 1: read, 0: none (or a signal came). */
+ * in recvmsg itself (one system call a wait instead of ppoll then recvmsg) for up to
+ * timeout_step_us(timeout_us) (SO_RCVTIMEO, set when that changes); returning before
+ * timeout_us is allowed, callers loop to their deadline. 1: read, 0: none (or a
+ * signal came). */
 static int read_datagram(pea_node_t *node, int64_t timeout_us)
 {
-    if (timeout_us > 0 && timeout_us != node->rcvtimeo_us) {
-        const struct timeval tv = {.tv_sec = (time_t)(timeout_us / 1000000),
-                                   .tv_usec = (suseconds_t)(timeout_us % 1000000)};
+    const int64_t step_us = timeout_us > 0 ? timeout_step_us(timeout_us) : 0;
+    if (step_us > 0 && step_us != node->rcvtimeo_us) {
+        const struct timeval tv = {.tv_sec = (time_t)(step_us / 1000000),
+                                   .tv_usec = (suseconds_t)(step_us % 1000000)};
         if (setsockopt(node->fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv) != 0)
             return PEA_NODE_E_LCM;
-        node->rcvtimeo_us = timeout_us;
+        node->rcvtimeo_us = step_us;
     }
     struct sockaddr_in from;
     struct iovec iov = {.iov_base = node->datagram, .iov_len = UDP_DATAGRAM_MAX};

@@ -55,6 +55,7 @@ typedef struct {
     size_t metadata_fixed_bytes;
     uint8_t *metadata_buffer;
     int64_t last_traffic_us;
+    int64_t received_since_status;   /* messages handled since the last PEA_LOGGER_STATUS */
     bool run_complete;
     /* Writer thread <-> LCM thread. */
     pthread_t writer;
@@ -223,6 +224,7 @@ static void on_message(const lcm_recv_buf_t *rbuf, const char *channel, void *us
         read_source_id(rbuf->data) == pea_node_source_id(lg->node))
         return;
     stream_table_observe(lg->streams, channel, rbuf->data, rbuf->data_size);
+    lg->received_since_status++;
     write_queue_push(lg->queue, rbuf->recv_utime, channel, rbuf->data, rbuf->data_size);
     if (lg->cfg->exit_after_run && strcmp(channel, pea_node_channel(lg->node, PEA_CH_EVENT)) == 0) {
         pea_event_t ev_msg; /* rare: the decode's allocation is harmless here */
@@ -274,6 +276,7 @@ static int publish_status(logger_t *lg)
         .received = received,
         .gaps = gaps,
     };
+    lg->received_since_status = 0;
     int capacity;
     void *buffer = pea_node_buffer(lg->node, PEA_CH_LOGGER_STATUS, &capacity);
     int bytes = pea_logger_status_t_encode(buffer, 0, capacity, &st);
@@ -410,7 +413,8 @@ int logger_run(const logger_config_t *cfg, pea_node_t *node, const logger_signal
             *signals->rotate = 0;
             atomic_fetch_add(&lg.rotate_requests, 1);
         }
-        if (pea_monotonic_us() - last_status_us >= status_period_us) {
+        if (pea_monotonic_us() - last_status_us >= status_period_us ||
+            lg.received_since_status >= LOGGER_PROGRESS_MESSAGES) {
             last_status_us = pea_monotonic_us();
             publish_status(&lg);
         }

@@ -11,8 +11,10 @@
  * In the log: first in every file a metadata event (channel <prefix>LOG_METADATA,
  * type pea.event_t, code "log_metadata", text "key=value" lines: git revision,
  * host, config, file part); then every message received; PEA_LOGGER_STATUS every
- * status_period_s and at the end, written into the log by the logger itself and
- * published (its own loopback copy is not recorded twice). Besides the per-stream
+ * status_period_s, after every LOGGER_PROGRESS_MESSAGES messages received (the
+ * progress a lockstep plant paces itself by: plant_node.h) and at the end, written
+ * into the log by the logger itself and published (its own loopback copy is not
+ * recorded twice). Besides the per-stream
  * seq gaps, the status lists the logger's own losses as streams of source_id =
  * the logger's: "logger.queue_full" (received = messages queued, gaps = dropped
  * because the queue was full), "logger.too_large" (gaps = messages too large for
@@ -36,6 +38,7 @@
 #include "pea_node.h"
 
 #define LOGGER_PATH_MAX 4096
+#define LOGGER_PROGRESS_MESSAGES 512
 
 typedef enum {
     LOGGER_OK = 0,

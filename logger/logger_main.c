@@ -125,9 +125,10 @@ int main(int argc, char **argv)
     pea_node_config_default(&node_cfg);
     node_cfg.node_name = "logger";
     node_cfg.source_id = PEA_SOURCE_LOGGER;
-    /* Slack while descheduled: a lockstep loop runs several times faster than real time
-     * (~150,000 messages/s here) and does not wait for the logger; 16 MiB of socket
-     * buffer (~13,000 small datagrams at their ~1.2 KiB kernel truesize) hold ~90 ms. */
+    /* Slack while descheduled: 16 MiB of socket buffer hold ~13,000 small datagrams (at
+     * their ~1.2 KiB kernel truesize). A lockstep plant keeps within 1,000 samples (~5,000
+     * datagrams) of what this logger has counted (plant_node.h); real-time traffic at
+     * 10 kHz (~50,000 messages/s) fills it in ~0.25 s of a stalled logger. */
     node_cfg.recv_buffer_bytes = 16 << 20;
     node_cfg.kernel_timestamps = true; /* each event's time is the kernel's receive time */
     char git[128] = "";

@@ -9,12 +9,14 @@
 #include <time.h>
 
 #include <pea/pea_command_t.h>
+#include <pea/pea_logger_status_t.h>
 #include <pea/pea_plant_truth_t.h>
 #include <pea/pea_sensor_t.h>
 
 #include "pea_auth.h"
 #include "pea_ini.h"
 #include "pea_wait.h"
+#include "pea_wire.h"
 
 const char *const plant_mode_names[] = {"lockstep", "realtime", NULL};
 const char *const plant_timeout_action_names[] = {"hold", "zero", NULL};
@@ -86,6 +88,42 @@ typedef struct {
     int64_t rejected_reported;       /* rejections already told in a command_rejected event */
     int64_t last_reject_event_us;    /* monotonic; such events at most once a second */
 } command_inbox_t;
+
+/* Lockstep pacing by the logger (plant_node.h): its PEA_LOGGER_STATUS says how many of
+ * this node's sensor messages it has received. */
+typedef struct {
+    bool active;                     /* lockstep with "logger" in wait_for, until it lags */
+    const char *sensor_channel;
+    int32_t source_id;
+    int64_t received;                /* our PEA_SENSOR messages the logger has counted */
+    int64_t published;               /* our PEA_SENSOR messages sent */
+} logger_pace_t;
+
+static void on_logger_status(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
+{
+    (void)channel;
+    logger_pace_t *pace = user;
+    pea_logger_status_t st; /* a few per thousand samples, lockstep only: the decode's
+                               allocation is harmless here */
+    if (PEA_WIRE_DECODE(pea_logger_status_t, rbuf->data, (int)rbuf->data_size, &st) < 0)
+        return;
+    for (int i = 0; i < st.n_streams; i++)
+        if (st.stream_source_id[i] == pace->source_id && strcmp(st.channel[i], pace->sensor_channel) == 0 &&
+            st.received[i] > pace->received)
+            pace->received = st.received[i];
+    pea_logger_status_t_decode_cleanup(&st);
+}
+
+static bool names_node(const char *wait_for, const char *name)
+{
+    char list[PLANT_NODE_WAIT_FOR_MAX];
+    snprintf(list, sizeof list, "%s", wait_for);
+    char *save = NULL;
+    for (char *n = strtok_r(list, ", ", &save); n; n = strtok_r(NULL, ", ", &save))
+        if (strcmp(n, name) == 0)
+            return true;
+    return false;
+}
 
 static int64_t auth_rejected(const pea_auth_stats_t *st)
 {
@@ -196,7 +234,41 @@ typedef struct {
     plant_node_stats_t stats;
     double last_valid_V;             /* last finite command, before clamping */
     double safe_V;                   /* the command that drives the amplifier to 0 V */
+    logger_pace_t pace;
 } loop_t;
+
+/* Lockstep: waits while the logger is more than PLANT_LOGGER_WINDOW_SAMPLES sensor
+ * messages behind (its socket buffer would overflow: lost messages). A logger that
+ * makes no progress for lockstep_timeout_s * lockstep_max_retries is left behind:
+ * a warning event, and the loop goes on at its own pace. 0, or 1 when stopped. */
+static int wait_for_logger(loop_t *L, int64_t k, volatile sig_atomic_t *stop)
+{
+    logger_pace_t *p = &L->pace;
+    if (!p->active || p->published - p->received <= PLANT_LOGGER_WINDOW_SAMPLES)
+        return 0;
+    const int64_t patience_us = (int64_t)(L->cfg->lockstep_timeout_s * 1e6) * L->cfg->lockstep_max_retries;
+    int64_t received = p->received, since_us = pea_monotonic_us();
+    while (p->published - p->received > PLANT_LOGGER_WINDOW_SAMPLES) {
+        if (*stop)
+            return 1;
+        const int64_t now_us = pea_monotonic_us();
+        if (p->received != received) {
+            received = p->received;
+            since_us = now_us;
+        } else if (now_us - since_us > patience_us) {
+            p->active = false;
+            pea_node_event(L->node, PEA_SEV_WARNING, "logger_lagging", k,
+                           "the logger counted no sensor message for %.1f s (%lld behind): the run goes on "
+                           "without waiting for it", (double)patience_us * 1e-6,
+                           (long long)(p->published - p->received));
+            return 0;
+        }
+        L->stats.logger_waits++;
+        if (pea_node_handle_timeout(L->node, 10000) < 0)
+            return 0;
+    }
+    return 0;
+}
 
 /* The command to integrate with, from the inbox: disabled -> safe, NaN -> refused. */
 static double take_command(loop_t *L, int64_t k, bool *valid)
@@ -238,8 +310,11 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         L->inbox.awaited_index = k;
         L->inbox.have_command = false;
         int64_t utime = llround(plant_state(L->plant)->t_s * 1e6); /* simulated: deterministic */
+        if (wait_for_logger(L, k, stop) != 0)
+            return 1;
         if (publish_sample(L->node, L->plant, L->inbox.auth, utime, 0) != 0)
             return -1;
+        L->pace.published++;
         int tries = 0;
         int64_t sent_us = pea_monotonic_us();
         while (!L->inbox.have_command) {
@@ -255,6 +330,7 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
                 L->stats.resends++;
                 if (publish_sample(L->node, L->plant, L->inbox.auth, utime, 0) != 0)
                     return -1;
+                L->pace.published++;
                 sent_us = pea_monotonic_us();
                 continue;
             }
@@ -415,6 +491,11 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
     sub = pea_node_subscribe(node, PEA_CH_COMMAND, on_command, &L.inbox);
     if (!sub || pea_node_track_peers(node) != 0)
         goto done;
+    L.pace = (logger_pace_t){.active = cfg->mode == PLANT_MODE_LOCKSTEP && names_node(cfg->wait_for, "logger"),
+                             .sensor_channel = pea_node_channel(node, PEA_CH_SENSOR),
+                             .source_id = pea_node_source_id(node)};
+    if (L.pace.active && !pea_node_subscribe(node, PEA_CH_LOGGER_STATUS, on_logger_status, &L.pace))
+        goto done;
 
     /* Start-up: announce ourselves, wait for the nodes the run needs. */
     pea_node_set_state(node, PEA_STATE_STARTING);
@@ -463,13 +544,13 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
     L.stats.stale_commands = L.inbox.stale_commands;
     pea_node_event(node, PEA_SEV_INFO, "run_complete", n_samples,
                    "%lld samples; %lld solver steps (%.2f per sample, %lld restarts); %lld clamped, "
-                   "%lld refused, %lld stale commands; %lld re-sends; %lld late samples, %lld overruns, "
-                   "%lld command timeouts (%lld samples); %s",
+                   "%lld refused, %lld stale commands; %lld re-sends, %lld waits for the logger; %lld late "
+                   "samples, %lld overruns, %lld command timeouts (%lld samples); %s",
                    (long long)n_samples, (long long)ss.steps,
                    (double)ss.steps / (double)(n_samples > 0 ? n_samples : 1), (long long)ss.restarts,
                    (long long)plant_state(L.plant)->clamped_commands, (long long)L.stats.refused_commands,
                    (long long)L.stats.stale_commands, (long long)L.stats.resends,
-                   (long long)L.stats.late_samples, (long long)L.stats.overruns,
+                   (long long)L.stats.logger_waits, (long long)L.stats.late_samples, (long long)L.stats.overruns,
                    (long long)L.stats.command_timeouts, (long long)L.stats.timeout_samples, auth_text);
     rc = 0;
     goto done;

@@ -5,7 +5,13 @@
  * k, then integrates one period. Messages carry simulated time in utime, so two runs
  * give identical payloads on the loop channels. A lost sample is re-sent after
  * lockstep_timeout_s (same sample_index, next seq); a controller that answers
- * nothing for lockstep_max_retries re-sends ends the run with a fault.
+ * nothing for lockstep_max_retries re-sends ends the run with a fault. With "logger"
+ * in wait_for, the loop also keeps within PLANT_LOGGER_WINDOW_SAMPLES sensor messages
+ * of what the logger has counted (its PEA_LOGGER_STATUS, sent every few hundred
+ * messages): a lockstep loop runs as fast as its slowest node, and without this the
+ * logger's socket buffer overflows when the loop outruns it (messages lost). A logger
+ * that counts nothing for lockstep_timeout_s * lockstep_max_retries is left behind
+ * with a logger_lagging warning.
  *
  * Real time: sample k is due at t_start + k T on CLOCK_MONOTONIC and the node sleeps
  * to it with clock_nanosleep(TIMER_ABSTIME) (absolute deadlines, so lateness never
@@ -33,6 +39,9 @@
 #include "plant.h"
 
 #define PLANT_NODE_WAIT_FOR_MAX 128
+/* 1000 samples: ~5,000 datagrams (sensor, truth, command, reference, status), ~6 MiB
+ * of the logger's 16 MiB socket buffer at ~1.2 KiB kernel truesize each. */
+#define PLANT_LOGGER_WINDOW_SAMPLES 1000
 
 typedef enum { PLANT_MODE_LOCKSTEP = 0, PLANT_MODE_REALTIME = 1 } plant_mode_t;
 typedef enum { PLANT_TIMEOUT_HOLD = 0, PLANT_TIMEOUT_ZERO = 1 } plant_timeout_action_t;
@@ -73,6 +82,7 @@ typedef struct {
     int64_t refused_commands;        /* non-finite */
     int64_t stale_commands;          /* for another sample, or duplicates */
     int64_t resends;                 /* lockstep re-sends */
+    int64_t logger_waits;            /* lockstep: waits (up to 10 ms each) for the logger to catch up */
 } plant_node_stats_t;
 
 /* Runs to completion. 0 when the run completed, 1 when stopped by a signal

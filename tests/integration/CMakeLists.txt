@@ -95,5 +95,11 @@ add_test(NAME install_and_find_package COMMAND ${PROJECT_SOURCE_DIR}/tests/consu
 set_tests_properties(install_and_find_package PROPERTIES LABELS integration TIMEOUT 300
   PASS_REGULAR_EXPRESSION "consumer: ok\nUsage: plant_sim")
 
+# The lockstep loop keeps pace with a logger frozen for 0.5 s mid-run: nothing lost.
+port(5)
+add_test(NAME loop_waits_for_a_frozen_logger COMMAND ${py} ${here}/check_logger_pace.py
+  --build ${PROJECT_BINARY_DIR} --log ${out}/pace.lcmlog --port ${test_port} --duration-s 10 --pause-s 0.5)
+set_tests_properties(loop_waits_for_a_frozen_logger PROPERTIES LABELS integration TIMEOUT 300)
+
 # A replay at recorded speed must not compete with other tests for the cores.
 set_tests_properties(loop_log_replays_with_lcm_logplayer PROPERTIES RUN_SERIAL TRUE)

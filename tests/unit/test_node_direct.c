@@ -261,6 +261,25 @@ static void batch_leaves_at_end_in_order(void **state)
     pea_node_destroy(node);
 }
 
+/* A wait with nothing to read waits in the kernel (not a spin returning at once):
+ * at least 40 % of what was asked, the direct path's rounding of its receive timeout. */
+static void empty_wait_waits(void **state)
+{
+    (void)state;
+    pea_node_t *node = make_node(PEA_TEST_URL, 0);
+    static inbox_t in;
+    memset(&in, 0, sizeof in);
+    assert_non_null(pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in));
+    const int64_t asked_us[3] = {30000, 70000, 20000};
+    for (int i = 0; i < 3; i++) {
+        const int64_t t0_us = pea_monotonic_us();
+        assert_int_equal(pea_node_handle_timeout(node, asked_us[i]), 0);
+        assert_true(pea_monotonic_us() - t0_us >= asked_us[i] * 4 / 10);
+    }
+    assert_int_equal(in.count, 0);
+    pea_node_destroy(node);
+}
+
 /* recv_utime: the kernel's receive time when asked (the logger), else the time the
  * datagram is taken. A datagram left queued for 50 ms tells them apart. */
 static void receive_time_kernel_or_taken(void **state)
@@ -517,6 +536,7 @@ int main(void)
         cmocka_unit_test(node_publishes_to_stock_lcm),
         cmocka_unit_test(batch_leaves_at_end_in_order),
         cmocka_unit_test(receive_time_kernel_or_taken),
+        cmocka_unit_test(empty_wait_waits),
         cmocka_unit_test(garbage_is_counted),
         cmocka_unit_test(kernel_filter_matches_whole_names),
         cmocka_unit_test(subscribe_all_takes_every_channel),
