@@ -7,7 +7,7 @@ pea_warnings(bench_plant_speed)
 add_executable(bench_plant_lockstep plant_lockstep.c)
 target_compile_definitions(bench_plant_lockstep PRIVATE
   PLANT_SIM="$<TARGET_FILE:plant_sim>" CONTROLLER="$<TARGET_FILE:controller>" LOGGER="$<TARGET_FILE:logger>")
-target_link_libraries(bench_plant_lockstep PRIVATE pea_plant pea_control)
+target_link_libraries(bench_plant_lockstep PRIVATE pea_plant pea_control pea_lcmtypes)
 add_dependencies(bench_plant_lockstep plant_sim controller logger)
 pea_warnings(bench_plant_lockstep)
 

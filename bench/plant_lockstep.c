@@ -1,9 +1,12 @@
 /* plant_lockstep: real-time factor of plant_sim + controller + logger over LCM in
  * lockstep (three real processes on this machine, udpm on loopback, the logger writing
- * every message to a file), next to the same loop in-process. Start-up is taken out by
- * running two durations and using the difference. Twice in the same run: every node
- * receiving through liblcm (URL pea_direct=0), then pea_node's defaults; the figure is
- * the defaults'. Usage: bench_plant_lockstep [PORT] (default 27230; uses PORT, PORT+1). */
+ * every message to a file, the plant keeping pace with it), next to the same loop
+ * in-process. The loop's wall time is the logger's own: the kernel receive times it
+ * logged for plant_sim's run_start and run_complete events (start-up, which waits for
+ * heartbeats, varies by up to a second from run to run and is left out). Three runs,
+ * the median. Twice in the same run: every node receiving through liblcm (URL
+ * pea_direct=0), then pea_node's defaults; the figure is the defaults'.
+ * Usage: bench_plant_lockstep [PORT] (default 27230; uses PORT, PORT+1). */
 #include <math.h>
 #include <signal.h>
 #include <spawn.h>
@@ -13,6 +16,9 @@
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
+
+#include <lcm/lcm.h>
+#include <pea/pea_event_t.h>
 
 #include "pid.h"
 #include "plant.h"
@@ -50,7 +56,31 @@ static int exited_ok(pid_t pid, double timeout_s)
     }
 }
 
-/* Wall seconds of one lockstep run of duration_s, or a negative value. */
+/* Seconds from plant_sim's run_start to its run_complete event in the log (their
+ * receive times), or a negative value. */
+static double loop_wall_s(const char *log_path)
+{
+    lcm_eventlog_t *log = lcm_eventlog_create(log_path, "r");
+    if (!log)
+        return -1.0;
+    int64_t start_us = -1, end_us = -1;
+    lcm_eventlog_event_t *ev;
+    while ((ev = lcm_eventlog_read_next_event(log)) != NULL) {
+        pea_event_t e;
+        if (strcmp(ev->channel, "PEA_EVENT") == 0 && pea_event_t_decode(ev->data, 0, (int)ev->datalen, &e) >= 0) {
+            if (strcmp(e.node, "plant_sim") == 0 && strcmp(e.code, "run_start") == 0)
+                start_us = ev->timestamp;
+            else if (strcmp(e.node, "plant_sim") == 0 && strcmp(e.code, "run_complete") == 0)
+                end_us = ev->timestamp;
+            pea_event_t_decode_cleanup(&e);
+        }
+        lcm_eventlog_free_event(ev);
+    }
+    lcm_eventlog_destroy(log);
+    return start_us >= 0 && end_us > start_us ? 1e-6 * (double)(end_us - start_us) : -1.0;
+}
+
+/* Wall seconds of the loop of one lockstep run of duration_s, or a negative value. */
 static double lockstep_run(const char *url, double duration_s)
 {
     char dur[32], log_path[64];
@@ -73,16 +103,14 @@ static double lockstep_run(const char *url, double duration_s)
         goto done;
     if (posix_spawn(&ctrl, CONTROLLER, &quiet, NULL, ctrl_argv, environ) != 0)
         goto done;
-    double t0 = now_s();
     if (posix_spawn(&plant, PLANT_SIM, &quiet, NULL, plant_argv, environ) != 0)
         goto done;
     int plant_ok = exited_ok(plant, 600.0);
-    wall = now_s() - t0;
     plant = -1;
     int ctrl_ok = exited_ok(ctrl, 10.0), logger_ok = exited_ok(logger, 10.0);
     ctrl = logger = -1;
-    if (!plant_ok || !ctrl_ok || !logger_ok)
-        wall = -1.0;
+    if (plant_ok && ctrl_ok && logger_ok)
+        wall = loop_wall_s(log_path);
 done:
     if (ctrl > 0) {
         kill(ctrl, SIGTERM);
@@ -125,14 +153,22 @@ static double in_process_s(double duration_s)
     return wall;
 }
 
-/* Real-time factor from a short and a long run (start-up cancels); negative on failure. */
-static double lockstep_factor(const char *url, double short_s, double long_s, double *wall_s)
+static int compare_doubles(const void *a, const void *b)
 {
-    double a = lockstep_run(url, short_s), b = lockstep_run(url, long_s);
-    if (a < 0.0 || b < 0.0)
-        return -1.0;
-    *wall_s = b - a;
-    return (long_s - short_s) / (b - a);
+    const double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* Real-time factor of the median of three runs of duration_s; negative on failure. */
+static double lockstep_factor(const char *url, double duration_s, double *wall_s)
+{
+    double walls[3];
+    for (int i = 0; i < 3; i++)
+        if ((walls[i] = lockstep_run(url, duration_s)) < 0.0)
+            return -1.0;
+    qsort(walls, 3, sizeof walls[0], compare_doubles);
+    *wall_s = walls[1];
+    return duration_s / walls[1];
 }
 
 int main(int argc, char **argv)
@@ -141,24 +177,24 @@ int main(int argc, char **argv)
     char url_lcm[112], url[96];
     snprintf(url_lcm, sizeof url_lcm, "udpm://239.255.76.67:%d?ttl=0&pea_direct=0", port);
     snprintf(url, sizeof url, "udpm://239.255.76.67:%d?ttl=0", port + 1);
-    const double short_s = 0.5, long_s = 2.0;
+    const double long_s = 2.0;
     double wall_lcm = 0.0, wall = 0.0;
-    double factor_lcm = lockstep_factor(url_lcm, short_s, long_s, &wall_lcm);
-    double factor = lockstep_factor(url, short_s, long_s, &wall);
+    double factor_lcm = lockstep_factor(url_lcm, long_s, &wall_lcm);
+    double factor = lockstep_factor(url, long_s, &wall);
     if (factor_lcm < 0.0 || factor < 0.0) {
         fprintf(stderr, "plant_lockstep: a run failed (is there a multicast route? "
                         "ip route add 224.0.0.0/4 dev lo)\n");
         return 1;
     }
     double inproc = long_s / in_process_s(long_s);
-    const double samples = (long_s - short_s) * 1e4;
+    const double samples = long_s * 1e4;
     printf("plant_sim + controller + logger over LCM lockstep at 10 kHz, liblcm receive (%s): "
            "real-time factor %.2fx (%.1f us per loop sample)\n",
            url_lcm, factor_lcm, 1e6 * wall_lcm / samples);
-    printf("plant_sim + controller + logger over LCM lockstep at 10 kHz (%s): %.2f s simulated in %.2f s wall "
-           "(difference of a %.1f s and a %.1f s run, so start-up cancels): real-time factor %.2fx; "
+    printf("plant_sim + controller + logger over LCM lockstep at 10 kHz (%s): %.2f s simulated in %.3f s wall "
+           "(run_start to run_complete as logged, median of 3): real-time factor %.2fx; "
            "%.1f us per loop sample\n",
-           url, long_s - short_s, wall, short_s, long_s, factor, 1e6 * wall / samples);
+           url, long_s, wall, factor, 1e6 * wall / samples);
     printf("same loop in-process: real-time factor %.2fx; LCM lockstep / in-process = %.2f\n", inproc,
            factor / inproc);
     return 0;

@@ -68,6 +68,12 @@ typedef struct {
     bool all;     /* every channel (pea_node_subscribe_all) */
 } direct_sub_t;
 
+/* The control message of one received datagram: its kernel timestamp. */
+typedef union {
+    struct cmsghdr align;
+    char bytes[CMSG_SPACE(sizeof(struct timeval))];
+} rx_control_t;
+
 /* One LC02 datagram of direct publishing: its header and the three parts' iovecs. */
 typedef struct {
     uint8_t header[LCM_SHORT_HEADER_BYTES];
@@ -116,7 +122,12 @@ struct pea_node {
     tx_datagram_t batch[PEA_NODE_BATCH_MAX];
     struct mmsghdr batch_msg[PEA_NODE_BATCH_MAX];
     int64_t rcvtimeo_us;          /* SO_RCVTIMEO now set on fd; 0: none (blocks forever) */
-    uint8_t *datagram;            /* UDP_DATAGRAM_MAX + 1 */
+    uint8_t *datagram;            /* rx_batch x (UDP_DATAGRAM_MAX + 1) */
+    int rx_batch;                 /* datagrams one recvmmsg may take */
+    struct mmsghdr *rx_msg;       /* rx_batch each, allocated at create */
+    struct iovec *rx_iov;
+    struct sockaddr_in *rx_from;
+    rx_control_t *rx_control;
     int max_message_bytes;
     reassembly_t frag;
     direct_sub_t subs[PEA_MAX_SUBSCRIPTIONS];
@@ -321,9 +332,17 @@ pea_node_t *pea_node_create(const pea_node_config_t *cfg, int *err)
             goto fail;
         rc = PEA_NODE_E_NOMEM;
         node->max_message_bytes = cfg->max_message_bytes ? cfg->max_message_bytes : 256 * 1024;
-        node->datagram = malloc(UDP_DATAGRAM_MAX + 1);
+        node->rx_batch = cfg->receive_batch > 1 ? (cfg->receive_batch < PEA_NODE_DRAIN_MAX ? cfg->receive_batch
+                                                                                          : PEA_NODE_DRAIN_MAX) : 1;
+        const size_t n = (size_t)node->rx_batch;
+        node->datagram = malloc(n * (UDP_DATAGRAM_MAX + 1));
+        node->rx_msg = calloc(n, sizeof *node->rx_msg);
+        node->rx_iov = calloc(n, sizeof *node->rx_iov);
+        node->rx_from = calloc(n, sizeof *node->rx_from);
+        node->rx_control = calloc(n, sizeof *node->rx_control);
         node->frag.data = malloc((size_t)node->max_message_bytes);
-        if (!node->datagram || !node->frag.data)
+        if (!node->datagram || !node->rx_msg || !node->rx_iov || !node->rx_from || !node->rx_control ||
+            !node->frag.data)
             goto fail;
     }
     node->start_us = pea_monotonic_us();
@@ -352,6 +371,10 @@ void pea_node_destroy(pea_node_t *node)
     for (int ch = 0; ch < PEA_CH_COUNT; ch++)
         free(node->buffer[ch]);
     free(node->datagram);
+    free(node->rx_msg);
+    free(node->rx_iov);
+    free(node->rx_from);
+    free(node->rx_control);
     free(node->frag.data);
     free(node);
 }
@@ -763,9 +786,9 @@ static void on_fragment(pea_node_t *node, uint8_t *pkt, size_t size, const struc
     }
 }
 
-static void on_datagram(pea_node_t *node, size_t size, const struct sockaddr_in *from, int64_t recv_utime)
+static void on_datagram(pea_node_t *node, uint8_t *pkt, size_t size, const struct sockaddr_in *from,
+                        int64_t recv_utime)
 {
-    uint8_t *pkt = node->datagram;
     node->rx.datagrams++;
     if (size < LCM_SHORT_HEADER_BYTES) {
         node->rx.bad++;
@@ -799,12 +822,13 @@ static int64_t timeout_step_us(int64_t timeout_us)
     return timeout_us >= 5 * decade ? 5 * decade : timeout_us >= 2 * decade ? 2 * decade : decade;
 }
 
-/* One datagram: with timeout_us 0 only one already queued (MSG_DONTWAIT), else waits
- * in recvmsg itself (one system call a wait instead of ppoll then recvmsg) for up to
- * timeout_step_us(timeout_us) (SO_RCVTIMEO, set when that changes); returning before
- * timeout_us is allowed, callers loop to their deadline. 1: read, 0: none (or a
- * signal came). */
-static int read_datagram(pea_node_t *node, int64_t timeout_us)
+/* Up to rx_batch datagrams in one recvmmsg: with timeout_us 0 only those already
+ * queued (MSG_DONTWAIT), else the first waited for in the call itself (one system call
+ * a wait instead of ppoll then a read) for up to timeout_step_us(timeout_us)
+ * (SO_RCVTIMEO, set when that changes), the rest already queued (MSG_WAITFORONE).
+ * Returning before timeout_us is allowed: callers loop to their deadline. The count
+ * read and dispatched, 0: none (or a signal came), negative: error. */
+static int read_datagrams(pea_node_t *node, int64_t timeout_us)
 {
     const int64_t step_us = timeout_us > 0 ? timeout_step_us(timeout_us) : 0;
     if (step_us > 0 && step_us != node->rcvtimeo_us) {
@@ -814,28 +838,33 @@ static int read_datagram(pea_node_t *node, int64_t timeout_us)
             return PEA_NODE_E_LCM;
         node->rcvtimeo_us = step_us;
     }
-    struct sockaddr_in from;
-    struct iovec iov = {.iov_base = node->datagram, .iov_len = UDP_DATAGRAM_MAX};
-    union {
-        struct cmsghdr align;
-        char bytes[CMSG_SPACE(sizeof(struct timeval))];
-    } control;
-    struct msghdr msg = {.msg_name = &from, .msg_namelen = sizeof from, .msg_iov = &iov, .msg_iovlen = 1,
-                         .msg_control = control.bytes, .msg_controllen = sizeof control.bytes};
-    ssize_t n = recvmsg(node->fd, &msg, timeout_us > 0 ? 0 : MSG_DONTWAIT);
+    for (int i = 0; i < node->rx_batch; i++) {
+        node->rx_iov[i] = (struct iovec){.iov_base = node->datagram + (size_t)i * (UDP_DATAGRAM_MAX + 1),
+                                         .iov_len = UDP_DATAGRAM_MAX};
+        node->rx_msg[i].msg_hdr = (struct msghdr){
+            .msg_name = &node->rx_from[i], .msg_namelen = sizeof node->rx_from[i], .msg_iov = &node->rx_iov[i],
+            .msg_iovlen = 1, .msg_control = node->rx_control[i].bytes,
+            .msg_controllen = sizeof node->rx_control[i].bytes};
+    }
+    const int n = recvmmsg(node->fd, node->rx_msg, (unsigned)node->rx_batch,
+                           timeout_us > 0 ? MSG_WAITFORONE : MSG_DONTWAIT, NULL);
     if (n < 0)
         return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR ? 0 : PEA_NODE_E_LCM;
-    int64_t recv_utime = 0;
-    for (struct cmsghdr *c = CMSG_FIRSTHDR(&msg); c; c = CMSG_NXTHDR(&msg, c))
-        if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_TIMESTAMP) {
-            struct timeval tv;
-            memcpy(&tv, CMSG_DATA(c), sizeof tv);
-            recv_utime = (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
-        }
-    if (recv_utime == 0)
-        recv_utime = pea_wall_us();
-    on_datagram(node, (size_t)n, &from, recv_utime);
-    return 1;
+    const int64_t taken_us = node->kernel_timestamps ? 0 : pea_wall_us();
+    for (int i = 0; i < n; i++) {
+        struct msghdr *msg = &node->rx_msg[i].msg_hdr;
+        int64_t recv_utime = taken_us;
+        for (struct cmsghdr *c = CMSG_FIRSTHDR(msg); c; c = CMSG_NXTHDR(msg, c))
+            if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_TIMESTAMP) {
+                struct timeval tv;
+                memcpy(&tv, CMSG_DATA(c), sizeof tv);
+                recv_utime = (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
+            }
+        if (recv_utime == 0)
+            recv_utime = pea_wall_us();
+        on_datagram(node, node->rx_iov[i].iov_base, node->rx_msg[i].msg_len, &node->rx_from[i], recv_utime);
+    }
+    return n;
 }
 
 /* Every datagram already queued, up to PEA_NODE_DRAIN_MAX: count read, or negative. */
@@ -843,12 +872,12 @@ static int drain_direct(pea_node_t *node)
 {
     int count = 0;
     while (count < PEA_NODE_DRAIN_MAX) {
-        int rc = read_datagram(node, 0);
+        int rc = read_datagrams(node, 0);
         if (rc < 0)
             return rc;
         if (rc == 0)
             break;
-        count++;
+        count += rc;
     }
     return count;
 }
@@ -860,9 +889,10 @@ int pea_node_handle_timeout(pea_node_t *node, int64_t timeout_us)
      * receive: asking for LCM's fd would start its reader thread for nothing. */
     const bool via_lcm = !node->direct || node->lcm_exposed;
     if (direct && !via_lcm) {
-        /* One datagram a call, waited for in recvmsg itself; no drain ending in
-         * EAGAIN. Callers loop until what they wait for came. */
-        return read_datagram(node, timeout_us);
+        /* One datagram a call (or a batch: receive_batch), waited for in the read
+         * itself; no drain ending in EAGAIN. Callers loop until what they wait for came. */
+        const int rc = read_datagrams(node, timeout_us);
+        return rc > 0 ? 1 : rc;
     }
     struct pollfd pfd[2];
     int n_fds = 0, lcm_slot = -1;

@@ -73,6 +73,11 @@ typedef struct {
                                    Fragments (LC03) always pass. Rebuilt at every
                                    subscribe / unsubscribe; without it (refused by the
                                    kernel, or false) the node reads and counts them. */
+    int receive_batch;          /* direct receive: datagrams one pea_node_handle_timeout
+                                   may take in one recvmmsg (the first waited for, the
+                                   rest already queued), at most PEA_NODE_DRAIN_MAX; 0 or
+                                   1: one. 64 KiB of buffer each, allocated at create. For
+                                   a node that takes every channel (the logger). */
     bool kernel_timestamps;     /* default false. direct receive: recv_utime is the kernel's
                                    receive time (SO_TIMESTAMP) instead of the wall clock
                                    read when the datagram is taken; for the logger, whose
@@ -188,7 +193,8 @@ int pea_node_heartbeat_tick(pea_node_t *node, int64_t period_us);
 int pea_node_fileno(pea_node_t *node);
 
 /* Waits up to timeout_us for LCM traffic and dispatches it: a node on the direct path
- * alone reads one datagram per call (the one queued, else the first to come); one that
+ * alone reads one datagram per call (the one queued, else the first to come; up to
+ * receive_batch when configured); one that
  * also receives through liblcm every datagram queued on its socket (at most
  * PEA_NODE_DRAIN_MAX) and one LCM message. Returns 1 when traffic was handled, 0 on
  * timeout (or EINTR), negative on error. Never allocates. The direct path may return

@@ -131,6 +131,7 @@ int main(int argc, char **argv)
      * 10 kHz (~50,000 messages/s) fills it in ~0.25 s of a stalled logger. */
     node_cfg.recv_buffer_bytes = 16 << 20;
     node_cfg.kernel_timestamps = true; /* each event's time is the kernel's receive time */
+    node_cfg.receive_batch = 64;       /* what is queued, in one system call */
     char git[128] = "";
     double v;
     int opt, common;

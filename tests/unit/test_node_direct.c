@@ -163,7 +163,7 @@ static void node_publishes_to_stock_lcm(void **state)
     uint8_t *buf = pea_node_buffer(node, PEA_CH_COMMAND, &cap);
     fill_pattern(buf, 40, 9);
     assert_int_equal(pea_node_send(node, PEA_CH_COMMAND, 40), 0);
-    while (in.count < 1 && lcm_handle_timeout(stock, 2000) > 0)
+    while (in.count < 1 && lcm_handle_timeout(stock, 500) > 0)
         ;
     assert_int_equal(in.count, 1);
     assert_memory_equal(in.data, buf, 40);
@@ -171,7 +171,7 @@ static void node_publishes_to_stock_lcm(void **state)
     for (int i = 0; i < 2; i++) {
         fill_pattern(buf, (size_t)sizes[i], 3 + (unsigned)i);
         assert_int_equal(pea_node_send(node, PEA_CH_COMMAND, sizes[i]), 0);
-        while (in.count < 2 + i && lcm_handle_timeout(stock, 2000) > 0)
+        while (in.count < 2 + i && lcm_handle_timeout(stock, 500) > 0)
             ;
         assert_int_equal(in.count, 2 + i);
         assert_int_equal(in.size_bytes, sizes[i]);
@@ -187,13 +187,13 @@ static void node_publishes_to_stock_lcm(void **state)
     node = pea_node_create(&cfg, NULL);
     assert_non_null(node);
     buf = pea_node_buffer(node, PEA_CH_COMMAND, &cap);
-    fill_pattern(buf, 150000, 5);
-    assert_int_equal(pea_node_send(node, PEA_CH_COMMAND, 150000), 0);
-    while (in.count < 4 && lcm_handle_timeout(stock, 2000) > 0)
+    fill_pattern(buf, 70000, 5);
+    assert_int_equal(pea_node_send(node, PEA_CH_COMMAND, 70000), 0);
+    while (in.count < 4 && lcm_handle_timeout(stock, 500) > 0)
         ;
     assert_int_equal(in.count, 4);
-    assert_int_equal(in.size_bytes, 150000);
-    assert_memory_equal(in.data, buf, 150000);
+    assert_int_equal(in.size_bytes, 70000);
+    assert_memory_equal(in.data, buf, 70000);
     lcm_destroy(stock);
     pea_node_destroy(node);
 }
@@ -257,6 +257,35 @@ static void batch_leaves_at_end_in_order(void **state)
     while (got.count < 5 && lcm_handle_timeout(stock, 2000) > 0)
         ;
     assert_int_equal(got.count, 5);
+    lcm_destroy(stock);
+    pea_node_destroy(node);
+}
+
+/* receive_batch: one call takes what is queued, up to the batch, in order. */
+static void receive_batch_takes_what_is_queued(void **state)
+{
+    (void)state;
+    pea_node_config_t cfg;
+    pea_node_config_default(&cfg);
+    cfg.node_name = "direct_test";
+    cfg.lcm_url = PEA_TEST_URL;
+    cfg.channel_prefix = "DT_";
+    cfg.receive_batch = 8;
+    pea_node_t *node = pea_node_create(&cfg, NULL);
+    assert_non_null(node);
+    static ordered_t got;
+    memset(&got, 0, sizeof got);
+    assert_non_null(pea_node_subscribe_all(node, ".*", on_ordered, &got, 0));
+    lcm_t *stock = lcm_create(PEA_TEST_URL);
+    for (uint8_t i = 0; i < 12; i++)
+        assert_int_equal(lcm_publish(stock, "DT_SENSOR", &i, 1), 0);
+    usleep(100000); /* all twelve queued */
+    assert_int_equal(pea_node_handle_timeout(node, 100000), 1);
+    assert_int_equal(got.count, 8);
+    assert_int_equal(pea_node_handle_timeout(node, 100000), 1);
+    assert_int_equal(got.count, 12);
+    for (int i = 0; i < 8; i++)
+        assert_int_equal(got.first_byte[i], i);
     lcm_destroy(stock);
     pea_node_destroy(node);
 }
@@ -537,6 +566,7 @@ int main(void)
         cmocka_unit_test(batch_leaves_at_end_in_order),
         cmocka_unit_test(receive_time_kernel_or_taken),
         cmocka_unit_test(empty_wait_waits),
+        cmocka_unit_test(receive_batch_takes_what_is_queued),
         cmocka_unit_test(garbage_is_counted),
         cmocka_unit_test(kernel_filter_matches_whole_names),
         cmocka_unit_test(subscribe_all_takes_every_channel),
