@@ -79,6 +79,9 @@ int main(int argc, char **argv)
     pea_node_config_default(&node_cfg);
     node_cfg.node_name = "controller";
     node_cfg.source_id = PEA_SOURCE_CONTROLLER;
+    /* Room for a stall of this process under a flood (another host's traffic, forged
+     * commands): ~3,400 small datagrams instead of the kernel's default ~170. */
+    node_cfg.recv_buffer_bytes = 4 << 20;
     char why[512];
     const char *key_file = NULL;
     int opt, common;

@@ -97,6 +97,8 @@ typedef struct {
     int32_t source_id;
     int64_t received;                /* our PEA_SENSOR messages the logger has counted */
     int64_t published;               /* our PEA_SENSOR messages sent */
+    bool unlisted;                   /* its last status lists no stream of ours: it does
+                                        not record PEA_SENSOR (its channel regex) */
 } logger_pace_t;
 
 static void on_logger_status(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
@@ -107,10 +109,13 @@ static void on_logger_status(const lcm_recv_buf_t *rbuf, const char *channel, vo
                                allocation is harmless here */
     if (PEA_WIRE_DECODE(pea_logger_status_t, rbuf->data, (int)rbuf->data_size, &st) < 0)
         return;
+    pace->unlisted = true;
     for (int i = 0; i < st.n_streams; i++)
-        if (st.stream_source_id[i] == pace->source_id && strcmp(st.channel[i], pace->sensor_channel) == 0 &&
-            st.received[i] > pace->received)
-            pace->received = st.received[i];
+        if (st.stream_source_id[i] == pace->source_id && strcmp(st.channel[i], pace->sensor_channel) == 0) {
+            pace->unlisted = false;
+            if (st.received[i] > pace->received)
+                pace->received = st.received[i];
+        }
     pea_logger_status_t_decode_cleanup(&st);
 }
 
@@ -251,6 +256,13 @@ static int wait_for_logger(loop_t *L, int64_t k, volatile sig_atomic_t *stop)
     while (p->published - p->received > PLANT_LOGGER_WINDOW_SAMPLES) {
         if (*stop)
             return 1;
+        if (p->unlisted) { /* a window of samples later it still lists none: not recorded */
+            p->active = false;
+            pea_node_event(L->node, PEA_SEV_INFO, "logger_not_pacing", k,
+                           "the logger does not record %s: the run goes on without waiting for it",
+                           p->sensor_channel);
+            return 0;
+        }
         const int64_t now_us = pea_monotonic_us();
         if (p->received != received) {
             received = p->received;

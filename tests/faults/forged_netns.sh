@@ -17,7 +17,7 @@ root=$(cd "$here/../.." && pwd)
 py="$root/.venv/bin/python"
 tag="pf$$"
 hosts=(rig lan)
-url="udpm://239.255.76.67:$port?ttl=1"
+url="udpm://239.255.76.67:$port?ttl=1&recv_buf_size=4194304"  # every node, the Python peers too: room for a stall under the flood
 
 pids=()
 stop_pids() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; }
