@@ -39,20 +39,33 @@ static void on_message(const lcm_recv_buf_t *rbuf, const char *channel, void *us
     in->recv_utime = rbuf->recv_utime;
 }
 
-static pea_node_t *make_node_filtered(const char *url, int max_message_bytes, bool kernel_filter)
+/* The tests' node config: the defaults on PEA_TEST_URL, channels DT_*. */
+static pea_node_config_t test_config(void)
 {
     pea_node_config_t cfg;
     pea_node_config_default(&cfg);
-    cfg.kernel_filter = kernel_filter;
     cfg.node_name = "direct_test";
-    cfg.lcm_url = url;
+    cfg.lcm_url = PEA_TEST_URL;
     cfg.channel_prefix = "DT_";
-    cfg.max_message_bytes = max_message_bytes;
+    return cfg;
+}
+
+static pea_node_t *create_node(const pea_node_config_t *cfg)
+{
     int err = 0;
-    pea_node_t *node = pea_node_create(&cfg, &err);
+    pea_node_t *node = pea_node_create(cfg, &err);
     assert_non_null(node);
     assert_int_equal(err, PEA_NODE_OK);
     return node;
+}
+
+static pea_node_t *make_node_filtered(const char *url, int max_message_bytes, bool kernel_filter)
+{
+    pea_node_config_t cfg = test_config();
+    cfg.kernel_filter = kernel_filter;
+    cfg.lcm_url = url;
+    cfg.max_message_bytes = max_message_bytes;
+    return create_node(&cfg);
 }
 
 static pea_node_t *make_node(const char *url, int max_message_bytes)
@@ -178,14 +191,9 @@ static void node_publishes_to_stock_lcm(void **state)
         assert_memory_equal(in.data, buf, (size_t)sizes[i]);
     }
     pea_node_destroy(node); /* a larger one, through liblcm's fragments */
-    pea_node_config_t cfg;
-    pea_node_config_default(&cfg);
-    cfg.node_name = "direct_test";
-    cfg.lcm_url = PEA_TEST_URL;
-    cfg.channel_prefix = "DT_";
+    pea_node_config_t cfg = test_config();
     cfg.publish_buffer_bytes = 200000;
-    node = pea_node_create(&cfg, NULL);
-    assert_non_null(node);
+    node = create_node(&cfg);
     buf = pea_node_buffer(node, PEA_CH_COMMAND, &cap);
     fill_pattern(buf, 70000, 5);
     assert_int_equal(pea_node_send(node, PEA_CH_COMMAND, 70000), 0);
@@ -265,14 +273,9 @@ static void batch_leaves_at_end_in_order(void **state)
 static void receive_batch_takes_what_is_queued(void **state)
 {
     (void)state;
-    pea_node_config_t cfg;
-    pea_node_config_default(&cfg);
-    cfg.node_name = "direct_test";
-    cfg.lcm_url = PEA_TEST_URL;
-    cfg.channel_prefix = "DT_";
+    pea_node_config_t cfg = test_config();
     cfg.receive_batch = 8;
-    pea_node_t *node = pea_node_create(&cfg, NULL);
-    assert_non_null(node);
+    pea_node_t *node = create_node(&cfg);
     static ordered_t got;
     memset(&got, 0, sizeof got);
     assert_non_null(pea_node_subscribe_all(node, ".*", on_ordered, &got, 0));
@@ -315,15 +318,9 @@ static void receive_time_kernel_or_taken(void **state)
 {
     (void)state;
     for (int kernel = 0; kernel < 2; kernel++) {
-        pea_node_config_t cfg;
-        pea_node_config_default(&cfg);
-        cfg.node_name = "direct_test";
-        cfg.lcm_url = PEA_TEST_URL;
-        cfg.channel_prefix = "DT_";
+        pea_node_config_t cfg = test_config();
         cfg.kernel_timestamps = kernel;
-        int err = 0;
-        pea_node_t *node = pea_node_create(&cfg, &err);
-        assert_non_null(node);
+        pea_node_t *node = create_node(&cfg);
         static inbox_t in;
         memset(&in, 0, sizeof in);
         assert_non_null(pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in));
