@@ -812,8 +812,8 @@ static void on_datagram(pea_node_t *node, uint8_t *pkt, size_t size, const struc
 }
 
 /* timeout_us rounded down to 1, 2 or 5 times a power of ten (>= 40 % of it): the
- * receive timeout a wait sets, so that the next wait, asking for a little less, finds
- * it already set. */
+ * receive timeout a long wait sets, so that the next wait, asking for a little less,
+ * finds it already set. */
 static int64_t timeout_step_us(int64_t timeout_us)
 {
     int64_t decade = 1;
@@ -823,20 +823,32 @@ static int64_t timeout_step_us(int64_t timeout_us)
 }
 
 /* Up to rx_batch datagrams in one recvmmsg: with timeout_us 0 only those already
- * queued (MSG_DONTWAIT), else the first waited for in the call itself (one system call
- * a wait instead of ppoll then a read) for up to timeout_step_us(timeout_us)
- * (SO_RCVTIMEO, set when that changes), the rest already queued (MSG_WAITFORONE).
- * Returning before timeout_us is allowed: callers loop to their deadline. The count
- * read and dispatched, 0: none (or a signal came), negative: error. */
+ * queued. A wait of RCVTIMEO_MIN_US or more blocks in the call itself (one system call
+ * a wait) for up to timeout_step_us(timeout_us) (SO_RCVTIMEO, set when that changes;
+ * the kernel rounds it up to its tick, a few ms, harmless at that length), the rest
+ * already queued (MSG_WAITFORONE). A shorter wait, a deadline's, is a ppoll (precise
+ * to the microsecond) and then the read. Returning before timeout_us is allowed:
+ * callers loop to their deadline. The count read and dispatched, 0: none (or a
+ * signal came), negative: error. */
+#define RCVTIMEO_MIN_US 50000
 static int read_datagrams(pea_node_t *node, int64_t timeout_us)
 {
-    const int64_t step_us = timeout_us > 0 ? timeout_step_us(timeout_us) : 0;
-    if (step_us > 0 && step_us != node->rcvtimeo_us) {
+    const bool block = timeout_us >= RCVTIMEO_MIN_US;
+    const int64_t step_us = block ? timeout_step_us(timeout_us) : 0;
+    if (block && step_us != node->rcvtimeo_us) {
         const struct timeval tv = {.tv_sec = (time_t)(step_us / 1000000),
                                    .tv_usec = (suseconds_t)(step_us % 1000000)};
         if (setsockopt(node->fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv) != 0)
             return PEA_NODE_E_LCM;
         node->rcvtimeo_us = step_us;
+    }
+    if (!block && timeout_us > 0) {
+        const struct timespec wait = {.tv_sec = (time_t)(timeout_us / 1000000),
+                                      .tv_nsec = (long)(timeout_us % 1000000) * 1000};
+        struct pollfd one = {.fd = node->fd, .events = POLLIN};
+        const int ready = ppoll(&one, 1, &wait, NULL);
+        if (ready <= 0)
+            return ready == 0 || errno == EINTR ? 0 : PEA_NODE_E_LCM;
     }
     for (int i = 0; i < node->rx_batch; i++) {
         node->rx_iov[i] = (struct iovec){.iov_base = node->datagram + (size_t)i * (UDP_DATAGRAM_MAX + 1),
@@ -846,8 +858,8 @@ static int read_datagrams(pea_node_t *node, int64_t timeout_us)
             .msg_iovlen = 1, .msg_control = node->rx_control[i].bytes,
             .msg_controllen = sizeof node->rx_control[i].bytes};
     }
-    const int n = recvmmsg(node->fd, node->rx_msg, (unsigned)node->rx_batch,
-                           timeout_us > 0 ? MSG_WAITFORONE : MSG_DONTWAIT, NULL);
+    const int n = recvmmsg(node->fd, node->rx_msg, (unsigned)node->rx_batch, block ? MSG_WAITFORONE : MSG_DONTWAIT,
+                           NULL);
     if (n < 0)
         return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR ? 0 : PEA_NODE_E_LCM;
     const int64_t taken_us = node->kernel_timestamps ? 0 : pea_wall_us();

@@ -198,7 +198,9 @@ int pea_node_fileno(pea_node_t *node);
  * also receives through liblcm every datagram queued on its socket (at most
  * PEA_NODE_DRAIN_MAX) and one LCM message. Returns 1 when traffic was handled, 0 on
  * timeout (or EINTR), negative on error. Never allocates. The direct path may return
- * 0 before timeout_us (after 40 % of it at the least): wait in a loop to a deadline. */
+ * 0 before timeout_us (after 40 % of it at the least): wait in a loop to a deadline;
+ * a wait of 50 ms or more may end a kernel tick (a few ms) late, a shorter one is
+ * precise. */
 #define PEA_NODE_DRAIN_MAX 64
 int pea_node_handle_timeout(pea_node_t *node, int64_t timeout_us);
 
