@@ -1,4 +1,5 @@
 # Benchmarks: they print figures and ratios; they are not timed tests.
+find_package(Threads REQUIRED)
 add_executable(bench_plant_speed plant_speed.c)
 target_link_libraries(bench_plant_speed PRIVATE pea_plant pea_control)
 target_include_directories(bench_plant_speed PRIVATE ${PROJECT_SOURCE_DIR}/tests/plant)
@@ -18,7 +19,7 @@ pea_warnings(bench_loop_latency)
 
 # Deadline misses, plain clock_nanosleep against pea_wait_until: bench_rt_jitter [SECONDS] [SPIN_US,...]
 add_executable(bench_rt_jitter rt_jitter.c)
-target_link_libraries(bench_rt_jitter PRIVATE pea_util)
+target_link_libraries(bench_rt_jitter PRIVATE pea_util Threads::Threads)
 pea_warnings(bench_rt_jitter)
 
 if(TARGET pea_emulator)

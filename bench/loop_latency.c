@@ -11,15 +11,16 @@
  * uses it); the summary is the defaults'.
  * Floor: a forked echo process answers each datagram of sensor size with one of
  * command size, over two multicast groups, with plain sockets.
- * Each path twice: back to back (the next sensor as soon as the command is in: the
- * target's figure, and the controller's later publishes of that sample, reference
- * and status, delay the next round trip), then paced at the 10 kHz sample rate (a
- * sensor every 100 us, as the loop runs: the round trip alone).
- * Both ends are pinned, the same way for every path: this program to CPU 0, the
- * echo or controller to CPU 1 (where there are two), as a HIL host would pin its
- * nodes; unpinned, the scheduler sometimes puts both on one core and a whole run then
- * pays a ~50 us wake-up per round trip (seen here: p50 11 or 55 us from run to run).
- * Ports PORT_BASE .. PORT_BASE + 5 (default 27210). */
+ * Each path four ways. Both ends sleeping in their reads, pinned to one core (a
+ * cross-core wake-up of a sleeping core costs ~50 us in this VM, floor included):
+ * back to back (the next sensor as soon as the command is in; the controller's later
+ * publishes of that sample, reference and status, run on the same core before the
+ * plant's next round trip can start), then paced at the 10 kHz sample rate (a sensor
+ * every 100 us, as the loop runs). Then both ends busy-polling (--busy-poll-us; the
+ * floor's echo spinning on non-blocking reads), each on a core of its own, back to
+ * back and paced: the lowest latency each can reach here (liblcm's reader thread
+ * cannot busy-poll: no row).
+ * Ports PORT_BASE .. PORT_BASE + 9 (default 27210). */
 #include <arpa/inet.h>
 #include <errno.h>
 #include <netinet/in.h>
@@ -97,13 +98,24 @@ static struct sockaddr_in group_addr(const char *group, int port)
 /* Message sizes as LCM sends them: header + channel + payload. */
 static size_t sensor_bytes, command_bytes;
 
-static void echo_process(void)
+/* One datagram: a blocking recv, or (spin) non-blocking reads until one is there. */
+static ssize_t receive(int fd, char *buf, size_t size, bool spin)
+{
+    if (!spin)
+        return recv(fd, buf, size, 0);
+    ssize_t n;
+    while ((n = recv(fd, buf, size, MSG_DONTWAIT)) < 0 && (errno == EAGAIN || errno == EWOULDBLOCK))
+        ;
+    return n;
+}
+
+static void echo_process(bool spin)
 {
     int rx = mcast_receiver(group_ping, port_ping), tx = mcast_sender();
     struct sockaddr_in to = group_addr(group_pong, port_pong);
     char buf[2048] = {0};
     for (;;) {
-        ssize_t n = recv(rx, buf, sizeof buf, 0);
+        ssize_t n = receive(rx, buf, sizeof buf, spin);
         if (n <= 0)
             continue;
         if (buf[0] == 'q')
@@ -126,12 +138,21 @@ static void pace(double start_us, int64_t k, double period_us)
         ;
 }
 
-static int udp_floor(double *rtt_us, int n, double period_us)
+/* How a path runs: the pace of its sensors, and whether both ends busy-poll, each on a
+ * core of its own (else both sleep in their reads, on one core). */
+typedef struct {
+    double period_us;
+    bool busy_poll;
+} pass_t;
+
+static int other_cpu(const pass_t *p) { return p->busy_poll ? 1 : 0; }
+
+static int udp_floor(double *rtt_us, int n, const pass_t *p)
 {
     pid_t child = fork();
     if (child == 0) {
-        pin_to(0);
-        echo_process();
+        pin_to(other_cpu(p));
+        echo_process(p->busy_poll);
     }
     int rx = mcast_receiver(group_pong, port_pong), tx = mcast_sender();
     struct sockaddr_in to = group_addr(group_ping, port_ping);
@@ -141,13 +162,13 @@ static int udp_floor(double *rtt_us, int n, double period_us)
     const double start_us = now_us();
     for (int i = 0; i < n + 100; i++) {
         buf[0] = 'p';
-        pace(start_us, i, period_us);
+        pace(start_us, i, p->period_us);
         double t0 = now_us();
         sendto(tx, buf, sensor_bytes, 0, (struct sockaddr *)&to, sizeof to);
         struct pollfd pfd = {.fd = rx, .events = POLLIN};
-        if (poll(&pfd, 1, 1000) != 1)
+        if (!p->busy_poll && poll(&pfd, 1, 1000) != 1)
             continue; /* lost: not counted */
-        recv(rx, buf, sizeof buf, 0);
+        receive(rx, buf, sizeof buf, p->busy_poll);
         if (i >= 100) /* warm-up */
             rtt_us[got++] = now_us() - t0;
     }
@@ -172,12 +193,13 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *us
 }
 
 /* Round trips through pea_node against the controller binary on url. */
-static int lcm_round_trip(const char *controller, const char *url, double *rtt_us, int n, double period_us)
+static int lcm_round_trip(const char *controller, const char *url, double *rtt_us, int n, const pass_t *p)
 {
     pid_t child = fork();
     if (child == 0) {
-        pin_to(0);
-        execl(controller, controller, "--lcm-url", url, (char *)NULL);
+        pin_to(other_cpu(p));
+        execl(controller, controller, "--lcm-url", url, "--busy-poll-us", p->busy_poll ? "200000" : "0",
+              (char *)NULL);
         _exit(127);
     }
     pea_node_config_t cfg;
@@ -185,6 +207,7 @@ static int lcm_round_trip(const char *controller, const char *url, double *rtt_u
     cfg.node_name = "bench_plant";
     cfg.source_id = PEA_SOURCE_PLANT;
     cfg.lcm_url = url;
+    cfg.busy_poll_us = p->busy_poll ? 200000 : 0;
     int err;
     pea_node_t *node = pea_node_create(&cfg, &err);
     if (!node)
@@ -198,7 +221,7 @@ static int lcm_round_trip(const char *controller, const char *url, double *rtt_u
         pea_sensor_t s = {.sample_index = k, .t_s = (double)k * 1e-4, .position_m = 20e-6};
         in.awaited = k;
         in.answered = 0;
-        pace(start_us, k, period_us);
+        pace(start_us, k, p->period_us);
         double t0 = now_us();
         PEA_NODE_PUBLISH(node, PEA_CH_SENSOR, pea_sensor_t, &s, k * 100);
         double deadline = t0 + 1e6;
@@ -217,7 +240,7 @@ static void print_row(const char *name, double *v, int n, double floor_p50)
 {
     bench_sort(v, (size_t)n);
     double p50 = bench_percentile(v, (size_t)n, 50);
-    printf("| %-40s | %6d | %8.1f | %8.1f | %8.1f | %8.1f | %5.2fx |\n", name, n, p50,
+    printf("| %-50s | %6d | %8.1f | %8.1f | %8.1f | %8.1f | %5.2fx |\n", name, n, p50,
            bench_percentile(v, (size_t)n, 99), bench_percentile(v, (size_t)n, 99.9), v[n - 1],
            floor_p50 > 0 ? p50 / floor_p50 : 1.0);
 }
@@ -247,40 +270,47 @@ int main(int argc, char **argv)
     double *lcm_us = calloc((size_t)n + 100, sizeof *lcm_us);
     printf("Loop round trip on loopback, %zu-byte sensor / %zu-byte command datagrams [us]\n",
            sensor_bytes, command_bytes);
-    printf("| %-40s | %6s | %8s | %8s | %8s | %8s | %6s |\n", "path", "n", "p50", "p99", "p99.9", "max",
+    printf("| %-50s | %6s | %8s | %8s | %8s | %8s | %6s |\n", "path", "n", "p50", "p99", "p99.9", "max",
            "p50/floor");
-    printf("|%s|\n", "------------------------------------------|--------|----------|----------|----------|----------|--------");
-    const double period_us[2] = {0.0, 100.0};
-    double ratio[2] = {0};
-    for (int pass = 0; pass < 2; pass++) {
+    printf("|%s|\n", "----------------------------------------------------|--------|----------|----------|----------|----------|--------");
+    /* Sleeping ends on one core (back to back: the target's figure; paced), then each
+     * end busy-polling on a core of its own (liblcm's reader thread cannot: no row). */
+    const pass_t passes[] = {{0.0, false}, {100.0, false}, {0.0, true}, {100.0, true}};
+    const char *const how[] = {", back to back", ", paced 10 kHz", ", busy-poll, back to back",
+                               ", busy-poll, paced 10 kHz"};
+    double ratio[4] = {0};
+    for (int pass = 0; pass < 4; pass++) {
+        const pass_t *p = &passes[pass];
+        if (p->busy_poll && sysconf(_SC_NPROCESSORS_ONLN) < 2) {
+            printf("%s: skipped, one core only (two busy-polling ends need one each)\n", how[pass] + 2);
+            continue;
+        }
         char url_lcm[96], url_default[96];
         snprintf(url_lcm, sizeof url_lcm, "udpm://239.255.76.93:%d?ttl=0&pea_direct=0", port_base + 2 + 2 * pass);
         snprintf(url_default, sizeof url_default, "udpm://239.255.76.93:%d?ttl=0", port_base + 3 + 2 * pass);
-        int n_floor = udp_floor(floor_us, n, period_us[pass]);
-        int n_liblcm = lcm_round_trip(argv[1], url_lcm, liblcm_us, n, period_us[pass]);
-        int n_lcm = lcm_round_trip(argv[1], url_default, lcm_us, n, period_us[pass]);
-        if (n_floor < 100 || n_lcm < 100 || n_liblcm < 100) {
-            fprintf(stderr, "too few round trips (floor %d, liblcm %d, defaults %d)\n", n_floor, n_liblcm, n_lcm);
+        int n_floor = udp_floor(floor_us, n, p);
+        int n_liblcm = p->busy_poll ? -1 : lcm_round_trip(argv[1], url_lcm, liblcm_us, n, p);
+        int n_lcm = lcm_round_trip(argv[1], url_default, lcm_us, n, p);
+        if (n_floor < 100 || n_lcm < 100 || (n_liblcm < 100 && !p->busy_poll)) {
+            fprintf(stderr, "too few round trips%s (floor %d, liblcm %d, defaults %d)\n", how[pass], n_floor,
+                    n_liblcm, n_lcm);
             return 1;
         }
-        const char *how = pass ? ", paced 10 kHz" : ", back to back";
         char name[64];
         bench_sort(floor_us, (size_t)n_floor);
         double floor_p50 = bench_percentile(floor_us, (size_t)n_floor, 50);
-        snprintf(name, sizeof name, "raw UDP ping-pong (floor)%s", how);
+        snprintf(name, sizeof name, "raw UDP ping-pong (floor)%s", how[pass]);
         print_row(name, floor_us, n_floor, floor_p50);
-        snprintf(name, sizeof name, "LCM, liblcm receive%s", how);
-        print_row(name, liblcm_us, n_liblcm, floor_p50);
-        snprintf(name, sizeof name, "LCM, pea_node defaults%s", how);
+        if (n_liblcm > 0) {
+            snprintf(name, sizeof name, "LCM, liblcm receive%s", how[pass]);
+            print_row(name, liblcm_us, n_liblcm, floor_p50);
+        }
+        snprintf(name, sizeof name, "LCM, pea_node%s", how[pass]);
         print_row(name, lcm_us, n_lcm, floor_p50);
         double lcm_p50 = bench_percentile(lcm_us, (size_t)n_lcm, 50);
         ratio[pass] = lcm_p50 / floor_p50;
-        if (pass == 0)
-            printf("summary: loop round trip p50 / UDP floor | %.1f us / %.1f us = %.2fx | <= 1.5x | %s\n", lcm_p50,
-                   floor_p50, ratio[0], ratio[0] <= 1.5 ? "met" : "MISSED");
-        else
-            printf("summary: loop round trip p50 / UDP floor, paced at 10 kHz | %.1f us / %.1f us = %.2fx | | "
-                   "(back to back: %.2fx)\n", lcm_p50, floor_p50, ratio[1], ratio[0]);
+        printf("summary: loop round trip p50 / UDP floor%s | %.1f us / %.1f us = %.2fx | <= 1.5x | %s\n", how[pass],
+               lcm_p50, floor_p50, ratio[pass], ratio[pass] <= 1.5 ? "met" : "MISSED");
     }
     free(floor_us);
     free(liblcm_us);

@@ -7,19 +7,66 @@
  * (the next sample's deadline has passed). The floor, in the same run: the same loop
  * spinning the whole period, never sleeping (SCHED_OTHER, 1 kHz): what it misses, the
  * machine took from it (a VM descheduled, a host stall), not the wake-up path.
+ * All through the run, a stall probe on the other core says how much time the machine
+ * took: a thread spinning on the clock records each gap of 100 us or more in which
+ * its own CPU-time clock advanced too (the guest believed it ran: the time was taken
+ * from the VM, not by the guest's scheduler). It cannot say which misses were the
+ * machine's: this VM's cores stall at different moments (seen: the probe explained
+ * few of the floor's misses), so the floor is the comparison.
  *
  *   bench_rt_jitter [SECONDS_PER_CASE] [SPIN_US,...]   (default 10, "50,200") */
 #include <errno.h>
+#include <pthread.h>
 #include <sched.h>
+#include <stdatomic.h>
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "bench_stats.h"
 #include "pea_wait.h"
+
+static int64_t clock_ns(clockid_t id)
+{
+    struct timespec ts;
+    clock_gettime(id, &ts);
+    return pea_timespec_ns(&ts);
+}
+
+static void pin_to(int cpu)
+{
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET((size_t)cpu, &set);
+    sched_setaffinity(0, sizeof set, &set);
+}
+
+/* The stall probe's findings, read once it has stopped. */
+static atomic_bool probe_stop;
+static int64_t stalls, stalled_ns, longest_stall_ns;
+
+static void *stall_probe(void *arg)
+{
+    (void)arg;
+    pin_to(1);
+    int64_t prev_ns = clock_ns(CLOCK_MONOTONIC), prev_cpu_ns = clock_ns(CLOCK_THREAD_CPUTIME_ID);
+    while (!atomic_load_explicit(&probe_stop, memory_order_relaxed)) {
+        const int64_t t_ns = clock_ns(CLOCK_MONOTONIC), cpu_ns = clock_ns(CLOCK_THREAD_CPUTIME_ID);
+        const int64_t gap_ns = t_ns - prev_ns;
+        if (gap_ns >= 100000 && cpu_ns - prev_cpu_ns >= gap_ns * 9 / 10) {
+            stalls++;
+            stalled_ns += gap_ns;
+            longest_stall_ns = gap_ns > longest_stall_ns ? gap_ns : longest_stall_ns;
+        }
+        prev_ns = t_ns;
+        prev_cpu_ns = cpu_ns;
+    }
+    return NULL;
+}
 
 /* Returns the deadline-miss rate in percent. spin_ns < 0: plain clock_nanosleep. */
 static double run_case(const char *sched, double rate_Hz, double seconds, int64_t spin_ns, double *late_us)
@@ -81,6 +128,11 @@ int main(int argc, char **argv)
         return 2;
     }
     double *late_us = malloc((size_t)(seconds * 10000.0 + 1) * sizeof *late_us);
+    pthread_t probe;
+    const bool probed = sysconf(_SC_NPROCESSORS_ONLN) > 1 && pthread_create(&probe, NULL, stall_probe, NULL) == 0;
+    if (probed)
+        pin_to(0);
+    const int64_t t0_ns = clock_ns(CLOCK_MONOTONIC);
     printf("Periodic loop on absolute deadlines, %.0f s per case: wake-up lateness [us]\n", seconds);
     printf("| %-11s | %-20s | %9s | %8s | %8s | %8s | %8s | %9s | %10s |\n", "scheduler", "wait", "rate",
            "samples", "p50", "p99", "p99.9", "max", "misses");
@@ -101,9 +153,22 @@ int main(int argc, char **argv)
         run_1k_cases("SCHED_FIFO", seconds, spins_ns, n_spins, late_us, miss_fifo);
         run_case("SCHED_FIFO", 10000.0, seconds, -1, late_us);
     }
+    char probe_note[128] = "";
+    if (probed) {
+        atomic_store(&probe_stop, true);
+        pthread_join(probe, NULL);
+        const double run_ns = (double)(clock_ns(CLOCK_MONOTONIC) - t0_ns);
+        printf("stall probe (core 1; the loops on core 0): %lld stalls of the machine of 100 us or more in %.0f s, "
+               "%.1f ms in all (%.2f %% of the run), the longest %.1f ms\n", (long long)stalls, run_ns * 1e-9,
+               (double)stalled_ns * 1e-6, 100.0 * (double)stalled_ns / run_ns, (double)longest_stall_ns * 1e-6);
+        snprintf(probe_note, sizeof probe_note, "; the machine stood still %.2f %% of the time, up to %.0f ms at once",
+                 100.0 * (double)stalled_ns / run_ns, (double)longest_stall_ns * 1e-6);
+    } else {
+        printf("stall probe: not run (one core)\n");
+    }
     /* The figure is the plain sleep, as plant_sim paces today; the hybrid rows beside it. */
-    printf("summary: deadline misses at 1 kHz, SCHED_OTHER | %.4f %% (floor, a loop that never sleeps: %.4f %%) "
-           "| <= 0.1 %% | %s\n", miss_other[0], floor_pct, miss_other[0] <= 0.1 ? "met" : "MISSED");
+    printf("summary: deadline misses at 1 kHz, SCHED_OTHER | %.4f %% (floor, a loop that never sleeps: %.4f %%%s) "
+           "| <= 0.1 %% | %s\n", miss_other[0], floor_pct, probe_note, miss_other[0] <= 0.1 ? "met" : "MISSED");
     for (int i = 0; i < n_spins; i++)
         printf("summary: deadline misses at 1 kHz, SCHED_OTHER, hybrid wait (spin %lld us) | %.4f %% | <= 0.1 %% | %s\n",
                (long long)(spins_ns[i] / 1000), miss_other[1 + i], miss_other[1 + i] <= 0.1 ? "met" : "MISSED");

@@ -23,6 +23,13 @@ int pea_cli_common(int opt, const char *arg, pea_node_config_t *cfg)
         }
         cfg->source_id = (int32_t)id;
         return 1;
+    case PEA_OPT_BUSY_POLL:
+        if (pea_parse_int64(arg, &id) != 0 || id < 0 || id > 10000000) {
+            fprintf(stderr, "--busy-poll-us: expected microseconds 0..10000000, got '%s'\n", arg);
+            return -1;
+        }
+        cfg->busy_poll_us = id;
+        return 1;
     default:
         return 0;
     }

@@ -110,6 +110,7 @@ struct pea_node {
     bool lcm_exposed;             /* pea_node_lcm was called: liblcm receives too */
     bool kernel_filter;           /* configured */
     bool kernel_timestamps;       /* configured */
+    int64_t busy_poll_us;         /* configured; 0: none */
     int fd;                       /* the node's multicast socket; -1 until the first direct subscription */
     struct in_addr group;
     uint16_t port_be;
@@ -278,7 +279,8 @@ pea_node_t *pea_node_create(const pea_node_config_t *cfg, int *err)
     pea_node_t *node = NULL;
     const char *prefix = cfg->channel_prefix ? cfg->channel_prefix : "PEA_";
     if (!cfg->node_name || strlen(cfg->node_name) >= PEA_NODE_NAME_MAX ||
-        strlen(prefix) + 20 >= PEA_CHANNEL_NAME_MAX || cfg->publish_buffer_bytes < 0)
+        strlen(prefix) + 20 >= PEA_CHANNEL_NAME_MAX || cfg->publish_buffer_bytes < 0 ||
+        cfg->busy_poll_us < 0)
         goto fail;
     rc = PEA_NODE_E_NOMEM;
     node = calloc(1, sizeof *node);
@@ -322,6 +324,7 @@ pea_node_t *pea_node_create(const pea_node_config_t *cfg, int *err)
         goto fail;
     node->kernel_filter = cfg->kernel_filter;
     node->kernel_timestamps = cfg->kernel_timestamps;
+    node->busy_poll_us = cfg->busy_poll_us;
     int ttl = 0;
     node->direct = direct && parse_udpm_url(url_buffer, &node->group, &node->port_be, &node->recv_buf_bytes, &ttl) == 0;
     if (node->direct) {
@@ -822,17 +825,78 @@ static int64_t timeout_step_us(int64_t timeout_us)
     return timeout_us >= 5 * decade ? 5 * decade : timeout_us >= 2 * decade ? 2 * decade : decade;
 }
 
+/* Points the receive vectors at the datagram buffers again (recvmmsg shortens them). */
+static void prepare_rx(pea_node_t *node)
+{
+    for (int i = 0; i < node->rx_batch; i++) {
+        node->rx_iov[i] = (struct iovec){.iov_base = node->datagram + (size_t)i * (UDP_DATAGRAM_MAX + 1),
+                                         .iov_len = UDP_DATAGRAM_MAX};
+        node->rx_msg[i].msg_hdr = (struct msghdr){
+            .msg_name = &node->rx_from[i], .msg_namelen = sizeof node->rx_from[i], .msg_iov = &node->rx_iov[i],
+            .msg_iovlen = 1, .msg_control = node->rx_control[i].bytes,
+            .msg_controllen = sizeof node->rx_control[i].bytes};
+    }
+}
+
+/* Dispatches the n datagrams recvmmsg took, each with its receive time. */
+static void dispatch_rx(pea_node_t *node, int n)
+{
+    const int64_t taken_us = node->kernel_timestamps ? 0 : pea_wall_us();
+    for (int i = 0; i < n; i++) {
+        struct msghdr *msg = &node->rx_msg[i].msg_hdr;
+        int64_t recv_utime = taken_us;
+        for (struct cmsghdr *c = CMSG_FIRSTHDR(msg); c; c = CMSG_NXTHDR(msg, c))
+            if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_TIMESTAMP) {
+                struct timeval tv;
+                memcpy(&tv, CMSG_DATA(c), sizeof tv);
+                recv_utime = (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
+            }
+        if (recv_utime == 0)
+            recv_utime = pea_wall_us();
+        on_datagram(node, node->rx_iov[i].iov_base, node->rx_msg[i].msg_len, &node->rx_from[i], recv_utime);
+    }
+}
+
+/* busy_poll_us: reads without waiting, again and again, for up to that long (and not
+ * past timeout_us); what it took (> 0), 0 when nothing came (*timeout_us then reduced
+ * by the time spun), or negative. */
+static int busy_poll(pea_node_t *node, int64_t *timeout_us)
+{
+    const int64_t start_us = pea_monotonic_us();
+    const int64_t spin_us = *timeout_us < node->busy_poll_us ? *timeout_us : node->busy_poll_us;
+    int64_t now_us = start_us;
+    do {
+        prepare_rx(node);
+        const int n = recvmmsg(node->fd, node->rx_msg, (unsigned)node->rx_batch, MSG_DONTWAIT, NULL);
+        if (n > 0)
+            return n;
+        if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)
+            return PEA_NODE_E_LCM;
+        now_us = pea_monotonic_us();
+    } while (now_us - start_us < spin_us);
+    *timeout_us -= now_us - start_us;
+    return 0;
+}
+
 /* Up to rx_batch datagrams in one recvmmsg: with timeout_us 0 only those already
- * queued. A wait of RCVTIMEO_MIN_US or more blocks in the call itself (one system call
- * a wait) for up to timeout_step_us(timeout_us) (SO_RCVTIMEO, set when that changes;
- * the kernel rounds it up to its tick, a few ms, harmless at that length), the rest
- * already queued (MSG_WAITFORONE). A shorter wait, a deadline's, is a ppoll (precise
- * to the microsecond) and then the read. Returning before timeout_us is allowed:
- * callers loop to their deadline. The count read and dispatched, 0: none (or a
- * signal came), negative: error. */
+ * queued. With busy_poll_us, first a busy poll (above). A wait of RCVTIMEO_MIN_US or
+ * more blocks in the call itself (one system call a wait) for up to
+ * timeout_step_us(timeout_us) (SO_RCVTIMEO, set when that changes; the kernel rounds
+ * it up to its tick, a few ms, harmless at that length), the rest already queued
+ * (MSG_WAITFORONE). A shorter wait, a deadline's, is a ppoll (precise to the
+ * microsecond) and then the read. Returning before timeout_us is allowed: callers
+ * loop to their deadline. The count read and dispatched, 0: none (or a signal came),
+ * negative: error. */
 #define RCVTIMEO_MIN_US 50000
 static int read_datagrams(pea_node_t *node, int64_t timeout_us)
 {
+    if (node->busy_poll_us > 0 && timeout_us > 0) {
+        const int n = busy_poll(node, &timeout_us);
+        if (n > 0)
+            dispatch_rx(node, n);
+        if (n != 0 || timeout_us <= 0)
+            return n;
+    }
     const bool block = timeout_us >= RCVTIMEO_MIN_US;
     const int64_t step_us = block ? timeout_step_us(timeout_us) : 0;
     if (block && step_us != node->rcvtimeo_us) {
@@ -850,32 +914,12 @@ static int read_datagrams(pea_node_t *node, int64_t timeout_us)
         if (ready <= 0)
             return ready == 0 || errno == EINTR ? 0 : PEA_NODE_E_LCM;
     }
-    for (int i = 0; i < node->rx_batch; i++) {
-        node->rx_iov[i] = (struct iovec){.iov_base = node->datagram + (size_t)i * (UDP_DATAGRAM_MAX + 1),
-                                         .iov_len = UDP_DATAGRAM_MAX};
-        node->rx_msg[i].msg_hdr = (struct msghdr){
-            .msg_name = &node->rx_from[i], .msg_namelen = sizeof node->rx_from[i], .msg_iov = &node->rx_iov[i],
-            .msg_iovlen = 1, .msg_control = node->rx_control[i].bytes,
-            .msg_controllen = sizeof node->rx_control[i].bytes};
-    }
+    prepare_rx(node);
     const int n = recvmmsg(node->fd, node->rx_msg, (unsigned)node->rx_batch, block ? MSG_WAITFORONE : MSG_DONTWAIT,
                            NULL);
     if (n < 0)
         return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR ? 0 : PEA_NODE_E_LCM;
-    const int64_t taken_us = node->kernel_timestamps ? 0 : pea_wall_us();
-    for (int i = 0; i < n; i++) {
-        struct msghdr *msg = &node->rx_msg[i].msg_hdr;
-        int64_t recv_utime = taken_us;
-        for (struct cmsghdr *c = CMSG_FIRSTHDR(msg); c; c = CMSG_NXTHDR(msg, c))
-            if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_TIMESTAMP) {
-                struct timeval tv;
-                memcpy(&tv, CMSG_DATA(c), sizeof tv);
-                recv_utime = (int64_t)tv.tv_sec * 1000000 + tv.tv_usec;
-            }
-        if (recv_utime == 0)
-            recv_utime = pea_wall_us();
-        on_datagram(node, node->rx_iov[i].iov_base, node->rx_msg[i].msg_len, &node->rx_from[i], recv_utime);
-    }
+    dispatch_rx(node, n);
     return n;
 }
 

@@ -82,6 +82,12 @@ typedef struct {
                                    receive time (SO_TIMESTAMP) instead of the wall clock
                                    read when the datagram is taken; for the logger, whose
                                    events carry it. A control loop does not need it. */
+    int64_t busy_poll_us;       /* default 0. direct receive: a wait first reads without
+                                   sleeping, again and again, for up to this long, then
+                                   sleeps for the rest. On a core of its own it spares the
+                                   wake-up of a sleeping core (tens of us in a VM) at the
+                                   cost of that core; for the plant and controller of a
+                                   latency-bound loop (--busy-poll-us). */
 } pea_node_config_t;
 
 typedef struct pea_node pea_node_t;

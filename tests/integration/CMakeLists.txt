@@ -61,6 +61,8 @@ cli_test(cli_controller_help "Usage: controller" $<TARGET_FILE:controller> --hel
 cli_test(cli_logger_help "Usage: logger" $<TARGET_FILE:logger> --help)
 cli_test(cli_plant_bad_duration "--duration-s: expected a positive number, got '-1'"
   $<TARGET_FILE:plant_sim> --duration-s -1)
+cli_test(cli_controller_bad_busy_poll "--busy-poll-us: expected microseconds 0..10000000, got '-5'"
+  $<TARGET_FILE:controller> --busy-poll-us -5)
 cli_test(cli_plant_unknown_key "unknown key 'mas_kg'"
   $<TARGET_FILE:plant_sim> --config ${here}/bad_key.ini)
 cli_test(cli_plant_invalid_value "invalid plant configuration: dynamics"

@@ -10,6 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "pea_test.h"
@@ -267,6 +268,55 @@ static void batch_leaves_at_end_in_order(void **state)
     assert_int_equal(got.count, 5);
     lcm_destroy(stock);
     pea_node_destroy(node);
+}
+
+static double cpu_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
+}
+
+/* busy_poll_us: an empty wait spins (its thread's CPU time grows with the wall clock)
+ * for the busy poll, then sleeps out the rest; what comes during the spin is taken and
+ * dispatched; the plain node sleeps the whole wait. A negative value is refused. */
+static void busy_poll_spins_then_sleeps(void **state)
+{
+    (void)state;
+    pea_node_config_t cfg = test_config();
+    cfg.busy_poll_us = 20000;
+    pea_node_t *spinning = create_node(&cfg);
+    pea_node_t *sleeping = make_node(PEA_TEST_URL, 0);
+    static inbox_t in;
+    memset(&in, 0, sizeof in);
+    assert_non_null(pea_node_subscribe(spinning, PEA_CH_SENSOR, on_message, &in));
+    assert_non_null(pea_node_subscribe(sleeping, PEA_CH_SENSOR, on_message, &in));
+    double cpu0_ms = cpu_ms();
+    int64_t t0_us = pea_monotonic_us();
+    assert_int_equal(pea_node_handle_timeout(spinning, 60000), 0);
+    const double spun_ms = cpu_ms() - cpu0_ms, waited_ms = (double)(pea_monotonic_us() - t0_us) * 1e-3;
+    cpu0_ms = cpu_ms();
+    assert_int_equal(pea_node_handle_timeout(sleeping, 60000), 0);
+    const double slept_cpu_ms = cpu_ms() - cpu0_ms;
+    print_message("busy poll 20 ms of a 60 ms wait: %.1f ms CPU in %.1f ms; sleeping node: %.2f ms CPU\n", spun_ms,
+                  waited_ms, slept_cpu_ms);
+    assert_true(spun_ms >= 10.0); /* a sleeping wait uses well under 1 ms */
+    assert_true(waited_ms >= 40.0);
+    assert_true(slept_cpu_ms < 5.0);
+    lcm_t *stock = lcm_create(PEA_TEST_URL);
+    const uint8_t payload[3] = {7, 8, 9};
+    assert_int_equal(lcm_publish(stock, "DT_SENSOR", payload, sizeof payload), 0);
+    pump(spinning, &in, 1, 2000000);
+    assert_int_equal(in.count, 1);
+    assert_int_equal(in.size_bytes, sizeof payload);
+    assert_memory_equal(in.data, payload, sizeof payload);
+    lcm_destroy(stock);
+    pea_node_destroy(spinning);
+    pea_node_destroy(sleeping);
+    cfg.busy_poll_us = -1;
+    int err = 0;
+    assert_null(pea_node_create(&cfg, &err));
+    assert_int_equal(err, PEA_NODE_E_ARG);
 }
 
 /* receive_batch: one call takes what is queued, up to the batch, in order. */
@@ -564,6 +614,7 @@ int main(void)
         cmocka_unit_test(receive_time_kernel_or_taken),
         cmocka_unit_test(empty_wait_waits),
         cmocka_unit_test(receive_batch_takes_what_is_queued),
+        cmocka_unit_test(busy_poll_spins_then_sleeps),
         cmocka_unit_test(garbage_is_counted),
         cmocka_unit_test(kernel_filter_matches_whole_names),
         cmocka_unit_test(subscribe_all_takes_every_channel),
