@@ -9,8 +9,8 @@
 #include <netinet/in.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
-#include <time.h>
 #include <unistd.h>
 
 #include "pea_test.h"
@@ -270,43 +270,52 @@ static void batch_leaves_at_end_in_order(void **state)
     pea_node_destroy(node);
 }
 
-static double cpu_ms(void)
+/* The calling thread's voluntary context switches: each time it slept. */
+static long sleeps(void)
 {
-    struct timespec ts;
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
+    struct rusage ru;
+    getrusage(RUSAGE_THREAD, &ru);
+    return ru.ru_nvcsw;
 }
 
-/* busy_poll_us: an empty wait spins (its thread's CPU time grows with the wall clock)
- * for the busy poll, then sleeps out the rest; what comes during the spin is taken and
- * dispatched; the plain node sleeps the whole wait. A negative value is refused. */
+/* busy_poll_us: a wait within the busy poll never sleeps (no voluntary context switch,
+ * however loaded the machine: a preempted spin is not one), one longer than it sleeps
+ * out the rest, and what comes during the spin is taken and dispatched; the plain
+ * node sleeps. A negative value is refused. */
 static void busy_poll_spins_then_sleeps(void **state)
 {
     (void)state;
     pea_node_config_t cfg = test_config();
-    cfg.busy_poll_us = 20000;
+    cfg.busy_poll_us = 30000;
     pea_node_t *spinning = create_node(&cfg);
     pea_node_t *sleeping = make_node(PEA_TEST_URL, 0);
     static inbox_t in;
     memset(&in, 0, sizeof in);
     assert_non_null(pea_node_subscribe(spinning, PEA_CH_SENSOR, on_message, &in));
     assert_non_null(pea_node_subscribe(sleeping, PEA_CH_SENSOR, on_message, &in));
-    double cpu0_ms = cpu_ms();
-    int64_t t0_us = pea_monotonic_us();
-    assert_int_equal(pea_node_handle_timeout(spinning, 60000), 0);
-    const double spun_ms = cpu_ms() - cpu0_ms, waited_ms = (double)(pea_monotonic_us() - t0_us) * 1e-3;
-    cpu0_ms = cpu_ms();
-    assert_int_equal(pea_node_handle_timeout(sleeping, 60000), 0);
-    const double slept_cpu_ms = cpu_ms() - cpu0_ms;
-    print_message("busy poll 20 ms of a 60 ms wait: %.1f ms CPU in %.1f ms; sleeping node: %.2f ms CPU\n", spun_ms,
-                  waited_ms, slept_cpu_ms);
-    assert_true(spun_ms >= 10.0); /* a sleeping wait uses well under 1 ms */
-    assert_true(waited_ms >= 40.0);
-    assert_true(slept_cpu_ms < 5.0);
+    const struct {
+        pea_node_t *node;
+        int64_t wait_us;
+        bool sleeps;
+    } cases[] = {{spinning, 20000, false}, {spinning, 60000, true}, {sleeping, 20000, true}};
+    for (int i = 0; i < 3; i++) {
+        const long sleeps0 = sleeps();
+        const int64_t t0_us = pea_monotonic_us();
+        assert_int_equal(pea_node_handle_timeout(cases[i].node, cases[i].wait_us), 0);
+        const int64_t waited_us = pea_monotonic_us() - t0_us;
+        const long slept = sleeps() - sleeps0;
+        print_message("wait of %lld us (busy poll %s): %lld us, %ld sleeps\n", (long long)cases[i].wait_us,
+                      cases[i].node == spinning ? "30 ms" : "none", (long long)waited_us, slept);
+        assert_true(waited_us >= cases[i].wait_us * 4 / 10);
+        assert_true(cases[i].sleeps ? slept >= 1 : slept == 0);
+    }
     lcm_t *stock = lcm_create(PEA_TEST_URL);
     const uint8_t payload[3] = {7, 8, 9};
     assert_int_equal(lcm_publish(stock, "DT_SENSOR", payload, sizeof payload), 0);
-    pump(spinning, &in, 1, 2000000);
+    memset(&in, 0, sizeof in);
+    const long sleeps0 = sleeps();
+    assert_int_equal(pea_node_handle_timeout(spinning, 20000), 1);
+    assert_int_equal(sleeps() - sleeps0, 0);
     assert_int_equal(in.count, 1);
     assert_int_equal(in.size_bytes, sizeof payload);
     assert_memory_equal(in.data, payload, sizeof payload);
