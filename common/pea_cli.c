@@ -1,13 +1,41 @@
 #include "pea_cli.h"
 
+#include <errno.h>
+#include <sched.h>
 #include <signal.h>
 #include <stdio.h>
 #include <unistd.h> /* optind */
 #include <stdlib.h>
 #include <string.h>
 
+/* "0", "0,2", "1-3,5" -> set; 0, or -1 when it is not such a list. */
+static int parse_cpu_list(const char *list, cpu_set_t *set)
+{
+    CPU_ZERO(set);
+    const char *p = list;
+    for (;;) {
+        char *end;
+        errno = 0;
+        long first = strtol(p, &end, 10), last = first;
+        if (end == p || errno || first < 0 || first >= CPU_SETSIZE)
+            return -1;
+        if (*end == '-') {
+            p = end + 1;
+            last = strtol(p, &end, 10);
+            if (end == p || errno || last < first || last >= CPU_SETSIZE)
+                return -1;
+        }
+        for (long cpu = first; cpu <= last; cpu++)
+            CPU_SET((size_t)cpu, set);
+        if (*end != ',')
+            return *end == '\0' ? 0 : -1;
+        p = end + 1;
+    }
+}
+
 int pea_cli_common(int opt, const char *arg, pea_node_config_t *cfg)
 {
+    cpu_set_t cpus;
     int64_t id;
     switch (opt) {
     case PEA_OPT_LCM_URL:
@@ -29,6 +57,17 @@ int pea_cli_common(int opt, const char *arg, pea_node_config_t *cfg)
             return -1;
         }
         cfg->busy_poll_us = id;
+        return 1;
+    case PEA_OPT_CPU:
+        if (parse_cpu_list(arg, &cpus) != 0) {
+            fprintf(stderr, "--cpu: expected a list of cores like 0 or 0,2 or 1-3, got '%s'\n", arg);
+            return -1;
+        }
+        if (sched_setaffinity(0, sizeof cpus, &cpus) != 0) {
+            fprintf(stderr, "--cpu %s: %s (this machine has cores 0..%ld)\n", arg, strerror(errno),
+                    sysconf(_SC_NPROCESSORS_CONF) - 1);
+            return -1;
+        }
         return 1;
     default:
         return 0;

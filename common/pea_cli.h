@@ -1,5 +1,5 @@
 /* Command-line helpers shared by the node mains: the common options
- * (--lcm-url, --channel-prefix, --source-id, --busy-poll-us) and strict number parsing. */
+ * (--lcm-url, --channel-prefix, --source-id, --busy-poll-us, --cpu) and strict number parsing. */
 #ifndef PEA_CLI_H
 #define PEA_CLI_H
 
@@ -10,13 +10,14 @@
 #include "pea_node.h"
 #include "pea_parse.h"
 
-enum { PEA_OPT_LCM_URL = 0x100, PEA_OPT_CHANNEL_PREFIX, PEA_OPT_SOURCE_ID, PEA_OPT_BUSY_POLL, PEA_OPT_FIRST_FREE };
+enum { PEA_OPT_LCM_URL = 0x100, PEA_OPT_CHANNEL_PREFIX, PEA_OPT_SOURCE_ID, PEA_OPT_BUSY_POLL, PEA_OPT_CPU, PEA_OPT_FIRST_FREE };
 
 #define PEA_CLI_COMMON_OPTIONS                                             \
     {"lcm-url", required_argument, NULL, PEA_OPT_LCM_URL},                 \
     {"channel-prefix", required_argument, NULL, PEA_OPT_CHANNEL_PREFIX},   \
     {"source-id", required_argument, NULL, PEA_OPT_SOURCE_ID},             \
-    {"busy-poll-us", required_argument, NULL, PEA_OPT_BUSY_POLL}
+    {"busy-poll-us", required_argument, NULL, PEA_OPT_BUSY_POLL},          \
+    {"cpu", required_argument, NULL, PEA_OPT_CPU}
 
 #define PEA_CLI_COMMON_HELP                                                              \
     "  --lcm-url URL          LCM provider (default: $LCM_DEFAULT_URL, then LCM's own\n" \
@@ -27,7 +28,8 @@ enum { PEA_OPT_LCM_URL = 0x100, PEA_OPT_CHANNEL_PREFIX, PEA_OPT_SOURCE_ID, PEA_O
     "  --source-id N          sender id put in every message (default: per node)\n"    \
     "  --busy-poll-us N       each wait reads without sleeping for up to N us first\n" \
     "                         (default 0: sleeps); spares a core's wake-up, costs the\n" \
-    "                         core: for a latency-bound loop, each node on its own core\n"
+    "                         core: for a latency-bound loop, each node on its own core\n" \
+    "  --cpu LIST             run on these cores only (0, 0,2 or 1-3; default: any)\n"
 
 /* Applies a common option to cfg. Returns 1 when opt was a common option, 0 when it
  * is not, negative (after printing why on stderr) when its value is bad. */

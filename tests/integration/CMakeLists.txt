@@ -63,12 +63,21 @@ cli_test(cli_plant_bad_duration "--duration-s: expected a positive number, got '
   $<TARGET_FILE:plant_sim> --duration-s -1)
 cli_test(cli_controller_bad_busy_poll "--busy-poll-us: expected microseconds 0..10000000, got '-5'"
   $<TARGET_FILE:controller> --busy-poll-us -5)
+cli_test(cli_controller_bad_cpu "--cpu: expected a list of cores like 0 or 0,2 or 1-3, got '0,'"
+  $<TARGET_FILE:controller> --cpu 0,)
 cli_test(cli_plant_unknown_key "unknown key 'mas_kg'"
   $<TARGET_FILE:plant_sim> --config ${here}/bad_key.ini)
 cli_test(cli_plant_invalid_value "invalid plant configuration: dynamics"
   $<TARGET_FILE:plant_sim> --config ${here}/bad_value.ini)
 cli_test(cli_logger_unwritable "logger: cannot (create|open)"
   $<TARGET_FILE:logger> -o /proc/no/such/dir/x.lcmlog)
+# --cpu pins the running node (the kernel's own view of it, /proc/PID/status).
+port(6)
+add_test(NAME cli_cpu_pins_the_node COMMAND sh -c
+  "$<TARGET_FILE:controller> --cpu 0 --lcm-url '${lcm_url}' >/dev/null & p=$!; sleep 0.5; \
+   grep Cpus_allowed_list /proc/$p/status; grep -q 'Cpus_allowed_list:[[:space:]]*0$' /proc/$p/status; r=$?; \
+   kill $p; wait $p; exit $r")
+set_tests_properties(cli_cpu_pins_the_node PROPERTIES LABELS integration)
 # The exit codes too, not only the messages.
 add_test(NAME cli_exit_codes COMMAND sh -c
   "$<TARGET_FILE:plant_sim> --duration-s -1 2>/dev/null; test $? -eq 2 && $<TARGET_FILE:controller> --bogus 2>/dev/null; test $? -eq 2")
