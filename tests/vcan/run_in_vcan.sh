@@ -17,6 +17,9 @@
 # Environment:
 #   PEA_VCAN_MODE      auto (default) | netns | vm    force one path (no fallback)
 #   PEA_VCAN_TIMEOUT   seconds before the VM is killed (default 300)
+#   PEA_VCAN_BOOT_TIMEOUT / PEA_VCAN_BOOT_ATTEMPTS   a VM whose init has not started
+#                      within this many seconds (default 90) is killed and booted
+#                      again, up to this many times in all (default 2)
 #   PEA_VCAN_CACHE     kernel/initramfs cache (default $XDG_CACHE_HOME/pea-hil/vcan-vm
 #                      or ~/.cache/pea-hil/vcan-vm)
 #   PEA_VCAN_PASS_ENV  space/comma separated names of extra variables to pass into
@@ -332,26 +335,52 @@ run_vm() {
         i=$((i + 1))
     done
 
-    local tmo=${PEA_VCAN_TIMEOUT:-300}
-    log "running in qemu VM (TCG)"
-    # accel=tcg, not kvm: /dev/kvm exists on our CI machines but KVM guests hang.
-    # The serial console goes to a file: it is only shown when something breaks.
-    timeout -k 10 "$tmo" qemu-system-x86_64 \
-        -machine pc,accel=tcg -smp "${PEA_VCAN_QEMU_CPUS:-2}" -m "${PEA_VCAN_QEMU_MEM:-1024}" \
-        -nodefaults -nographic -no-reboot -monitor none -net none \
-        -serial "file:$job/console.log" \
-        -kernel "$CACHE/kernel-$KVER/vmlinuz" -initrd "$INITRD" \
-        -append "console=ttyS0 quiet loglevel=3 panic=-1 pea.scratch=$scratch ${PEA_VCAN_KERNEL_ARGS:-}" \
-        "${virtfs[@]}" </dev/null >"$job/qemu.log" 2>&1 &
-    QEMU_PID=$!
-    local qrc=0
-    wait "$QEMU_PID" || qrc=$?
-    QEMU_PID=""
+    local tmo=${PEA_VCAN_TIMEOUT:-300} boot_tmo=${PEA_VCAN_BOOT_TIMEOUT:-90}
+    local attempts=${PEA_VCAN_BOOT_ATTEMPTS:-2} attempt qrc=0 t note=""
+    for ((attempt = 1; attempt <= attempts; attempt++)); do
+        rm -f "$job/booted" "$job/rc"; : >"$job/stdout"; : >"$job/stderr"
+        ((attempt > 1)) && note=" (attempt $attempt of $attempts)"
+        log "running in qemu VM (TCG)$note"
+        # accel=tcg, not kvm: /dev/kvm exists on our CI machines but KVM guests hang.
+        # The serial console goes to a file: it is only shown when something breaks.
+        timeout -k 10 "$tmo" qemu-system-x86_64 \
+            -machine pc,accel=tcg -smp "${PEA_VCAN_QEMU_CPUS:-2}" -m "${PEA_VCAN_QEMU_MEM:-1024}" \
+            -nodefaults -nographic -no-reboot -monitor none -net none \
+            -serial "file:$job/console.log" \
+            -kernel "$CACHE/kernel-$KVER/vmlinuz" -initrd "$INITRD" \
+            -append "console=ttyS0 quiet loglevel=3 panic=-1 pea.scratch=$scratch ${PEA_VCAN_KERNEL_ARGS:-}" \
+            "${virtfs[@]}" </dev/null >"$job/qemu.log" 2>&1 &
+        QEMU_PID=$!
+        # Boot watchdog: the VM's init marks the job share "booted" once it has it
+        # (~8 s here). A TCG boot has been seen to hang after the BIOS, silent, in a
+        # CI run here: kill such a VM after PEA_VCAN_BOOT_TIMEOUT and boot again.
+        for ((t = 0; t < boot_tmo * 2; t++)); do
+            [[ -e "$job/booted" ]] && break
+            kill -0 "$QEMU_PID" 2>/dev/null || break
+            sleep 0.5
+        done
+        if [[ -e "$job/booted" ]] || ! kill -0 "$QEMU_PID" 2>/dev/null; then
+            qrc=0
+            wait "$QEMU_PID" || qrc=$?
+            QEMU_PID=""
+            break
+        fi
+        log "the VM did not boot within ${boot_tmo}s (PEA_VCAN_BOOT_TIMEOUT); killing it"
+        show_console
+        kill "$QEMU_PID" 2>/dev/null || true
+        wait "$QEMU_PID" 2>/dev/null || true
+        QEMU_PID=""
+        qrc=124
+    done
 
     # Relay the command's output first, whatever happened.
     cat "$job/stdout"
     cat "$job/stderr" >&2
 
+    if [[ ! -e "$job/booted" && $qrc == 124 ]]; then
+        log "ERROR: the VM did not boot in $attempts attempt(s) of ${boot_tmo}s each; the command did not run."
+        exit 124
+    fi
     if [[ $qrc == 124 || $qrc == 137 ]]; then
         log "ERROR: VM timed out after ${tmo}s (PEA_VCAN_TIMEOUT) and was killed; the command did not finish."
         show_console
@@ -373,7 +402,7 @@ show_console() {
     log "last lines of the VM console:"
     # tr/sed: drop CRs and the terminal escapes that SeaBIOS prints.
     tail -n 40 "$JOB_DIR/console.log" | tr -d '\r' |
-        sed 's/\x1b\[[0-9;?]*[A-Za-z]//g; s/\x1bc//g; s/^/vcan:   | /' >&2
+        sed 's/\x1b\[[0-9;?]*[A-Za-z]//g; s/\x1bc//g; s/^/vcan:   | /' | awk 1 >&2
 }
 
 vm_cleanup() {

@@ -3,7 +3,8 @@
 # host, not inside): the exit code comes back unchanged, stdout and stderr
 # reach the caller's stdout and stderr separately, arguments with spaces and
 # quotes survive, PEA_VCAN_PASS_ENV variables are passed, the command runs in
-# the caller's working directory and can write there, and vcan0 is up.
+# the caller's working directory and can write there, and vcan0 is up; in the VM,
+# a boot that does not finish in time is retried, then reported.
 # Exits 77 (skip) when run_in_vcan.sh cannot provide vcan at all.
 set -euo pipefail
 
@@ -50,5 +51,19 @@ grep -q '^vcan: running in \(netns\|qemu VM (TCG)\)$' stderr.txt || fail "run_in
 rc=0
 "$HERE/run_in_vcan.sh" /nonexistent/pea-no-such-command 2>/dev/null || rc=$?
 [[ $rc == 127 ]] || fail "missing command gave exit $rc, expected 127"
+
+# In the VM: the boot watchdog. A VM not booted within PEA_VCAN_BOOT_TIMEOUT is killed
+# and booted again, PEA_VCAN_BOOT_ATTEMPTS times in all, then 124 (1 s: too short for
+# any TCG boot, ~8 s here, so both attempts time out).
+if grep -q '^vcan: running in qemu VM (TCG)$' stderr.txt; then
+    rc=0
+    PEA_VCAN_MODE=vm PEA_VCAN_BOOT_TIMEOUT=1 PEA_VCAN_BOOT_ATTEMPTS=2 "$HERE/run_in_vcan.sh" true \
+        2>watchdog.txt || rc=$?
+    cat watchdog.txt
+    [[ $rc == 124 ]] || fail "a VM that did not boot in time gave exit $rc, expected 124"
+    [[ $(grep -c 'did not boot within 1s' watchdog.txt) == 2 ]] || fail "expected two boot timeouts"
+    grep -q 'attempt 2 of 2' watchdog.txt || fail "no second boot attempt"
+    grep -q 'did not boot in 2 attempt' watchdog.txt || fail "no final boot error"
+fi
 
 echo "runner_contract_test: OK"

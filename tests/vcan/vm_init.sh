@@ -11,7 +11,8 @@
 #   9p tag "host"   host /, mounted read-only at /newroot
 #   9p tag "job"    host job dir (writable), mounted at /newroot$DIR/pea-vcan-job;
 #                   holds job.sh (what to run), rw.list ("TAG PATH" lines of
-#                   extra writable shares) and receives stdout, stderr, rc.
+#                   extra writable shares) and receives booted (once mounted),
+#                   stdout, stderr, rc.
 # On any failure we print a PEA-VCAN-INIT-ERROR line on the serial console
 # (the host shows the console log when no rc file appears) and power off.
 
@@ -53,6 +54,7 @@ job="$scratch/pea-vcan-job"
 mkdir -p "/newroot$job" "/newroot$scratch/tmp"
 chmod 1777 "/newroot$scratch/tmp"
 mount -t 9p -o "$p9,cache=mmap" job "/newroot$job" || die "mounting the job share failed"
+: >"/newroot$job/booted"   # the host's boot watchdog waits for this
 
 mount -t proc proc /newroot/proc || die "proc in chroot"
 mount -t sysfs sysfs /newroot/sys || die "sysfs in chroot"
