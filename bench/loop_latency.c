@@ -11,16 +11,17 @@
  * uses it); the summary is the defaults'.
  * Floor: a forked echo process answers each datagram of sensor size with one of
  * command size, over two multicast groups, with plain sockets.
- * Each path four ways. Both ends sleeping in their reads, pinned to one core (a
- * cross-core wake-up of a sleeping core costs ~50 us in this VM, floor included):
- * back to back (the next sensor as soon as the command is in; the controller's later
- * publishes of that sample, reference and status, run on the same core before the
- * plant's next round trip can start), then paced at the 10 kHz sample rate (a sensor
- * every 100 us, as the loop runs). Then both ends busy-polling (--busy-poll-us; the
- * floor's echo spinning on non-blocking reads), each on a core of its own, back to
- * back and paced: the lowest latency each can reach here (liblcm's reader thread
- * cannot busy-poll: no row).
- * Ports PORT_BASE .. PORT_BASE + 9 (default 27210). */
+ * Each path five ways. Both ends sleeping in their reads, pinned to one core: back to
+ * back (the next sensor as soon as the command is in; the controller's later publishes
+ * of that sample, reference and status, run on the same core before the plant's next
+ * round trip can start), then paced at the 10 kHz sample rate (a sensor every 100 us,
+ * as the loop runs). Sleeping on a core each, back to back: what waking a sleeping
+ * core costs this machine, paid by floor and loop alike (~50 us in this VM; ~8 us with
+ * guest halt polling on, /sys/module/haltpoll/parameters/guest_halt_poll_ns, printed
+ * at the start). Then both ends busy-polling (--busy-poll-us; the floor's echo spinning
+ * on non-blocking reads), each on a core of its own, back to back and paced: the
+ * lowest latency each can reach here (liblcm's reader thread cannot busy-poll: no row).
+ * Ports PORT_BASE .. PORT_BASE + 11 (default 27210). */
 #include <arpa/inet.h>
 #include <errno.h>
 #include <netinet/in.h>
@@ -143,9 +144,10 @@ static void pace(double start_us, int64_t k, double period_us)
 typedef struct {
     double period_us;
     bool busy_poll;
+    bool core_each; /* the echo or controller on core 1, else on core 0 with this program */
 } pass_t;
 
-static int other_cpu(const pass_t *p) { return p->busy_poll ? 1 : 0; }
+static int other_cpu(const pass_t *p) { return p->core_each ? 1 : 0; }
 
 static int udp_floor(double *rtt_us, int n, const pass_t *p)
 {
@@ -240,7 +242,7 @@ static void print_row(const char *name, double *v, int n, double floor_p50)
 {
     bench_sort(v, (size_t)n);
     double p50 = bench_percentile(v, (size_t)n, 50);
-    printf("| %-50s | %6d | %8.1f | %8.1f | %8.1f | %8.1f | %5.2fx |\n", name, n, p50,
+    printf("| %-62s | %6d | %8.1f | %8.1f | %8.1f | %8.1f | %5.2fx |\n", name, n, p50,
            bench_percentile(v, (size_t)n, 99), bench_percentile(v, (size_t)n, 99.9), v[n - 1],
            floor_p50 > 0 ? p50 / floor_p50 : 1.0);
 }
@@ -270,19 +272,29 @@ int main(int argc, char **argv)
     double *lcm_us = calloc((size_t)n + 100, sizeof *lcm_us);
     printf("Loop round trip on loopback, %zu-byte sensor / %zu-byte command datagrams [us]\n",
            sensor_bytes, command_bytes);
-    printf("| %-50s | %6s | %8s | %8s | %8s | %8s | %6s |\n", "path", "n", "p50", "p99", "p99.9", "max",
+    FILE *halt_poll = fopen("/sys/module/haltpoll/parameters/guest_halt_poll_ns", "r");
+    long halt_poll_ns = -1;
+    if (halt_poll) {
+        if (fscanf(halt_poll, "%ld", &halt_poll_ns) != 1)
+            halt_poll_ns = -1;
+        fclose(halt_poll);
+        printf("guest halt polling (cpuidle haltpoll): %ld ns\n", halt_poll_ns);
+    }
+    printf("| %-62s | %6s | %8s | %8s | %8s | %8s | %6s |\n", "path", "n", "p50", "p99", "p99.9", "max",
            "p50/floor");
-    printf("|%s|\n", "----------------------------------------------------|--------|----------|----------|----------|----------|--------");
+    printf("|%s|\n", "----------------------------------------------------------------|--------|----------|----------|----------|----------|--------");
     /* Sleeping ends on one core (back to back: the target's figure; paced), then each
      * end busy-polling on a core of its own (liblcm's reader thread cannot: no row). */
-    const pass_t passes[] = {{0.0, false}, {100.0, false}, {0.0, true}, {100.0, true}};
-    const char *const how[] = {", back to back", ", paced 10 kHz", ", busy-poll, back to back",
-                               ", busy-poll, paced 10 kHz"};
-    double ratio[4] = {0};
-    for (int pass = 0; pass < 4; pass++) {
+    const pass_t passes[] = {{0.0, false, false}, {100.0, false, false}, {0.0, false, true},
+                             {0.0, true, true}, {100.0, true, true}};
+    const char *const how[] = {", back to back", ", paced 10 kHz", ", sleeping, a core each, back to back",
+                               ", busy-poll, back to back", ", busy-poll, paced 10 kHz"};
+    enum { N_PASSES = sizeof passes / sizeof passes[0] };
+    double ratio[N_PASSES] = {0};
+    for (int pass = 0; pass < N_PASSES; pass++) {
         const pass_t *p = &passes[pass];
-        if (p->busy_poll && sysconf(_SC_NPROCESSORS_ONLN) < 2) {
-            printf("%s: skipped, one core only (two busy-polling ends need one each)\n", how[pass] + 2);
+        if (p->core_each && sysconf(_SC_NPROCESSORS_ONLN) < 2) {
+            printf("%s: skipped, one core only\n", how[pass] + 2);
             continue;
         }
         char url_lcm[96], url_default[96];
@@ -296,7 +308,7 @@ int main(int argc, char **argv)
                     n_liblcm, n_lcm);
             return 1;
         }
-        char name[64];
+        char name[96];
         bench_sort(floor_us, (size_t)n_floor);
         double floor_p50 = bench_percentile(floor_us, (size_t)n_floor, 50);
         snprintf(name, sizeof name, "raw UDP ping-pong (floor)%s", how[pass]);

@@ -85,7 +85,7 @@ def main():
     here = os.path.dirname(os.path.abspath(__file__))
     benches = [  # (command, parser of its output or None)
         ([f"{build}/bench/bench_plant_speed"], parse_plant_speed),
-        # Multicast ports: lockstep 27230-27231, loop latency 27210-27219, bridge 27250-27251.
+        # Multicast ports: lockstep 27230-27231, loop latency 27210-27221, bridge 27250-27251.
         ([f"{build}/bench/bench_plant_lockstep", "27230"], parse_plant_lockstep),
         ([f"{build}/bench/bench_loop_latency", f"{build}/controller/controller", "20000", "27210"], None),
         ([f"{build}/bench/bench_rt_jitter", "10"], None),
