@@ -8,6 +8,7 @@ import resource
 import shutil
 import subprocess
 import sys
+import time
 
 results = []
 
@@ -119,9 +120,38 @@ def check_realtime():
                "ulimit -l unlimited, or '@realtime - memlock unlimited' in limits.d")
 
 
+def check_stalls(seconds=1.0):
+    """Spins for `seconds` and finds the gaps of 1 ms or more (a 1 kHz period) in which
+    this thread's CPU-time clock advanced too: the guest believed it ran, so the time was
+    taken from the whole machine (a VM's host), not by this machine's scheduler."""
+    stalls, stalled_ns, longest_ns = 0, 0, 0
+    end = time.monotonic_ns() + int(seconds * 1e9)
+    prev, prev_cpu = time.monotonic_ns(), time.thread_time_ns()
+    while prev < end:
+        now, cpu = time.monotonic_ns(), time.thread_time_ns()
+        gap = now - prev
+        if gap >= 1_000_000 and cpu - prev_cpu >= gap * 9 // 10:
+            stalls, stalled_ns, longest_ns = stalls + 1, stalled_ns + gap, max(longest_ns, gap)
+        prev, prev_cpu = now, cpu
+    if stalls == 0:
+        report("OK", "machine stalls", f"none of 1 ms or more in {seconds:g} s of spinning")
+    else:
+        report("WARN", "machine stalls",
+               f"{stalls} of 1 ms or more in {seconds:g} s of spinning ({100 * stalled_ns / (seconds * 1e9):.1f} % "
+               f"of the time, the longest {longest_ns / 1e6:.1f} ms): a 1 kHz real-time loop will miss deadlines "
+               "here whatever it does (the host of this VM takes its cores)",
+               "run real-time loops on bare metal, or on a VM with dedicated, unshared cores")
+    poll_ns = read("/sys/module/haltpoll/parameters/guest_halt_poll_ns")
+    if poll_ns == "0":
+        print("       guest halt polling is off: waking a sleeping core is slow in this VM (~50 us measured in one);"
+              "\n       for a low-latency loop: echo 200000 > /sys/module/haltpoll/parameters/guest_halt_poll_ns,"
+              "\n       or --busy-poll-us with a core per node (deploy/README.md)")
+
+
 def main():
     print("pea-hil doctor: this machine, for running the nodes\n")
-    for check in (check_multicast, check_ttl, check_rmem, check_can, check_clock, check_realtime):
+    for check in (check_multicast, check_ttl, check_rmem, check_can, check_clock, check_realtime,
+                  check_stalls):
         check()
     fails, warns = results.count("FAIL"), results.count("WARN")
     print(f"\n{len(results) - fails - warns} ok, {warns} warnings, {fails} failures")

@@ -98,7 +98,7 @@ set_tests_properties(presets_equal_embedded_default PROPERTIES LABELS integratio
 # ./hil doctor on this machine: every check runs and none fails (warnings allowed).
 add_test(NAME doctor_reports_no_failure COMMAND ${py} ${PROJECT_SOURCE_DIR}/tools/doctor.py)
 set_tests_properties(doctor_reports_no_failure PROPERTIES LABELS integration
-  PASS_REGULAR_EXPRESSION "multicast route.*socket receive buffer.*CAN.*clock source.*real-time scheduling.*[0-9]+ ok, [0-9]+ warnings, 0 failures")
+  PASS_REGULAR_EXPRESSION "multicast route.*socket receive buffer.*CAN.*clock source.*real-time scheduling.*machine stalls.*[0-9]+ ok, [0-9]+ warnings, 0 failures")
 
 # cmake --install and find_package(pea_hil) from a downstream project.
 add_test(NAME install_and_find_package COMMAND ${PROJECT_SOURCE_DIR}/tests/consumer/install_and_consume.sh
