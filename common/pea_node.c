@@ -865,8 +865,8 @@ static int busy_poll(pea_node_t *node, int64_t *timeout_us)
     const int64_t start_us = pea_monotonic_us();
     const int64_t spin_us = *timeout_us < node->busy_poll_us ? *timeout_us : node->busy_poll_us;
     int64_t now_us = start_us;
+    prepare_rx(node); /* a read that finds nothing writes nothing into them */
     do {
-        prepare_rx(node);
         const int n = recvmmsg(node->fd, node->rx_msg, (unsigned)node->rx_batch, MSG_DONTWAIT, NULL);
         if (n > 0)
             return n;
