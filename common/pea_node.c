@@ -938,6 +938,36 @@ static int drain_direct(pea_node_t *node)
     return count;
 }
 
+static struct timespec timespec_of_us(int64_t us)
+{
+    return (struct timespec){.tv_sec = (time_t)(us / 1000000), .tv_nsec = (long)(us % 1000000) * 1000};
+}
+
+int pea_node_poll(const pea_node_t *node, struct pollfd *fds, int n, int64_t timeout_us)
+{
+    if (timeout_us < 0)
+        timeout_us = 0;
+    const struct timespec zero = {0, 0};
+    int ready = 0;
+    if (node->busy_poll_us > 0 && timeout_us > 0) {
+        const int64_t start_us = pea_monotonic_us();
+        const int64_t spin_us = timeout_us < node->busy_poll_us ? timeout_us : node->busy_poll_us;
+        int64_t now_us = start_us;
+        do {
+            ready = ppoll(fds, (nfds_t)n, &zero, NULL);
+            if (ready != 0)
+                return ready < 0 && errno == EINTR ? 0 : ready;
+            now_us = pea_monotonic_us();
+        } while (now_us - start_us < spin_us);
+        timeout_us -= now_us - start_us;
+        if (timeout_us <= 0)
+            return 0;
+    }
+    const struct timespec wait = timespec_of_us(timeout_us);
+    ready = ppoll(fds, (nfds_t)n, &wait, NULL);
+    return ready < 0 && errno == EINTR ? 0 : ready;
+}
+
 int pea_node_handle_timeout(pea_node_t *node, int64_t timeout_us)
 {
     const bool direct = node->fd >= 0;

@@ -198,6 +198,12 @@ int pea_node_heartbeat_tick(pea_node_t *node, int64_t period_us);
  * subscription yet. */
 int pea_node_fileno(pea_node_t *node);
 
+/* ppoll(fds, n, timeout_us) for such a loop, the node's busy_poll_us honoured: first
+ * zero-timeout polls, again and again, for up to busy_poll_us (not past timeout_us),
+ * then a sleeping ppoll for the rest. Returns as ppoll does (EINTR: 0). */
+struct pollfd;
+int pea_node_poll(const pea_node_t *node, struct pollfd *fds, int n, int64_t timeout_us);
+
 /* Waits up to timeout_us for LCM traffic and dispatches it: a node on the direct path
  * alone reads one datagram per call (the one queued, else the first to come; up to
  * receive_batch when configured); one that

@@ -231,16 +231,13 @@ static int run(const node_config_t *cfg, app_t *app)
     int8_t last_can_state = -1, last_safety = -1;
     int rc = 0;
     /* One clock read per wake-up: frames first (drained in batches, bridge_drain), then
-     * LCM, then the tick and the status when due. Nothing here waits but ppoll. */
+     * LCM, then the tick and the status when due. Nothing here waits but the poll. */
     while (!stop_requested) {
         struct pollfd pfd[2] = {{.fd = can_socket_fd(app->can), .events = POLLIN},
                                 {.fd = pea_node_fileno(app->node), .events = POLLIN}};
-        int64_t wait_us = next_tick_us - now_us;
-        if (wait_us < 0)
-            wait_us = 0;
-        const struct timespec timeout = {.tv_sec = wait_us / 1000000, .tv_nsec = (wait_us % 1000000) * 1000};
-        const int n = ppoll(pfd, 2, &timeout, NULL);
-        if (n < 0 && errno != EINTR) {
+        /* a ppoll; with --busy-poll-us, zero-timeout ones first */
+        const int n = pea_node_poll(app->node, pfd, 2, next_tick_us - now_us);
+        if (n < 0) {
             rc = -1;
             break;
         }

@@ -7,6 +7,7 @@
  * test, and compared byte for byte. */
 #include <arpa/inet.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/resource.h>
@@ -281,7 +282,7 @@ static long sleeps(void)
 /* busy_poll_us: a wait within the busy poll never sleeps (no voluntary context switch,
  * however loaded the machine: a preempted spin is not one), one longer than it sleeps
  * out the rest, and what comes during the spin is taken and dispatched; the plain
- * node sleeps. A negative value is refused. */
+ * node sleeps; pea_node_poll does the same on any fd. A negative value is refused. */
 static void busy_poll_spins_then_sleeps(void **state)
 {
     (void)state;
@@ -320,6 +321,23 @@ static void busy_poll_spins_then_sleeps(void **state)
     assert_int_equal(in.size_bytes, sizeof payload);
     assert_memory_equal(in.data, payload, sizeof payload);
     lcm_destroy(stock);
+    /* pea_node_poll, for a loop that polls fds of its own (daq_bridge): the same. */
+    int pipe_fd[2];
+    assert_int_equal(pipe(pipe_fd), 0);
+    struct pollfd pfd = {.fd = pipe_fd[0], .events = POLLIN};
+    long sleeps0_poll = sleeps();
+    assert_int_equal(pea_node_poll(spinning, &pfd, 1, 20000), 0);
+    assert_int_equal(sleeps() - sleeps0_poll, 0);
+    sleeps0_poll = sleeps();
+    assert_int_equal(pea_node_poll(sleeping, &pfd, 1, 20000), 0);
+    assert_true(sleeps() - sleeps0_poll >= 1);
+    assert_int_equal(write(pipe_fd[1], "x", 1), 1);
+    sleeps0_poll = sleeps();
+    assert_int_equal(pea_node_poll(spinning, &pfd, 1, 20000), 1);
+    assert_true(pfd.revents & POLLIN);
+    assert_int_equal(sleeps() - sleeps0_poll, 0);
+    close(pipe_fd[0]);
+    close(pipe_fd[1]);
     pea_node_destroy(spinning);
     pea_node_destroy(sleeping);
     cfg.busy_poll_us = -1;
