@@ -51,16 +51,6 @@ static double now_us(void)
     return (double)ts.tv_sec * 1e6 + (double)ts.tv_nsec * 1e-3;
 }
 
-/* Pins the calling process to cpu when the machine has more than one. */
-static void pin_to(int cpu)
-{
-    cpu_set_t set;
-    CPU_ZERO(&set);
-    CPU_SET((size_t)cpu, &set);
-    if (sysconf(_SC_NPROCESSORS_ONLN) > 1)
-        sched_setaffinity(0, sizeof set, &set);
-}
-
 static const char *const group_ping = "239.255.76.91", *const group_pong = "239.255.76.92";
 static int port_ping = 27210, port_pong = 27211;
 
@@ -147,13 +137,16 @@ typedef struct {
     bool core_each; /* the echo or controller on core 1, else on core 0 with this program */
 } pass_t;
 
+/* Busy-polling ends spin up to this long per wait: longer than any wait of a pass. */
+enum { BUSY_POLL_US = 200000 };
+
 static int other_cpu(const pass_t *p) { return p->core_each ? 1 : 0; }
 
 static int udp_floor(double *rtt_us, int n, const pass_t *p)
 {
     pid_t child = fork();
     if (child == 0) {
-        pin_to(other_cpu(p));
+        bench_pin_to(other_cpu(p));
         echo_process(p->busy_poll);
     }
     int rx = mcast_receiver(group_pong, port_pong), tx = mcast_sender();
@@ -199,9 +192,10 @@ static int lcm_round_trip(const char *controller, const char *url, double *rtt_u
 {
     pid_t child = fork();
     if (child == 0) {
-        pin_to(other_cpu(p));
-        execl(controller, controller, "--lcm-url", url, "--busy-poll-us", p->busy_poll ? "200000" : "0",
-              (char *)NULL);
+        bench_pin_to(other_cpu(p));
+        char busy_poll_us[24];
+        snprintf(busy_poll_us, sizeof busy_poll_us, "%d", p->busy_poll ? BUSY_POLL_US : 0);
+        execl(controller, controller, "--lcm-url", url, "--busy-poll-us", busy_poll_us, (char *)NULL);
         _exit(127);
     }
     pea_node_config_t cfg;
@@ -209,7 +203,7 @@ static int lcm_round_trip(const char *controller, const char *url, double *rtt_u
     cfg.node_name = "bench_plant";
     cfg.source_id = PEA_SOURCE_PLANT;
     cfg.lcm_url = url;
-    cfg.busy_poll_us = p->busy_poll ? 200000 : 0;
+    cfg.busy_poll_us = p->busy_poll ? BUSY_POLL_US : 0;
     int err;
     pea_node_t *node = pea_node_create(&cfg, &err);
     if (!node)
@@ -259,7 +253,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "SAMPLES must be >= 100, PORT_BASE in 1024..65000\n");
         return 2;
     }
-    pin_to(0);
+    bench_pin_to(0);
     port_ping = port_base;
     port_pong = port_base + 1;
     /* LCM short message: 8-byte header + channel + NUL + payload. */

@@ -37,14 +37,6 @@ static int64_t clock_ns(clockid_t id)
     return pea_timespec_ns(&ts);
 }
 
-static void pin_to(int cpu)
-{
-    cpu_set_t set;
-    CPU_ZERO(&set);
-    CPU_SET((size_t)cpu, &set);
-    sched_setaffinity(0, sizeof set, &set);
-}
-
 /* The stall probe's findings, read once it has stopped. */
 static atomic_bool probe_stop;
 static int64_t stalls, stalled_ns, longest_stall_ns;
@@ -52,7 +44,7 @@ static int64_t stalls, stalled_ns, longest_stall_ns;
 static void *stall_probe(void *arg)
 {
     (void)arg;
-    pin_to(1);
+    bench_pin_to(1);
     int64_t prev_ns = clock_ns(CLOCK_MONOTONIC), prev_cpu_ns = clock_ns(CLOCK_THREAD_CPUTIME_ID);
     while (!atomic_load_explicit(&probe_stop, memory_order_relaxed)) {
         const int64_t t_ns = clock_ns(CLOCK_MONOTONIC), cpu_ns = clock_ns(CLOCK_THREAD_CPUTIME_ID);
@@ -131,7 +123,7 @@ int main(int argc, char **argv)
     pthread_t probe;
     const bool probed = sysconf(_SC_NPROCESSORS_ONLN) > 1 && pthread_create(&probe, NULL, stall_probe, NULL) == 0;
     if (probed)
-        pin_to(0);
+        bench_pin_to(0);
     const int64_t t0_ns = clock_ns(CLOCK_MONOTONIC);
     printf("Periodic loop on absolute deadlines, %.0f s per case: wake-up lateness [us]\n", seconds);
     printf("| %-11s | %-20s | %9s | %8s | %8s | %8s | %8s | %9s | %10s |\n", "scheduler", "wait", "rate",

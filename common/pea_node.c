@@ -825,6 +825,11 @@ static int64_t timeout_step_us(int64_t timeout_us)
     return timeout_us >= 5 * decade ? 5 * decade : timeout_us >= 2 * decade ? 2 * decade : decade;
 }
 
+static struct timespec timespec_of_us(int64_t us)
+{
+    return (struct timespec){.tv_sec = (time_t)(us / 1000000), .tv_nsec = (long)(us % 1000000) * 1000};
+}
+
 /* Points the receive vectors at the datagram buffers again (recvmmsg shortens them). */
 static void prepare_rx(pea_node_t *node)
 {
@@ -907,8 +912,7 @@ static int read_datagrams(pea_node_t *node, int64_t timeout_us)
         node->rcvtimeo_us = step_us;
     }
     if (!block && timeout_us > 0) {
-        const struct timespec wait = {.tv_sec = (time_t)(timeout_us / 1000000),
-                                      .tv_nsec = (long)(timeout_us % 1000000) * 1000};
+        const struct timespec wait = timespec_of_us(timeout_us);
         struct pollfd one = {.fd = node->fd, .events = POLLIN};
         const int ready = ppoll(&one, 1, &wait, NULL);
         if (ready <= 0)
@@ -936,11 +940,6 @@ static int drain_direct(pea_node_t *node)
         count += rc;
     }
     return count;
-}
-
-static struct timespec timespec_of_us(int64_t us)
-{
-    return (struct timespec){.tv_sec = (time_t)(us / 1000000), .tv_nsec = (long)(us % 1000000) * 1000};
 }
 
 int pea_node_poll(const pea_node_t *node, struct pollfd *fds, int n, int64_t timeout_us)
@@ -990,8 +989,7 @@ int pea_node_handle_timeout(pea_node_t *node, int64_t timeout_us)
     }
     if (timeout_us < 0)
         timeout_us = 0;
-    const struct timespec timeout = {.tv_sec = (time_t)(timeout_us / 1000000),
-                                     .tv_nsec = (long)(timeout_us % 1000000) * 1000};
+    const struct timespec timeout = timespec_of_us(timeout_us);
     int n = ppoll(pfd, (nfds_t)n_fds, &timeout, NULL);
     if (n < 0)
         return errno == EINTR ? 0 : PEA_NODE_E_LCM;
