@@ -1,11 +1,15 @@
-add_subdirectory(unit)
+# Where a test lives: tests/<folder>/ holds the tests (unit and integration) of the
+# source folder of the same name; tests/integration/ the runs across several of them
+# (tests/README.md).
+include(${PROJECT_SOURCE_DIR}/cmake/PeaTest.cmake)
+set(PEA_TEST_PORT_BASE 7710 CACHE STRING "first multicast port of the integration tests")
 add_subdirectory(integration)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/vcan/CMakeLists.txt)
   add_subdirectory(vcan)
 endif()
 
 # Each component's own tests (unit and integration), in tests/<component>/.
-foreach(component plant controller logger daq_bridge distributed spy report faults narx)
+foreach(component common lcmtypes hysteresis plant controller logger daq_bridge distributed spy report faults narx)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${component}/CMakeLists.txt)
     add_subdirectory(${component})
   endif()

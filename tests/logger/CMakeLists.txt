@@ -3,12 +3,14 @@
 # lcm.EventLog and lcm-logplayer.
 foreach(name test_write_queue test_log_file)
   add_executable(${name} ${name}.c)
-  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(${name} PRIVATE pea_logger PkgConfig::CMOCKA ${MATH_LIBRARY})
   pea_warnings(${name})
   add_test(NAME logger_${name} COMMAND ${name})
   set_tests_properties(logger_${name} PROPERTIES LABELS unit TIMEOUT 60)
 endforeach()
+
+pea_unit_test(test_streams SOURCES test_streams.c LIBS pea_logger)
 
 set(out ${CMAKE_CURRENT_BINARY_DIR}/out)
 file(MAKE_DIRECTORY ${out})

@@ -26,7 +26,7 @@ set_tests_properties(narx_train_np6 narx_train_np1 PROPERTIES LABELS unit TIMEOU
 
 function(narx_test name)
   add_executable(${name} ${here}/${name}.c)
-  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(${name} PRIVATE pea_control PkgConfig::CMOCKA ${MATH_LIBRARY} ${ARGN})
   # count allocations in the step functions
   target_link_options(${name} PRIVATE -Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc)

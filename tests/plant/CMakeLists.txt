@@ -2,13 +2,14 @@
 # over udpm (integration). Ports PEA_TEST_PORT_BASE + 51..53 (the plant's range: 50-59).
 function(plant_unit_test name)
   add_executable(${name} ${name}.c)
-  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit ${CMAKE_CURRENT_SOURCE_DIR})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(${name} PRIVATE pea_plant ${ARGN} PkgConfig::CMOCKA ${MATH_LIBRARY})
   pea_warnings(${name})
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES LABELS unit TIMEOUT 120)
 endfunction()
 
+pea_unit_test(test_plant SOURCES test_plant.c LIBS pea_plant)
 plant_unit_test(test_plant_analytic)
 plant_unit_test(test_plant_model)
 plant_unit_test(test_plant_bouc_wen)

@@ -1,5 +1,6 @@
-# Unit tests of the hysteresis library (cmocka, one executable per module, through
-# pea_unit_test of tests/unit) and of the pea_identify command-line tool.
+# Unit tests of the hysteresis library (cmocka, one executable per module) and of the
+# pea_identify command-line tool.
+pea_unit_test(test_bouc_wen SOURCES test_bouc_wen.c LIBS pea_hysteresis)
 foreach(name bouc_wen_observer bouc_wen_inverse prandtl_ishlinskii memory_pi identify)
   pea_unit_test(test_${name} SOURCES test_${name}.c LIBS pea_hysteresis)
 endforeach()

@@ -19,7 +19,7 @@
 #include "pea_node.h"
 
 #ifndef PEA_TEST_URL
-#error "PEA_TEST_URL (udpm://GROUP:PORT?ttl=0) comes from tests/unit/CMakeLists.txt"
+#error "PEA_TEST_URL (udpm://GROUP:PORT?ttl=0) comes from tests/common/CMakeLists.txt"
 #endif
 
 typedef struct {

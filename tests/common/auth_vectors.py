@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Reference MACs for tests/unit/test_auth.c, computed independently of pea_auth.c:
+"""Reference MACs for tests/common/test_auth.c, computed independently of pea_auth.c:
 the message is encoded by lcm-gen's Python code (not the C encoder) and the MAC by
 Python's hashlib BLAKE2b (RFC 7693 keyed mode), not libsodium:
 

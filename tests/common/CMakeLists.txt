@@ -1,0 +1,10 @@
+# common/ tests (cmocka, label unit): the INI reader, the node, its MACs.
+pea_unit_test(test_ini SOURCES test_ini.c LIBS pea_plant)
+pea_unit_test(test_node SOURCES test_node.c LIBS pea_node)
+pea_unit_test(test_auth SOURCES test_auth.c LIBS pea_node)
+# pea_node's direct receive against stock liblcm on a real udpm group (loopback,
+# ttl=0; needs the multicast route, as the integration tests do): PEA_TEST_PORT_BASE + 210.
+math(EXPR node_direct_port "${PEA_TEST_PORT_BASE} + 210")
+pea_unit_test(test_node_direct SOURCES test_node_direct.c LIBS pea_node)
+target_compile_definitions(test_node_direct PRIVATE
+  PEA_TEST_URL="udpm://239.255.76.67:${node_direct_port}?ttl=0")
