@@ -15,3 +15,23 @@ function(pea_unit_test name)
   endif()
 endfunction()
 
+
+# A command whose exit code and output (stdout and stderr together, a CMake regex) are
+# both checked, through pea_expect.cmake: ctest's PASS_REGULAR_EXPRESSION alone
+# ignores the exit code.
+#   pea_expect_test(name EXIT 2 OUTPUT "regex" COMMAND cmd args... [LABELS l] [TIMEOUT s])
+function(pea_expect_test name)
+  # PARSE_ARGV keeps a ";" inside an argument (sh -c "a; b") one argument.
+  cmake_parse_arguments(PARSE_ARGV 1 T "" "EXIT;OUTPUT;TIMEOUT" "COMMAND;LABELS")
+  if(NOT DEFINED T_EXIT OR NOT DEFINED T_OUTPUT OR NOT T_COMMAND)
+    message(FATAL_ERROR "pea_expect_test(${name}): EXIT, OUTPUT and COMMAND are required")
+  endif()
+  add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} -DEXIT=${T_EXIT} "-DOUTPUT=${T_OUTPUT}"
+    -P ${PROJECT_SOURCE_DIR}/cmake/pea_expect.cmake -- ${T_COMMAND})
+  if(T_LABELS)
+    set_tests_properties(${name} PROPERTIES LABELS "${T_LABELS}")
+  endif()
+  if(T_TIMEOUT)
+    set_tests_properties(${name} PROPERTIES TIMEOUT ${T_TIMEOUT})
+  endif()
+endfunction()

@@ -142,9 +142,8 @@ add_test(NAME ctl_cli_help_documents_every_key COMMAND sh -c
   "h=$($<TARGET_FILE:controller> --help) && for k in $($<TARGET_FILE:controller> --print-config | sed -n 's/ = .*//p'); do echo \"$h\" | grep -q -- \"$k\" || { echo \"--help lacks $k\"; exit 1; }; done")
 add_test(NAME ctl_cli_print_config_round_trip COMMAND bash -c
   "c=$($<TARGET_FILE:controller> --config ${cfg}/seed004_mpc_inverse.ini --config ${out}/use_bouc_wen.ini --print-config) && echo \"$c\" > ${out}/printed.ini && cmp <(echo \"$c\") <($<TARGET_FILE:controller> --config ${out}/printed.ini --print-config)")
-add_test(NAME ctl_cli_ff_without_params COMMAND sh -c
-  "$<TARGET_FILE:controller> --config ${cfg}/seed000_ff_bouc_wen.ini 2>&1; test $? -eq 2")
-set_tests_properties(ctl_cli_ff_without_params PROPERTIES PASS_REGULAR_EXPRESSION "needs params_file")
+pea_expect_test(ctl_cli_ff_without_params EXIT 2 OUTPUT "needs params_file"
+  COMMAND $<TARGET_FILE:controller> --config ${cfg}/seed000_ff_bouc_wen.ini)
 set_tests_properties(ctl_cli_help_documents_every_key ctl_cli_print_config_round_trip ctl_cli_ff_without_params
   PROPERTIES LABELS integration)
 set_tests_properties(ctl_cli_print_config_round_trip PROPERTIES FIXTURES_REQUIRED ctl_bw)

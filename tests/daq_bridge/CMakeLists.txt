@@ -38,13 +38,13 @@ set_tests_properties(bridge_pack_matches_cantools bridge_dbc_is_current bridge_f
   PROPERTIES LABELS unit)
 # A configuration above the bus-load limit is refused with the numbers; the same rates
 # fit in CAN FD at 1/5 Mbit/s (56 us per worst-case frame, can_protocol.h).
-add_test(NAME bridge_refuses_bus_overload COMMAND daq_bridge --config ${here}/overload.ini --check-config)
-set_tests_properties(bridge_refuses_bus_overload PROPERTIES LABELS unit WILL_FAIL FALSE
-  PASS_REGULAR_EXPRESSION "bus load 136.4 % exceeds max_bus_load 60.0 %.*7407 frames/s fit.*or use CAN FD")
-add_test(NAME bridge_fd_carries_overload COMMAND daq_bridge --config ${here}/overload.ini
-  --config ${PROJECT_SOURCE_DIR}/config/can/bridge_fd.ini --check-config)
-set_tests_properties(bridge_fd_carries_overload PROPERTIES LABELS unit
-  PASS_REGULAR_EXPRESSION "configuration ok: CAN FD, bus load 56.6 % of 1000000/5000000 bit/s")
+pea_expect_test(bridge_refuses_bus_overload LABELS unit EXIT 2
+  OUTPUT "bus load 136.4 % exceeds max_bus_load 60.0 %.*7407 frames/s fit.*or use CAN FD"
+  COMMAND $<TARGET_FILE:daq_bridge> --config ${here}/overload.ini --check-config)
+pea_expect_test(bridge_fd_carries_overload LABELS unit EXIT 0
+  OUTPUT "configuration ok: CAN FD, bus load 56.6 % of 1000000/5000000 bit/s"
+  COMMAND $<TARGET_FILE:daq_bridge> --config ${here}/overload.ini
+          --config ${PROJECT_SOURCE_DIR}/config/can/bridge_fd.ini --check-config)
 
 # vcan: one scenario (one VM boot), several checks of what it recorded.
 math(EXPR vcan_port "${PEA_TEST_PORT_BASE} + 101")

@@ -52,24 +52,24 @@ add_test(NAME lockstep_is_deterministic COMMAND ${py} ${here}/check_determinism.
 set_tests_properties(lockstep_is_deterministic PROPERTIES LABELS integration TIMEOUT 300)
 
 # Command-line behaviour a user meets first: help, bad values, bad files.
-function(cli_test name regex)
-  add_test(NAME ${name} COMMAND ${ARGN})
-  set_tests_properties(${name} PROPERTIES PASS_REGULAR_EXPRESSION "${regex}" LABELS integration)
+# cli_test(name exit_code regex command...): the exit code and the message, both.
+function(cli_test name code regex)
+  pea_expect_test(${name} EXIT ${code} OUTPUT "${regex}" COMMAND ${ARGN} LABELS integration)
 endfunction()
-cli_test(cli_plant_help "Usage: plant_sim" $<TARGET_FILE:plant_sim> --help)
-cli_test(cli_controller_help "Usage: controller" $<TARGET_FILE:controller> --help)
-cli_test(cli_logger_help "Usage: logger" $<TARGET_FILE:logger> --help)
-cli_test(cli_plant_bad_duration "--duration-s: expected a positive number, got '-1'"
+cli_test(cli_plant_help 0 "Usage: plant_sim" $<TARGET_FILE:plant_sim> --help)
+cli_test(cli_controller_help 0 "Usage: controller" $<TARGET_FILE:controller> --help)
+cli_test(cli_logger_help 0 "Usage: logger" $<TARGET_FILE:logger> --help)
+cli_test(cli_plant_bad_duration 2 "--duration-s: expected a positive number, got '-1'"
   $<TARGET_FILE:plant_sim> --duration-s -1)
-cli_test(cli_controller_bad_busy_poll "--busy-poll-us: expected microseconds 0..10000000, got '-5'"
+cli_test(cli_controller_bad_busy_poll 2 "--busy-poll-us: expected microseconds 0..10000000, got '-5'"
   $<TARGET_FILE:controller> --busy-poll-us -5)
-cli_test(cli_controller_bad_cpu "--cpu: expected a list of cores like 0 or 0,2 or 1-3, got '0,'"
+cli_test(cli_controller_bad_cpu 2 "--cpu: expected a list of cores like 0 or 0,2 or 1-3, got '0,'"
   $<TARGET_FILE:controller> --cpu 0,)
-cli_test(cli_plant_unknown_key "unknown key 'mas_kg'"
+cli_test(cli_plant_unknown_key 2 "unknown key 'mas_kg'"
   $<TARGET_FILE:plant_sim> --config ${here}/bad_key.ini)
-cli_test(cli_plant_invalid_value "invalid plant configuration: dynamics"
+cli_test(cli_plant_invalid_value 2 "invalid plant configuration: dynamics"
   $<TARGET_FILE:plant_sim> --config ${here}/bad_value.ini)
-cli_test(cli_logger_unwritable "logger: cannot (create|open)"
+cli_test(cli_logger_unwritable 3 "logger: cannot (create|open)"
   $<TARGET_FILE:logger> -o /proc/no/such/dir/x.lcmlog)
 # --cpu pins the running node (the kernel's own view of it, /proc/PID/status).
 port(6)
@@ -96,15 +96,14 @@ add_test(NAME presets_equal_embedded_default COMMAND bash -c
 set_tests_properties(presets_equal_embedded_default PROPERTIES LABELS integration)
 
 # ./hil doctor on this machine: every check runs and none fails (warnings allowed).
-add_test(NAME doctor_reports_no_failure COMMAND ${py} ${PROJECT_SOURCE_DIR}/tools/doctor.py)
-set_tests_properties(doctor_reports_no_failure PROPERTIES LABELS integration
-  PASS_REGULAR_EXPRESSION "multicast route.*socket receive buffer.*CAN.*clock source.*real-time scheduling.*machine stalls.*[0-9]+ ok, [0-9]+ warnings, 0 failures")
+pea_expect_test(doctor_reports_no_failure LABELS integration EXIT 0
+  COMMAND ${py} ${PROJECT_SOURCE_DIR}/tools/doctor.py
+  OUTPUT "multicast route.*socket receive buffer.*CAN.*clock source.*real-time scheduling.*machine stalls.*[0-9]+ ok, [0-9]+ warnings, 0 failures")
 
 # cmake --install and find_package(pea_hil) from a downstream project.
-add_test(NAME install_and_find_package COMMAND ${PROJECT_SOURCE_DIR}/tests/consumer/install_and_consume.sh
-  ${PROJECT_BINARY_DIR} ${lcm_DIR})
-set_tests_properties(install_and_find_package PROPERTIES LABELS integration TIMEOUT 300
-  PASS_REGULAR_EXPRESSION "consumer: ok\nUsage: plant_sim")
+pea_expect_test(install_and_find_package LABELS integration TIMEOUT 300 EXIT 0
+  OUTPUT "consumer: ok\nUsage: plant_sim"
+  COMMAND ${PROJECT_SOURCE_DIR}/tests/consumer/install_and_consume.sh ${PROJECT_BINARY_DIR} ${lcm_DIR})
 
 # The lockstep loop keeps pace with a logger frozen for 0.5 s mid-run: nothing lost.
 port(5)

@@ -58,13 +58,12 @@ set_tests_properties(logger_disk_full_keeps_file_valid PROPERTIES LABELS integra
 
 # The rmem_max warning: ask for more than any default cap (1 GiB), stop after 0.5 s. As
 # a user without CAP_NET_ADMIN (root gets the buffer past the cap: no warning there).
-add_test(NAME logger_warns_when_rmem_max_is_small COMMAND sh -c
-  "d=$(mktemp -d) && chmod 777 $d && if [ $(id -u) -eq 0 ]; then as='setpriv --reuid=65534 --regid=65534 --clear-groups'; else as=''; fi && timeout -s INT 1 $as $<TARGET_FILE:logger> -o $d/rmem.lcmlog --recv-buffer-bytes 1073741824 --lcm-url udpm://239.255.76.67:${port_rmem}?ttl=0; rm -rf $d")
-set_tests_properties(logger_warns_when_rmem_max_is_small PROPERTIES LABELS integration TIMEOUT 30
-  PASS_REGULAR_EXPRESSION "WARNING: socket receive buffer of 1073741824 bytes requested, but net.core.rmem_max is [0-9]+")
-add_test(NAME logger_help_lists_options COMMAND $<TARGET_FILE:logger> --help)
-set_tests_properties(logger_help_lists_options PROPERTIES LABELS integration
-  PASS_REGULAR_EXPRESSION "--flush-interval-s.*--max-file-mb.*--on-disk-full.*--queue-mb.*--recv-buffer-bytes.*--git-revision")
+pea_expect_test(logger_warns_when_rmem_max_is_small LABELS integration TIMEOUT 30 EXIT 0
+  OUTPUT "WARNING: socket receive buffer of 1073741824 bytes requested, but net.core.rmem_max is [0-9]+"
+  COMMAND sh -c "d=$(mktemp -d) && chmod 777 $d && if [ $(id -u) -eq 0 ]; then as='setpriv --reuid=65534 --regid=65534 --clear-groups'; else as=''; fi && timeout --preserve-status -s INT 1 $as $<TARGET_FILE:logger> -o $d/rmem.lcmlog --recv-buffer-bytes 1073741824 --lcm-url udpm://239.255.76.67:${port_rmem}?ttl=0; r=$?; rm -rf $d; exit $r")
+pea_expect_test(logger_help_lists_options LABELS integration EXIT 0
+  OUTPUT "--flush-interval-s.*--max-file-mb.*--on-disk-full.*--queue-mb.*--recv-buffer-bytes.*--git-revision"
+  COMMAND $<TARGET_FILE:logger> --help)
 
 # Timing-sensitive (kill -9 timing, a replay at recorded speed): run alone.
 set_tests_properties(logger_kill9_log_reads_cleanly logger_replay_gives_identical_payloads PROPERTIES RUN_SERIAL TRUE)

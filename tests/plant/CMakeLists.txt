@@ -49,10 +49,10 @@ endforeach()
 # Command line: the new options are documented and checked; --print-config reads back.
 add_test(NAME plant_cli_help_documents_options COMMAND sh -c
   "$<TARGET_FILE:plant_sim> --help | grep -q -- '--mode MODE' && $<TARGET_FILE:plant_sim> --help | grep -q -- '--on-command-timeout' && $<TARGET_FILE:plant_sim> --help | grep -q -- '--rt-priority' && $<TARGET_FILE:plant_sim> --help | grep -q -- '--mlockall' && $<TARGET_FILE:plant_sim> --help | grep -q -- '--command-timeout-s' && $<TARGET_FILE:plant_sim> --help | grep -q 'absolute_tolerance_m'")
-add_test(NAME plant_cli_bad_mode COMMAND $<TARGET_FILE:plant_sim> --mode fast)
-set_tests_properties(plant_cli_bad_mode PROPERTIES PASS_REGULAR_EXPRESSION "--mode fast: expected lockstep or realtime")
-add_test(NAME plant_cli_bad_priority COMMAND $<TARGET_FILE:plant_sim> --rt-priority 100)
-set_tests_properties(plant_cli_bad_priority PROPERTIES PASS_REGULAR_EXPRESSION "--rt-priority: expected 1..99")
+pea_expect_test(plant_cli_bad_mode EXIT 2 OUTPUT "--mode fast: expected lockstep or realtime"
+  COMMAND $<TARGET_FILE:plant_sim> --mode fast)
+pea_expect_test(plant_cli_bad_priority EXIT 2 OUTPUT "--rt-priority: expected 1..99"
+  COMMAND $<TARGET_FILE:plant_sim> --rt-priority 100)
 set(printed ${CMAKE_CURRENT_BINARY_DIR}/printed.ini)
 add_test(NAME plant_print_config_reads_back COMMAND bash -c
   "$<TARGET_FILE:plant_sim> --print-config --mode realtime --on-command-timeout hold > ${printed} && cmp ${printed} <($<TARGET_FILE:plant_sim> --config ${printed} --print-config)")

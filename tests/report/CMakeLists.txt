@@ -13,7 +13,7 @@ set_tests_properties(report_seed000_end_to_end PROPERTIES LABELS integration TIM
 # before anything runs.
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/bad/seed999_bad.ini
   "[experiment]\nkind = tracking\nseed = 999\nactuator = ${PROJECT_SOURCE_DIR}/config/actuators/apa230l.ini\nidentification = missing.ini\nidentify = bouc-wen\nduration_s = 1\n")
-add_test(NAME report_refuses_bad_experiment COMMAND sh -c
-  "${PEA_PYTHON} '${PROJECT_SOURCE_DIR}/tools/report.py' --build '${PROJECT_BINARY_DIR}' --experiments '${CMAKE_CURRENT_BINARY_DIR}/bad' --out '${CMAKE_CURRENT_BINARY_DIR}/bad_out' 2>&1; test $? -eq 2")
-set_tests_properties(report_refuses_bad_experiment PROPERTIES LABELS integration TIMEOUT 30
-  PASS_REGULAR_EXPRESSION "no such file: .*missing.ini")
+pea_expect_test(report_refuses_bad_experiment LABELS integration TIMEOUT 30 EXIT 2
+  OUTPUT "no such file: .*missing.ini"
+  COMMAND ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/report.py --build ${PROJECT_BINARY_DIR}
+          --experiments ${CMAKE_CURRENT_BINARY_DIR}/bad --out ${CMAKE_CURRENT_BINARY_DIR}/bad_out)
