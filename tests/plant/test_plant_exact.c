@@ -7,9 +7,9 @@
  * Closed-loop-like runs: the demo's PI tracking seed 000's 200 um, 1 Hz sine on the
  * APA230L (commands change every sample: the case that costs CVODE ~32 steps/sample),
  * the same with creep and a sensor bandwidth, a 100 V step train (large jumps), the
- * P-611.1S preset with its MPI hysteresis, and the PK4FYC2 at 1 kHz. Each must agree
- * within the sensor resolution (5 nm, tests/plant/test_plant_tolerance.c; the presets'
- * own where they have one) and is printed in nm. */
+ * P-611.1S preset with its MPI hysteresis, and the PK4FYC2 at 1 kHz. Each is printed in
+ * nm and bounded near what it reaches (the README's claim: within 0.01 nm, 0.2 nm with
+ * the MPI hysteresis), far below the sensor resolution (1-5 nm). */
 #include "pea_test.h"
 
 #include <stdlib.h>
@@ -81,7 +81,8 @@ static double difference(const plant_config_t *base, drive_t drive, double scale
     return worst;
 }
 
-static const double resolution_m = 5e-9; /* test_plant_tolerance.c */
+static const double claim_m = 0.01e-9;    /* the README's "within 0.01 nm of CVODE" */
+static const double claim_mpi_m = 0.2e-9; /* ... "0.2 nm with the MPI hysteresis" */
 
 static void apa230l_closed_loop(void **state)
 {
@@ -90,8 +91,7 @@ static void apa230l_closed_loop(void **state)
     plant_config_default(&c);
     double e = difference(&c, DRIVE_PI, 1.0, N);
     print_message("APA230L, PI on the 200 um sine: max |exact - cvode| = %.4f nm\n", e * 1e9);
-    assert_true(e < resolution_m);
-    assert_true(e < 0.05e-9);         /* what it is measured to reach (~0.002 nm) */
+    assert_true(e < claim_m);         /* measured 0.0091 nm */
 }
 
 static void apa230l_creep_sensor_steps(void **state)
@@ -109,8 +109,8 @@ static void apa230l_creep_sensor_steps(void **state)
     double e_steps = difference(&c, DRIVE_STEPS, 1.0, N / 2);
     print_message("APA230L + creep + 2 kHz sensor: PI %.4f nm, 80 V jumps %.4f nm\n", e_pi * 1e9,
                   e_steps * 1e9);
-    assert_true(e_pi < resolution_m);
-    assert_true(e_steps < resolution_m);
+    assert_true(e_pi < 0.002e-9);     /* measured 0.0010 nm */
+    assert_true(e_steps < claim_m);   /* measured 0.0059 nm */
 }
 
 static void preset(const char *name, plant_config_t *c)
@@ -148,8 +148,8 @@ static void p611_mpi_closed_loop(void **state)
     double e_steps = difference(&c, DRIVE_STEPS, 2.3, N / 2);
     print_message("P-611.1S (MPI), PI: max |exact - cvode| = %.4f nm, jumps %.4f nm (resolution %.3f nm)\n",
                   e * 1e9, e_steps * 1e9, resolution * 1e9);
-    assert_true(e < resolution);
-    assert_true(e_steps < resolution);
+    assert_true(e < claim_mpi_m);     /* measured 0.161 nm, resolution 1.5 nm */
+    assert_true(e_steps < 0.03e-9);   /* measured 0.018 nm */
 }
 
 static void pk4fyc2_1kHz(void **state)
@@ -163,8 +163,8 @@ static void pk4fyc2_1kHz(void **state)
     double e_steps = difference(&c, DRIVE_STEPS, 230.0 / 38.5, 500);
     print_message("PK4FYC2 at 1 kHz: PI %.4f nm, jumps %.4f nm (resolution %.1f nm)\n", e * 1e9,
                   e_steps * 1e9, resolution * 1e9);
-    assert_true(e < resolution);
-    assert_true(e_steps < resolution);
+    assert_true(e < claim_m);         /* measured 0.0038 nm, resolution 1 nm */
+    assert_true(e_steps < claim_m);   /* measured 0.0034 nm */
 }
 
 /* The exact mode's one approximation, the interpolation of h within a sample:
@@ -192,7 +192,7 @@ static void nodes_converged(void **state)
     }
     print_message("%d vs %d nodes: %.2e nm; 2 nodes: %.2e nm\n", c.exact_nodes, fine.exact_nodes,
                   worst * 1e9, worst_coarse * 1e9);
-    assert_true(worst < 1e-3 * resolution_m);
+    assert_true(worst < 1e-14);       /* measured 5.2e-6 nm */
     assert_true(worst_coarse > worst);
     free(a);
     free(b);
