@@ -1,5 +1,5 @@
 /* Inverse Bouc-Wen feedforward (seed 000) through an independently integrated
- * Bouc-Wen model: a 1 Hz full-range reference is followed within 0.1 % of range. */
+ * Bouc-Wen model: a 1 Hz full-range reference is followed to rounding (10 fm). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -54,7 +54,7 @@ static void test_tracks_1hz_full_range(void **state)
     }
     print_message("max error %.3g um = %.2g %% of range, u_max %.2f V\n", max_err * 1e6,
                   100.0 * max_err / range_m, u_max);
-    assert_true(max_err < 1e-3 * range_m);
+    assert_true(max_err < 1e-14); /* measured 1.1e-15 m: a one-sample lag is ~66 nm */
     assert_true(u_max > 140.0 && u_max <= 150.0); /* it really used the full 0-150 V range */
     bouc_wen_inverse_counters_t c;
     bouc_wen_inverse_counters(ff, &c);
