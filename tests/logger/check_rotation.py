@@ -19,9 +19,8 @@ metadata's file_opened_utc, within 1 s) and inside the run; each part starts wit
 metadata event (seq, file and file_part its own) and holds no other; per (channel,
 source) seq runs contiguous from first to last across the files, each message once;
 the PEA_SENSOR messages are exactly the ones published. The kernel's drop counter of
-the logger's sockets is read before the stop: when it is not 0 (a loaded machine),
-what the log misses may not exceed it, and the logger's status must have counted
-the holes. The final status is the last event of the last part, names that part and
+the logger's sockets, read before the stop, is 0: the flood is sized below the socket
+buffer, so a drop is a loss the logger must not have. The final status is the last event of the last part, names that part and
 counts, per stream, exactly what the files hold, and no loss of its own; the
 logger's summary line counts the events and files found."""
 import argparse
@@ -127,16 +126,10 @@ def verify_run(check, what, folder, logger, pub, drops, wall_start_s, wall_end_s
     not_logged = len(set(sent) - set(sensor))
     # PEA_SENSOR against what was published (its holes, head and tail), not against itself.
     missing_total += not_logged - ((sensor[-1] - sensor[0] + 1 - len(set(sensor))) if sensor else 0)
-    if drops == 0:
-        check(not broken and not unsent and sensor == sent,
-              f"{what}: per stream, seq contiguous across the files, each message once; PEA_SENSOR holds "
-              f"exactly the {len(sent)} published (seq 0..{pub.seq - 1}), {len(sensor)} logged; "
-              f"kernel drops 0" + (": " + first(broken) if broken else ""))
-    else:
-        check(sensor == sorted(set(sensor)) and not unsent and missing_total <= drops,
-              f"{what}: under load: the kernel dropped {drops} datagrams for the logger; the files miss "
-              f"{missing_total} messages (PEA_SENSOR {not_logged} of {len(sent)}), no more, none twice"
-              + (": " + first(broken) if broken else ""))
+    check(not broken and not unsent and sensor == sent and drops == 0,
+          f"{what}: per stream, seq contiguous across the files, each message once; PEA_SENSOR holds "
+          f"exactly the {len(sent)} published (seq 0..{pub.seq - 1}), {len(sensor)} logged, the files miss "
+          f"{missing_total}; kernel drops {drops} (must be 0)" + (": " + first(broken) if broken else ""))
     check(not miscounted, f"{what}: the final status counts per stream exactly what the files hold "
           f"({len(streams) - 1} streams)" + (": " + first(miscounted) if miscounted else ""))
     own = {k: getattr(status, k) for k in ("queue_dropped", "too_large_dropped", "write_lost")}

@@ -17,8 +17,8 @@ signals the logger and publishes on at --rate-hz:
 Both: the log reads whole, starts with the metadata event and ends with the final
 status, which counts per stream exactly what the log holds and no loss of its own;
 the summary line counts the events in the log. The kernel's drop counter of the
-logger's sockets is read while it runs: when it is not 0 (a loaded machine), what
-the log misses may not exceed it, and the status must have counted the holes."""
+logger's sockets, read while it runs, is 0: the flood is sized below the socket
+buffer, so a drop is a loss the logger must not have."""
 import argparse
 import os
 import shutil
@@ -72,15 +72,9 @@ def case(args, check, lc, sig, after_s):
     final_drops = t.udp_drops(pid) if logger.proc.poll() is None else None
     rc = logger.wait(timeout_s=DRAIN_MAX_S + 10)
     ended_at = state["exited_at"] or time.monotonic()
-    # Drops of messages published before the signal: counted by the first reading
-    # 0.1 s after it (loopback delivery happens within the sender's system call).
-    early = [d for at, d in state["drops"] if at >= signalled_at + 0.1]
-    drops_before = early[0] if early else final_drops
     drops = final_drops if final_drops is not None else (state["drops"][-1][1] if state["drops"] else None)
-    check(rc == 0 and drops is not None, f"{what}: logger exited {rc}; kernel drops on its sockets: "
-          f"{drops_before} by 0.1 s after the signal, {drops} in all")
-    drops_before = drops_before or 0
-    drops = drops or 0
+    check(rc == 0 and drops == 0, f"{what}: logger exited {rc}; kernel drops on its sockets: {drops} "
+          f"(must be 0: the flood fits the socket buffer)")
 
     cut_off = after_s > DRAIN_MAX_S
     took = ended_at - signalled_at
@@ -112,24 +106,15 @@ def case(args, check, lc, sig, after_s):
     before = [s for s in sent if s < sent_before]
     missing_before = len(set(before) - set(sensor))
     ordered = sensor == sorted(set(sensor)) and set(sensor) <= set(sent)
-    if drops_before == 0:
-        check(ordered and missing_before == 0 and holes == 0,
-              f"{what}: every one of the {len(before)} messages sent before the signal is in the log, once: "
-              f"PEA_SENSOR seq 0..{last} without a hole ({len(sensor)} logged)")
-    else:
-        check(ordered and missing_before <= drops_before,
-              f"{what}: under load: the log misses {missing_before} of the {len(before)} messages sent before "
-              f"the signal; the kernel had dropped {drops_before}")
+    check(ordered and missing_before == 0 and holes == 0,
+          f"{what}: every one of the {len(before)} messages sent before the signal is in the log, once: "
+          f"PEA_SENSOR seq 0..{last} without a hole ({len(sensor)} logged, {missing_before} missing)")
     if cut_off:
         check(last < pub.seq - 1, f"{what}: messages published after the stop are not in the log "
               f"(the last logged is seq {last}, the publisher went on to {pub.seq - 1})")
-    elif drops == 0:
+    else:
         check(ordered and sensor == sent, f"{what}: the log holds exactly the {len(sent)} messages published, "
               f"{len(sensor)} logged")
-    else:
-        check(ordered and len(sent) - len(sensor) <= drops,
-              f"{what}: under load: the log misses {len(sent) - len(sensor)} of the {len(sent)} published; "
-              f"the kernel dropped {drops}")
     reported = {(c, s): (r, g) for c, s, r, g in
                 zip(status.channel, status.stream_source_id, status.received, status.gaps)}
     miscounted = [f"{key}: status {reported.get(key)}, log ({len(seqs)}, {seqs[-1] - seqs[0] + 1 - len(set(seqs))})"
