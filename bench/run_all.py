@@ -3,6 +3,7 @@
 summary table of the figures against their targets (issue 11): the lines "summary:
 figure | value | target | met/MISSED" a benchmark prints, and the figures read here
 from the others' output. A missed target stays missed."""
+import datetime
 import os
 import platform
 import re
@@ -80,8 +81,59 @@ def cpu_model():
     return platform.processor() or "?"
 
 
+DOC_BEGIN = "<!-- bench:begin"
+DOC_END = "<!-- bench:end -->"
+
+
+def summary_lines(summary):
+    """The summary table, headed by the date and the machine it was measured on."""
+    yield (f"Measured on {datetime.date.today().isoformat()} on {cpu_model()}, {os.cpu_count()} CPUs, "
+           f"kernel {platform.release()}, by `./hil bench`.")
+    yield ""
+    yield "| figure | measured | target | |"
+    yield "|---|---|---|---|"
+    for row in summary:
+        yield "| " + " | ".join(row + [""] * (4 - len(row))) + " |"
+
+
+def doc_block(path):
+    """The doc's lines and the index range between its bench:begin and bench:end lines."""
+    try:
+        with open(path) as f:
+            text = f.read().split("\n")
+    except OSError as e:
+        raise SystemExit(f"run_all.py: --write-doc: {e}")
+    begin = [i for i, line in enumerate(text) if line.startswith(DOC_BEGIN)]
+    end = [i for i, line in enumerate(text) if line.startswith(DOC_END)]
+    if len(begin) != 1 or len(end) != 1 or end[0] < begin[0]:
+        raise SystemExit(f"run_all.py: {path}: expected one line starting '{DOC_BEGIN}', then one '{DOC_END}'")
+    return text, begin[0] + 1, end[0]
+
+
+def write_doc(path, lines):
+    """Replaces the block between the doc's markers (kept) with lines; the rest stays as it is."""
+    text, first, last = doc_block(path)
+    text[first:last] = list(lines)
+    with open(path + ".tmp", "w") as f:
+        f.write("\n".join(text))
+    os.replace(path + ".tmp", path)
+
+
+USAGE = """usage: run_all.py BUILD_DIR [--write-doc DOC.md]
+  runs every benchmark built in BUILD_DIR and prints a summary table; with --write-doc,
+  also writes that table into DOC.md between its bench:begin and bench:end lines
+  (docs/performance.md), only when every benchmark ran"""
+
+
 def main():
-    build = sys.argv[1]
+    args = sys.argv[1:]
+    if len(args) not in (1, 3) or args[0].startswith("-") or (len(args) == 3 and args[1] != "--write-doc"):
+        print(USAGE, file=sys.stderr)
+        return 2
+    build = args[0]
+    doc = args[2] if len(args) == 3 else None
+    if doc:
+        doc_block(doc)  # a doc without its markers fails now, not after the benchmarks
     here = os.path.dirname(os.path.abspath(__file__))
     benches = [  # (command, parser of its output or None)
         ([f"{build}/bench/bench_plant_speed"], parse_plant_speed),
@@ -99,10 +151,11 @@ def main():
     ]
     # Not run here: bench_logger_publisher (logger_rate.py drives it) and bench_narx_mpc
     # (tools/narx_compare.py --bench runs it with a trained network).
-    summary = []
+    summary, missing = [], []
     for cmd, parse in benches:
         if not os.path.exists(cmd[0]):
             print(f"(missing {cmd[0]}: not built)")
+            missing.append(cmd[0])
             continue
         print(f"\n$ {' '.join(os.path.basename(c) if i < 2 else c for i, c in enumerate(cmd))}")
         env = dict(os.environ, PYTHONPATH=os.path.join(build, "python"))
@@ -122,11 +175,15 @@ def main():
             print(proc.stderr)
             summary.append([os.path.basename(cmd[-1] if cmd[0] == sys.executable else cmd[0]),
                             f"failed ({proc.returncode})", "", "MISSED"])
-    print(f"\nSummary on {cpu_model()}, {os.cpu_count()} CPUs, kernel {platform.release()}")
-    print("| figure | measured | target | |")
-    print("|---|---|---|---|")
-    for row in summary:
-        print("| " + " | ".join(row + [""] * (4 - len(row))) + " |")
+    lines = list(summary_lines(summary))
+    print("\n" + "\n".join(lines))
+    if doc and missing:
+        print(f"run_all.py: {doc} not written: {len(missing)} benchmark(s) not built ({', '.join(missing)})",
+              file=sys.stderr)
+        return 1
+    if doc:
+        write_doc(doc, lines)
+        print(f"wrote the table into {doc}")
     return 0
 
 
