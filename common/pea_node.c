@@ -86,7 +86,9 @@ typedef struct {
     struct sockaddr_in from;
     uint32_t seqno;
     uint32_t size_bytes;
-    uint32_t fragments_left;
+    uint32_t received_bytes;  /* the message's first bytes, [0, received_bytes), are in */
+    uint16_t fragments;
+    uint16_t next_fragment;   /* the fragment that must come next */
     char channel[LCM_CHANNEL_MAX + 1];
     uint8_t *data; /* max_message_bytes, allocated at create */
 } reassembly_t;
@@ -734,8 +736,13 @@ static int channel_length(const uint8_t *p, size_t left)
 }
 
 /* One LC03 fragment. liblcm sends fragment 0 (which carries the channel) first and
- * the rest in order; one message is reassembled at a time, and only for a channel
- * subscribed here, so the buffer is never spent on traffic nobody reads. */
+ * the rest in order, each starting where the one before ended; one message is
+ * reassembled at a time, and only for a channel subscribed here, so the buffer is never
+ * spent on traffic nobody reads. A message is dispatched only when its fragments tiled
+ * it exactly: a fragment out of turn (duplicated, missing, reordered) or not starting
+ * where the one before ended, or a last one leaving the message short, drops it
+ * (counted in fragments_inconsistent): counting arrivals alone let a duplicate or a
+ * frame claiming fewer fragments complete a message with holes of stale bytes. */
 static void on_fragment(pea_node_t *node, uint8_t *pkt, size_t size, const struct sockaddr_in *from,
                         int64_t recv_utime)
 {
@@ -748,6 +755,13 @@ static void on_fragment(pea_node_t *node, uint8_t *pkt, size_t size, const struc
     const uint16_t fragment_no = be16(pkt + 16), fragments = be16(pkt + 18);
     uint8_t *data = pkt + LCM_LONG_HEADER_BYTES;
     size_t data_bytes = size - LCM_LONG_HEADER_BYTES;
+    const bool same_message = f->active && f->seqno == seqno && f->from.sin_addr.s_addr == from->sin_addr.s_addr &&
+                              f->from.sin_port == from->sin_port;
+    if (same_message && fragment_no != f->next_fragment) {
+        f->active = false; /* a duplicate, a gap or a reordering: the message has a hole or an overlap */
+        node->rx.fragments_inconsistent++;
+        return;
+    }
     if (fragment_no == 0) {
         int n = channel_length(data, data_bytes);
         if (n < 0 || fragments == 0 || offset != 0) {
@@ -772,19 +786,30 @@ static void on_fragment(pea_node_t *node, uint8_t *pkt, size_t size, const struc
         f->from = *from;
         f->seqno = seqno;
         f->size_bytes = msg_bytes;
-        f->fragments_left = fragments;
-    } else if (!f->active || f->seqno != seqno || f->from.sin_addr.s_addr != from->sin_addr.s_addr ||
-               f->from.sin_port != from->sin_port) {
+        f->fragments = fragments;
+        f->next_fragment = 0;
+        f->received_bytes = 0;
+    } else if (!same_message) {
         return; /* a fragment of a message not being reassembled (unsubscribed, or lost its start) */
     }
-    if (msg_bytes != f->size_bytes || (uint64_t)offset + data_bytes > f->size_bytes) {
+    if (msg_bytes != f->size_bytes || fragments != f->fragments || (uint64_t)offset + data_bytes > f->size_bytes) {
         f->active = false;
         node->rx.bad++;
         return;
     }
-    memcpy(f->data + offset, data, data_bytes);
-    if (--f->fragments_left == 0) {
+    if (offset != f->received_bytes) {
         f->active = false;
+        node->rx.fragments_inconsistent++;
+        return;
+    }
+    memcpy(f->data + offset, data, data_bytes);
+    f->received_bytes += (uint32_t)data_bytes;
+    if (++f->next_fragment == f->fragments) {
+        f->active = false;
+        if (f->received_bytes != f->size_bytes) {
+            node->rx.fragments_inconsistent++;
+            return;
+        }
         dispatch(node, f->channel, f->data, f->size_bytes, recv_utime);
     }
 }

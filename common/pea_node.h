@@ -160,7 +160,11 @@ typedef struct {
     int64_t unsubscribed;       /* complete messages on channels nobody here subscribed */
     int64_t bad;                /* too short, bad magic, channel not terminated, bad fragment */
     int64_t fragments_dropped;  /* LC03 fragments of a message not reassembled (too large,
-                                   out of order, superseded by another message) */
+                                   superseded by another message) */
+    int64_t fragments_inconsistent; /* LC03 messages dropped because their fragments did not
+                                   tile them: one out of turn (duplicated, missing,
+                                   reordered), one not starting where the one before
+                                   ended, or the last leaving the message short */
     int kernel_filter;          /* 1: the channel filter is attached (unsubscribed short
                                    messages never reach the node, so are not counted) */
     int recv_buffer_bytes;      /* the socket receive buffer the kernel granted (data

@@ -431,19 +431,28 @@ static void receive_time_kernel_or_taken(void **state)
  * datagrams with the filter: of the garbage only what is not LC02 passes it (the node
  * counts it bad); the 3-byte one is too short to load the magic and the unterminated
  * LC02 channel is nobody's, so the kernel drops both. */
-static void send_garbage_then_good(pea_node_t *node, inbox_t *in)
+/* A plain UDP socket towards PEA_TEST_URL's group and port, for hand-made datagrams. */
+static int open_sender(struct sockaddr_in *to)
 {
-    memset(in, 0, sizeof *in);
-    assert_non_null(pea_node_subscribe(node, PEA_CH_SENSOR, on_message, in));
     struct in_addr group;
     int port = 0;
     char addr[32];
     assert_int_equal(sscanf(PEA_TEST_URL, "udpm://%31[0-9.]:%d", addr, &port), 2);
     assert_int_equal(inet_aton(addr, &group), 1);
     int fd = socket(AF_INET, SOCK_DGRAM, 0);
+    assert_true(fd >= 0);
     unsigned char ttl = 0;
     setsockopt(fd, IPPROTO_IP, IP_MULTICAST_TTL, &ttl, sizeof ttl);
-    struct sockaddr_in to = {.sin_family = AF_INET, .sin_port = htons((uint16_t)port), .sin_addr = group};
+    *to = (struct sockaddr_in){.sin_family = AF_INET, .sin_port = htons((uint16_t)port), .sin_addr = group};
+    return fd;
+}
+
+static void send_garbage_then_good(pea_node_t *node, inbox_t *in)
+{
+    memset(in, 0, sizeof *in);
+    assert_non_null(pea_node_subscribe(node, PEA_CH_SENSOR, on_message, in));
+    struct sockaddr_in to;
+    int fd = open_sender(&to);
     uint8_t pkt[128] = {'L', 'C', '0', '2', 0, 0, 0, 1};
     memset(pkt + 8, 'A', 100); /* channel never terminated within 64 bytes */
     const size_t sizes[] = {3, 108, 20};
@@ -484,6 +493,80 @@ static void garbage_is_counted(void **state)
     assert_int_equal(st.kernel_filter, 1);
     assert_int_equal(st.bad, 2);      /* XX02, the LC03 fragment */
     assert_int_equal(st.datagrams, 3);
+    pea_node_destroy(node);
+}
+
+/* One LC03 fragment as liblcm frames it (lcm_udpm.c: magic, message seqno, message
+ * size, this fragment's offset, its number, the message's fragment count, all
+ * big-endian; fragment 0 carries the channel and its NUL before the data): bytes
+ * [offset, offset + n) of a message whose byte i is i * 7 + seqno. */
+static void send_fragment(int fd, const struct sockaddr_in *to, uint32_t seqno, uint32_t msg_bytes, uint32_t offset,
+                          uint16_t fragment_no, uint16_t fragments, uint32_t n)
+{
+    static uint8_t pkt[20 + 64 + 4000];
+    const uint32_t words[4] = {htonl(0x4c433033u), htonl(seqno), htonl(msg_bytes), htonl(offset)};
+    const uint16_t halves[2] = {htons(fragment_no), htons(fragments)};
+    memcpy(pkt, words, sizeof words);
+    memcpy(pkt + 16, halves, sizeof halves);
+    size_t at = 20;
+    if (fragment_no == 0) {
+        memcpy(pkt + at, "DT_EVENT", 9);
+        at += 9;
+    }
+    assert_true(at + n <= sizeof pkt);
+    for (uint32_t i = 0; i < n; i++)
+        pkt[at + i] = (uint8_t)((offset + i) * 7 + seqno);
+    assert_int_equal(sendto(fd, pkt, at + n, 0, (const struct sockaddr *)to, sizeof *to), (ssize_t)(at + n));
+}
+
+/* Issue 17.6: fragments that do not tile their message exactly never complete it.
+ * A first message fills the reassembly buffer with its bytes; then, each on a message
+ * of its own, a fragment claiming to be the whole 100,000-byte message but carrying 10
+ * bytes, a duplicated fragment, an overlapping one and a last one leaving the message
+ * short: before, each was dispatched with the first message's bytes in its holes.
+ * Each is dropped and counted; a well-formed message after them arrives intact. */
+static void inconsistent_fragments_are_dropped(void **state)
+{
+    (void)state;
+    pea_node_t *node = make_node(PEA_TEST_URL "&recv_buf_size=2097152", 0);
+    static inbox_t in;
+    memset(&in, 0, sizeof in);
+    assert_non_null(pea_node_subscribe(node, PEA_CH_EVENT, on_message, &in));
+    lcm_t *stock = lcm_create(PEA_TEST_URL);
+    assert_non_null(stock);
+    static uint8_t first[100000];
+    fill_pattern(first, sizeof first, 11);
+    assert_int_equal(lcm_publish(stock, "DT_EVENT", first, sizeof first), 0);
+    pump(node, &in, 1, 2000000);
+    assert_int_equal(in.count, 1);
+    assert_memory_equal(in.data, first, sizeof first);
+    struct sockaddr_in to;
+    const int fd = open_sender(&to);
+    send_fragment(fd, &to, 1, 100000, 0, 0, 1, 10);          /* "one fragment" of 100,000 bytes, 10 in it */
+    send_fragment(fd, &to, 2, 3000, 0, 0, 3, 1000);          /* fragments 0, 1, 1 of 3 */
+    send_fragment(fd, &to, 2, 3000, 1000, 1, 3, 1000);
+    send_fragment(fd, &to, 2, 3000, 1000, 1, 3, 1000);
+    send_fragment(fd, &to, 3, 2000, 0, 0, 2, 1000);          /* fragment 1 overlaps fragment 0 */
+    send_fragment(fd, &to, 3, 2000, 500, 1, 2, 1000);
+    send_fragment(fd, &to, 4, 2000, 0, 0, 2, 1000);          /* the last fragment 500 bytes short */
+    send_fragment(fd, &to, 4, 2000, 1000, 1, 2, 500);
+    send_fragment(fd, &to, 5, 2000, 0, 0, 2, 1000);          /* well formed */
+    send_fragment(fd, &to, 5, 2000, 1000, 1, 2, 1000);
+    pump(node, &in, 2, 2000000);
+    pea_node_handle_timeout(node, 50000);
+    assert_int_equal(in.count, 2);
+    assert_int_equal(in.size_bytes, 2000);
+    for (uint32_t i = 0; i < 2000; i++)
+        assert_int_equal(in.data[i], (uint8_t)(i * 7 + 5));
+    pea_node_rx_stats_t st;
+    pea_node_rx_stats(node, &st);
+    print_message("inconsistent fragment sets dropped: %lld, dispatched: %lld\n",
+                  (long long)st.fragments_inconsistent, (long long)st.dispatched);
+    assert_int_equal(st.fragments_inconsistent, 4);
+    assert_int_equal(st.dispatched, 2);
+    assert_int_equal(st.bad, 0);
+    close(fd);
+    lcm_destroy(stock);
     pea_node_destroy(node);
 }
 
@@ -643,6 +726,7 @@ int main(void)
         cmocka_unit_test(receive_batch_takes_what_is_queued),
         cmocka_unit_test(busy_poll_spins_then_sleeps),
         cmocka_unit_test(garbage_is_counted),
+        cmocka_unit_test(inconsistent_fragments_are_dropped),
         cmocka_unit_test(kernel_filter_matches_whole_names),
         cmocka_unit_test(subscribe_all_takes_every_channel),
         cmocka_unit_test(falls_back_to_liblcm),
