@@ -16,9 +16,6 @@ void node_config_default(node_config_t *cfg)
         snprintf(cfg->id_text[k], sizeof cfg->id_text[k], "0x%X", cfg->bridge.can.id[k]);
     cfg->heartbeat_rate_Hz = cfg->bridge.can.rate_Hz[CAN_MSG_AMP_HEARTBEAT];
     cfg->status_rate_Hz = 10.0;
-    cfg->emulator_setpoint_timeout_s = 0.1;
-    cfg->emulator_watchdog_timeout_s = 0.5;    /* design choice: 500 missed 1 kHz setpoints */
-    cfg->emulator_watchdog_ramp_V_per_s = 1500.0; /* as [supervisor] ramp_V_per_s */
 }
 
 #define CAN_KEY(name, type, field) PEA_INI_KEY("can", name, type, node_config_t, field)
@@ -53,10 +50,6 @@ static const pea_ini_key_t keys[] = {
     PEA_INI_KEY("bridge", "board_timeout_s", PEA_INI_DOUBLE, node_config_t, bridge.board_timeout_s),
     PEA_INI_KEY("bridge", "key_file", PEA_INI_STRING, node_config_t, key_file),
     PEA_INI_KEY("bridge", "insecure", PEA_INI_BOOL, node_config_t, insecure),
-    PEA_INI_KEY("emulator", "setpoint_timeout_s", PEA_INI_DOUBLE, node_config_t, emulator_setpoint_timeout_s),
-    PEA_INI_KEY("emulator", "watchdog_timeout_s", PEA_INI_DOUBLE, node_config_t, emulator_watchdog_timeout_s),
-    PEA_INI_KEY("emulator", "watchdog_ramp_V_per_s", PEA_INI_DOUBLE, node_config_t,
-                emulator_watchdog_ramp_V_per_s),
 };
 
 int node_config_load(const char *path, node_config_t *cfg, char *why, size_t why_bytes)
@@ -83,11 +76,7 @@ int node_config_resolve(node_config_t *cfg, char *why, size_t why_bytes)
     cfg->bridge.can.rate_Hz[CAN_MSG_SENSOR_HEARTBEAT] = cfg->heartbeat_rate_Hz;
     if (cfg->interface[0] == '\0')
         return snprintf(why, why_bytes, "[can] interface is empty"), -1;
-    if (!(cfg->status_rate_Hz > 0.0) || !(cfg->emulator_setpoint_timeout_s > 0.0))
-        return snprintf(why, why_bytes, "[bridge] status_rate_Hz and [emulator] setpoint_timeout_s must be > 0"),
-               -1;
-    if (!(cfg->emulator_watchdog_timeout_s >= 0.0) || !(cfg->emulator_watchdog_ramp_V_per_s > 0.0))
-        return snprintf(why, why_bytes, "[emulator] watchdog_timeout_s must be >= 0 (0: off) and "
-                        "watchdog_ramp_V_per_s > 0"), -1;
+    if (!(cfg->status_rate_Hz > 0.0))
+        return snprintf(why, why_bytes, "[bridge] status_rate_Hz must be > 0"), -1;
     return bridge_config_check(&cfg->bridge, why, why_bytes) == 0 ? 0 : -1;
 }

@@ -1,9 +1,9 @@
-/* node_config: the INI files of daq_bridge and board_emulator (config/can/bridge.ini):
+/* node_config: daq_bridge's INI files (config/can/bridge.ini):
  *   [can]        interface, bit rate, bus-load limit, CAN FD (fd, data_bitrate_bps), IDs,
- *                scales, rates (both programs)
- *   [supervisor] limits, slew, ramp, watchdogs, auto_arm (daq_bridge)
- *   [bridge]     status_rate_Hz, board_timeout_s, key_file, insecure (daq_bridge)
- *   [emulator]   setpoint_timeout_s, watchdog_timeout_s, watchdog_ramp_V_per_s (board_emulator)
+ *                scales, rates (board_emulator reads this section too)
+ *   [supervisor] limits, slew, ramp, watchdogs, auto_arm
+ *   [bridge]     status_rate_Hz, board_timeout_s, key_file, insecure
+ * ([emulator] is board_emulator's own, board_emulator/emulator_main.c.)
  * Keys not in a file keep their value, so files apply in order. IDs are written in
  * hex or decimal ("0x100", "256"). */
 #ifndef PEA_DAQ_NODE_CONFIG_H
@@ -23,9 +23,6 @@ typedef struct {
     char id_text[CAN_MSG_COUNT][24];    /* as written in the file; parsed by node_config_resolve */
     double heartbeat_rate_Hz;           /* both boards */
     double status_rate_Hz;              /* PEA_BRIDGE_STATUS publish rate */
-    double emulator_setpoint_timeout_s; /* the emulated amplifier flags a setpoint timeout */
-    double emulator_watchdog_timeout_s; /* the emulated amplifier's own watchdog; 0 off */
-    double emulator_watchdog_ramp_V_per_s;
     char key_file[NODE_CONFIG_PATH_MAX]; /* PEA_COMMAND/PEA_PARAM key (common/pea_auth.h); "" none */
     bool insecure;                      /* no key: still allow arming real hardware */
 } node_config_t;

@@ -189,7 +189,7 @@ def main():
         while time.monotonic() < t_end and not (os.path.exists(log_path) and os.path.getsize(log_path) > 0):
             time.sleep(0.1)
         mark("classic_start")
-        start("board_emulator", [f"{b}/daq_bridge/board_emulator", *classic_cfg,
+        start("board_emulator", [f"{b}/board_emulator/board_emulator", *classic_cfg,
                                  "--plant-config", f"{src}/config/actuators/apa230l.ini",
                                  "--plant-config", f"{src}/tests/daq_bridge/vcan_stage.ini"])
         time.sleep(args.classic_s)
@@ -204,7 +204,7 @@ def main():
         # Time for both to subscribe.
         time.sleep(1.0)
         mark("loop_start")
-        start("board_emulator", [f"{b}/daq_bridge/board_emulator", *bridge_cfg,
+        start("board_emulator", [f"{b}/board_emulator/board_emulator", *bridge_cfg,
                                  "--plant-config", f"{src}/config/actuators/apa230l.ini",
                                  "--plant-config", f"{src}/tests/daq_bridge/vcan_stage.ini"])
         time.sleep(args.loop_s)  # (not counting samples here: decoding every sample in Python loads the VM)

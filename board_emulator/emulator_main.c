@@ -15,6 +15,7 @@
 #include "emulator.h"
 #include "node_config.h"
 #include "pea_cli.h"
+#include "pea_ini.h"
 #include "plant_config.h"
 
 static volatile sig_atomic_t stop_requested;
@@ -41,6 +42,13 @@ static const char usage[] =
 
 enum { OPT_CONFIG = 0x100, OPT_PLANT_CONFIG, OPT_INTERFACE, OPT_DURATION };
 
+/* [emulator]: the emulated amplifier's behaviour (config/can/bridge.ini). */
+static const pea_ini_key_t emulator_keys[] = {
+    PEA_INI_KEY("emulator", "setpoint_timeout_s", PEA_INI_DOUBLE, emulator_config_t, setpoint_timeout_s),
+    PEA_INI_KEY("emulator", "watchdog_timeout_s", PEA_INI_DOUBLE, emulator_config_t, watchdog_timeout_s),
+    PEA_INI_KEY("emulator", "watchdog_ramp_V_per_s", PEA_INI_DOUBLE, emulator_config_t, watchdog_ramp_V_per_s),
+};
+
 static int64_t mono_us(void)
 {
     struct timespec ts;
@@ -63,6 +71,9 @@ int main(int argc, char **argv)
     emulator_config_t ecfg;
     memset(&ecfg, 0, sizeof ecfg);
     plant_config_default(&ecfg.plant);
+    ecfg.setpoint_timeout_s = 0.1;
+    ecfg.watchdog_timeout_s = 0.5;      /* design choice: 500 missed 1 kHz setpoints */
+    ecfg.watchdog_ramp_V_per_s = 1500.0; /* as [supervisor] ramp_V_per_s */
     const char *interface = NULL;
     double duration_s = 0.0;
     char why[768];
@@ -70,7 +81,9 @@ int main(int argc, char **argv)
     while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
         switch (opt) {
         case OPT_CONFIG:
-            if (node_config_load(optarg, &ncfg, why, sizeof why) != 0) {
+            if (node_config_load(optarg, &ncfg, why, sizeof why) != 0 ||
+                pea_ini_load(optarg, emulator_keys, sizeof emulator_keys / sizeof emulator_keys[0], &ecfg, why,
+                             sizeof why) != 0) {
                 fprintf(stderr, "board_emulator: %s\n", why);
                 return 2;
             }
@@ -102,10 +115,13 @@ int main(int argc, char **argv)
         fprintf(stderr, "board_emulator: invalid configuration: %s\n", why);
         return 2;
     }
+    if (!(ecfg.setpoint_timeout_s > 0.0) || !(ecfg.watchdog_timeout_s >= 0.0) ||
+        !(ecfg.watchdog_ramp_V_per_s > 0.0)) {
+        fprintf(stderr, "board_emulator: invalid configuration: [emulator] setpoint_timeout_s must be > 0, "
+                        "watchdog_timeout_s >= 0 (0: off) and watchdog_ramp_V_per_s > 0\n");
+        return 2;
+    }
     ecfg.can = ncfg.bridge.can;
-    ecfg.setpoint_timeout_s = ncfg.emulator_setpoint_timeout_s;
-    ecfg.watchdog_timeout_s = ncfg.emulator_watchdog_timeout_s;
-    ecfg.watchdog_ramp_V_per_s = ncfg.emulator_watchdog_ramp_V_per_s;
     ecfg.plant.sample_period_s = 1.0 / ecfg.can.rate_Hz[CAN_MSG_SAMPLE];
     if (plant_config_check(&ecfg.plant, why, (int)sizeof why) != 0) {
         fprintf(stderr, "board_emulator: invalid plant configuration: %s\n", why);

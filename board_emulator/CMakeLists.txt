@@ -1,0 +1,11 @@
+# board_emulator: the plant core (plant_sim) as the amplifier and sensor boards on a
+# CAN interface, speaking daq_bridge's protocol, for vcan tests and emulated HIL.
+# It depends on daq_bridge's codec and INI; daq_bridge depends on nothing here.
+add_library(pea_emulator STATIC emulator.c)
+target_include_directories(pea_emulator PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(pea_emulator PUBLIC pea_bridge pea_plant)
+pea_warnings(pea_emulator)
+
+add_executable(board_emulator emulator_main.c)
+target_link_libraries(board_emulator PRIVATE pea_emulator pea_can_socket pea_node)
+pea_warnings(board_emulator)
