@@ -37,7 +37,7 @@ int main(int argc, char **argv)
         return 1;
     }
     const int n = 3000;
-    struct can_frame out[EMULATOR_MAX_FRAMES], sp;
+    struct canfd_frame out[EMULATOR_MAX_FRAMES], sp;
     double t0 = now_s();
     for (int k = 0; k < n; k++) {
         /* A 1 Hz, 0-150 V sine setpoint, as the loop would send. */

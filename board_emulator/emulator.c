@@ -68,10 +68,10 @@ void emulator_destroy(emulator_t *e)
 const emulator_stats_t *emulator_stats(const emulator_t *e) { return &e->stats; }
 const plant_state_t *emulator_plant_state(const emulator_t *e) { return plant_state(e->plant); }
 
-void emulator_on_canfd_frame(emulator_t *e, const struct canfd_frame *f, int64_t now_us)
+void emulator_on_frame(emulator_t *e, const struct canfd_frame *f, int64_t now_us)
 {
     can_setpoint_t sp;
-    if (can_decode_setpoint(&e->cfg.can, f, &sp) != 0)
+    if (can_unpack_setpoint(&e->cfg.can, f, &sp) != 0)
         return;
     if (e->have_setpoint)
         e->stats.setpoint_gaps += (uint8_t)(sp.counter - e->last_counter - 1);
@@ -83,13 +83,6 @@ void emulator_on_canfd_frame(emulator_t *e, const struct canfd_frame *f, int64_t
     e->stats.setpoints++;
     if (e->stats.watchdog_tripped && !sp.enable)
         e->stats.watchdog_tripped = false;   /* a bus master that starts disarmed: trust it again */
-}
-
-void emulator_on_frame(emulator_t *e, const struct can_frame *f, int64_t now_us)
-{
-    struct canfd_frame g;
-    can_frame_from_classic(f, &g);
-    emulator_on_canfd_frame(e, &g, now_us);
 }
 
 /* The board watchdog: the amplifier input it applies. */
@@ -112,7 +105,7 @@ static double watchdog_input(emulator_t *e, int64_t now_us, double wanted_V)
     return e->watchdog_V;
 }
 
-int emulator_tick_canfd(emulator_t *e, int64_t now_us, bool late, struct canfd_frame out[EMULATOR_MAX_FRAMES])
+int emulator_tick(emulator_t *e, int64_t now_us, bool late, struct canfd_frame out[EMULATOR_MAX_FRAMES])
 {
     const int64_t k = e->stats.ticks;
     const double wanted_V = e->enable ? e->setpoint_V : e->cfg.plant.amplifier_min_V;
@@ -127,10 +120,10 @@ int emulator_tick_canfd(emulator_t *e, int64_t now_us, bool late, struct canfd_f
     int n = 0;
     can_sample_t s = {.displacement_m = ps->measured_m, .counter = (uint16_t)k,
                       .status = late ? CAN_SAMPLE_LATE : 0};
-    if (can_encode_sample(&e->cfg.can, &s, &out[n]) != 0) {
+    if (can_pack_sample(&e->cfg.can, &s, &out[n]) != 0) {
         s.displacement_m = 0.0;
         s.status |= CAN_SAMPLE_SATURATED;
-        can_encode_sample(&e->cfg.can, &s, &out[n]);
+        can_pack_sample(&e->cfg.can, &s, &out[n]);
     }
     n++;
     if (k % e->amp_every == 0) {
@@ -141,29 +134,18 @@ int emulator_tick_canfd(emulator_t *e, int64_t now_us, bool late, struct canfd_f
             (e->have_setpoint && (double)(now_us - e->setpoint_us) > 1e6 * e->cfg.setpoint_timeout_s))
             faults |= CAN_AMP_SETPOINT_TIMEOUT;
         can_amp_status_t a = {.output_V = ps->amplifier_V, .counter = e->amp_counter++, .faults = faults};
-        if (can_encode_amp_status(&e->cfg.can, &a, &out[n]) == 0)
+        if (can_pack_amp_status(&e->cfg.can, &a, &out[n]) == 0)
             n++;
     }
     if (k % e->hb_every == 0) {
         const uint16_t uptime_s = (uint16_t)((double)k / e->cfg.can.rate_Hz[CAN_MSG_SAMPLE]);
         for (int b = 0; b < 2; b++) {
             can_heartbeat_t h = {.state = HB_STATE_RUNNING, .counter = e->hb_counter[b]++, .uptime_s = uptime_s};
-            if (can_encode_heartbeat(&e->cfg.can, b == 0 ? CAN_MSG_AMP_HEARTBEAT : CAN_MSG_SENSOR_HEARTBEAT, &h,
+            if (can_pack_heartbeat(&e->cfg.can, b == 0 ? CAN_MSG_AMP_HEARTBEAT : CAN_MSG_SENSOR_HEARTBEAT, &h,
                                      &out[n]) == 0)
                 n++;
         }
     }
     e->stats.ticks++;
-    return n;
-}
-
-int emulator_tick(emulator_t *e, int64_t now_us, bool late, struct can_frame out[EMULATOR_MAX_FRAMES])
-{
-    if (e->cfg.can.fd)
-        return EMULATOR_E_CONFIG;
-    struct canfd_frame g[EMULATOR_MAX_FRAMES];
-    const int n = emulator_tick_canfd(e, now_us, late, g);
-    for (int i = 0; i < n; i++)
-        can_frame_to_classic(&g[i], &out[i]);
     return n;
 }

@@ -15,7 +15,7 @@
  * a SETPOINT with Enable 0, i.e. until a bus master restarted disarmed.
  *
  * Frames: struct canfd_frame in dual use (CANFD_FDF marks FD; can.fd selects which
- * the emulator speaks). emulator_on_frame / emulator_tick are the classic-only forms.
+ * the emulator speaks).
  *
  * Allocation only in emulator_create. Return codes: frame counts, or negative. */
 #ifndef PEA_EMULATOR_H
@@ -56,13 +56,10 @@ emulator_t *emulator_create(const emulator_config_t *cfg, int *err);
 void emulator_destroy(emulator_t *e);
 
 /* A received frame; only SETPOINT frames matter. */
-void emulator_on_canfd_frame(emulator_t *e, const struct canfd_frame *f, int64_t now_us);
+void emulator_on_frame(emulator_t *e, const struct canfd_frame *f, int64_t now_us);
 /* One sample period. late: the caller missed this tick's deadline (Status bit 2).
  * Fills out[] and returns how many frames to send, or EMULATOR_E_PLANT. */
-int emulator_tick_canfd(emulator_t *e, int64_t now_us, bool late, struct canfd_frame out[EMULATOR_MAX_FRAMES]);
-/* Classic CAN forms of the two (emulator_tick: EMULATOR_E_CONFIG when can.fd). */
-void emulator_on_frame(emulator_t *e, const struct can_frame *f, int64_t now_us);
-int emulator_tick(emulator_t *e, int64_t now_us, bool late, struct can_frame out[EMULATOR_MAX_FRAMES]);
+int emulator_tick(emulator_t *e, int64_t now_us, bool late, struct canfd_frame out[EMULATOR_MAX_FRAMES]);
 
 const emulator_stats_t *emulator_stats(const emulator_t *e);
 const plant_state_t *emulator_plant_state(const emulator_t *e);

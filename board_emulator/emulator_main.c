@@ -159,9 +159,9 @@ int main(int argc, char **argv)
         uint32_t dropped;
         /* The newest setpoint first, even when late (then the wait below is skipped). */
         while (can_socket_recv(can, &f, &rx_us, &dropped) == CAN_SOCKET_FRAME)
-            emulator_on_canfd_frame(emu, &f, now_us);
+            emulator_on_frame(emu, &f, now_us);
         struct canfd_frame out[EMULATOR_MAX_FRAMES];
-        const int n = emulator_tick_canfd(emu, now_us, late_us > period_us / 2, out);
+        const int n = emulator_tick(emu, now_us, late_us > period_us / 2, out);
         if (n < 0) {
             fprintf(stderr, "board_emulator: the plant solver failed at sample %lld\n", (long long)k);
             rc = 3;
@@ -195,7 +195,7 @@ int main(int argc, char **argv)
             if (p <= 0)
                 continue;
             while (can_socket_recv(can, &f, &rx_us, &dropped) == CAN_SOCKET_FRAME)
-                emulator_on_canfd_frame(emu, &f, mono_us());
+                emulator_on_frame(emu, &f, mono_us());
         }
     }
     const emulator_stats_t *st = emulator_stats(emu);

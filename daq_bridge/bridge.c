@@ -82,8 +82,7 @@ bridge_t *bridge_create(const bridge_config_t *cfg, const bridge_io_t *io, const
 {
     bridge_t *b = NULL;
     int rc = BRIDGE_E_CONFIG;
-    if (!io || !io->now_us || !(io->send || io->send_frame) || (cfg->can.fd && !io->send_frame) ||
-        bridge_config_check(cfg, NULL, 0) != 0)
+    if (!io || !io->now_us || !io->send || bridge_config_check(cfg, NULL, 0) != 0)
         goto fail;
     rc = BRIDGE_E_NOMEM;
     b = calloc(1, sizeof *b);
@@ -134,18 +133,11 @@ static void send_setpoint(bridge_t *b, int64_t now_us)
     const supervisor_status_t *st = supervisor_status(b->sup);
     can_setpoint_t sp = {.voltage_V = st->setpoint_V, .counter = b->setpoint_counter, .enable = st->enable};
     struct canfd_frame f;
-    if (can_encode_setpoint(&b->cfg.can, &sp, &f) != 0)
+    if (can_pack_setpoint(&b->cfg.can, &sp, &f) != 0)
         return; /* unreachable: the supervisor's output is finite and within limits */
     b->last_send_us = now_us;
     b->setpoint_counter++;   /* per attempt: a frame lost here shows as a Counter gap */
-    int rc;
-    if (b->io.send_frame) {
-        rc = b->io.send_frame(b->io.ctx, &f);
-    } else {
-        struct can_frame c;
-        can_frame_to_classic(&f, &c);   /* classic: checked at create */
-        rc = b->io.send(b->io.ctx, &c);
-    }
+    const int rc = b->io.send(b->io.ctx, &f);
     if (rc == BRIDGE_TX_FULL) {
         b->tx_enobufs++;
         if (!b->tx_full_reported)
@@ -221,7 +213,7 @@ static void on_error_frame(bridge_t *b, const struct canfd_frame *f)
 static void on_sample(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_us, int64_t now_us)
 {
     can_sample_t s;
-    if (can_decode_sample(&b->cfg.can, f, &s) != 0) {
+    if (can_unpack_sample(&b->cfg.can, f, &s) != 0) {
         b->unknown_frames++;
         return;
     }
@@ -258,16 +250,9 @@ static void on_sample(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime
     b->out.sensor(b->out.ctx, &msg);
 }
 
-void bridge_on_frame(bridge_t *b, const struct can_frame *f, int64_t rx_utime_us)
-{
-    struct canfd_frame g;
-    can_frame_from_classic(f, &g);
-    bridge_on_canfd_frame(b, &g, rx_utime_us);
-}
-
 static void on_frame(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_us, int64_t now_us);
 
-void bridge_on_canfd_frame(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_us)
+void bridge_on_frame(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_us)
 {
     on_frame(b, f, rx_utime_us, b->io.now_us(b->io.ctx));
 }
@@ -311,7 +296,7 @@ static void on_frame(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_
         break;
     case CAN_MSG_AMP_STATUS: {
         can_amp_status_t a;
-        if (can_decode_amp_status(&b->cfg.can, f, &a) != 0) {
+        if (can_unpack_amp_status(&b->cfg.can, f, &a) != 0) {
             b->unknown_frames++;
             break;
         }

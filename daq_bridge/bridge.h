@@ -16,7 +16,7 @@
  * Receiving: bridge_drain empties the socket through io.recv_batch (recvmmsg, up to
  * BRIDGE_RX_BATCH frames a call) before the caller does its periodic work, so a
  * burst costs one system call per batch rather than one per frame and never waits
- * behind a tick. bridge_on_canfd_frame is the same for one frame.
+ * behind a tick. bridge_on_frame is the same for one frame.
  *
  * Allocation only in bridge_create. Return codes: 0 ok, negative bridge_error_t. */
 #ifndef PEA_BRIDGE_H
@@ -48,10 +48,8 @@ enum { BRIDGE_CAN_ACTIVE = 0, BRIDGE_CAN_WARNING = 1, BRIDGE_CAN_PASSIVE = 2, BR
 typedef struct {
     void *ctx;
     int64_t (*now_us)(void *ctx);                                 /* monotonic */
-    int (*send)(void *ctx, const struct can_frame *f);            /* 0, BRIDGE_TX_FULL, or < 0 */
-    /* Optional; required for CAN FD (can.fd). When set it sends every frame, classic or
-     * FD (struct canfd_frame in dual use, CANFD_FDF marks FD), and send is not used. */
-    int (*send_frame)(void *ctx, const struct canfd_frame *f);    /* 0, BRIDGE_TX_FULL, or < 0 */
+    /* Sends a frame, classic or FD (struct canfd_frame in dual use, CANFD_FDF marks FD). */
+    int (*send)(void *ctx, const struct canfd_frame *f);          /* 0, BRIDGE_TX_FULL, or < 0 */
     /* Optional; required by bridge_drain. Receives what is waiting, without waiting:
      * up to max frames into f[] with their receive times (wall clock, us), and the
      * socket's running count of dropped frames (SO_RXQ_OVFL). Returns the number of
@@ -88,9 +86,7 @@ void bridge_destroy(bridge_t *b);
 int bridge_on_command(bridge_t *b, double voltage_V, bool enable);
 /* A received CAN frame (data or error frame) and its receive time (wall clock, us):
  * struct canfd_frame in dual use (CANFD_FDF marks FD; error frames are classic). */
-void bridge_on_canfd_frame(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_us);
-/* The same for a classic frame. */
-void bridge_on_frame(bridge_t *b, const struct can_frame *f, int64_t rx_utime_us);
+void bridge_on_frame(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_us);
 /* Receives and handles the frames waiting on the socket (io.recv_batch), in order,
  * batch after batch until a batch comes back short (the socket is empty) or
  * max_frames were handled (so the caller's LCM and ticks get their turn in a flood).

@@ -410,7 +410,7 @@ int main(int argc, char **argv)
         cfg.bridge.supervisor.auto_arm = false;
         fprintf(stderr, "daq_bridge: arming refused: %s\n", refusal);
     }
-    const bridge_io_t io = {.ctx = &app, .now_us = io_now_us, .send_frame = io_send, .recv_batch = io_recv_batch};
+    const bridge_io_t io = {.ctx = &app, .now_us = io_now_us, .send = io_send, .recv_batch = io_recv_batch};
     const bridge_output_t out = {.ctx = &app, .sensor = out_sensor, .event = out_event};
     app.bridge = bridge_create(&cfg.bridge, &io, &out, &err);
     if (!app.bridge) {

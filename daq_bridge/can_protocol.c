@@ -161,32 +161,6 @@ can_msg_kind_t can_protocol_kind(const can_protocol_config_t *cfg, const struct 
     return CAN_MSG_UNKNOWN;
 }
 
-void can_frame_from_classic(const struct can_frame *in, struct canfd_frame *out)
-{
-    memset(out, 0, sizeof *out);
-    out->can_id = in->can_id;
-    out->len = in->len > CAN_MAX_DLEN ? CAN_MAX_DLEN : in->len;
-    memcpy(out->data, in->data, CAN_MAX_DLEN);
-}
-
-int can_frame_to_classic(const struct canfd_frame *in, struct can_frame *out)
-{
-    if ((in->flags & CANFD_FDF) || in->len > CAN_MAX_DLEN)
-        return CAN_PROTO_E_FRAME;
-    memset(out, 0, sizeof *out);
-    out->can_id = in->can_id;
-    out->len = in->len;
-    memcpy(out->data, in->data, CAN_MAX_DLEN);
-    return CAN_PROTO_OK;
-}
-
-can_msg_kind_t can_protocol_classify(const can_protocol_config_t *cfg, const struct can_frame *f)
-{
-    struct canfd_frame g;
-    can_frame_from_classic(f, &g);
-    return can_protocol_kind(cfg, &g);
-}
-
 /* Little-endian field access: bit 0 is the least significant bit of data[0]. All
  * fields here start on byte boundaries. */
 static void put_le(uint8_t *data, int start_byte, int n_bytes, uint32_t v)
@@ -231,7 +205,7 @@ static void frame_init(const can_protocol_config_t *cfg, can_msg_kind_t kind, st
         f->flags = (uint8_t)(CANFD_FDF | (cfg->data_bitrate_bps > cfg->bitrate_bps ? CANFD_BRS : 0));
 }
 
-int can_encode_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *m, struct canfd_frame *f)
+int can_pack_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *m, struct canfd_frame *f)
 {
     int32_t raw;
     if (to_raw(m->voltage_V, cfg->voltage_scale_V, CAN_SIGNED24_MIN, CAN_SIGNED24_MAX, &raw) != 0)
@@ -243,7 +217,7 @@ int can_encode_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *
     return CAN_PROTO_OK;
 }
 
-int can_encode_sample(const can_protocol_config_t *cfg, const can_sample_t *m, struct canfd_frame *f)
+int can_pack_sample(const can_protocol_config_t *cfg, const can_sample_t *m, struct canfd_frame *f)
 {
     int32_t raw;
     if (to_raw(m->displacement_m, cfg->displacement_scale_m, INT32_MIN, INT32_MAX, &raw) != 0)
@@ -255,7 +229,7 @@ int can_encode_sample(const can_protocol_config_t *cfg, const can_sample_t *m, s
     return CAN_PROTO_OK;
 }
 
-int can_encode_amp_status(const can_protocol_config_t *cfg, const can_amp_status_t *m, struct canfd_frame *f)
+int can_pack_amp_status(const can_protocol_config_t *cfg, const can_amp_status_t *m, struct canfd_frame *f)
 {
     int32_t raw;
     if (to_raw(m->output_V, cfg->voltage_scale_V, CAN_SIGNED24_MIN, CAN_SIGNED24_MAX, &raw) != 0)
@@ -267,7 +241,7 @@ int can_encode_amp_status(const can_protocol_config_t *cfg, const can_amp_status
     return CAN_PROTO_OK;
 }
 
-int can_encode_heartbeat(const can_protocol_config_t *cfg, can_msg_kind_t which, const can_heartbeat_t *m,
+int can_pack_heartbeat(const can_protocol_config_t *cfg, can_msg_kind_t which, const can_heartbeat_t *m,
                          struct canfd_frame *f)
 {
     if (which != CAN_MSG_AMP_HEARTBEAT && which != CAN_MSG_SENSOR_HEARTBEAT)
@@ -284,7 +258,7 @@ static int expect(const can_protocol_config_t *cfg, const struct canfd_frame *f,
     return (can_protocol_kind(cfg, f) == kind && f->len == 8) ? CAN_PROTO_OK : CAN_PROTO_E_FRAME;
 }
 
-int can_decode_setpoint(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_setpoint_t *m)
+int can_unpack_setpoint(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_setpoint_t *m)
 {
     if (expect(cfg, f, CAN_MSG_SETPOINT) != 0)
         return CAN_PROTO_E_FRAME;
@@ -294,7 +268,7 @@ int can_decode_setpoint(const can_protocol_config_t *cfg, const struct canfd_fra
     return CAN_PROTO_OK;
 }
 
-int can_decode_sample(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_sample_t *m)
+int can_unpack_sample(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_sample_t *m)
 {
     if (expect(cfg, f, CAN_MSG_SAMPLE) != 0)
         return CAN_PROTO_E_FRAME;
@@ -304,7 +278,7 @@ int can_decode_sample(const can_protocol_config_t *cfg, const struct canfd_frame
     return CAN_PROTO_OK;
 }
 
-int can_decode_amp_status(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_amp_status_t *m)
+int can_unpack_amp_status(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_amp_status_t *m)
 {
     if (expect(cfg, f, CAN_MSG_AMP_STATUS) != 0)
         return CAN_PROTO_E_FRAME;
@@ -314,7 +288,7 @@ int can_decode_amp_status(const can_protocol_config_t *cfg, const struct canfd_f
     return CAN_PROTO_OK;
 }
 
-int can_decode_heartbeat(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_heartbeat_t *m)
+int can_unpack_heartbeat(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_heartbeat_t *m)
 {
     const can_msg_kind_t kind = can_protocol_kind(cfg, f);
     if ((kind != CAN_MSG_AMP_HEARTBEAT && kind != CAN_MSG_SENSOR_HEARTBEAT) || f->len != 8)
@@ -323,41 +297,6 @@ int can_decode_heartbeat(const can_protocol_config_t *cfg, const struct canfd_fr
     m->counter = f->data[1];
     m->uptime_s = (uint16_t)get_le(f->data, 2, 2);
     return CAN_PROTO_OK;
-}
-
-/* The classic entry points: the dual-use functions, refused when the config is FD. */
-#define CLASSIC_PACK(name, msg_t)                                                              \
-    int can_pack_##name(const can_protocol_config_t *cfg, const msg_t *m, struct can_frame *f)  \
-    {                                                                                          \
-        struct canfd_frame g;                                                                  \
-        if (cfg->fd)                                                                           \
-            return CAN_PROTO_E_CONFIG;                                                         \
-        const int rc = can_encode_##name(cfg, m, &g);                                          \
-        return rc != 0 ? rc : can_frame_to_classic(&g, f);                                     \
-    }
-#define CLASSIC_UNPACK(name, msg_t)                                                              \
-    int can_unpack_##name(const can_protocol_config_t *cfg, const struct can_frame *f, msg_t *m) \
-    {                                                                                            \
-        struct canfd_frame g;                                                                    \
-        can_frame_from_classic(f, &g);                                                           \
-        return can_decode_##name(cfg, &g, m);                                                    \
-    }
-CLASSIC_PACK(setpoint, can_setpoint_t)
-CLASSIC_PACK(sample, can_sample_t)
-CLASSIC_PACK(amp_status, can_amp_status_t)
-CLASSIC_UNPACK(setpoint, can_setpoint_t)
-CLASSIC_UNPACK(sample, can_sample_t)
-CLASSIC_UNPACK(amp_status, can_amp_status_t)
-CLASSIC_UNPACK(heartbeat, can_heartbeat_t)
-
-int can_pack_heartbeat(const can_protocol_config_t *cfg, can_msg_kind_t which, const can_heartbeat_t *m,
-                       struct can_frame *f)
-{
-    struct canfd_frame g;
-    if (cfg->fd)
-        return CAN_PROTO_E_CONFIG;
-    const int rc = can_encode_heartbeat(cfg, which, m, &g);
-    return rc != 0 ? rc : can_frame_to_classic(&g, f);
 }
 
 int can_protocol_write_dbc(const can_protocol_config_t *cfg, FILE *out)

@@ -25,11 +25,10 @@
  * frame takes 56 us at 1/5 Mbit/s against 135 us on classic CAN, so a 5 kHz loop
  * that classic CAN refuses (136 % load) fits (57 %).
  *
- * Frames are struct canfd_frame in the kernel's dual use (linux/can.h): flags &
- * CANFD_FDF marks a CAN FD frame, otherwise it is a classic frame (len <= 8). The
- * can_encode_* / can_decode_* / can_protocol_kind functions take that form and serve
- * both modes; can_pack_* / can_unpack_* / can_protocol_classify take struct
- * can_frame and serve classic CAN only (CAN_PROTO_E_CONFIG or UNKNOWN when fd).
+ * One frame type for both: struct canfd_frame in the kernel's dual use (linux/can.h),
+ * len up to 64, flags & CANFD_FDF marking a CAN FD frame (without it, a classic frame
+ * of len <= 8; SocketCAN sends and receives both through it, can_socket.h). One
+ * can_pack_* / can_unpack_* per message serves classic CAN and CAN FD alike.
  *
  * IDs, scales, rates and the bit rates are configuration (real boards differ).
  * Pure functions over a value-type config: no allocation, no I/O.
@@ -114,34 +113,15 @@ double can_protocol_bus_load(const can_protocol_config_t *cfg);
  * and frames of the other kind: a classic frame when fd, an FD frame when not). */
 can_msg_kind_t can_protocol_kind(const can_protocol_config_t *cfg, const struct canfd_frame *f);
 
-int can_encode_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *m, struct canfd_frame *f);
-int can_encode_sample(const can_protocol_config_t *cfg, const can_sample_t *m, struct canfd_frame *f);
-int can_encode_amp_status(const can_protocol_config_t *cfg, const can_amp_status_t *m, struct canfd_frame *f);
-int can_encode_heartbeat(const can_protocol_config_t *cfg, can_msg_kind_t which, const can_heartbeat_t *m,
-                         struct canfd_frame *f);
-int can_decode_setpoint(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_setpoint_t *m);
-int can_decode_sample(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_sample_t *m);
-int can_decode_amp_status(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_amp_status_t *m);
-int can_decode_heartbeat(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_heartbeat_t *m);
-
-/* Classic <-> dual-use form. can_frame_from_classic clears flags; can_frame_to_classic
- * is CAN_PROTO_E_FRAME for an FD frame or one longer than 8 bytes. */
-void can_frame_from_classic(const struct can_frame *in, struct canfd_frame *out);
-int can_frame_to_classic(const struct canfd_frame *in, struct can_frame *out);
-
-/* Classic CAN only (see above). */
-can_msg_kind_t can_protocol_classify(const can_protocol_config_t *cfg, const struct can_frame *f);
-
-int can_pack_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *m, struct can_frame *f);
-int can_pack_sample(const can_protocol_config_t *cfg, const can_sample_t *m, struct can_frame *f);
-int can_pack_amp_status(const can_protocol_config_t *cfg, const can_amp_status_t *m, struct can_frame *f);
+int can_pack_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *m, struct canfd_frame *f);
+int can_pack_sample(const can_protocol_config_t *cfg, const can_sample_t *m, struct canfd_frame *f);
+int can_pack_amp_status(const can_protocol_config_t *cfg, const can_amp_status_t *m, struct canfd_frame *f);
 int can_pack_heartbeat(const can_protocol_config_t *cfg, can_msg_kind_t which, const can_heartbeat_t *m,
-                       struct can_frame *f);
-
-int can_unpack_setpoint(const can_protocol_config_t *cfg, const struct can_frame *f, can_setpoint_t *m);
-int can_unpack_sample(const can_protocol_config_t *cfg, const struct can_frame *f, can_sample_t *m);
-int can_unpack_amp_status(const can_protocol_config_t *cfg, const struct can_frame *f, can_amp_status_t *m);
-int can_unpack_heartbeat(const can_protocol_config_t *cfg, const struct can_frame *f, can_heartbeat_t *m);
+                       struct canfd_frame *f);
+int can_unpack_setpoint(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_setpoint_t *m);
+int can_unpack_sample(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_sample_t *m);
+int can_unpack_amp_status(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_amp_status_t *m);
+int can_unpack_heartbeat(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_heartbeat_t *m);
 
 /* Writes the DBC of this configuration (config/can/pea.dbc is the default's). */
 int can_protocol_write_dbc(const can_protocol_config_t *cfg, FILE *out);

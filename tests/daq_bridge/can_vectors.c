@@ -47,19 +47,19 @@ int main(int argc, char **argv)
             int rc = -1;
             if (strncmp(line, "SETPOINT ", 9) == 0) {
                 can_setpoint_t m = {field(line, "Voltage"), (uint8_t)field(line, "Counter"), field(line, "Enable") > 0.5};
-                rc = can_encode_setpoint(&cfg, &m, &f);
+                rc = can_pack_setpoint(&cfg, &m, &f);
             } else if (strncmp(line, "SAMPLE ", 7) == 0) {
                 can_sample_t m = {field(line, "Displacement"), (uint16_t)field(line, "Counter"),
                                   (uint8_t)field(line, "Status")};
-                rc = can_encode_sample(&cfg, &m, &f);
+                rc = can_pack_sample(&cfg, &m, &f);
             } else if (strncmp(line, "AMP_STATUS ", 11) == 0) {
                 can_amp_status_t m = {field(line, "OutputVoltage"), (uint8_t)field(line, "Counter"),
                                       (uint8_t)field(line, "Faults")};
-                rc = can_encode_amp_status(&cfg, &m, &f);
+                rc = can_pack_amp_status(&cfg, &m, &f);
             } else if (strncmp(line, "AMP_HEARTBEAT ", 14) == 0 || strncmp(line, "SENSOR_HEARTBEAT ", 17) == 0) {
                 can_heartbeat_t m = {(uint8_t)field(line, "State"), (uint8_t)field(line, "Counter"),
                                      (uint16_t)field(line, "Uptime")};
-                rc = can_encode_heartbeat(&cfg, line[0] == 'A' ? CAN_MSG_AMP_HEARTBEAT : CAN_MSG_SENSOR_HEARTBEAT, &m, &f);
+                rc = can_pack_heartbeat(&cfg, line[0] == 'A' ? CAN_MSG_AMP_HEARTBEAT : CAN_MSG_SENSOR_HEARTBEAT, &m, &f);
             }
             if (rc != 0)
                 printf("REFUSED\n");
@@ -94,20 +94,20 @@ int main(int argc, char **argv)
         can_heartbeat_t hb;
         switch (can_protocol_kind(&cfg, &f)) {
         case CAN_MSG_SETPOINT:
-            can_decode_setpoint(&cfg, &f, &sp);
+            can_unpack_setpoint(&cfg, &f, &sp);
             printf("SETPOINT Voltage=%.17g Counter=%u Enable=%d\n", sp.voltage_V, sp.counter, sp.enable);
             break;
         case CAN_MSG_SAMPLE:
-            can_decode_sample(&cfg, &f, &sa);
+            can_unpack_sample(&cfg, &f, &sa);
             printf("SAMPLE Displacement=%.17g Counter=%u Status=%u\n", sa.displacement_m, sa.counter, sa.status);
             break;
         case CAN_MSG_AMP_STATUS:
-            can_decode_amp_status(&cfg, &f, &am);
+            can_unpack_amp_status(&cfg, &f, &am);
             printf("AMP_STATUS OutputVoltage=%.17g Counter=%u Faults=%u\n", am.output_V, am.counter, am.faults);
             break;
         case CAN_MSG_AMP_HEARTBEAT:
         case CAN_MSG_SENSOR_HEARTBEAT:
-            can_decode_heartbeat(&cfg, &f, &hb);
+            can_unpack_heartbeat(&cfg, &f, &hb);
             printf("%s State=%u Counter=%u Uptime=%u\n", (id & 0xF) == 1 ? "AMP_HEARTBEAT" : "SENSOR_HEARTBEAT",
                    hb.state, hb.counter, hb.uptime_s);
             break;

@@ -13,7 +13,7 @@
 
 typedef struct {
     int64_t now_us;
-    struct can_frame sent[64];
+    struct canfd_frame sent[64];
     int n_sent;
     int refuse;                 /* send returns BRIDGE_TX_FULL while > 0 */
     pea_sensor_t sensor[8];
@@ -26,7 +26,7 @@ typedef struct {
 } fake_t;
 
 static int64_t fake_now(void *ctx) { return ((fake_t *)ctx)->now_us; }
-static int fake_send(void *ctx, const struct can_frame *f)
+static int fake_send(void *ctx, const struct canfd_frame *f)
 {
     fake_t *k = ctx;
     if (k->refuse > 0) {
@@ -90,7 +90,7 @@ static int teardown(void **state)
 static void sample(fx_t *x, uint16_t counter, double pos_m)
 {
     can_sample_t s = {.displacement_m = pos_m, .counter = counter};
-    struct can_frame f;
+    struct canfd_frame f;
     assert_int_equal(can_pack_sample(&x->cfg.can, &s, &f), 0);
     bridge_on_frame(x->b, &f, 1700000000000000 + counter);
 }
@@ -180,9 +180,9 @@ static void samples_to_sensor_messages(void **state)
     assert_int_equal(x->fake.sensor[0].utime, 1700000000000000 + 65534);
 }
 
-static struct can_frame err_frame(canid_t classes, uint8_t ctrl, uint8_t tec, uint8_t rec)
+static struct canfd_frame err_frame(canid_t classes, uint8_t ctrl, uint8_t tec, uint8_t rec)
 {
-    struct can_frame f = {.can_id = CAN_ERR_FLAG | classes, .len = 8};
+    struct canfd_frame f = {.can_id = CAN_ERR_FLAG | classes, .len = 8};
     f.data[1] = ctrl;
     f.data[6] = tec;
     f.data[7] = rec;
@@ -193,7 +193,7 @@ static void error_frames_to_can_state(void **state)
 {
     fx_t *x = *state;
     pea_bridge_status_t st;
-    struct can_frame f = err_frame(CAN_ERR_CRTL, CAN_ERR_CRTL_TX_WARNING, 97, 3);
+    struct canfd_frame f = err_frame(CAN_ERR_CRTL, CAN_ERR_CRTL_TX_WARNING, 97, 3);
     bridge_on_frame(x->b, &f, 0);
     bridge_status(x->b, &st);
     assert_int_equal(st.can_state, BRIDGE_CAN_WARNING);
@@ -255,7 +255,7 @@ static int sock_recv_batch(void *ctx, struct canfd_frame *f, int64_t *rx_utime_u
     return n;
 }
 static int64_t sock_now(void *ctx) { return ((sock_t *)ctx)->fake.now_us; }
-static int sock_send(void *ctx, const struct can_frame *f) { return fake_send(&((sock_t *)ctx)->fake, f); }
+static int sock_send(void *ctx, const struct canfd_frame *f) { return fake_send(&((sock_t *)ctx)->fake, f); }
 static void sock_sensor(void *ctx, pea_sensor_t *m) { fake_sensor(&((sock_t *)ctx)->fake, m); }
 static void sock_event(void *ctx, int sev, const char *code, int64_t k_, const char *text)
 {
@@ -267,9 +267,7 @@ static void queue_samples(sock_t *k, int n, int gap_at, uint16_t gap)
     assert_true(k->n_queued + n <= (int)(sizeof k->queue / sizeof k->queue[0]));
     for (int i = 0; i < n; i++) {
         can_sample_t smp = {.displacement_m = 1e-9 * i, .counter = (uint16_t)(i + (i >= gap_at ? gap : 0))};
-        struct can_frame c;
-        assert_int_equal(can_pack_sample(&k->cfg.can, &smp, &c), 0);
-        can_frame_from_classic(&c, &k->queue[k->n_queued++]);
+        assert_int_equal(can_pack_sample(&k->cfg.can, &smp, &k->queue[k->n_queued++]), 0);
     }
 }
 
@@ -329,18 +327,8 @@ static void drain_empties_socket_in_batches(void **state)
     free(k);
 }
 
-/* CAN FD: every frame through send_frame with FDF and BRS; FD sample frames become
- * sensor messages; a classic frame of the sample ID is not a sample (counted unknown,
- * no message). */
-static struct canfd_frame fd_sent[8];
-static int n_fd_sent;
-static int fake_send_fd(void *ctx, const struct canfd_frame *f)
-{
-    (void)ctx;
-    if (n_fd_sent < 8)
-        fd_sent[n_fd_sent++] = *f;
-    return BRIDGE_OK;
-}
+/* CAN FD: every frame sent with FDF and BRS; FD sample frames become sensor messages;
+ * a classic frame of the sample ID is not a sample (counted unknown, no message). */
 
 static void fd_frames_both_ways(void **state)
 {
@@ -351,27 +339,23 @@ static void fd_frames_both_ways(void **state)
     cfg.can.fd = true;
     bridge_io_t io = {.ctx = &fake, .now_us = fake_now, .send = fake_send};
     bridge_output_t out = {.ctx = &fake, .sensor = fake_sensor, .event = fake_event};
-    assert_null(bridge_create(&cfg, &io, &out, NULL));   /* FD needs send_frame */
-    io.send_frame = fake_send_fd;
-    n_fd_sent = 0;
     bridge_t *b = bridge_create(&cfg, &io, &out, NULL);
     assert_non_null(b);
     fake.now_us += 1000;
     bridge_tick(b);
-    assert_int_equal(n_fd_sent, 1);
-    assert_int_equal(fake.n_sent, 0);   /* the classic hook is not used */
-    assert_int_equal(fd_sent[0].flags, CANFD_FDF | CANFD_BRS);
+    assert_int_equal(fake.n_sent, 1);
+    assert_int_equal(fake.sent[0].flags, CANFD_FDF | CANFD_BRS);
     can_setpoint_t sp;
-    assert_int_equal(can_decode_setpoint(&cfg.can, &fd_sent[0], &sp), 0);
+    assert_int_equal(can_unpack_setpoint(&cfg.can, &fake.sent[0], &sp), 0);
     assert_false(sp.enable);
     /* 0.123456789 m, counter 1234, as an FD frame: a sensor message. */
     struct canfd_frame f = {.can_id = 0x110, .len = 8, .flags = CANFD_FDF | CANFD_BRS,
                             .data = {0x15, 0xCD, 0x5B, 0x07, 0xD2, 0x04, 0, 0}};
-    bridge_on_canfd_frame(b, &f, 1700000000000000);
+    bridge_on_frame(b, &f, 1700000000000000);
     assert_int_equal(fake.n_sensor, 1);
     assert_near(fake.sensor[0].position_m, 0.123456789, 1e-15);
     /* The same bytes in a classic frame: not a sample of this bus. */
-    struct can_frame c = {.can_id = 0x110, .len = 8, .data = {0x15, 0xCD, 0x5B, 0x07, 0xD3, 0x04, 0, 0}};
+    struct canfd_frame c = {.can_id = 0x110, .len = 8, .data = {0x15, 0xCD, 0x5B, 0x07, 0xD3, 0x04, 0, 0}};
     bridge_on_frame(b, &c, 1700000000001000);
     assert_int_equal(fake.n_sensor, 1);
     pea_bridge_status_t st;

@@ -20,7 +20,7 @@ static void setpoint_bytes_by_hand(void **state)
     (void)state;
     /* 75.5 V / 20 uV = 3 775 000 = 0x399A18, little-endian 18 9A 39; counter 3; enable 1. */
     can_setpoint_t m = {.voltage_V = 75.5, .counter = 3, .enable = true};
-    struct can_frame f;
+    struct canfd_frame f;
     assert_int_equal(can_pack_setpoint(&cfg, &m, &f), 0);
     const uint8_t want[8] = {0x18, 0x9A, 0x39, 0x03, 0x01, 0, 0, 0};
     assert_int_equal(f.can_id, 0x100);
@@ -41,15 +41,15 @@ static void sample_bytes_by_hand(void **state)
     (void)state;
     /* 0.123456789 m / 1 nm = 123 456 789 = 0x075BCD15; counter 1234 = 0x04D2. */
     const uint8_t data[8] = {0x15, 0xCD, 0x5B, 0x07, 0xD2, 0x04, 0x02, 0};
-    struct can_frame f = {.can_id = 0x110, .len = 8};
+    struct canfd_frame f = {.can_id = 0x110, .len = 8};
     memcpy(f.data, data, 8);
     can_sample_t s;
-    assert_int_equal(can_protocol_classify(&cfg, &f), CAN_MSG_SAMPLE);
+    assert_int_equal(can_protocol_kind(&cfg, &f), CAN_MSG_SAMPLE);
     assert_int_equal(can_unpack_sample(&cfg, &f, &s), 0);
     assert_near(s.displacement_m, 0.123456789, 1e-15);
     assert_int_equal(s.counter, 1234);
     assert_int_equal(s.status, CAN_SAMPLE_LATE);
-    struct can_frame g;
+    struct canfd_frame g;
     assert_int_equal(can_pack_sample(&cfg, &s, &g), 0);
     assert_memory_equal(g.data, data, 8);
 }
@@ -57,7 +57,7 @@ static void sample_bytes_by_hand(void **state)
 static void refuses_bad_values_and_frames(void **state)
 {
     (void)state;
-    struct can_frame f;
+    struct canfd_frame f;
     can_setpoint_t m = {.voltage_V = NAN};
     assert_int_equal(can_pack_setpoint(&cfg, &m, &f), CAN_PROTO_E_RANGE);
     m.voltage_V = INFINITY;
@@ -72,11 +72,11 @@ static void refuses_bad_values_and_frames(void **state)
     assert_int_equal(can_unpack_setpoint(&cfg, &f, &out), CAN_PROTO_E_FRAME);
     f.len = 8;
     f.can_id = 0x100 | CAN_RTR_FLAG;
-    assert_int_equal(can_protocol_classify(&cfg, &f), CAN_MSG_UNKNOWN);
+    assert_int_equal(can_protocol_kind(&cfg, &f), CAN_MSG_UNKNOWN);
     f.can_id = 0x100 | CAN_EFF_FLAG;
-    assert_int_equal(can_protocol_classify(&cfg, &f), CAN_MSG_UNKNOWN);
+    assert_int_equal(can_protocol_kind(&cfg, &f), CAN_MSG_UNKNOWN);
     f.can_id = CAN_ERR_FLAG | 0x40;
-    assert_int_equal(can_protocol_classify(&cfg, &f), CAN_MSG_UNKNOWN);
+    assert_int_equal(can_protocol_kind(&cfg, &f), CAN_MSG_UNKNOWN);
 }
 
 static void worst_case_bits_by_hand(void **state)
@@ -154,28 +154,28 @@ static void fd_frames(void **state)
     /* The same bytes as classic (setpoint_bytes_by_hand), in an FD frame with BRS. */
     can_setpoint_t m = {.voltage_V = 75.5, .counter = 3, .enable = true};
     struct canfd_frame f;
-    assert_int_equal(can_encode_setpoint(&cfg, &m, &f), 0);
+    assert_int_equal(can_pack_setpoint(&cfg, &m, &f), 0);
     const uint8_t want[8] = {0x18, 0x9A, 0x39, 0x03, 0x01, 0, 0, 0};
     assert_int_equal(f.can_id, 0x100);
     assert_int_equal(f.len, 8);
     assert_int_equal(f.flags, CANFD_FDF | CANFD_BRS);
     assert_memory_equal(f.data, want, 8);
     can_setpoint_t back;
-    assert_int_equal(can_decode_setpoint(&cfg, &f, &back), 0);
+    assert_int_equal(can_unpack_setpoint(&cfg, &f, &back), 0);
     assert_near(back.voltage_V, 75.5, 1e-12);
     /* A classic frame is not an FD configuration's message, and the other way round. */
     f.flags = 0;
     assert_int_equal(can_protocol_kind(&cfg, &f), CAN_MSG_UNKNOWN);
-    assert_int_equal(can_decode_setpoint(&cfg, &f, &back), CAN_PROTO_E_FRAME);
+    assert_int_equal(can_unpack_setpoint(&cfg, &f, &back), CAN_PROTO_E_FRAME);
     f.flags = CANFD_FDF;   /* BRS or not is the bus's business: still ours */
     assert_int_equal(can_protocol_kind(&cfg, &f), CAN_MSG_SETPOINT);
     cfg.fd = false;
     assert_int_equal(can_protocol_kind(&cfg, &f), CAN_MSG_UNKNOWN);
-    /* The classic entry points refuse an FD configuration. */
-    cfg.fd = true;
-    struct can_frame c;
-    assert_int_equal(can_pack_setpoint(&cfg, &m, &c), CAN_PROTO_E_CONFIG);
-    assert_int_equal(can_frame_to_classic(&f, &c), CAN_PROTO_E_FRAME);
+    /* One pack for both: the configuration decides the frame kind. */
+    struct canfd_frame c;
+    assert_int_equal(can_pack_setpoint(&cfg, &m, &c), 0);
+    assert_int_equal(c.flags, 0);
+    assert_memory_equal(c.data, want, 8);
 }
 
 static void ids_checked(void **state)

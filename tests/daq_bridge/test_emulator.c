@@ -33,8 +33,8 @@ static void setpoint(emulator_t *e, bool fd, double v, bool enable, uint8_t coun
     c.fd = fd;
     can_setpoint_t sp = {.voltage_V = v, .counter = counter, .enable = enable};
     struct canfd_frame f;
-    assert_int_equal(can_encode_setpoint(&c, &sp, &f), 0);
-    emulator_on_canfd_frame(e, &f, now_us);
+    assert_int_equal(can_pack_setpoint(&c, &sp, &f), 0);
+    emulator_on_frame(e, &f, now_us);
 }
 
 static void fd_frames_out_and_in(void **state)
@@ -42,18 +42,16 @@ static void fd_frames_out_and_in(void **state)
     (void)state;
     emulator_t *e = make(true, 0.0);
     struct canfd_frame out[EMULATOR_MAX_FRAMES];
-    const int n = emulator_tick_canfd(e, 0, false, out);
+    const int n = emulator_tick(e, 0, false, out);
     assert_int_equal(n, 4);   /* tick 0: sample, amplifier status, two heartbeats */
     for (int i = 0; i < n; i++)
         assert_int_equal(out[i].flags, CANFD_FDF | CANFD_BRS);
-    struct can_frame classic[EMULATOR_MAX_FRAMES];
-    assert_int_equal(emulator_tick(e, 1000, false, classic), EMULATOR_E_CONFIG);
     /* An FD setpoint is taken; a classic one is not a frame of this bus. */
     setpoint(e, false, 50.0, true, 0, 1000);
     assert_int_equal(emulator_stats(e)->setpoints, 0);
     setpoint(e, true, 50.0, true, 0, 1000);
     assert_int_equal(emulator_stats(e)->setpoints, 1);
-    emulator_tick_canfd(e, 1000, false, out);
+    emulator_tick(e, 1000, false, out);
     assert_near(emulator_stats(e)->input_V, 50.0, 1e-4);
     emulator_destroy(e);
 }
@@ -68,7 +66,7 @@ static void board_watchdog_ramps_and_waits_for_disarmed_master(void **state)
     /* 0.2 s at 120 V, enabled, a setpoint every 1 ms sample. */
     for (int k = 0; k < 200; k++, t_us += 1000) {
         setpoint(e, false, 120.0, true, counter++, t_us);
-        assert_true(emulator_tick_canfd(e, t_us, false, out) > 0);
+        assert_true(emulator_tick(e, t_us, false, out) > 0);
     }
     assert_near(emulator_stats(e)->input_V, 120.0, 1e-4);
     /* The bus master dies: held for 0.5 s, then 1.5 V per 1 ms tick down to 0 V. */
@@ -76,7 +74,7 @@ static void board_watchdog_ramps_and_waits_for_disarmed_master(void **state)
     double prev_V = 120.0;
     int64_t tripped_us = -1, safe_us = -1;
     for (; t_us < last_us + 800000; t_us += 1000) {
-        emulator_tick_canfd(e, t_us, false, out);
+        emulator_tick(e, t_us, false, out);
         const double v = emulator_stats(e)->input_V;
         assert_true(prev_V - v <= 1.5 + 1e-9);   /* bounded dV/dt */
         if (tripped_us < 0 && emulator_stats(e)->watchdog_tripped)
@@ -95,10 +93,10 @@ static void board_watchdog_ramps_and_waits_for_disarmed_master(void **state)
     can_protocol_config_default(&c);
     bool saw_status = false;
     for (int k = 0; k < 10 && !saw_status; k++, t_us += 1000) {
-        const int n = emulator_tick_canfd(e, t_us, false, out);
+        const int n = emulator_tick(e, t_us, false, out);
         for (int i = 0; i < n; i++) {
             can_amp_status_t a;
-            if (can_decode_amp_status(&c, &out[i], &a) == 0) {
+            if (can_unpack_amp_status(&c, &out[i], &a) == 0) {
                 assert_int_equal(a.faults, CAN_AMP_SETPOINT_TIMEOUT | CAN_AMP_DISABLED);
                 saw_status = true;
             }
@@ -107,17 +105,17 @@ static void board_watchdog_ramps_and_waits_for_disarmed_master(void **state)
     assert_true(saw_status);
     /* A master that comes back armed (Enable 1) is not obeyed ... */
     setpoint(e, false, 80.0, true, counter++, t_us);
-    emulator_tick_canfd(e, t_us, false, out);
+    emulator_tick(e, t_us, false, out);
     assert_near(emulator_stats(e)->input_V, 0.0, 0.0);
     assert_true(emulator_stats(e)->watchdog_tripped);
     /* ... one that starts disarmed (Enable 0) is, and may then arm. */
     t_us += 1000;
     setpoint(e, false, 0.0, false, counter++, t_us);
-    emulator_tick_canfd(e, t_us, false, out);
+    emulator_tick(e, t_us, false, out);
     assert_false(emulator_stats(e)->watchdog_tripped);
     t_us += 1000;
     setpoint(e, false, 10.0, true, counter++, t_us);
-    emulator_tick_canfd(e, t_us, false, out);
+    emulator_tick(e, t_us, false, out);
     assert_near(emulator_stats(e)->input_V, 10.0, 1e-4);
     emulator_destroy(e);
 }

@@ -5,7 +5,7 @@
  * An input of 14 n + 1 bytes runs the bridge on CAN FD ([can] fd) instead: its first
  * byte is skipped and each record becomes a struct canfd_frame (len = dlc & 0x3f, at
  * most 8 bytes of data here; dlc bit 7 sets CANFD_FDF, bit 6 CANFD_BRS, so classic
- * frames on an FD bus come too) through bridge_on_canfd_frame and the decoders. */
+ * frames on an FD bus come too). Both go through the same unpacks and bridge_on_frame. */
 #include <stdint.h>
 #include <string.h>
 
@@ -16,15 +16,10 @@ typedef struct {
 } fake_t;
 
 static int64_t fake_now(void *ctx) { return ((fake_t *)ctx)->now_us; }
-static int fake_send(void *ctx, const struct can_frame *f)
+static int fake_send(void *ctx, const struct canfd_frame *f)
 {
     (void)f;
     return ((fake_t *)ctx)->now_us % 7 == 0 ? BRIDGE_TX_FULL : 0; /* now and then ENOBUFS */
-}
-static int fake_send_frame(void *ctx, const struct canfd_frame *f)
-{
-    (void)f;
-    return ((fake_t *)ctx)->now_us % 7 == 0 ? BRIDGE_TX_FULL : 0;
 }
 static void fake_sensor(void *ctx, pea_sensor_t *msg) { (void)ctx; (void)msg; }
 static void fake_event(void *ctx, int severity, const char *code, int64_t k, const char *text)
@@ -40,7 +35,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     bridge_config_default(&cfg);
     const int fd = size % 14 == 1;
     cfg.can.fd = fd;
-    bridge_io_t io = {.ctx = &fake, .now_us = fake_now, .send = fake_send, .send_frame = fd ? fake_send_frame : NULL};
+    bridge_io_t io = {.ctx = &fake, .now_us = fake_now, .send = fake_send};
     bridge_output_t out = {.ctx = &fake, .sensor = fake_sensor, .event = fake_event};
     int err;
     bridge_t *b = bridge_create(&cfg, &io, &out, &err);
@@ -52,32 +47,22 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         can_sample_t sa;
         can_amp_status_t am;
         can_heartbeat_t hb;
+        struct canfd_frame f;
+        memset(&f, 0, sizeof f);
+        memcpy(&f.can_id, data + at, 4);
         if (fd) {
-            struct canfd_frame f;
-            memset(&f, 0, sizeof f);
-            memcpy(&f.can_id, data + at, 4);
             f.len = data[at + 4] & 0x3f;
             f.flags = (uint8_t)((data[at + 4] & 0x80 ? CANFD_FDF : 0) | (data[at + 4] & 0x40 ? CANFD_BRS : 0));
-            memcpy(f.data, data + at + 5, 8);
-            can_protocol_kind(&cfg.can, &f);
-            can_decode_setpoint(&cfg.can, &f, &sp);
-            can_decode_sample(&cfg.can, &f, &sa);
-            can_decode_amp_status(&cfg.can, &f, &am);
-            can_decode_heartbeat(&cfg.can, &f, &hb);
-            bridge_on_canfd_frame(b, &f, fake.now_us);
         } else {
-            struct can_frame f;
-            memset(&f, 0, sizeof f);
-            memcpy(&f.can_id, data + at, 4);
-            f.can_dlc = data[at + 4];
-            memcpy(f.data, data + at + 5, 8);
-            can_protocol_classify(&cfg.can, &f);
-            can_unpack_setpoint(&cfg.can, &f, &sp);
-            can_unpack_sample(&cfg.can, &f, &sa);
-            can_unpack_amp_status(&cfg.can, &f, &am);
-            can_unpack_heartbeat(&cfg.can, &f, &hb);
-            bridge_on_frame(b, &f, fake.now_us);
+            f.len = data[at + 4] > CAN_MAX_DLEN ? CAN_MAX_DLEN : data[at + 4];   /* as SocketCAN delivers */
         }
+        memcpy(f.data, data + at + 5, 8);
+        can_protocol_kind(&cfg.can, &f);
+        can_unpack_setpoint(&cfg.can, &f, &sp);
+        can_unpack_sample(&cfg.can, &f, &sa);
+        can_unpack_amp_status(&cfg.can, &f, &am);
+        can_unpack_heartbeat(&cfg.can, &f, &hb);
+        bridge_on_frame(b, &f, fake.now_us);
         fake.now_us += action & 0x0f ? 1000 : 100000; /* sometimes a long silence */
         if (action & 0x10)
             bridge_on_command(b, (double)(int8_t)data[at + 5] * 2.0, action & 0x20);
