@@ -10,7 +10,7 @@ add_library(pea_can_socket STATIC can_socket.c)
 target_include_directories(pea_can_socket PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 pea_warnings(pea_can_socket)
 
-add_executable(daq_bridge bridge_main.c)
+add_executable(daq_bridge bridge_main.c bridge_node.c)
 target_link_libraries(daq_bridge PRIVATE pea_bridge pea_can_socket pea_node)
 pea_warnings(daq_bridge)
 

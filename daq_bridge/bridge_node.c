@@ -1,0 +1,283 @@
+#include "bridge_node.h"
+
+#include <math.h>
+#include <poll.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include <pea/pea_bridge_status_t.h>
+#include <pea/pea_command_t.h>
+#include <pea/pea_param_t.h>
+#include <pea/pea_sensor_t.h>
+
+#include "bridge.h"
+#include "can_socket.h"
+#include "pea_cli.h"
+#include "pea_wire.h"
+
+/* Frames handled per wake-up before LCM and the tick get their turn (a flood cannot
+ * starve commands); the rest wait in the socket buffer. */
+enum { RX_DRAIN_MAX = 256 };
+
+typedef struct {
+    pea_node_t *node;
+    bridge_t *bridge;
+    can_socket_t *can;
+    pea_auth_t *auth;             /* NULL: no key, unsigned messages accepted */
+    const char *arm_refusal;      /* non-NULL: arming is refused, for this reason */
+    int64_t rejected_reported;    /* rejections already told in an event */
+    int64_t last_reject_event_us; /* monotonic; such events at most once a second */
+    int rx_buffer_asked_bytes, rx_buffer_granted_bytes;
+} app_t;
+
+static int64_t auth_rejected(const pea_auth_stats_t *st)
+{
+    return st->too_short + st->unsigned_rejected + st->bad_mac + st->replayed + st->too_many_senders;
+}
+
+/* MAC and replay check of a command or param on its raw bytes (pea_auth.h).
+ * Rejections are counted by pea_auth (published in the status) and told by an
+ * event at most once a second; a sender's new signing session by an event. */
+static bool authentic(app_t *app, const lcm_recv_buf_t *rbuf, const char *channel, int32_t source_id)
+{
+    if (!app->auth)
+        return true;
+    const int rc = pea_auth_check(app->auth, channel, rbuf->data, (int)rbuf->data_size, pea_wall_us());
+    pea_auth_stats_t st;
+    pea_auth_stats(app->auth, &st);
+    if (rc == PEA_AUTH_NEW_EPOCH)
+        pea_node_event(app->node, PEA_SEV_INFO, "sender_session", -1,
+                       "%s: sender %d began a signing session (a start or a restart)", channel, (int)source_id);
+    if (rc >= 0)
+        return true;
+    const int64_t now_us = pea_monotonic_us();
+    if (auth_rejected(&st) > app->rejected_reported && now_us - app->last_reject_event_us >= 1000000) {
+        pea_node_event(app->node, PEA_SEV_WARNING, "command_rejected", -1,
+                       "%s rejected (%s); so far %lld unsigned, %lld bad MAC, %lld replayed, %lld short",
+                       channel, pea_auth_result_name(rc), (long long)st.unsigned_rejected, (long long)st.bad_mac,
+                       (long long)st.replayed, (long long)st.too_short);
+        app->rejected_reported = auth_rejected(&st);
+        app->last_reject_event_us = now_us;
+    }
+    return false;
+}
+
+/* A CAN interface backed by a device (/sys/class/net/IF/device) is real hardware;
+ * vcan, vxcan and slcan-less virtual ones have none. */
+static bool interface_is_hardware(const char *ifname)
+{
+    char path[128];
+    struct stat st;
+    snprintf(path, sizeof path, "/sys/class/net/%s/device", ifname);
+    return stat(path, &st) == 0;
+}
+
+static int64_t io_now_us(void *ctx) { (void)ctx; return pea_monotonic_us(); }
+
+static int io_send(void *ctx, const struct canfd_frame *f)
+{
+    app_t *app = ctx;
+    const int rc = can_socket_send(app->can, f);
+    return rc == CAN_SOCKET_TX_FULL ? BRIDGE_TX_FULL : rc < 0 ? BRIDGE_E_IO : BRIDGE_OK;
+}
+
+static int io_recv_batch(void *ctx, struct canfd_frame *f, int64_t *rx_utime_us, int max, uint32_t *dropped_total)
+{
+    app_t *app = ctx;
+    const int n = can_socket_recv_batch(app->can, f, rx_utime_us, max, dropped_total);
+    return n < 0 ? BRIDGE_E_IO : n;
+}
+
+static void out_sensor(void *ctx, pea_sensor_t *msg)
+{
+    app_t *app = ctx;
+    PEA_NODE_PUBLISH(app->node, PEA_CH_SENSOR, pea_sensor_t, msg, msg->utime);
+}
+
+static void out_event(void *ctx, int severity, const char *code, int64_t sample_index, const char *text)
+{
+    app_t *app = ctx;
+    pea_node_event(app->node, (int8_t)severity, code, sample_index, "%s", text);
+}
+
+static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
+{
+    app_t *app = user;
+    pea_command_t cmd; /* fixed-size type: decoding does not allocate */
+    if (pea_command_t_decode(rbuf->data, 0, (int)rbuf->data_size, &cmd) < 0)
+        return;
+    if (!authentic(app, rbuf, channel, cmd.source_id))
+        return;
+    bridge_on_command(app->bridge, cmd.voltage_V, cmd.enable != 0);
+}
+
+static void on_param(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
+{
+    app_t *app = user;
+    pea_param_t p;
+    /* Strings: decoded only after pea_wire has checked their lengths. */
+    if (PEA_WIRE_DECODE(pea_param_t, rbuf->data, (int)rbuf->data_size, &p) < 0)
+        return;
+    if (!p.is_ack && strcmp(p.target_node, pea_node_name(app->node)) == 0 && strcmp(p.name, "arm") == 0 &&
+        authentic(app, rbuf, channel, p.source_id)) {
+        const bool arm = p.value > 0.5;
+        int rc;
+        if (arm && app->arm_refusal) {
+            pea_node_event(app->node, PEA_SEV_WARNING, "arm_refused", -1, "arm refused: %s", app->arm_refusal);
+            rc = BRIDGE_E_CONFIG;
+        } else {
+            rc = bridge_arm(app->bridge, arm);
+        }
+        pea_param_t ack = {.target_node = p.target_node, .name = p.name, .value = p.value,
+                           .request_id = p.request_id, .is_ack = 1, .result = rc < 0 ? rc : 0};
+        PEA_NODE_PUBLISH(app->node, PEA_CH_PARAM, pea_param_t, &ack, pea_wall_us());
+    }
+    pea_param_t_decode_cleanup(&p);
+}
+
+static int publish_status(app_t *app)
+{
+    pea_bridge_status_t st;
+    memset(&st, 0, sizeof st);
+    bridge_status(app->bridge, &st);
+    st.auth_required = app->auth != NULL;
+    if (app->auth) {
+        pea_auth_stats_t as;
+        pea_auth_stats(app->auth, &as);
+        st.auth_unsigned = as.unsigned_rejected;
+        st.auth_bad_mac = as.bad_mac + as.too_short;
+        st.auth_replayed = as.replayed;
+    }
+    return PEA_NODE_PUBLISH(app->node, PEA_CH_BRIDGE_STATUS, pea_bridge_status_t, &st, pea_wall_us());
+}
+
+static int run(const node_config_t *cfg, app_t *app, volatile sig_atomic_t *stop_requested)
+{
+    lcm_subscription_t *cmd_sub = pea_node_subscribe(app->node, PEA_CH_COMMAND, on_command, app);
+    lcm_subscription_t *param_sub = pea_node_subscribe(app->node, PEA_CH_PARAM, on_param, app);
+    if (!cmd_sub || !param_sub || pea_node_track_peers(app->node) != 0)
+        return -1;
+    pea_node_set_state(app->node, PEA_STATE_RUNNING);
+    pea_node_heartbeat(app->node, PEA_STATE_RUNNING);
+    pea_node_event(app->node, app->rx_buffer_granted_bytes < app->rx_buffer_asked_bytes ? PEA_SEV_WARNING
+                                                                                        : PEA_SEV_INFO,
+                   "bridge_start", -1,
+                   "on %s (%s): bus load %.1f %% (limit %.0f %%), setpoints %g Hz, disarmed; CAN receive "
+                   "buffer %d bytes granted for %d asked%s",
+                   cfg->interface, cfg->bridge.can.fd ? "CAN FD" : "classic CAN",
+                   100.0 * can_protocol_bus_load(&cfg->bridge.can),
+                   100.0 * cfg->bridge.can.max_bus_load, cfg->bridge.can.rate_Hz[CAN_MSG_SETPOINT],
+                   app->rx_buffer_granted_bytes, app->rx_buffer_asked_bytes,
+                   app->rx_buffer_granted_bytes < app->rx_buffer_asked_bytes
+                       ? " (capped: run as root or raise net.core.rmem_max)" : "");
+    const int64_t period_us = llround(1e6 / cfg->bridge.can.rate_Hz[CAN_MSG_SETPOINT]);
+    const int64_t status_period_us = llround(1e6 / cfg->status_rate_Hz);
+    const int64_t heartbeat_period_us = 1000000;
+    int64_t now_us = pea_monotonic_us();
+    int64_t next_tick_us = now_us + period_us;
+    int64_t next_status_us = now_us;
+    int64_t next_heartbeat_check_us = now_us;
+    int8_t last_can_state = -1, last_safety = -1;
+    int rc = 0;
+    /* One clock read per wake-up: frames first (drained in batches, bridge_drain), then
+     * LCM, then the tick and the status when due. Nothing here waits but the poll. */
+    while (!*stop_requested) {
+        struct pollfd pfd[2] = {{.fd = can_socket_fd(app->can), .events = POLLIN},
+                                {.fd = pea_node_fileno(app->node), .events = POLLIN}};
+        /* a ppoll; with --busy-poll-us, zero-timeout ones first */
+        const int n = pea_node_poll(app->node, pfd, 2, next_tick_us - now_us);
+        if (n < 0) {
+            rc = -1;
+            break;
+        }
+        now_us = pea_monotonic_us();
+        if (n > 0 && (pfd[0].revents & POLLIN) && bridge_drain(app->bridge, RX_DRAIN_MAX, now_us) < 0) {
+            fprintf(stderr, "daq_bridge: CAN receive failed: %s\n", strerror(can_socket_errno(app->can)));
+            rc = -1;
+            break;
+        }
+        int got = 0;
+        for (int i = 0; n > 0 && (pfd[1].revents & POLLIN) && i < RX_DRAIN_MAX; i++) /* what is queued */
+            if ((got = pea_node_handle_timeout(app->node, 0)) <= 0)
+                break;
+        if (got < 0) {
+            rc = -1;
+            break;
+        }
+        if (now_us >= next_tick_us) {
+            bridge_tick(app->bridge);
+            next_tick_us += period_us;
+            if (now_us - next_tick_us > 10 * period_us)
+                next_tick_us = now_us + period_us; /* stalled: re-anchor rather than burst */
+        }
+        pea_bridge_status_t st;
+        bridge_status(app->bridge, &st);
+        if (now_us >= next_status_us || st.can_state != last_can_state || st.safety_state != last_safety) {
+            publish_status(app);
+            last_can_state = st.can_state;
+            last_safety = st.safety_state;
+            next_status_us = now_us + status_period_us;
+        }
+        if (now_us >= next_heartbeat_check_us) {   /* it reads the clock itself: not every wake-up */
+            pea_node_heartbeat_tick(app->node, heartbeat_period_us);
+            next_heartbeat_check_us = now_us + heartbeat_period_us / 20;
+        }
+    }
+    publish_status(app);
+    pea_node_heartbeat(app->node, PEA_STATE_STOPPING);
+    pea_node_unsubscribe(app->node, cmd_sub);
+    pea_node_unsubscribe(app->node, param_sub);
+    return rc;
+}
+
+int bridge_node_run(const node_config_t *cfg, const pea_node_config_t *node_cfg, pea_auth_t *auth, bool insecure,
+                    int rx_buffer_bytes, volatile sig_atomic_t *stop_requested)
+{
+    app_t app = {.auth = auth, .last_reject_event_us = INT64_MIN / 2};
+    bridge_config_t bcfg = cfg->bridge;
+    char why[512];
+    int rc = 3, err = 0;
+    const can_protocol_config_t *pc = &cfg->bridge.can;
+    const uint32_t rx_ids[] = {pc->id[CAN_MSG_SAMPLE], pc->id[CAN_MSG_AMP_STATUS],
+                               pc->id[CAN_MSG_AMP_HEARTBEAT], pc->id[CAN_MSG_SENSOR_HEARTBEAT]};
+    app.can = can_socket_open(cfg->interface, rx_ids, 4, pc->extended_ids, pc->fd, why, sizeof why);
+    if (!app.can) {
+        fprintf(stderr, "daq_bridge: cannot open CAN: %s (set it up: daq_bridge/README.md)\n", why);
+        goto done;
+    }
+    app.rx_buffer_asked_bytes = rx_buffer_bytes;
+    if (can_socket_set_rx_buffer(app.can, app.rx_buffer_asked_bytes, &app.rx_buffer_granted_bytes) != 0) {
+        fprintf(stderr, "daq_bridge: setting the CAN receive buffer: %s\n", strerror(can_socket_errno(app.can)));
+        goto done;
+    }
+    if (!(app.node = pea_cli_create_node("daq_bridge", node_cfg)))
+        goto done;
+    char refusal[200];
+    if (!auth && !insecure && interface_is_hardware(cfg->interface)) {
+        snprintf(refusal, sizeof refusal, "%s is real hardware and there is no key: start daq_bridge with "
+                 "--key-file FILE (tools/keygen.sh), or --insecure to accept unsigned commands", cfg->interface);
+        app.arm_refusal = refusal;
+        bcfg.supervisor.auto_arm = false;
+        fprintf(stderr, "daq_bridge: arming refused: %s\n", refusal);
+    }
+    const bridge_io_t io = {.ctx = &app, .now_us = io_now_us, .send = io_send, .recv_batch = io_recv_batch};
+    const bridge_output_t out = {.ctx = &app, .sensor = out_sensor, .event = out_event};
+    app.bridge = bridge_create(&bcfg, &io, &out, &err);
+    if (!app.bridge) {
+        fprintf(stderr, "daq_bridge: bridge_create failed (%d)\n", err);
+        goto done;
+    }
+    if (!app.auth)
+        pea_node_event(app.node, PEA_SEV_WARNING, "commands_unsigned", -1,
+                       "no key: PEA_COMMAND and PEA_PARAM are accepted unsigned from anyone on the network%s",
+                       app.arm_refusal ? "; arming refused (real hardware)" : "");
+    rc = run(cfg, &app, stop_requested) < 0 ? 3 : 0;
+done:
+    bridge_destroy(app.bridge);
+    pea_node_destroy(app.node);
+    can_socket_close(app.can);
+    pea_auth_destroy(app.auth);
+    return rc;
+}
