@@ -28,6 +28,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 INI = os.path.join(HERE, "kill9.ini")
 fails = []
+TIMEOUT_SAMPLES = 100  # kill9.ini: command_timeout_s 0.1 at sample_period_s 1e-3
 
 
 def check(ok, what):
@@ -41,17 +42,22 @@ class Watch:
 
     def __init__(self, url):
         self.lc = lcm.LCM(url)
-        self.events, self.truth, self.status, self.sensor_status = [], [], [], []
+        self.events, self.truth, self.status, self.sensor_status, self.commands = [], [], [], [], []
         self.lc.subscribe("PEA_EVENT", self._event)
         self.lc.subscribe("PEA_TRUTH", lambda c, d: self.truth.append(
             (time.monotonic(), pea.plant_truth_t.decode(d).amplifier_V)))
         self.lc.subscribe("PEA_CONTROLLER_STATUS", lambda c, d: self.status.append(
             (time.monotonic(), pea.controller_status_t.decode(d).fault)))
         self.lc.subscribe("PEA_SENSOR", lambda c, d: self.sensor_status.append(pea.sensor_t.decode(d).status))
+        self.lc.subscribe("PEA_COMMAND", self._command)
+
+    def _command(self, channel, data):
+        c = pea.command_t.decode(data)
+        self.commands.append((c.sample_index, c.utime))
 
     def _event(self, channel, data):
         e = pea.event_t.decode(data)
-        self.events.append((time.monotonic(), e.node, e.code, e.text))
+        self.events.append((time.monotonic(), e.node, e.code, e.text, e.sample_index, e.utime))
 
     def run(self, seconds):
         end = time.monotonic() + seconds
@@ -105,8 +111,20 @@ def case_controller_killed(args, url):
     ev = w.event("plant_sim", "command_timeout", after=t_kill)
     check(ev is not None, "controller killed: plant_sim reports command_timeout")
     if ev:
-        print(f"     command_timeout {1e3 * (ev[0] - t_kill):.0f} ms after the kill (command_timeout_s 100 ms)")
-        check(ev[0] - t_kill < 2.0, "... within 2 s of the kill")
+        # Judged on the plant's own clocks, not on when this process saw it: the timeout
+        # fires command_timeout_s after the last command the plant took, the answer to
+        # sample last_k at the latest. In samples (1 ms) at most one more than that (a
+        # plant behind its schedule catches up faster, so fewer); on the wall clock of
+        # the messages, not before it.
+        last_k, last_utime = max(w.commands) if w.commands else (None, None)
+        waited = ev[4] - last_k if last_k is not None else None
+        waited_s = (ev[5] - last_utime) * 1e-6 if last_k is not None else float("nan")
+        print(f"     command_timeout at sample {ev[4]}, {waited} samples and {waited_s:.4f} s after the sample the "
+              f"last command answered ({last_k}); seen here {1e3 * (ev[0] - t_kill):.0f} ms after the kill "
+              f"(command_timeout_s 100 ms)")
+        check(waited is not None and waited <= TIMEOUT_SAMPLES + 1 and waited_s >= 0.1 - 1e-3,
+              f"... command_timeout_s (0.1 s = {TIMEOUT_SAMPLES} samples) after the last command: "
+              f"{waited} samples (at most one more), {waited_s:.4f} s (not less)")
     after = [v for t, v in w.truth if t > (ev[0] if ev else t_kill) + 0.1]
     check(bool(after) and max(after) < 0.5, f"amplifier driven to 0 V (max {max(after) if after else None} V "
           f"from 100 ms after the timeout)")
