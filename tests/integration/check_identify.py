@@ -4,8 +4,8 @@ log -> tools/identify_from_log.py --model bouc-wen (./hil identify: the (u, y) p
 every 10th, into pea_identify) -> INI, whose values must be close to the seed-000
 Table 1 parameters the plant simulated.
 Tolerances reflect what the data can tell: d is fixed by the gain; alpha and beta
-by the loop's width and shape; gamma alone is the least determined (reported, not
-judged), but the loop bound alpha d / (beta + gamma) it enters is judged."""
+by the loop's width and shape; gamma alone is the least determined (30 %), the loop
+bound alpha d / (beta + gamma) it enters much better (3 %)."""
 import argparse
 import configparser
 import os
@@ -14,7 +14,9 @@ import sys
 
 # Seed 000, Table 1 (what plant_sim simulates; config/actuators/apa230l.ini).
 TRUE = {"d_m_per_V": 1.4310e-7, "alpha": 0.2220, "beta_per_V": 0.0150, "gamma_per_V": 0.0045}
-TOLERANCE = {"d_m_per_V": 0.01, "alpha": 0.05, "beta_per_V": 0.05, "gamma_per_V": None, "bound_m": 0.05}
+# Measured (lockstep, so the same each run): d -0.04 %, alpha +2.7 %, beta -2.6 %,
+# gamma +26.6 %, the bound -1.35 %.
+TOLERANCE = {"d_m_per_V": 0.002, "alpha": 0.05, "beta_per_V": 0.05, "gamma_per_V": 0.30, "bound_m": 0.03}
 
 
 def bound_m(p):
@@ -39,10 +41,10 @@ def main():
     got["bound_m"], want_all = bound_m(got), dict(TRUE, bound_m=bound_m(TRUE))
     for key, want in want_all.items():
         tol = TOLERANCE[key]
-        ok = tol is None or abs(got[key] - want) <= tol * abs(want)
+        ok = abs(got[key] - want) <= tol * abs(want)
         print(f"{'ok  ' if ok else 'FAIL'} {key}: identified {got[key]:.6g}, simulated {want:.6g} "
               f"({100 * (got[key] - want) / want:+.2f} %, "
-              f"{'tolerance %.0f %%' % (100 * tol) if tol else 'reported only'})")
+              f"tolerance {100 * tol:g} %)")
         failures += not ok
     print("1 passed, 0 failed" if not failures else "0 passed, 1 failed")
     return 1 if failures else 0
