@@ -48,8 +48,8 @@ function(ctl_test name)
   cmake_parse_arguments(T "" "SETUP" "REQUIRES;COMMAND" ${ARGN})
   add_test(NAME ${name} COMMAND ${T_COMMAND})
   set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT 150)
-  if(T_SETUP)
-    set_tests_properties(${name} PROPERTIES FIXTURES_SETUP ${T_SETUP})
+  if(T_SETUP) # a set-up step (label setup: ctest -LE setup runs the checks alone)
+    set_tests_properties(${name} PROPERTIES FIXTURES_SETUP ${T_SETUP} LABELS "integration;setup")
   endif()
   if(T_REQUIRES)
     set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED "${T_REQUIRES}")
@@ -65,7 +65,7 @@ file(WRITE ${out}/silence.ini "[controller]\nsensor_timeout_periods = 2000\n") #
 # Seed 000: 0-150 V 1 Hz sine, open loop -> Bouc-Wen and MPI params.
 ctl_port(10 p)
 ctl_test(ctl_excitation_seed000 SETUP ctl_exc000 COMMAND ${loop} --log ${out}/exc000.lcmlog --port ${p}
-  --config ${cfg}/seed000_excitation.ini --duration-s 2 --max-error-um 1e9 --rmse-um 1e9 --mode 2)
+  --config ${cfg}/seed000_excitation.ini --duration-s 2 --mode 2)
 ctl_test(ctl_identify_bouc_wen SETUP ctl_bw REQUIRES ctl_exc000 COMMAND ${identify}
   --log ${out}/exc000.lcmlog --model bouc-wen --out ${out}/bouc_wen.ini)
 # (7 plays, 3 dead zones keep the test quick)
@@ -92,7 +92,7 @@ ctl_test(ctl_loop_multirate_mpi REQUIRES ctl_mpi COMMAND ${loop} --log ${out}/mu
 # Seed 003: staircase excitation -> M(p) levels -> M(p) FF + PI on a triangle.
 ctl_port(14 p)
 ctl_test(ctl_excitation_seed003 SETUP ctl_exc003 COMMAND ${loop} --log ${out}/exc003.lcmlog --port ${p}
-  --config ${cfg}/seed003_staircase_excitation.ini --duration-s 1 --max-error-um 1e9 --rmse-um 1e9)
+  --config ${cfg}/seed003_staircase_excitation.ini --duration-s 1)
 ctl_test(ctl_identify_memory_pi SETUP ctl_mp REQUIRES ctl_exc003 COMMAND ${identify}
   --log ${out}/exc003.lcmlog --model memory-pi --out ${out}/memory_pi.ini -- --levels 4)
 ctl_port(15 p)
@@ -103,8 +103,7 @@ ctl_test(ctl_loop_memory_pi_ff_fb REQUIRES ctl_mp COMMAND ${loop} --log ${out}/m
 # Seed 004 at 1 kHz: step excitation -> ARX -> MPC (6, 1) on the 0-10 V driver input.
 ctl_port(16 p)
 ctl_test(ctl_excitation_seed004 SETUP ctl_exc004 COMMAND ${loop} --log ${out}/exc004.lcmlog --port ${p}
-  --config ${cfg}/seed004_excitation.ini --plant-config ${cfg}/plant_1kHz.ini --duration-s 1.2
-  --max-error-um 1e9 --rmse-um 1e9)
+  --config ${cfg}/seed004_excitation.ini --plant-config ${cfg}/plant_1kHz.ini --duration-s 1.2)
 ctl_test(ctl_identify_arx SETUP ctl_arx REQUIRES ctl_exc004 COMMAND ${identify}
   --log ${out}/exc004.lcmlog --model arx --na 1 --nb 1 --out ${out}/arx.ini)
 ctl_port(17 p)
@@ -126,7 +125,7 @@ ctl_test(ctl_loop_pid_param_change COMMAND ${py} ${here}/check_param.py --build 
 ctl_port(21 p_signed)
 add_test(NAME ctl_param_key_setup COMMAND sh -c
   "rm -f ${out}/param.key && ${PROJECT_SOURCE_DIR}/tools/keygen.sh ${out}/param.key")
-set_tests_properties(ctl_param_key_setup PROPERTIES FIXTURES_SETUP ctl_param_key LABELS integration)
+set_tests_properties(ctl_param_key_setup PROPERTIES FIXTURES_SETUP ctl_param_key LABELS "integration;setup")
 ctl_test(ctl_loop_pid_param_signed REQUIRES ctl_param_key COMMAND ${py} ${here}/check_param.py
   --build ${PROJECT_BINARY_DIR} --run-loop ${PROJECT_SOURCE_DIR}/tools/run_loop.py --log ${out}/param_signed.lcmlog
   --port ${p_signed} --duration-s 2 --at-s 1.2 --max-error-um 1.0 --key-file ${out}/param.key)
@@ -167,7 +166,7 @@ set(p611 ${PROJECT_SOURCE_DIR}/config/actuators/p611_1s.ini)
 ctl_port(22 p)
 ctl_test(ctl_excitation_p611 SETUP ctl_exc611 COMMAND ${loop} --log ${out}/exc611.lcmlog --port ${p}
   --config ${PROJECT_SOURCE_DIR}/config/experiments/seed001_identification.ini --plant-config ${p611}
-  --duration-s 2 --max-error-um 1e9 --rmse-um 1e9 --mode 2)
+  --duration-s 2 --mode 2)
 ctl_test(ctl_identify_mpi_p611 SETUP ctl_mpi611 REQUIRES ctl_exc611 COMMAND ${identify}
   --log ${out}/exc611.lcmlog --model mpi --out ${out}/mpi_p611.ini -- --plays 10 --dead-zones 4)
 ctl_port(23 p)

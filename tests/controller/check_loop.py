@@ -3,7 +3,8 @@
 checks the log independently of the C code (stock lcm.EventLog + numpy):
 
 - every sensor sample answered by a command, contiguous;
-- max |r - y| and RMSE after --settle-s within the bounds given;
+- max |r - y| and RMSE after --settle-s within the bounds given (none for an
+  excitation run: open loop, its log is what identification needs);
 - optional: the controller status mode (--mode), and that u_ff + u_fb = u;
 - optional: --fast-feedback-every N: u_fb changes only on samples k % N == 0 while
   u_ff changes on the others too (multirate, seed 001).
@@ -22,8 +23,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     loop_log.add_run_arguments(ap)
     ap.add_argument("--settle-s", type=float, default=0.0)
-    ap.add_argument("--max-error-um", type=float, required=True)
-    ap.add_argument("--rmse-um", type=float, required=True)
+    ap.add_argument("--max-error-um", type=float)
+    ap.add_argument("--rmse-um", type=float)
     ap.add_argument("--mode", type=int)
     ap.add_argument("--multirate", type=int, help="feedback decimation N to verify")
     args = ap.parse_args()
@@ -42,8 +43,10 @@ def main():
     rmse = float(np.sqrt(np.mean(e ** 2))) if len(e) else float("inf")
     print(f"     tracking from t = {args.settle_s} s: max |e| {max_e:.4f} um, RMSE {rmse:.4f} um, "
           f"range {(max(r.values()) - min(r.values())) * 1e6:.1f} um")
-    check(max_e <= args.max_error_um, f"max |e| {max_e:.4f} <= {args.max_error_um} um")
-    check(rmse <= args.rmse_um, f"RMSE {rmse:.4f} <= {args.rmse_um} um")
+    if args.max_error_um is not None:
+        check(max_e <= args.max_error_um, f"max |e| {max_e:.4f} <= {args.max_error_um} um")
+    if args.rmse_um is not None:
+        check(rmse <= args.rmse_um, f"RMSE {rmse:.4f} <= {args.rmse_um} um")
     s = [st[k] for k in sorted(st)]
     check(len(s) >= n and all(abs(m.u_ff_V + m.u_fb_V - m.u_V) < 1e-9 for m in s), "status: u_ff + u_fb = u, every sample")
     if args.mode is not None:

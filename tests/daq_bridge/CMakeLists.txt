@@ -56,7 +56,7 @@ add_test(NAME vcan_bridge_scenario COMMAND ${CMAKE_COMMAND} -E env PEA_VCAN_OUT=
   --lcm-url "udpm://239.255.76.67:${vcan_port}?ttl=0" --python-path ${PROJECT_BINARY_DIR}/python)
 # RUN_SERIAL: the emulated boards keep real time inside a TCG VM only when nothing
 # else competes for the two cores.
-set_tests_properties(vcan_bridge_scenario PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 600
+set_tests_properties(vcan_bridge_scenario PROPERTIES LABELS "vcan;setup" SKIP_RETURN_CODE 77 TIMEOUT 600
   WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} FIXTURES_SETUP vcan_bridge_run RUN_SERIAL TRUE)
 set(check ${py} ${here}/check_vcan.py --out ${out} --dbc ${PROJECT_SOURCE_DIR}/config/can/pea.dbc
   --fd-dbc ${PROJECT_SOURCE_DIR}/config/can/pea_fd.dbc

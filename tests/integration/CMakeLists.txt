@@ -18,7 +18,7 @@ endmacro()
 port(1)
 add_test(NAME loop_run COMMAND ${PEA_PYTHON} ${run_loop} --build ${PROJECT_BINARY_DIR}
   --log ${out}/loop.lcmlog --duration-s 2 --lcm-url ${lcm_url} --quiet)
-set_tests_properties(loop_run PROPERTIES FIXTURES_SETUP loop_log LABELS integration TIMEOUT 300)
+set_tests_properties(loop_run PROPERTIES FIXTURES_SETUP loop_log LABELS "integration;setup" TIMEOUT 300)
 
 # Every channel, contiguous samples, no seq gaps; max error after the first period
 # within 1 um, 0.5 % of the 200 um range (the demo measures ~0.45 um).

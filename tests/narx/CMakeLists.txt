@@ -13,7 +13,7 @@ set(train ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/train_narx.py)
 # +-15 V held 1-20 ms, so that the network sees moves an MPC may try.
 add_test(NAME narx_simulate COMMAND ${PEA_PYTHON} ${here}/simulate_hysteresis.py -o ${out}/sim.csv
   --duration-s 4 --period-s 2 --steps-V 15 --step-hold-s 0.01)
-set_tests_properties(narx_simulate PROPERTIES LABELS unit TIMEOUT 60 FIXTURES_SETUP narx_sim)
+set_tests_properties(narx_simulate PROPERTIES LABELS "unit;setup" TIMEOUT 60 FIXTURES_SETUP narx_sim)
 # Eq. (2) with Np = 6 (the MPC's horizon), and a one-step Eq. (1) network without the
 # derivative input or past inputs (the other layout the C side must read).
 add_test(NAME narx_train_np6 COMMAND ${train} --csv ${out}/sim.csv -o ${out}/np6.txt --horizon 6
@@ -21,7 +21,7 @@ add_test(NAME narx_train_np6 COMMAND ${train} --csv ${out}/sim.csv -o ${out}/np6
 add_test(NAME narx_train_np1 COMMAND ${train} --csv ${out}/sim.csv -o ${out}/np1.txt --horizon 1
   --past-u 0 --no-derivative --past-y 3 --hidden 8 --epochs 30 --batch 256 --print-every 10
   --predictions ${out}/np1_pred.csv)
-set_tests_properties(narx_train_np6 narx_train_np1 PROPERTIES LABELS unit TIMEOUT 120
+set_tests_properties(narx_train_np6 narx_train_np1 PROPERTIES LABELS "unit;setup" TIMEOUT 120
   FIXTURES_REQUIRED narx_sim FIXTURES_SETUP narx_nets)
 
 function(narx_test name)
