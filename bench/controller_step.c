@@ -102,11 +102,11 @@ int main(void)
     mpc_bench(6, 1, false, t, &admm, &at_max, &max_it);
     report("MPC (6,1), input bounds", t, N, "");
     char target[96];
+    mpc_bench(6, 1, true, t, &admm, &at_max, &max_it);
+    qsort(t, N, sizeof *t, cmp); /* the verdict from this run's own median */
     double med = t[N / 2];
     snprintf(target, sizeof target, "target median <= 10 us: %s (%.2fx)", med <= 10.0 ? "met" : "MISSED",
              med / 10.0);
-    mpc_bench(6, 1, true, t, &admm, &at_max, &max_it);
-    med = t[N / 2];
     report("MPC (6,1), + soft output bounds", t, N, target);
     printf("  %-34s %lld of %d solves by ADMM, %lld stopped at max_iterations, most iterations %d\n", "",
            admm, N, at_max, max_it);

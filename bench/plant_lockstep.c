@@ -6,7 +6,9 @@
  * heartbeats, varies by up to a second from run to run and is left out). Three runs,
  * the median. Twice in the same run: every node receiving through liblcm (URL
  * pea_direct=0), then pea_node's defaults; the figure is the defaults'. plant_sim and
- * the controller share core 0, the logger has core 1 (--cpu; see lockstep_run).
+ * the controller share core 0, the logger has core 1 (--cpu; see lockstep_run). Each
+ * log is read before it is deleted: the sensor and command messages it misses (seq
+ * gaps, samples short of the run) are counted and printed, for "nothing lost".
  * Usage: bench_plant_lockstep [PORT] (default 27230; uses PORT, PORT+1). */
 #include <math.h>
 #include <signal.h>
@@ -19,7 +21,9 @@
 #include <unistd.h>
 
 #include <lcm/lcm.h>
+#include <pea/pea_command_t.h>
 #include <pea/pea_event_t.h>
+#include <pea/pea_sensor_t.h>
 
 #include "pid.h"
 #include "plant.h"
@@ -57,18 +61,47 @@ static int exited_ok(pid_t pid, double timeout_s)
     }
 }
 
+/* One channel's messages in a log: count, and the seqs missing between the first
+ * and the last. */
+typedef struct {
+    int64_t count, first_seq, last_seq;
+} seq_count_t;
+
+static void count_seq(seq_count_t *c, int64_t seq)
+{
+    if (c->count++ == 0)
+        c->first_seq = seq;
+    c->last_seq = seq;
+}
+
+static int64_t missing(const seq_count_t *c, int64_t expected)
+{
+    int64_t span = c->count ? c->last_seq - c->first_seq + 1 : 0;
+    int64_t gaps = span - c->count; /* seq is +1 per publish: holes, or repeats if negative */
+    return (gaps > 0 ? gaps : -gaps) + (expected > span ? expected - span : 0);
+}
+
 /* Seconds from plant_sim's run_start to its run_complete event in the log (their
- * receive times), or a negative value. */
-static double loop_wall_s(const char *log_path)
+ * receive times), or a negative value; *lost: the sensor and command messages the log
+ * misses of the n_samples the run published. */
+static double loop_wall_s(const char *log_path, int64_t n_samples, int64_t *lost)
 {
     lcm_eventlog_t *log = lcm_eventlog_create(log_path, "r");
     if (!log)
         return -1.0;
     int64_t start_us = -1, end_us = -1;
+    seq_count_t sensor = {0, 0, 0}, command = {0, 0, 0};
     lcm_eventlog_event_t *ev;
     while ((ev = lcm_eventlog_read_next_event(log)) != NULL) {
         pea_event_t e;
-        if (strcmp(ev->channel, "PEA_EVENT") == 0 && pea_event_t_decode(ev->data, 0, (int)ev->datalen, &e) >= 0) {
+        pea_sensor_t sm;
+        pea_command_t cm;
+        if (strcmp(ev->channel, "PEA_SENSOR") == 0 && pea_sensor_t_decode(ev->data, 0, (int)ev->datalen, &sm) >= 0)
+            count_seq(&sensor, sm.seq);
+        else if (strcmp(ev->channel, "PEA_COMMAND") == 0 &&
+                 pea_command_t_decode(ev->data, 0, (int)ev->datalen, &cm) >= 0)
+            count_seq(&command, cm.seq);
+        else if (strcmp(ev->channel, "PEA_EVENT") == 0 && pea_event_t_decode(ev->data, 0, (int)ev->datalen, &e) >= 0) {
             if (strcmp(e.node, "plant_sim") == 0 && strcmp(e.code, "run_start") == 0)
                 start_us = ev->timestamp;
             else if (strcmp(e.node, "plant_sim") == 0 && strcmp(e.code, "run_complete") == 0)
@@ -78,11 +111,13 @@ static double loop_wall_s(const char *log_path)
         lcm_eventlog_free_event(ev);
     }
     lcm_eventlog_destroy(log);
+    *lost = missing(&sensor, n_samples) + missing(&command, n_samples);
     return start_us >= 0 && end_us > start_us ? 1e-6 * (double)(end_us - start_us) : -1.0;
 }
 
-/* Wall seconds of the loop of one lockstep run of duration_s, or a negative value. */
-static double lockstep_run(const char *url, double duration_s)
+/* Wall seconds of the loop of one lockstep run of duration_s, or a negative value;
+ * *lost as loop_wall_s. */
+static double lockstep_run(const char *url, double duration_s, int64_t *lost)
 {
     char dur[32], log_path[64];
     snprintf(dur, sizeof dur, "%g", duration_s);
@@ -120,7 +155,7 @@ static double lockstep_run(const char *url, double duration_s)
     int ctrl_ok = exited_ok(ctrl, 10.0), logger_ok = exited_ok(logger, 10.0);
     ctrl = logger = -1;
     if (plant_ok && ctrl_ok && logger_ok)
-        wall = loop_wall_s(log_path);
+        wall = loop_wall_s(log_path, llround(duration_s * 1e4), lost);
 done:
     if (ctrl > 0) {
         kill(ctrl, SIGTERM);
@@ -169,13 +204,18 @@ static int compare_doubles(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-/* Real-time factor of the median of three runs of duration_s; negative on failure. */
-static double lockstep_factor(const char *url, double duration_s, double *wall_s)
+/* Real-time factor of the median of three runs of duration_s; negative on failure.
+ * *lost: the messages the three logs miss, together. */
+static double lockstep_factor(const char *url, double duration_s, double *wall_s, int64_t *lost)
 {
     double walls[3];
-    for (int i = 0; i < 3; i++)
-        if ((walls[i] = lockstep_run(url, duration_s)) < 0.0)
+    *lost = 0;
+    for (int i = 0; i < 3; i++) {
+        int64_t run_lost = 0;
+        if ((walls[i] = lockstep_run(url, duration_s, &run_lost)) < 0.0)
             return -1.0;
+        *lost += run_lost;
+    }
     qsort(walls, 3, sizeof walls[0], compare_doubles);
     *wall_s = walls[1];
     return duration_s / walls[1];
@@ -189,8 +229,9 @@ int main(int argc, char **argv)
     snprintf(url, sizeof url, "udpm://239.255.76.67:%d?ttl=0", port + 1);
     const double long_s = 2.0;
     double wall_lcm = 0.0, wall = 0.0;
-    double factor_lcm = lockstep_factor(url_lcm, long_s, &wall_lcm);
-    double factor = lockstep_factor(url, long_s, &wall);
+    int64_t lost_lcm = 0, lost = 0;
+    double factor_lcm = lockstep_factor(url_lcm, long_s, &wall_lcm, &lost_lcm);
+    double factor = lockstep_factor(url, long_s, &wall, &lost);
     if (factor_lcm < 0.0 || factor < 0.0) {
         fprintf(stderr, "plant_lockstep: a run failed (is there a multicast route? "
                         "ip route add 224.0.0.0/4 dev lo)\n");
@@ -207,5 +248,7 @@ int main(int argc, char **argv)
            url, long_s, wall, factor, 1e6 * wall / samples);
     printf("same loop in-process: real-time factor %.2fx; LCM lockstep / in-process = %.2f\n", inproc,
            factor / inproc);
+    printf("logged: %lld sensor and command messages missing in 3 runs of %.0f samples (defaults), %lld "
+           "(liblcm receive)\n", (long long)lost, samples, (long long)lost_lcm);
     return 0;
 }

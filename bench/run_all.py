@@ -35,10 +35,13 @@ def parse_plant_speed(out):
 
 def parse_plant_lockstep(out):
     m = re.search(r"real-time factor ([\d.]+)x; ([\d.]+) us per loop sample", out)
-    if m:
-        rtf = float(m.group(1))
-        yield ["plant + controller + logger, LCM lockstep, 10 kHz", f"{rtf:.2f}x real time ({m.group(2)} us/sample)",
-               ">= 2x", verdict(rtf >= 2)]
+    lost = re.search(r"logged: (\d+) sensor and command messages missing in 3 runs of (\d+) samples", out)
+    if m and lost:
+        rtf, n_lost = float(m.group(1)), int(lost.group(1))
+        yield ["plant + controller + logger, LCM lockstep, 10 kHz, nothing lost",
+               f"{rtf:.2f}x real time ({m.group(2)} us/sample); {n_lost} sensor/command messages missing "
+               f"from the logs of 3 runs x {lost.group(2)} samples", ">= 2x, 0 missing",
+               verdict(rtf >= 2 and n_lost == 0)]
     m = re.search(r"liblcm receive .*?real-time factor ([\d.]+)x \(([\d.]+) us per loop sample\)", out)
     if m:
         yield ["same, every node receiving through liblcm (pea_direct=0)",
@@ -55,11 +58,12 @@ def parse_controller_step(out):
 
 def parse_logger_rate(out):
     m = re.search(r"max zero-drop rate: ours (\d+) msg/s, lcm-logger (\d+) msg/s, ratio (\S+)", out)
-    if m:
+    tried = re.search(r"rates tried: (\d+)\.\.(\d+) msg/s", out)
+    if m and tried:
         ours, theirs = int(m.group(1)), int(m.group(2))
         if theirs == 0:  # lcm-logger lost messages at every rate tried
             yield ["logger zero-drop rate / lcm-logger", f"{ours} msg/s; lcm-logger lost messages at every rate "
-                   "tried (from 2,000 msg/s)", ">= 1.0x", verdict(ours > 0)]
+                   f"tried (from {int(tried.group(1)):,} msg/s)", ">= 1.0x", verdict(ours > 0)]
         else:
             yield ["logger zero-drop rate / lcm-logger", f"{ours} / {theirs} msg/s = {ours / theirs:.2f}x",
                    ">= 1.0x", verdict(ours >= theirs)]
