@@ -2,6 +2,8 @@
 (each with its source), our numbers beside them, in the paper's layout as text and
 as Markdown. A number of ours worse than the paper's is marked '*' and listed with
 the reason the experiment file gives (worse_because)."""
+import configparser
+
 import numpy as np
 
 UM = 1e6
@@ -100,6 +102,14 @@ def f(v, digits=4):
     return f"{v:.{digits}g}" if abs(v) >= 1 else f"{v:.{digits}f}".rstrip("0").rstrip(".") if v else "0"
 
 
+def pi_gains(path):
+    """The [controller] kp and ki of an experiment file, as written there."""
+    cp = configparser.ConfigParser(inline_comment_prefixes=(";", "#"))
+    cp.read(path)
+    c = cp["controller"] if cp.has_section("controller") else {}
+    return c.get("kp_V_per_m", "-"), c.get("ki_V_per_m_s", "-")
+
+
 class Report:
     def __init__(self, results):
         self.by = {}
@@ -189,24 +199,35 @@ class Report:
     # ---- seed 003 ----------------------------------------------------------------
     def seed003(self):
         t = Table("Seed 003, Figure 13 - closed loop on a triangular reference (APA230L, 20-170 um, 1 Hz), "
-                  "M(p) levels tuned on a feedback-alone run of it (8, joint) or seed 003's staircase (4)",
-                  ["case", "max abs(e) um", "RMSE um", "max abs(e) / feedback alone", "paper"])
-        fb = self.get("003", SEED003[0][0])
-        ff = self.get("003", SEED003[1][0])
-        for row, paper_ratio in SEED003:
-            r = self.get("003", row)
-            if not r:
-                t.add(row, "(not run)", "", "", f(paper_ratio))
-                continue
-            self.fit(r)
-            ratio = r["m"]["max_abs_error_m"] / fb["m"]["max_abs_error_m"] if fb else None
-            t.add(row, f(r["m"]["max_abs_error_m"] * UM, 3), f(r["m"]["rmse_m"] * UM, 3),
-                  self.ours("003", row, ratio, paper_ratio, "max |e| ratio", r, 3) if ratio is not None else "-",
-                  f(paper_ratio))
+                  "M(p) levels tuned on a feedback-alone run of it (8, joint) or seed 003's staircase (4); "
+                  "at the PI designed for it and at the demo's ten times higher gains",
+                  ["case", "kp V/m", "ki V/(m s)", "max abs(e) um", "RMSE um",
+                   "max abs(e) / feedback alone, same gains", "paper"])
+        ratios = {}
+        for column in ("", "demo gains"):
+            fb = self.get("003", SEED003[0][0], column=column)
+            for row, paper_ratio in SEED003:
+                r = self.get("003", row, column=column)
+                if not r:
+                    if not column:
+                        t.add(row, "", "", "(not run)", "", "", f(paper_ratio))
+                    continue
+                self.fit(r)
+                kp, ki = pi_gains(r["exp"].path)
+                ratio = r["m"]["max_abs_error_m"] / fb["m"]["max_abs_error_m"] if fb else None
+                if row == SEED003[1][0] and ratio is not None:
+                    ratios[column] = (ratio, kp, ki)
+                label = row + (f" ({column})" if column else "")
+                t.add(label, kp, ki, f(r["m"]["max_abs_error_m"] * UM, 3), f(r["m"]["rmse_m"] * UM, 3),
+                      self.ours("003", label, ratio, paper_ratio, "max |e| ratio", r, 3) if ratio is not None else "-",
+                      f(paper_ratio))
         self.tables.append(t)
-        if fb and ff:
-            ratio = ff["m"]["max_abs_error_m"] / fb["m"]["max_abs_error_m"]
-            self.order(f"seed 003: FF+FB max error <= 1/10 of feedback alone (ratio {f(ratio, 3)})", ratio <= 0.1)
+        if "" in ratios:
+            ratio, kp, ki = ratios[""]
+            demo = ratios.get("demo gains")
+            self.order(f"seed 003: FF+FB max error <= 1/10 of feedback alone at kp {kp}, ki {ki} (ratio "
+                       f"{f(ratio, 3)}" + (f"; at kp {demo[1]}, ki {demo[2]}: {f(demo[0], 3)}, shown, not judged"
+                                           if demo else "") + ")", ratio <= 0.1)
 
     # ---- seed 004 ----------------------------------------------------------------
     def seed004(self):
