@@ -2,11 +2,13 @@
 """plant_sim in real time with the controller, over udpm, watched from here.
 
 --case run:   a 1 s run at 1 kHz completes, (nearly) every sample seen here. Paced by
-              absolute deadlines: no sample published before its deadline (k ms
-              after sample 0, less one period for sample 0's own wake-up) and the
-              median sample within PACE_MEDIAN_S of it; the late samples the
-              run_complete event and stderr report are the samples flagged late
-              (status bit 2 on the next sample), up to the samples not seen here.
+              absolute deadlines: a sample published more than two periods after
+              its deadline on the k T grid is one the plant counted as an overrun
+              (behind by a period), up to PACE_SLACK of them (a plant that sleeps
+              a period after each sample drifts off the grid and counts none);
+              the late samples the run_complete event and stderr report are the
+              samples flagged late (status bit 2 on the next sample), up to the
+              samples not seen here.
 --case hold / --case zero: the controller is killed (SIGKILL) mid-run; plant_sim
               must publish a command_timeout event, flag the following sensor samples
               (status bit 4) and hold the last command or drive the amplifier to 0 V."""
@@ -23,9 +25,8 @@ from pea import event_t, plant_truth_t, sensor_t
 
 STATUS_LATE = 2
 STATUS_TIMEOUT = 4
-PACE_MEDIAN_S = 0.005  # absolute deadlines keep the median sample on time (measured < 0.1 ms,
-                       # 15 ms max on a loaded 2-core machine); 1 ms sleeps between samples drift
-                       # by ~0.1 ms a sample, 50 ms at the median
+PACE_SLACK = 0.05  # share of samples that may be behind uncounted: preempted between the
+                  # overrun check and publishing (a loaded machine)
 
 
 def main():
@@ -96,21 +97,26 @@ def main():
         n = complete[0].sample_index + 1  # samples 0..N, N the run_complete event's sample count
         seen = sorted(k for k in sensors if 0 <= k < n)
         period_s = 1e-3
-        late_by = sorted((sensors[k].utime - sensors[0].utime) * 1e-6 - k * period_s for k in seen) \
-            if 0 in sensors else []
+        # Each sample's publish time against the grid of absolute deadlines k T, the
+        # grid placed by the sample published earliest against it (none can be early).
+        offset = {k: (sensors[k].utime * 1e-6) - k * period_s for k in seen}
+        origin = min(offset.values()) if offset else 0.0
+        late_by = {k: offset[k] - origin for k in seen}
+        behind = sum(1 for v in late_by.values() if v > 2 * period_s)
         flagged = sum(1 for k in seen if k > 0 and sensors[k].status & STATUS_LATE)
         late = int(m.group(1)) if m else -1
-        print(f"{len(seen)} of {n} samples seen; published {1e3 * late_by[0]:+.3f} .. {1e3 * late_by[-1]:+.3f} ms, "
-              f"median {1e3 * late_by[len(late_by) // 2]:+.3f} ms from k ms after sample 0; late samples: "
-              f"{late} reported, {flagged} flagged" if late_by else f"{len(seen)} of {n} samples seen")
-        if len(seen) < 0.9 * n or not late_by:
+        om = re.search(r"(\d+) overruns", complete[0].text)
+        overruns = int(om.group(1)) if om else -1
+        worst = max(late_by.values()) if late_by else float("nan")
+        print(f"{len(seen)} of {n} samples seen; {behind} published more than 2 periods after their deadline "
+              f"(worst {1e3 * worst:.1f} ms), {overruns} overruns reported; late samples: {late} reported, "
+              f"{flagged} flagged")
+        if len(seen) < 0.9 * n:
             fail.append(f"only {len(seen)} of {n} sensor samples seen")
         else:
-            if late_by[0] < -period_s:
-                fail.append(f"a sample published {-1e3 * late_by[0]:.3f} ms before its deadline")
-            if late_by[len(late_by) // 2] > PACE_MEDIAN_S:
-                fail.append(f"the median sample {1e3 * late_by[len(late_by) // 2]:.1f} ms after its deadline: "
-                            f"not paced by absolute deadlines")
+            if overruns < 0 or behind > overruns + PACE_SLACK * n:
+                fail.append(f"{behind} samples published more than 2 periods behind the absolute schedule, "
+                            f"but {overruns} overruns counted: not paced by absolute deadlines")
             if not flagged <= late <= flagged + (n - len(seen)) + 1:
                 fail.append(f"run_complete reports {late} late samples, {flagged} of those seen are flagged")
     else:
