@@ -159,10 +159,11 @@ def main():
         # on it is judged on the samples the emulator produced on time.
         on_time = [abs(ref[m.sample_index] - m.position_m) for m in loop
                    if m.sample_index in ref and m.t_s >= args.settle_s and not m.status & 2]
+        print(f"loop: {len(on_time)} samples on time, max |e| {1e6 * max(on_time or [math.nan]):.2f} um on them")
         if len(on_time) < 0.3 * expected:
-            print(f"loop: NOTE only {len(on_time)} samples on time (the VM could not keep real time): "
-                  f"max-error bound not judged, rms judged above")
-        elif not 1e6 * max(on_time) <= args.max_error_um:
+            fail(f"only {len(on_time)} of about {expected:.0f} samples on time: the emulated boards did not keep "
+                 f"real time, the max-error bound cannot be judged (need 30 %)")
+        if not 1e6 * max(on_time) <= args.max_error_um:
             fail(f"max tracking error {1e6 * max(on_time):.2f} um on on-time samples above {args.max_error_um} um")
         if not any(c == "armed" for _, n, c in events if n == "daq_bridge"):
             fail("daq_bridge never armed in the loop")
@@ -196,7 +197,7 @@ def main():
             c = next(c for c in sc["commands"] if c["V"] == v and c["t"] > ph["armed"])
             t_end = c["t"] + 0.4
             vals = [s["Voltage"] for t, s in setpoints if t_end - 0.15 < t < t_end - 0.02]
-            if not vals or any(abs(x - v) > 1e-4 for x in vals) or not all(s_ for s_ in [True]):
+            if not vals or any(abs(x - v) > 1e-4 for x in vals):
                 fail(f"SETPOINT frames at the end of the {v} V command decode to {sorted(set(vals))[:5]}")
             print(f"candump: {len(vals)} SETPOINT frames decode to {v} V as commanded")
 
@@ -365,9 +366,12 @@ def main():
         wd_s, wd_ramp = float(emu["watchdog_timeout_s"]), float(emu["watchdog_ramp_V_per_s"])
         tk, tr = ph["bridge_kill"], ph["bridge_restart"]
         amp = [(t, s) for t, n, s in frames if n == "AMP_STATUS" and t >= ph["commands_end"]]
-        at_kill = [s["OutputVoltage"] for t, s in amp if tk - 0.2 <= t <= tk]
+        # The amplifier's last report before the kill (the scenario kills once the bridge
+        # has seen it above 55 V; a VM stall may leave a gap before the kill).
+        at_kill = [s["OutputVoltage"] for t, s in amp if t <= tk]
         if not at_kill or not at_kill[-1] > 50.0:
-            fail(f"the amplifier was not near 60 V when daq_bridge was killed: {at_kill[-3:]}")
+            fail(f"the amplifier was not near 60 V when daq_bridge was killed: last reports {at_kill[-3:]} V "
+                 f"(the scenario saw it above 55 V: {sc['seen'].get('amp_60V_before_kill')})")
         v_kill = at_kill[-1]
         if any(t for t, n, _ in frames if n == "SETPOINT" and tk + 0.05 < t < tr):
             fail("SETPOINT frames while daq_bridge was dead")

@@ -103,6 +103,30 @@ def main():
         result["seen"][what] = False
         return False
 
+    def wait_amp(pred, since_s, timeout_s):
+        """Until an AMP_STATUS frame candump recorded after wall time since_s has an
+        OutputVoltage for which pred holds (daq_bridge dead: no LCM report of it)."""
+        import cantools
+        db = cantools.database.load_file(f"{src}/config/can/pea_fd.dbc")
+        amp = db.get_message_by_name("AMP_STATUS")
+        t_end = time.monotonic() + timeout_s
+        with open(os.path.join(out, "can.log")) as f:
+            while time.monotonic() < t_end:
+                line = f.readline()
+                if not line:
+                    time.sleep(0.02)
+                    continue
+                parts = line.split()
+                if len(parts) != 3 or float(parts[0].strip("()")) < since_s:
+                    continue
+                ident, rest = parts[2].split("#", 1)
+                if int(ident, 16) != amp.frame_id:
+                    continue
+                payload = bytes.fromhex(rest[2:] if rest.startswith("#") else rest)
+                if pred(amp.decode(payload, decode_choices=False)["OutputVoltage"]):
+                    return True
+        return False
+
     def mark(name):
         result["phases"][name] = time.time()
 
@@ -295,24 +319,39 @@ def main():
             "fault", lambda s: ("daq_bridge", "non_finite_command") in s["events"], 3)
         mark("commands_end")
 
-        # bridge_kill: re-armed at 60 V, then daq_bridge dies without a word.
+        # bridge_kill: re-armed at 60 V, then daq_bridge dies without a word. Each step
+        # waits for what the next needs (a loaded VM stalls for seconds), judged by
+        # check_vcan.py bridge_kill.
         hold(0.0, 0.8)     # the fault's ramp ends at safe_V: arming needs it there
         arm(60, "rearm_after_fault")
-        hold(60.0, 0.8)
+        hold(60.0, 0.3)
+        result["seen"]["amp_60V_before_kill"] = wait_for(
+            "amp_60V_before_kill", lambda s: s["status"] is not None and s["status"].amplifier_V > 55.0, 10)
+        hold(60.0, 0.2)    # AMP_STATUS frames at 60 V just before the kill
         mark("bridge_kill")
         stop("daq_bridge", signal.SIGKILL)
-        time.sleep(3.0)    # the board watchdog: [emulator] watchdog_timeout_s + 60 V / ramp, + VM stalls
+        # The board's own watchdog ([emulator] watchdog_timeout_s + 60 V / ramp): wait
+        # until candump shows the amplifier at 0 V, then 0.3 s of it (the fault bits).
+        result["seen"]["amp_safe_after_kill"] = wait_amp(lambda v: v <= 0.5, result["phases"]["bridge_kill"], 15)
+        time.sleep(0.3)
         mark("bridge_restart")
         # As on a rig: auto_arm off (the default); commands at 60 V keep coming.
+        with lock:
+            state["status"] = None
         start("daq_bridge", [f"{b}/daq_bridge/daq_bridge", *bridge_cfg, "--config",
                              f"{src}/tests/daq_bridge/vcan_rearm.ini", *auth_args, "--lcm-url", url])
-        time.sleep(1.5)
+        # Disarmed and sending (Enable 0 at safe_V) for a while before the re-arm.
+        result["seen"]["restarted_disarmed"] = wait_for(
+            "restarted_disarmed", lambda s: s["status"] is not None and s["status"].tx_frames >= 100, 15)
+        hold(60.0, 0.5)
         mark("rearm_request")
         with lock:
             state["ack"] = None
         arm(80, "rearm_after_restart")
         mark("rearmed")
-        hold(60.0, 1.0)
+        result["seen"]["amp_60V_after_rearm"] = wait_for(
+            "amp_60V_after_rearm", lambda s: s["status"] is not None and s["status"].amplifier_V > 55.0, 10)
+        hold(60.0, 0.2)
         current["V"] = None
         mark("bridge_kill_end")
 
