@@ -52,13 +52,18 @@ def case(args, check, lc, sig, after_s):
     sent_before = pub.seq  # seq 0..sent_before-1 went out before the signal
     signalled_at = time.monotonic()
     logger.proc.send_signal(sig)
-    state = {"exited_at": None, "drops": [], "bursts": 0}
+    state = {"exited_at": None, "drops": [], "bursts": 0, "last": (signalled_at, pub.seq), "stall": (0.0, 0)}
 
     def watch(p):
-        """The exit time, and the drop counter every 20 bursts while the logger runs."""
+        """The exit time, the drop counter every 20 bursts while the logger runs, and
+        the publisher's longest stall before the exit (with the seq it stopped at)."""
         now = time.monotonic()
         if state["exited_at"] is None and logger.proc.poll() is not None:
             state["exited_at"] = now
+        if state["exited_at"] is None:
+            if now - state["last"][0] > state["stall"][0]:
+                state["stall"] = (now - state["last"][0], state["last"][1])
+            state["last"] = (now, p.seq)
         state["bursts"] += 1
         if state["exited_at"] is None and state["bursts"] % 20 == 0:
             d = t.udp_drops(pid)
@@ -82,7 +87,14 @@ def case(args, check, lc, sig, after_s):
         check(state["exited_at"] is not None and DRAIN_MAX_S - 0.05 <= took <= DRAIN_MAX_S + 1.5,
               f"{what}: stopped {took:.2f} s after the signal while messages kept coming "
               f"(drain limit {DRAIN_MAX_S} s)")
-    else:
+    # A loaded machine can stall this publisher itself for DRAIN_QUIET_S: the network
+    # is then quiet and the logger rightly stops; it must hold everything sent before.
+    stall_s, stall_seq = state["stall"]
+    stalled = not cut_off and state["exited_at"] is not None and stall_s >= 0.9 * DRAIN_QUIET_S
+    if stalled:
+        print(f"     the publisher stalled {stall_s:.2f} s after seq {stall_seq - 1}: the logger stopped on the "
+              f"quiet network {took:.2f} s after the signal", flush=True)
+    elif not cut_off:
         check(state["exited_at"] is None and took - (published_until - signalled_at) <= DRAIN_QUIET_S + 1.5,
               f"{what}: still recording when the publisher stopped {published_until - signalled_at:.2f} s after "
               f"the signal; exited {took:.2f} s after it")
@@ -112,6 +124,11 @@ def case(args, check, lc, sig, after_s):
     if cut_off:
         check(last < pub.seq - 1, f"{what}: messages published after the stop are not in the log "
               f"(the last logged is seq {last}, the publisher went on to {pub.seq - 1})")
+    elif stalled:
+        before_stall = [q for q in sent if q < stall_seq]
+        check(ordered and set(before_stall) <= set(sensor) and holes == 0,
+              f"{what}: the log holds every one of the {len(before_stall)} messages published before the "
+              f"publisher's stall, without a hole ({len(sensor)} logged)")
     else:
         check(ordered and sensor == sent, f"{what}: the log holds exactly the {len(sent)} messages published, "
               f"{len(sensor)} logged")
