@@ -17,4 +17,6 @@ cmake -S "$here" -B "$work/build" -G Ninja -DCMAKE_PREFIX_PATH="$work/prefix" -D
   || { cat "$work/configure.log"; exit 1; }
 cmake --build "$work/build" >"$work/build.log" || { cat "$work/build.log"; exit 1; }
 "$work/build/consumer"
-"$work/prefix/bin/plant_sim" --help | head -1
+# The installed binary runs (to a file: "| head -1" would end it with SIGPIPE, exit 141).
+"$work/prefix/bin/plant_sim" --help >"$work/help.txt"
+head -1 "$work/help.txt"

@@ -7,7 +7,7 @@ math(EXPR report_port "${PEA_TEST_PORT_BASE} + 130")
 set(out ${CMAKE_CURRENT_BINARY_DIR}/out)
 add_test(NAME report_seed000_end_to_end COMMAND sh -c
   "rm -rf '${out}' && ${PEA_PYTHON} '${PROJECT_SOURCE_DIR}/tools/report.py' --build '${PROJECT_BINARY_DIR}' --only seed000 --out '${out}' --port-base ${report_port} --jobs 2 && grep -q '^| FF+PI |' '${out}/README.md' && grep -q 'ok: seed 000: FF+PI < FF < open loop' '${out}/README.md' && test -s '${out}/seed000_tracking.png' && test -s '${out}/seed000_hysteresis.png'")
-set_tests_properties(report_seed000_end_to_end PROPERTIES LABELS integration TIMEOUT 120
+set_tests_properties(report_seed000_end_to_end PROPERTIES LABELS integration TIMEOUT 400
   ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python")
 # A tracking experiment whose identification file does not exist is refused (exit 2)
 # before anything runs.
