@@ -12,7 +12,8 @@ struct emulator {
     plant_t *plant;
     emulator_stats_t stats;
     bool have_setpoint;
-    uint8_t last_counter;
+    uint32_t last_counter;
+    uint32_t counter_mask;         /* SETPOINT's counter wraps at mask + 1; 0: none */
     double setpoint_V;
     bool enable;
     int64_t setpoint_us;
@@ -35,12 +36,15 @@ emulator_t *emulator_create(const emulator_config_t *cfg, int *err)
     if (!e)
         goto fail;
     e->cfg = *cfg;
+    if (!e->cfg.can.mapped)
+        can_protocol_builtin_layout(&e->cfg.can);
     e->plant = plant_create(&cfg->plant, &rc);
     if (!e->plant) {
         rc = rc == PLANT_E_NOMEM ? EMULATOR_E_NOMEM : EMULATOR_E_CONFIG;
         goto fail;
     }
     e->setpoint_V = cfg->plant.amplifier_min_V;
+    e->counter_mask = can_protocol_counter_mask(&e->cfg.can, CAN_MSG_SETPOINT);
     e->amp_every = llround(cfg->can.rate_Hz[CAN_MSG_SAMPLE] / cfg->can.rate_Hz[CAN_MSG_AMP_STATUS]);
     e->hb_every = llround(cfg->can.rate_Hz[CAN_MSG_SAMPLE] / cfg->can.rate_Hz[CAN_MSG_AMP_HEARTBEAT]);
     if (e->amp_every < 1)
@@ -74,7 +78,7 @@ void emulator_on_frame(emulator_t *e, const struct canfd_frame *f, int64_t now_u
     if (can_unpack_setpoint(&e->cfg.can, f, &sp) != 0)
         return;
     if (e->have_setpoint)
-        e->stats.setpoint_gaps += (uint8_t)(sp.counter - e->last_counter - 1);
+        e->stats.setpoint_gaps += (sp.counter - e->last_counter - 1) & e->counter_mask;
     e->have_setpoint = true;
     e->last_counter = sp.counter;
     e->setpoint_V = sp.voltage_V;
@@ -118,14 +122,14 @@ int emulator_tick(emulator_t *e, int64_t now_us, bool late, struct canfd_frame o
         e->stats.late_ticks++;
     const plant_state_t *ps = plant_state(e->plant);
     int n = 0;
-    can_sample_t s = {.displacement_m = ps->measured_m, .counter = (uint16_t)k,
+    can_sample_t s = {.displacement_m = ps->measured_m, .counter = (uint32_t)k,
                       .status = late ? CAN_SAMPLE_LATE : 0};
-    if (can_pack_sample(&e->cfg.can, &s, &out[n]) != 0) {
+    if (can_pack_sample(&e->cfg.can, &s, &out[n]) != 0) {   /* beyond the field: a saturated 0 */
         s.displacement_m = 0.0;
         s.status |= CAN_SAMPLE_SATURATED;
-        can_pack_sample(&e->cfg.can, &s, &out[n]);
     }
-    n++;
+    if (can_pack_sample(&e->cfg.can, &s, &out[n]) == 0)
+        n++;
     if (k % e->amp_every == 0) {
         uint8_t faults = 0;
         if (!e->stats.enabled)

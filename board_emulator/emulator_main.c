@@ -35,12 +35,13 @@ static const char usage[] =
     "  --plant-config FILE    plant INI (config/actuators/*.ini); repeatable. Its\n"
     "                         sample_period_s is replaced by 1 / [can] sample_rate_Hz\n"
     "  --interface IF         CAN interface (default: [can] interface)\n"
+    "  --dbc-table FILE       the [dbc] mapping resolved beforehand (as daq_bridge's)\n"
     "  --duration-s S         stop after S seconds of samples (default: until a signal)\n"
     "  -h, --help             this text\n"
     "\n"
     "Exit status: 0 stopped, 2 bad usage or config, 3 CAN or solver failure.\n";
 
-enum { OPT_CONFIG = 0x100, OPT_PLANT_CONFIG, OPT_INTERFACE, OPT_DURATION };
+enum { OPT_CONFIG = 0x100, OPT_PLANT_CONFIG, OPT_INTERFACE, OPT_DURATION, OPT_DBC_TABLE };
 
 /* [emulator]: the emulated amplifier's behaviour (config/can/bridge.ini). */
 static const pea_ini_key_t emulator_keys[] = {
@@ -63,6 +64,7 @@ int main(int argc, char **argv)
         {"plant-config", required_argument, NULL, OPT_PLANT_CONFIG},
         {"interface", required_argument, NULL, OPT_INTERFACE},
         {"duration-s", required_argument, NULL, OPT_DURATION},
+        {"dbc-table", required_argument, NULL, OPT_DBC_TABLE},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},
     };
@@ -97,6 +99,9 @@ int main(int argc, char **argv)
         case OPT_INTERFACE:
             interface = optarg;
             break;
+        case OPT_DBC_TABLE:
+            snprintf(ncfg.dbc_table, sizeof ncfg.dbc_table, "%s", optarg);
+            break;
         case OPT_DURATION:
             if (pea_parse_double(optarg, &duration_s) != 0 || !(duration_s > 0.0)) {
                 fprintf(stderr, "board_emulator: --duration-s: expected a positive number, got '%s'\n", optarg);
@@ -130,8 +135,8 @@ int main(int argc, char **argv)
 
     int rc = 3, err = 0;
     emulator_t *emu = NULL;
-    const uint32_t rx_ids[] = {ecfg.can.id[CAN_MSG_SETPOINT]};
-    can_socket_t *can = can_socket_open(ncfg.interface, rx_ids, 1, ecfg.can.extended_ids, ecfg.can.fd, why,
+    const uint32_t rx_ids[] = {can_protocol_wire_id(&ecfg.can, CAN_MSG_SETPOINT)};
+    can_socket_t *can = can_socket_open(ncfg.interface, rx_ids, 1, false, can_protocol_uses_fd(&ecfg.can), why,
                                         sizeof why);
     if (!can) {
         fprintf(stderr, "board_emulator: cannot open CAN: %s\n", why);

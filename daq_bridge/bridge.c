@@ -24,12 +24,13 @@ struct bridge {
     bool tx_full_reported;
     bool tx_error_reported;
     /* setpoints */
-    uint8_t setpoint_counter;
+    uint32_t setpoint_counter;   /* packed modulo its field's width */
     int64_t last_send_us;
     double sent_V;
     /* samples */
     bool have_sample;
-    uint16_t last_counter;
+    uint32_t last_counter;
+    uint32_t counter_mask;       /* SAMPLE's counter wraps at mask + 1; 0: no counter, each frame is the next */
     int64_t sample_index;
     int64_t sample_gaps, sample_repeats;
     int64_t last_sample_utime;   /* kernel receive time of the newest sample frame, wall clock us */
@@ -64,6 +65,30 @@ int bridge_config_check(const bridge_config_t *cfg, char *why, size_t why_bytes)
         return BRIDGE_E_CONFIG;
     if (!(cfg->board_timeout_s > 0.0))
         return snprintf(why, why_bytes, "[bridge] board_timeout_s must be > 0"), BRIDGE_E_CONFIG;
+    /* Every voltage the supervisor may send must fit the setpoint field. */
+    can_protocol_config_t c = cfg->can;
+    if (!c.mapped)
+        can_protocol_builtin_layout(&c);
+    const can_signal_t *v = &c.msg[CAN_MSG_SETPOINT].field[CAN_FIELD_VALUE];
+    const struct { const char *key; double V; } limits[] = {
+        {"min_V", s.min_V}, {"max_V", s.max_V}, {"safe_V", s.safe_V}};
+    for (size_t i = 0; i < sizeof limits / sizeof limits[0]; i++) {
+        if (can_signal_fits(v, limits[i].V))
+            continue;
+        const double raw_lo = v->is_signed ? -ldexp(1.0, v->length - 1) : 0.0;
+        const double raw_hi = v->is_signed ? ldexp(1.0, v->length - 1) - 1.0 : ldexp(1.0, v->length) - 1.0;
+        const double a = raw_lo * v->scale + v->offset, z = raw_hi * v->scale + v->offset;
+        char range[64] = "";
+        if (isfinite(v->min) && isfinite(v->max))
+            snprintf(range, sizeof range, ", the DBC's range %.6g..%.6g V", v->min, v->max);
+        return snprintf(why, why_bytes,
+                        "%s%s %s (%u-bit %s, raw %.0f..%.0f: %g..%g V%s) cannot carry [supervisor] %s = %g V; "
+                        "change setpoint_gain/setpoint_offset or the limits",
+                        v->where[0] ? v->where : "[can] voltage_scale_V:", v->where[0] ? ": [dbc] setpoint =" : "",
+                        v->name, v->length, v->is_signed ? "signed" : "unsigned", raw_lo, raw_hi, fmin(a, z),
+                        fmax(a, z), range, limits[i].key, limits[i].V),
+               BRIDGE_E_CONFIG;
+    }
     return BRIDGE_OK;
 }
 
@@ -89,6 +114,8 @@ bridge_t *bridge_create(const bridge_config_t *cfg, const bridge_io_t *io, const
     if (!b)
         goto fail;
     b->cfg = *cfg;
+    if (!b->cfg.can.mapped)
+        can_protocol_builtin_layout(&b->cfg.can);
     b->io = *io;
     if (out)
         b->out = *out;
@@ -104,6 +131,7 @@ bridge_t *bridge_create(const bridge_config_t *cfg, const bridge_io_t *io, const
     }
     b->period_us = llround(s.period_s * 1e6);
     b->sample_period_s = 1.0 / cfg->can.rate_Hz[CAN_MSG_SAMPLE];
+    b->counter_mask = can_protocol_counter_mask(&b->cfg.can, CAN_MSG_SAMPLE);
     b->last_send_us = now_us - b->period_us;
     b->sent_V = cfg->supervisor.safe_V;
     b->amplifier_V = NAN;
@@ -218,7 +246,7 @@ static void on_sample(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime
         return;
     }
     if (b->have_sample) {
-        const uint16_t delta = (uint16_t)(s.counter - b->last_counter);
+        const uint32_t delta = b->counter_mask ? (s.counter - b->last_counter) & b->counter_mask : 1;
         if (delta == 0) {
             b->sample_repeats++;
             return;
@@ -344,6 +372,9 @@ int bridge_tick(bridge_t *b)
     static const char *const board_name[N_BOARDS] = {"amplifier", "sensor"};
     const int64_t timeout_us = llround(b->cfg.board_timeout_s * 1e6);
     for (int i = 0; i < N_BOARDS; i++) {
+        if (i == BOARD_AMP && !b->cfg.can.msg[CAN_MSG_AMP_STATUS].present &&
+            !b->cfg.can.msg[CAN_MSG_AMP_HEARTBEAT].present)
+            continue;   /* a board that sends nothing cannot be heard */
         const bool silent = now_us - b->board_seen_us[i] > timeout_us;
         if (silent != b->board_silent[i]) {
             char text[120];

@@ -32,10 +32,19 @@ static const char usage[] =
     "bridge refuses to arm an interface backed by a device (real hardware; virtual\n"
     "ones such as vcan are allowed, with a warning) unless --insecure is given.\n"
     "\n"
-    "  --config FILE          INI file (sections can, supervisor, bridge); repeatable;\n"
-    "                         [can] fd = true: CAN FD frames at data_bitrate_bps\n"
+    "  --config FILE          INI file (sections can, supervisor, bridge, dbc); repeatable;\n"
+    "                         [can] fd = true: CAN FD frames at data_bitrate_bps;\n"
+    "                         [dbc] file = BOARD.dbc maps the setpoint, sample and the\n"
+    "                         optional signals to any DBC's MESSAGE.SIGNAL names\n"
+    "                         (daq_bridge/README.md, \"My board has a DBC\")\n"
     "  --interface IF         CAN interface (default: [can] interface, can0)\n"
     "  --print-dbc            write the DBC of the configuration to stdout and exit\n"
+    "                         (the built-in layout; a [dbc] mapping's DBC is the board's)\n"
+    "  --dbc-table FILE       the [dbc] mapping resolved beforehand (daq_bridge/dbc_map.py\n"
+    "                         --config ... > FILE), for a host without the project's Python\n"
+    "  --print-config         print the resolved frame table (IDs, lengths, rates, each\n"
+    "                         signal's bits, byte order, sign, scale, offset, range and\n"
+    "                         the INI line that mapped it) and the bus load, and exit\n"
     "  --check-config         print the bus load of the configuration and exit\n"
     "  --key-file FILE        command key (mode 0600; tools/keygen.sh writes one)\n"
     "  --insecure             no key: accept unsigned commands, even on real hardware\n"
@@ -51,7 +60,7 @@ static const char usage[] =
 
 enum { CAN_RX_BUFFER_DEFAULT_BYTES = 8 << 20 };
 
-enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_INTERFACE, OPT_PRINT_DBC, OPT_CHECK_CONFIG, OPT_KEY_FILE,
+enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_INTERFACE, OPT_PRINT_DBC, OPT_PRINT_CONFIG, OPT_DBC_TABLE, OPT_CHECK_CONFIG, OPT_KEY_FILE,
        OPT_INSECURE, OPT_CAN_RX_BUFFER };
 
 int main(int argc, char **argv)
@@ -60,6 +69,8 @@ int main(int argc, char **argv)
         {"config", required_argument, NULL, OPT_CONFIG},
         {"interface", required_argument, NULL, OPT_INTERFACE},
         {"print-dbc", no_argument, NULL, OPT_PRINT_DBC},
+        {"print-config", no_argument, NULL, OPT_PRINT_CONFIG},
+        {"dbc-table", required_argument, NULL, OPT_DBC_TABLE},
         {"check-config", no_argument, NULL, OPT_CHECK_CONFIG},
         {"key-file", required_argument, NULL, OPT_KEY_FILE},
         {"insecure", no_argument, NULL, OPT_INSECURE},
@@ -77,7 +88,7 @@ int main(int argc, char **argv)
     const char *interface = NULL, *key_file = NULL;
     bool insecure = false;
     int64_t rx_buffer_bytes = CAN_RX_BUFFER_DEFAULT_BYTES;
-    bool print_dbc = false, check_only = false;
+    bool print_dbc = false, print_config = false, check_only = false;
     char why[768];
     int opt, common;
     while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
@@ -98,6 +109,12 @@ int main(int argc, char **argv)
             break;
         case OPT_PRINT_DBC:
             print_dbc = true;
+            break;
+        case OPT_PRINT_CONFIG:
+            print_config = true;
+            break;
+        case OPT_DBC_TABLE:
+            snprintf(cfg.dbc_table, sizeof cfg.dbc_table, "%s", optarg);
             break;
         case OPT_CHECK_CONFIG:
             check_only = true;
@@ -132,10 +149,19 @@ int main(int argc, char **argv)
         fprintf(stderr, "daq_bridge: invalid configuration: %s\n", why);
         return 2;
     }
+    if (print_dbc && cfg.bridge.can.mapped) {
+        fprintf(stderr, "daq_bridge: --print-dbc: the frames are mapped to %s ([dbc] file); that is their DBC\n",
+                cfg.dbc[0]);
+        return 2;
+    }
     if (print_dbc)
         return can_protocol_write_dbc(&cfg.bridge.can, stdout) == 0 ? 0 : 3;
+    if (print_config) {
+        can_protocol_print_layout(&cfg.bridge.can, stdout);
+        return 0;
+    }
     if (check_only) {
-        if (cfg.bridge.can.fd)
+        if (can_protocol_uses_fd(&cfg.bridge.can))
             printf("daq_bridge: configuration ok: CAN FD, bus load %.1f %% of %.0f/%.0f bit/s (limit %.0f %%)\n",
                    100.0 * can_protocol_bus_load(&cfg.bridge.can), cfg.bridge.can.bitrate_bps,
                    cfg.bridge.can.data_bitrate_bps, 100.0 * cfg.bridge.can.max_bus_load);

@@ -166,7 +166,7 @@ static int run(const node_config_t *cfg, app_t *app, volatile sig_atomic_t *stop
                    "bridge_start", -1,
                    "on %s (%s): bus load %.1f %% (limit %.0f %%), setpoints %g Hz, disarmed; CAN receive "
                    "buffer %d bytes granted for %d asked%s",
-                   cfg->interface, cfg->bridge.can.fd ? "CAN FD" : "classic CAN",
+                   cfg->interface, can_protocol_uses_fd(&cfg->bridge.can) ? "CAN FD" : "classic CAN",
                    100.0 * can_protocol_bus_load(&cfg->bridge.can),
                    100.0 * cfg->bridge.can.max_bus_load, cfg->bridge.can.rate_Hz[CAN_MSG_SETPOINT],
                    app->rx_buffer_granted_bytes, app->rx_buffer_asked_bytes,
@@ -240,9 +240,12 @@ int bridge_node_run(const node_config_t *cfg, const pea_node_config_t *node_cfg,
     char why[512];
     int rc = 3, err = 0;
     const can_protocol_config_t *pc = &cfg->bridge.can;
-    const uint32_t rx_ids[] = {pc->id[CAN_MSG_SAMPLE], pc->id[CAN_MSG_AMP_STATUS],
-                               pc->id[CAN_MSG_AMP_HEARTBEAT], pc->id[CAN_MSG_SENSOR_HEARTBEAT]};
-    app.can = can_socket_open(cfg->interface, rx_ids, 4, pc->extended_ids, pc->fd, why, sizeof why);
+    uint32_t rx_ids[CAN_MSG_COUNT];
+    int n_ids = 0;
+    for (int k = CAN_MSG_SAMPLE; k < CAN_MSG_COUNT; k++)   /* what the boards send */
+        if (pc->msg[k].present)
+            rx_ids[n_ids++] = can_protocol_wire_id(pc, (can_msg_kind_t)k);
+    app.can = can_socket_open(cfg->interface, rx_ids, n_ids, false, can_protocol_uses_fd(pc), why, sizeof why);
     if (!app.can) {
         fprintf(stderr, "daq_bridge: cannot open CAN: %s (set it up: daq_bridge/README.md)\n", why);
         goto done;

@@ -36,6 +36,65 @@ void can_protocol_config_default(can_protocol_config_t *cfg)
     /* Design choice, not from a paper: leave 40 % of the bus for retransmissions
      * after errors and for other nodes. */
     cfg->max_bus_load = 0.6;
+    can_protocol_builtin_layout(cfg);
+}
+
+static void set_signal(can_signal_t *s, const char *msg, const char *sig, int start, int length, bool is_signed,
+                       double scale)
+{
+    memset(s, 0, sizeof *s);
+    s->start = (uint16_t)start;
+    s->length = (uint8_t)length;
+    s->is_signed = is_signed;
+    s->scale = scale;
+    s->min = s->max = NAN;
+    snprintf(s->name, sizeof s->name, "%s.%s", msg, sig);
+}
+
+void can_protocol_builtin_layout(can_protocol_config_t *cfg)
+{
+    /* field name, start, length, signed, scale per message (pea.dbc) */
+    static const struct { const char *name; int start, length; bool is_signed; int scale; } layout[CAN_MSG_COUNT][CAN_FIELDS] = {
+        [CAN_MSG_SETPOINT] = {{"Voltage", 0, 24, true, 1}, {"Counter", 24, 8, false, 0}, {"Enable", 32, 1, false, 0}},
+        [CAN_MSG_SAMPLE] = {{"Displacement", 0, 32, true, 2}, {"Counter", 32, 16, false, 0}, {"Status", 48, 8, false, 0}},
+        [CAN_MSG_AMP_STATUS] = {{"OutputVoltage", 0, 24, true, 1}, {"Counter", 24, 8, false, 0},
+                                {"Faults", 32, 8, false, 0}},
+        [CAN_MSG_AMP_HEARTBEAT] = {{"State", 0, 8, false, 0}, {"Counter", 8, 8, false, 0}, {"Uptime", 16, 16, false, 0}},
+        [CAN_MSG_SENSOR_HEARTBEAT] = {{"State", 0, 8, false, 0}, {"Counter", 8, 8, false, 0},
+                                      {"Uptime", 16, 16, false, 0}},
+    };
+    const double scales[] = {1.0, cfg->voltage_scale_V, cfg->displacement_scale_m};
+    cfg->mapped = false;
+    for (int k = 1; k < CAN_MSG_COUNT; k++) {
+        can_message_t *m = &cfg->msg[k];
+        memset(m, 0, sizeof *m);
+        m->present = true;
+        m->id = cfg->id[k];
+        m->extended = cfg->extended_ids;
+        m->fd = cfg->fd;
+        m->len = 8;
+        snprintf(m->name, sizeof m->name, "%s", msg_name[k]);
+        for (int i = 0; i < CAN_FIELDS; i++)
+            set_signal(&m->field[i], msg_name[k], layout[k][i].name, layout[k][i].start, layout[k][i].length,
+                       layout[k][i].is_signed, scales[layout[k][i].scale]);
+        const can_signal_t *v = &m->field[CAN_FIELD_VALUE];
+        if (layout[k][0].scale != 0) {   /* the DBC's [min|max]: the raw range */
+            m->field[0].min = v->scale * -ldexp(1.0, v->length - 1);
+            m->field[0].max = v->scale * (ldexp(1.0, v->length - 1) - 1.0);
+        }
+    }
+}
+
+uint32_t can_protocol_counter_mask(const can_protocol_config_t *cfg, can_msg_kind_t kind)
+{
+    const uint64_t m = can_protocol_counter_modulus(cfg, kind);
+    return m ? (uint32_t)(m - 1) : 0;
+}
+
+uint64_t can_protocol_counter_modulus(const can_protocol_config_t *cfg, can_msg_kind_t kind)
+{
+    const can_signal_t *c = &cfg->msg[kind].field[CAN_FIELD_COUNTER];
+    return c->length == 0 ? 0 : c->length >= 64 ? 0 : (uint64_t)1 << c->length;
 }
 
 int can_frame_worst_case_bits(int dlc, bool extended_id)
@@ -72,199 +131,304 @@ int can_fd_frame_worst_case_bits(int len, bool extended_id, int *nominal_bits, i
     return nominal + data;
 }
 
+uint32_t can_protocol_wire_id(const can_protocol_config_t *cfg, can_msg_kind_t kind)
+{
+    return cfg->msg[kind].extended ? (cfg->msg[kind].id | CAN_EFF_FLAG) : cfg->msg[kind].id;
+}
+
+bool can_protocol_uses_fd(const can_protocol_config_t *cfg)
+{
+    bool fd = false;
+    for (int k = 1; k < CAN_MSG_COUNT; k++)
+        fd = fd || (cfg->msg[k].present && cfg->msg[k].fd);
+    return fd;
+}
+
+double can_message_frame_time_s(const can_protocol_config_t *cfg, can_msg_kind_t kind)
+{
+    const can_message_t *m = &cfg->msg[kind];
+    if (!m->fd)
+        return can_frame_worst_case_bits(m->len, m->extended) / cfg->bitrate_bps;
+    int nominal = 0, data = 0;
+    can_fd_frame_worst_case_bits(m->len, m->extended, &nominal, &data);
+    return nominal / cfg->bitrate_bps + data / cfg->data_bitrate_bps;
+}
+
 double can_protocol_frame_time_s(const can_protocol_config_t *cfg)
 {
-    if (!cfg->fd)
-        return can_frame_worst_case_bits(8, cfg->extended_ids) / cfg->bitrate_bps;
-    int nominal = 0, data = 0;
-    can_fd_frame_worst_case_bits(8, cfg->extended_ids, &nominal, &data);
-    return nominal / cfg->bitrate_bps + data / cfg->data_bitrate_bps;
+    return can_message_frame_time_s(cfg, CAN_MSG_SETPOINT);
+}
+
+static double frames_per_s(const can_protocol_config_t *cfg)
+{
+    double n = 0.0;
+    for (int k = 1; k < CAN_MSG_COUNT; k++)
+        n += cfg->msg[k].present ? cfg->rate_Hz[k] : 0.0;
+    return n;
 }
 
 double can_protocol_bus_load(const can_protocol_config_t *cfg)
 {
-    double frames_per_s = 0.0;
+    double load = 0.0;
     for (int k = 1; k < CAN_MSG_COUNT; k++)
-        frames_per_s += cfg->rate_Hz[k];
-    return frames_per_s * can_protocol_frame_time_s(cfg);
+        if (cfg->msg[k].present)
+            load += cfg->rate_Hz[k] * can_message_frame_time_s(cfg, (can_msg_kind_t)k);
+    return load;
 }
 
-int can_protocol_config_check(const can_protocol_config_t *cfg, char *why, size_t why_bytes)
+static bool fd_length(int len)
 {
-    const uint32_t id_max = cfg->extended_ids ? CAN_EFF_MASK : CAN_SFF_MASK;
+    return can_fd_frame_worst_case_bits(len, false, NULL, NULL) > 0;
+}
+
+/* A signal's bits within len bytes (DBC numbering: bit b of byte i is 8 i + b). */
+static bool signal_inside(const can_signal_t *s, int len)
+{
+    if (s->length == 0)
+        return true;
+    if (!s->big_endian)
+        return s->start + s->length <= 8 * len;
+    /* Motorola: from the MSB down to bit 0 of its byte, then on into the next bytes. */
+    const int lsb_byte = s->start / 8 + (s->length - 1 - s->start % 8 + 7) / 8;
+    return s->start < 8 * len && lsb_byte < len;
+}
+
+int can_protocol_config_check(const can_protocol_config_t *given, char *why, size_t why_bytes)
+{
+    can_protocol_config_t resolved = *given;
+    if (!resolved.mapped)
+        can_protocol_builtin_layout(&resolved);
+    const can_protocol_config_t *cfg = &resolved;
+    bool any_fd = false;
+    if (!cfg->msg[CAN_MSG_SETPOINT].present || !cfg->msg[CAN_MSG_SAMPLE].present ||
+        cfg->msg[CAN_MSG_SETPOINT].field[CAN_FIELD_VALUE].length == 0 ||
+        cfg->msg[CAN_MSG_SAMPLE].field[CAN_FIELD_VALUE].length == 0)
+        return snprintf(why, why_bytes, "[can] the setpoint voltage and the sample displacement must be mapped"),
+               CAN_PROTO_E_CONFIG;
     for (int k = 1; k < CAN_MSG_COUNT; k++) {
-        if (cfg->id[k] > id_max)
+        const can_message_t *m = &cfg->msg[k];
+        if (!m->present)
+            continue;
+        any_fd = any_fd || m->fd;
+        if (m->id > (m->extended ? CAN_EFF_MASK : CAN_SFF_MASK))
             return snprintf(why, why_bytes, "[can] %s id 0x%X does not fit in %d bits",
-                            msg_name[k], cfg->id[k], cfg->extended_ids ? 29 : 11), CAN_PROTO_E_CONFIG;
+                            msg_name[k], m->id, m->extended ? 29 : 11), CAN_PROTO_E_CONFIG;
         for (int j = 1; j < k; j++)
-            if (cfg->id[j] == cfg->id[k])
-                return snprintf(why, why_bytes, "[can] %s and %s share id 0x%X", msg_name[j],
-                                msg_name[k], cfg->id[k]), CAN_PROTO_E_CONFIG;
+            if (cfg->msg[j].present && cfg->msg[j].id == m->id && cfg->msg[j].extended == m->extended)
+                return snprintf(why, why_bytes, "[can] %s and %s share id 0x%X%s", msg_name[j], msg_name[k],
+                                m->id, cfg->mapped ? ": map them to different DBC messages" : ""),
+                       CAN_PROTO_E_CONFIG;
         if (!(cfg->rate_Hz[k] > 0.0) || !isfinite(cfg->rate_Hz[k]))
             return snprintf(why, why_bytes, "[can] rate of %s must be > 0 Hz", msg_name[k]),
                    CAN_PROTO_E_CONFIG;
+        if (m->fd ? !fd_length(m->len) : m->len > CAN_MAX_DLEN)
+            return snprintf(why, why_bytes, "%s: message %s has %d bytes: not a %s length", m->where, m->name,
+                            m->len, m->fd ? "CAN FD" : "classic CAN (0-8)"), CAN_PROTO_E_CONFIG;
+        for (int i = -1; i < CAN_FIELDS; i++) {
+            const can_signal_t *sg = i < 0 ? &m->mux : &m->field[i];
+            if (!signal_inside(sg, m->len))
+                return snprintf(why, why_bytes, "%s: %s (bits %u|%u) does not fit in the %d bytes of %s",
+                                sg->where, sg->name, sg->start, sg->length, m->len, m->name), CAN_PROTO_E_CONFIG;
+        }
+        if (m->field[CAN_FIELD_COUNTER].length > 32)
+            return snprintf(why, why_bytes, "%s: counter %s is wider than 32 bits",
+                            m->field[CAN_FIELD_COUNTER].where, m->field[CAN_FIELD_COUNTER].name), CAN_PROTO_E_CONFIG;
     }
-    if (!(cfg->voltage_scale_V > 0.0) || !(cfg->displacement_scale_m > 0.0) ||
-        !isfinite(cfg->voltage_scale_V) || !isfinite(cfg->displacement_scale_m))
+    if (!cfg->mapped && (!(cfg->voltage_scale_V > 0.0) || !(cfg->displacement_scale_m > 0.0) ||
+                         !isfinite(cfg->voltage_scale_V) || !isfinite(cfg->displacement_scale_m)))
         return snprintf(why, why_bytes, "[can] voltage_scale_V and displacement_scale_m must be > 0"),
                CAN_PROTO_E_CONFIG;
     if (!(cfg->bitrate_bps > 0.0) || !isfinite(cfg->bitrate_bps) || !(cfg->max_bus_load > 0.0) ||
         cfg->max_bus_load > 1.0)
         return snprintf(why, why_bytes, "[can] bitrate_bps must be > 0 and max_bus_load in (0, 1]"),
                CAN_PROTO_E_CONFIG;
-    if (cfg->fd && (!isfinite(cfg->data_bitrate_bps) || !(cfg->data_bitrate_bps >= cfg->bitrate_bps)))
+    if (any_fd && (!isfinite(cfg->data_bitrate_bps) || !(cfg->data_bitrate_bps >= cfg->bitrate_bps)))
         return snprintf(why, why_bytes, "[can] fd: data_bitrate_bps (%g) must be >= bitrate_bps (%g)",
                         cfg->data_bitrate_bps, cfg->bitrate_bps), CAN_PROTO_E_CONFIG;
     const double load = can_protocol_bus_load(cfg);
     if (load > cfg->max_bus_load) {
-        const double frame_s = can_protocol_frame_time_s(cfg);
-        double frames_per_s = 0.0;
-        for (int k = 1; k < CAN_MSG_COUNT; k++)
-            frames_per_s += cfg->rate_Hz[k];
+        const double fps = frames_per_s(cfg);
+        const double frame_s = load / fps;   /* the mean; every frame's when they are alike */
+        const can_message_t *sp = &cfg->msg[CAN_MSG_SETPOINT];
         char frame[96];
-        if (cfg->fd)
-            snprintf(frame, sizeof frame, "8-byte %s CAN FD frames at %.0f/%.0f bit/s",
-                     cfg->extended_ids ? "29-bit" : "11-bit", cfg->bitrate_bps, cfg->data_bitrate_bps);
+        if (sp->fd)
+            snprintf(frame, sizeof frame, "%d-byte %s CAN FD frames at %.0f/%.0f bit/s", sp->len,
+                     sp->extended ? "29-bit" : "11-bit", cfg->bitrate_bps, cfg->data_bitrate_bps);
         else
-            snprintf(frame, sizeof frame, "%d worst-case bits (8-byte %s frames) on %.0f bit/s",
-                     can_frame_worst_case_bits(8, cfg->extended_ids), cfg->extended_ids ? "29-bit" : "11-bit",
+            snprintf(frame, sizeof frame, "%d worst-case bits (%d-byte %s frames) on %.0f bit/s",
+                     can_frame_worst_case_bits(sp->len, sp->extended), sp->len, sp->extended ? "29-bit" : "11-bit",
                      cfg->bitrate_bps);
         return snprintf(why, why_bytes,
                         "[can] bus load %.1f %% exceeds max_bus_load %.1f %%: %.0f frames/s of %.1f us "
                         "worst case (%s), where at most %.0f frames/s fit; lower the rates (setpoint %g Hz, "
                         "sample %g Hz, amplifier status %g Hz), raise the bit rates%s",
-                        100.0 * load, 100.0 * cfg->max_bus_load, frames_per_s, 1e6 * frame_s, frame,
+                        100.0 * load, 100.0 * cfg->max_bus_load, fps, 1e6 * frame_s, frame,
                         1.0 / frame_s, cfg->rate_Hz[CAN_MSG_SETPOINT], cfg->rate_Hz[CAN_MSG_SAMPLE],
-                        cfg->rate_Hz[CAN_MSG_AMP_STATUS], cfg->fd ? "" : " or use CAN FD (fd = true)"),
+                        cfg->rate_Hz[CAN_MSG_AMP_STATUS], any_fd ? "" : " or use CAN FD (fd = true)"),
                CAN_PROTO_E_CONFIG;
     }
     return CAN_PROTO_OK;
-}
-
-static canid_t wire_id(const can_protocol_config_t *cfg, can_msg_kind_t kind)
-{
-    return cfg->extended_ids ? (cfg->id[kind] | CAN_EFF_FLAG) : cfg->id[kind];
 }
 
 can_msg_kind_t can_protocol_kind(const can_protocol_config_t *cfg, const struct canfd_frame *f)
 {
     if (f->can_id & (CAN_ERR_FLAG | CAN_RTR_FLAG))
         return CAN_MSG_UNKNOWN;
-    if (((f->can_id & CAN_EFF_FLAG) != 0) != cfg->extended_ids)
-        return CAN_MSG_UNKNOWN;
-    if (((f->flags & CANFD_FDF) != 0) != cfg->fd)
-        return CAN_MSG_UNKNOWN;
-    const uint32_t id = f->can_id & (cfg->extended_ids ? CAN_EFF_MASK : CAN_SFF_MASK);
-    for (int k = 1; k < CAN_MSG_COUNT; k++)
-        if (cfg->id[k] == id)
+    const bool extended = (f->can_id & CAN_EFF_FLAG) != 0, fd = (f->flags & CANFD_FDF) != 0;
+    const uint32_t id = f->can_id & (extended ? CAN_EFF_MASK : CAN_SFF_MASK);
+    for (int k = 1; k < CAN_MSG_COUNT; k++) {
+        const can_message_t *m = &cfg->msg[k];
+        if (m->present && m->id == id && m->extended == extended && m->fd == fd)
             return (can_msg_kind_t)k;
+    }
     return CAN_MSG_UNKNOWN;
 }
 
-/* Little-endian field access: bit 0 is the least significant bit of data[0]. All
- * fields here start on byte boundaries. */
-static void put_le(uint8_t *data, int start_byte, int n_bytes, uint32_t v)
+/* Bit i of a field (0 = its LSB) sits at DBC position p(i): Intel from the start bit
+ * up; Motorola from the start bit (the MSB) down its byte, then on at bit 7 of the
+ * next byte. Position p is bit p % 8 of byte p / 8. One bit at a time: at most 64
+ * steps a field, a few fields a frame, and plainly the DBC's numbering. */
+static int next_position(const can_signal_t *s, int p)
 {
-    for (int i = 0; i < n_bytes; i++)
-        data[start_byte + i] = (uint8_t)(v >> (8 * i));
+    return !s->big_endian ? p + 1 : p % 8 == 0 ? p + 15 : p - 1;
 }
 
-static uint32_t get_le(const uint8_t *data, int start_byte, int n_bytes)
+static void put_raw(uint8_t *data, const can_signal_t *s, uint64_t raw)
 {
-    uint32_t v = 0;
-    for (int i = 0; i < n_bytes; i++)
-        v |= (uint32_t)data[start_byte + i] << (8 * i);
-    return v;
+    int p = s->start;
+    for (int n = 0; n < s->length; n++, p = next_position(s, p)) {
+        const int i = s->big_endian ? s->length - 1 - n : n;
+        const uint8_t bit = (uint8_t)(1u << (p % 8));
+        if ((raw >> i) & 1u)
+            data[p / 8] |= bit;
+        else
+            data[p / 8] &= (uint8_t)~bit;
+    }
 }
 
-static int32_t sign_extend(uint32_t v, int bits)
+static uint64_t get_raw(const uint8_t *data, const can_signal_t *s)
 {
-    const uint32_t sign = 1u << (bits - 1);
-    v &= (bits == 32) ? 0xFFFFFFFFu : ((1u << bits) - 1u);
-    return (int32_t)((v ^ sign) - sign);
+    uint64_t raw = 0;
+    int p = s->start;
+    for (int n = 0; n < s->length; n++, p = next_position(s, p)) {
+        const int i = s->big_endian ? s->length - 1 - n : n;
+        if (data[p / 8] & (1u << (p % 8)))
+            raw |= (uint64_t)1 << i;
+    }
+    return raw;
 }
 
-/* Physical value -> raw integer; E_RANGE when not finite or outside [lo, hi]. */
-static int to_raw(double value, double scale, int64_t lo, int64_t hi, int32_t *raw)
+static double raw_lo(const can_signal_t *s) { return s->is_signed ? -ldexp(1.0, s->length - 1) : 0.0; }
+static double raw_hi(const can_signal_t *s)
+{
+    return s->is_signed ? ldexp(1.0, s->length - 1) - 1.0 : ldexp(1.0, s->length) - 1.0;
+}
+
+/* value -> raw integer of the field; E_RANGE when not finite or outside the raw range
+ * or the DBC's [min|max] (which a board's firmware may enforce). */
+static int value_to_raw(const can_signal_t *s, double value, uint64_t *raw)
 {
     if (!isfinite(value))
         return CAN_PROTO_E_RANGE;
-    const double r = nearbyint(value / scale);
-    if (!(r >= (double)lo && r <= (double)hi))
+    const double r = nearbyint((value - s->offset) / s->scale);
+    if (!(r >= raw_lo(s) && r <= raw_hi(s)))
         return CAN_PROTO_E_RANGE;
-    *raw = (int32_t)r;
+    const double tol = 1e-9 * fabs(s->scale) + 1e-12 * fabs(value);
+    if ((isfinite(s->min) && value < s->min - tol) || (isfinite(s->max) && value > s->max + tol))
+        return CAN_PROTO_E_RANGE;
+    *raw = r < 0.0 ? (uint64_t)(int64_t)r : (uint64_t)r;
     return CAN_PROTO_OK;
+}
+
+bool can_signal_fits(const can_signal_t *s, double value)
+{
+    uint64_t raw;
+    return s->length > 0 && value_to_raw(s, value, &raw) == CAN_PROTO_OK;
+}
+
+static double raw_to_value(const can_signal_t *s, uint64_t raw)
+{
+    double r = (double)raw;
+    if (s->is_signed && ((raw >> (s->length - 1)) & 1u))   /* sign-extend */
+        r = (double)(int64_t)(s->length < 64 ? raw | ~(((uint64_t)1 << s->length) - 1) : raw);
+    return r * s->scale + s->offset;
+}
+
+static uint64_t field_raw(const struct canfd_frame *f, const can_signal_t *s)
+{
+    return s->length ? get_raw(f->data, s) : 0;
 }
 
 static void frame_init(const can_protocol_config_t *cfg, can_msg_kind_t kind, struct canfd_frame *f)
 {
+    const can_message_t *m = &cfg->msg[kind];
     memset(f, 0, sizeof *f);
-    f->can_id = wire_id(cfg, kind);
-    f->len = 8;
-    if (cfg->fd)
+    f->can_id = can_protocol_wire_id(cfg, kind);
+    f->len = m->len;
+    if (m->fd)
         f->flags = (uint8_t)(CANFD_FDF | (cfg->data_bitrate_bps > cfg->bitrate_bps ? CANFD_BRS : 0));
+    if (m->mux.length)
+        put_raw(f->data, &m->mux, m->mux_value);
 }
 
-int can_pack_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *m, struct canfd_frame *f)
+/* One message: field 0 a value (V or m, range-checked) or, without value, raw like the
+ * others; counters wrap at their width. Unmapped fields stay 0. */
+static int pack(const can_protocol_config_t *cfg, can_msg_kind_t kind, const double *value, uint64_t raw0,
+                uint64_t counter, uint64_t flags, struct canfd_frame *f)
 {
-    int32_t raw;
-    if (to_raw(m->voltage_V, cfg->voltage_scale_V, CAN_SIGNED24_MIN, CAN_SIGNED24_MAX, &raw) != 0)
+    const can_message_t *m = &cfg->msg[kind];
+    if (!m->present)
+        return CAN_PROTO_E_CONFIG;
+    if (value && m->field[CAN_FIELD_VALUE].length && value_to_raw(&m->field[CAN_FIELD_VALUE], *value, &raw0) != 0)
         return CAN_PROTO_E_RANGE;
-    frame_init(cfg, CAN_MSG_SETPOINT, f);
-    put_le(f->data, 0, 3, (uint32_t)raw);
-    f->data[3] = m->counter;
-    f->data[4] = m->enable ? 1 : 0;
-    return CAN_PROTO_OK;
-}
-
-int can_pack_sample(const can_protocol_config_t *cfg, const can_sample_t *m, struct canfd_frame *f)
-{
-    int32_t raw;
-    if (to_raw(m->displacement_m, cfg->displacement_scale_m, INT32_MIN, INT32_MAX, &raw) != 0)
-        return CAN_PROTO_E_RANGE;
-    frame_init(cfg, CAN_MSG_SAMPLE, f);
-    put_le(f->data, 0, 4, (uint32_t)raw);
-    put_le(f->data, 4, 2, m->counter);
-    f->data[6] = m->status;
-    return CAN_PROTO_OK;
-}
-
-int can_pack_amp_status(const can_protocol_config_t *cfg, const can_amp_status_t *m, struct canfd_frame *f)
-{
-    int32_t raw;
-    if (to_raw(m->output_V, cfg->voltage_scale_V, CAN_SIGNED24_MIN, CAN_SIGNED24_MAX, &raw) != 0)
-        return CAN_PROTO_E_RANGE;
-    frame_init(cfg, CAN_MSG_AMP_STATUS, f);
-    put_le(f->data, 0, 3, (uint32_t)raw);
-    f->data[3] = m->counter;
-    f->data[4] = m->faults;
-    return CAN_PROTO_OK;
-}
-
-int can_pack_heartbeat(const can_protocol_config_t *cfg, can_msg_kind_t which, const can_heartbeat_t *m,
-                         struct canfd_frame *f)
-{
-    if (which != CAN_MSG_AMP_HEARTBEAT && which != CAN_MSG_SENSOR_HEARTBEAT)
-        return CAN_PROTO_E_FRAME;
-    frame_init(cfg, which, f);
-    f->data[0] = m->state;
-    f->data[1] = m->counter;
-    put_le(f->data, 2, 2, m->uptime_s);
+    frame_init(cfg, kind, f);
+    const uint64_t fields[CAN_FIELDS] = {raw0, counter, flags};
+    for (int i = 0; i < CAN_FIELDS; i++)
+        if (m->field[i].length)
+            put_raw(f->data, &m->field[i], fields[i]);
     return CAN_PROTO_OK;
 }
 
 static int expect(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_msg_kind_t kind)
 {
-    return (can_protocol_kind(cfg, f) == kind && f->len == 8) ? CAN_PROTO_OK : CAN_PROTO_E_FRAME;
+    const can_message_t *m = &cfg->msg[kind];
+    if (can_protocol_kind(cfg, f) != kind || f->len != m->len)
+        return CAN_PROTO_E_FRAME;
+    return m->mux.length && get_raw(f->data, &m->mux) != m->mux_value ? CAN_PROTO_E_FRAME : CAN_PROTO_OK;
+}
+
+int can_pack_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *m, struct canfd_frame *f)
+{
+    return pack(cfg, CAN_MSG_SETPOINT, &m->voltage_V, 0, m->counter, m->enable ? 1 : 0, f);
+}
+
+int can_pack_sample(const can_protocol_config_t *cfg, const can_sample_t *m, struct canfd_frame *f)
+{
+    return pack(cfg, CAN_MSG_SAMPLE, &m->displacement_m, 0, m->counter, m->status, f);
+}
+
+int can_pack_amp_status(const can_protocol_config_t *cfg, const can_amp_status_t *m, struct canfd_frame *f)
+{
+    return pack(cfg, CAN_MSG_AMP_STATUS, &m->output_V, 0, m->counter, m->faults, f);
+}
+
+int can_pack_heartbeat(const can_protocol_config_t *cfg, can_msg_kind_t which, const can_heartbeat_t *m,
+                       struct canfd_frame *f)
+{
+    if (which != CAN_MSG_AMP_HEARTBEAT && which != CAN_MSG_SENSOR_HEARTBEAT)
+        return CAN_PROTO_E_FRAME;
+    return pack(cfg, which, NULL, m->state, m->counter, m->uptime_s, f);
 }
 
 int can_unpack_setpoint(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_setpoint_t *m)
 {
     if (expect(cfg, f, CAN_MSG_SETPOINT) != 0)
         return CAN_PROTO_E_FRAME;
-    m->voltage_V = cfg->voltage_scale_V * sign_extend(get_le(f->data, 0, 3), 24);
-    m->counter = f->data[3];
-    m->enable = (f->data[4] & 1) != 0;
+    const can_signal_t *s = cfg->msg[CAN_MSG_SETPOINT].field;
+    m->voltage_V = raw_to_value(&s[CAN_FIELD_VALUE], field_raw(f, &s[CAN_FIELD_VALUE]));
+    m->counter = (uint32_t)field_raw(f, &s[CAN_FIELD_COUNTER]);
+    /* No Enable signal: the board is enabled whenever it gets setpoints. */
+    m->enable = s[CAN_FIELD_FLAGS].length == 0 || (field_raw(f, &s[CAN_FIELD_FLAGS]) & 1) != 0;
     return CAN_PROTO_OK;
 }
 
@@ -272,9 +436,10 @@ int can_unpack_sample(const can_protocol_config_t *cfg, const struct canfd_frame
 {
     if (expect(cfg, f, CAN_MSG_SAMPLE) != 0)
         return CAN_PROTO_E_FRAME;
-    m->displacement_m = cfg->displacement_scale_m * sign_extend(get_le(f->data, 0, 4), 32);
-    m->counter = (uint16_t)get_le(f->data, 4, 2);
-    m->status = f->data[6];
+    const can_signal_t *s = cfg->msg[CAN_MSG_SAMPLE].field;
+    m->displacement_m = raw_to_value(&s[CAN_FIELD_VALUE], field_raw(f, &s[CAN_FIELD_VALUE]));
+    m->counter = (uint32_t)field_raw(f, &s[CAN_FIELD_COUNTER]);
+    m->status = (uint8_t)field_raw(f, &s[CAN_FIELD_FLAGS]);
     return CAN_PROTO_OK;
 }
 
@@ -282,25 +447,68 @@ int can_unpack_amp_status(const can_protocol_config_t *cfg, const struct canfd_f
 {
     if (expect(cfg, f, CAN_MSG_AMP_STATUS) != 0)
         return CAN_PROTO_E_FRAME;
-    m->output_V = cfg->voltage_scale_V * sign_extend(get_le(f->data, 0, 3), 24);
-    m->counter = f->data[3];
-    m->faults = f->data[4];
+    const can_signal_t *s = cfg->msg[CAN_MSG_AMP_STATUS].field;
+    m->output_V = s[CAN_FIELD_VALUE].length ? raw_to_value(&s[CAN_FIELD_VALUE], field_raw(f, &s[CAN_FIELD_VALUE]))
+                                            : (double)NAN;
+    m->counter = (uint32_t)field_raw(f, &s[CAN_FIELD_COUNTER]);
+    m->faults = (uint8_t)field_raw(f, &s[CAN_FIELD_FLAGS]);
     return CAN_PROTO_OK;
 }
 
 int can_unpack_heartbeat(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_heartbeat_t *m)
 {
     const can_msg_kind_t kind = can_protocol_kind(cfg, f);
-    if ((kind != CAN_MSG_AMP_HEARTBEAT && kind != CAN_MSG_SENSOR_HEARTBEAT) || f->len != 8)
+    if ((kind != CAN_MSG_AMP_HEARTBEAT && kind != CAN_MSG_SENSOR_HEARTBEAT) || expect(cfg, f, kind) != 0)
         return CAN_PROTO_E_FRAME;
-    m->state = f->data[0];
-    m->counter = f->data[1];
-    m->uptime_s = (uint16_t)get_le(f->data, 2, 2);
+    const can_signal_t *s = cfg->msg[kind].field;
+    m->state = (uint8_t)field_raw(f, &s[0]);
+    m->counter = (uint32_t)field_raw(f, &s[1]);
+    m->uptime_s = (uint16_t)field_raw(f, &s[2]);
     return CAN_PROTO_OK;
+}
+
+static void print_signal(FILE *out, const char *role, const can_signal_t *s)
+{
+    if (s->length == 0)
+        return;
+    fprintf(out, "  %-8s %-32s %3u|%-2u %-8s %-8s scale %.10g offset %.10g", role, s->name, s->start, s->length,
+            s->big_endian ? "Motorola" : "Intel", s->is_signed ? "signed" : "unsigned", s->scale, s->offset);
+    if (isfinite(s->min) || isfinite(s->max))
+        fprintf(out, " [%.10g|%.10g]", s->min, s->max);
+    fprintf(out, "%s%s\n", s->where[0] ? "  from " : "", s->where);
+}
+
+void can_protocol_print_layout(const can_protocol_config_t *cfg, FILE *out)
+{
+    static const char *const roles[CAN_MSG_COUNT][CAN_FIELDS] = {
+        [CAN_MSG_SETPOINT] = {"voltage", "counter", "enable"}, [CAN_MSG_SAMPLE] = {"position", "counter", "status"},
+        [CAN_MSG_AMP_STATUS] = {"output", "counter", "faults"},
+        [CAN_MSG_AMP_HEARTBEAT] = {"state", "counter", "uptime"},
+        [CAN_MSG_SENSOR_HEARTBEAT] = {"state", "counter", "uptime"}};
+    fprintf(out, "frames (%s), bus load %.1f %% of %.0f bit/s:\n",
+            cfg->mapped ? "DBC mapping" : "built-in layout, config/can/pea.dbc", 100.0 * can_protocol_bus_load(cfg),
+            cfg->bitrate_bps);
+    for (int k = 1; k < CAN_MSG_COUNT; k++) {
+        const can_message_t *m = &cfg->msg[k];
+        if (!m->present) {
+            fprintf(out, "%-16s (none)\n", msg_name[k]);
+            continue;
+        }
+        fprintf(out, "%-16s %s 0x%X%s %s %d bytes at %g Hz (%.1f us worst case)\n", msg_name[k], m->name, m->id,
+                m->extended ? " (29-bit)" : "", m->fd ? "CAN FD" : "classic", m->len, cfg->rate_Hz[k],
+                1e6 * can_message_frame_time_s(cfg, (can_msg_kind_t)k));
+        if (m->mux.length)
+            fprintf(out, "  mux      %-32s %3u|%-2u %-8s page %llu\n", m->mux.name, m->mux.start, m->mux.length,
+                    m->mux.big_endian ? "Motorola" : "Intel", (unsigned long long)m->mux_value);
+        for (int i = 0; i < CAN_FIELDS; i++)
+            print_signal(out, roles[k][i], &m->field[i]);
+    }
 }
 
 int can_protocol_write_dbc(const can_protocol_config_t *cfg, FILE *out)
 {
+    if (cfg->mapped)
+        return CAN_PROTO_E_CONFIG;
     const double v = cfg->voltage_scale_V, x = cfg->displacement_scale_m;
     unsigned dbc_id[CAN_MSG_COUNT];
     for (int k = 1; k < CAN_MSG_COUNT; k++)

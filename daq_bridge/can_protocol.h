@@ -1,9 +1,13 @@
 /* can_protocol: the frames between daq_bridge and the amplifier and sensor boards,
- * packed and unpacked by hand. config/can/pea.dbc describes the same layout for
- * cantools and SavvyCAN; can_protocol_write_dbc() writes it from a configuration,
- * and the tests check the committed file and cantools' decoding against this code.
+ * packed and unpacked from a table of signals (can_message_t, can_signal_t: start
+ * bit, length, byte order, sign, scale, offset, multiplexer) made once at start.
+ * The table is either built in (can_protocol_builtin_layout: our layout, from the
+ * [can] IDs and scales; config/can/pea.dbc describes it, can_protocol_write_dbc()
+ * writes it) or resolved from any DBC by daq_bridge/dbc_map.py ([dbc] section,
+ * dbc_map.h), pea.dbc being one such mapping (config/can/pea_mapped.ini). The tests
+ * check the committed DBC and cantools' decoding against this code.
  *
- * Classic CAN, 8 data bytes, Intel (little-endian) signals:
+ * The built-in layout: classic CAN, 8 data bytes, Intel (little-endian) signals:
  *
  *   SETPOINT   bridge -> amplifier   Voltage   0|24 signed  x voltage_scale_V   [V]
  *                                    Counter  24|8  rolling, +1 per frame
@@ -63,6 +67,36 @@ enum { CAN_AMP_OVERTEMP = 1, CAN_AMP_OVERCURRENT = 2, CAN_AMP_SETPOINT_TIMEOUT =
 #define CAN_SIGNED24_MAX 8388607
 #define CAN_SIGNED24_MIN (-8388608)
 
+/* A message's fields (can_message_t.field), by kind: setpoint 0 voltage, 1 counter,
+ * 2 enable; sample 0 displacement, 1 counter, 2 status; amplifier status 0 output
+ * voltage, 1 counter, 2 faults; heartbeats 0 state, 1 counter, 2 uptime. */
+enum { CAN_FIELD_VALUE = 0, CAN_FIELD_COUNTER = 1, CAN_FIELD_FLAGS = 2, CAN_FIELDS = 3 };
+enum { CAN_NAME_MAX = 64, CAN_WHERE_MAX = 200 };
+
+typedef struct {
+    uint16_t start;                  /* DBC start bit: Intel the LSB, Motorola the MSB (DBC numbering) */
+    uint8_t length;                  /* bits, 1-64; 0: not mapped (packed as 0, unpacked as 0) */
+    bool big_endian;                 /* Motorola byte order */
+    bool is_signed;
+    double scale, offset;            /* value = raw * scale + offset, in V, m, or counts */
+    double min, max;                 /* the DBC's [min|max] in those units; NaN: none */
+    char name[CAN_NAME_MAX];         /* MESSAGE.SIGNAL */
+    char where[CAN_WHERE_MAX];       /* the INI file:line that mapped it; "" built in */
+} can_signal_t;
+
+typedef struct {
+    bool present;                    /* false: the bus has no such message (not sent, not expected) */
+    uint32_t id;
+    bool extended;                   /* 29-bit ID */
+    bool fd;                         /* CAN FD frame (FDF; BRS when data_bitrate_bps > bitrate_bps) */
+    uint8_t len;                     /* data bytes (a CAN FD length when fd) */
+    can_signal_t mux;                /* multiplexer; length 0: not multiplexed */
+    uint64_t mux_value;              /* the page the mapped signals are in */
+    can_signal_t field[CAN_FIELDS];
+    char name[CAN_NAME_MAX];
+    char where[CAN_WHERE_MAX];       /* the DBC file:line of the message; "" built in */
+} can_message_t;
+
 typedef struct {
     uint32_t id[CAN_MSG_COUNT];      /* indexed by can_msg_kind_t; [0] unused */
     bool extended_ids;               /* 29-bit IDs (flag CAN_EFF_FLAG on the wire) */
@@ -73,21 +107,46 @@ typedef struct {
     bool fd;                         /* CAN FD frames (FDF) instead of classic ones */
     double data_bitrate_bps;         /* fd: data-phase bit rate (>= bitrate_bps; > : BRS) */
     double max_bus_load;             /* [-] refuse configurations above this fraction */
+    /* The frames: what pack and unpack use. id, extended_ids, fd and the scales above
+     * only feed the built-in layout; a DBC mapping (mapped) sets msg[] itself. */
+    bool mapped;
+    can_message_t msg[CAN_MSG_COUNT];
 } can_protocol_config_t;
 
-typedef struct { double voltage_V; uint8_t counter; bool enable; } can_setpoint_t;
-typedef struct { double displacement_m; uint16_t counter; uint8_t status; } can_sample_t;
-typedef struct { double output_V; uint8_t counter; uint8_t faults; } can_amp_status_t;
-typedef struct { uint8_t state; uint8_t counter; uint16_t uptime_s; } can_heartbeat_t;
+/* Counters are raw and wrap at 2^length of their field (can_protocol_counter_modulus). */
+typedef struct { double voltage_V; uint32_t counter; bool enable; } can_setpoint_t;
+typedef struct { double displacement_m; uint32_t counter; uint8_t status; } can_sample_t;
+typedef struct { double output_V; uint32_t counter; uint8_t faults; } can_amp_status_t;
+typedef struct { uint8_t state; uint32_t counter; uint16_t uptime_s; } can_heartbeat_t;
 
 /* Defaults (config/can/bridge.ini): IDs 0x100 setpoint, 0x110 sample, 0x120 amplifier
  * status, 0x701/0x702 heartbeats (CANopen's 0x700 + node id convention), 20 uV and
  * 1 nm per LSB, 1 kHz loop, 100 Hz amplifier status, 1 Hz heartbeats, 1 Mbit/s,
  * limit 60 % bus load; classic CAN (fd false, data_bitrate_bps 5 Mbit/s for when it is set). */
 void can_protocol_config_default(can_protocol_config_t *cfg);
+/* msg[] from id, extended_ids, fd and the scales (our layout, pea.dbc); for a
+ * configuration that is not mapped, after changing those. */
+void can_protocol_builtin_layout(can_protocol_config_t *cfg);
+/* 2^length of a message's counter field, 0 when it has none (then every frame is
+ * the next one). */
+uint64_t can_protocol_counter_modulus(const can_protocol_config_t *cfg, can_msg_kind_t kind);
+/* The same as a mask for 32-bit arithmetic (modulus - 1; 0 without a counter). */
+uint32_t can_protocol_counter_mask(const can_protocol_config_t *cfg, can_msg_kind_t kind);
+/* A message's ID as on the wire (CAN_EFF_FLAG set for a 29-bit one), and whether any
+ * message is CAN FD (the socket must take FD frames). */
+uint32_t can_protocol_wire_id(const can_protocol_config_t *cfg, can_msg_kind_t kind);
+bool can_protocol_uses_fd(const can_protocol_config_t *cfg);
+/* Worst-case time on the wire of one frame of that message, in s. */
+double can_message_frame_time_s(const can_protocol_config_t *cfg, can_msg_kind_t kind);
+/* Whether value (V, m) fits the field: its raw range and the DBC's [min|max]. */
+bool can_signal_fits(const can_signal_t *s, double value);
+/* The resolved table, one line a message and a signal (daq_bridge --print-config). */
+void can_protocol_print_layout(const can_protocol_config_t *cfg, FILE *out);
 
 /* 0 when usable; else CAN_PROTO_E_CONFIG with one line in why: IDs in range and
- * distinct, scales and rates positive, and the worst-case bus load within the limit. */
+ * distinct, lengths and signals within their frames, scales and rates positive, and
+ * the worst-case bus load within the limit. Not mapped: checks the built-in layout of
+ * the [can] fields as they are now (so do bridge_create and emulator_create). */
 int can_protocol_config_check(const can_protocol_config_t *cfg, char *why, size_t why_bytes);
 
 /* Worst-case bits on the wire of a classic data frame with dlc bytes, including bit
@@ -104,13 +163,15 @@ int can_frame_worst_case_bits(int dlc, bool extended_id);
  * eq. (1). 8 bytes, 11-bit ID: 33 + 115 bits -> 56 us at 1/5 Mbit/s. -1 for a len
  * that is not a CAN FD length. */
 int can_fd_frame_worst_case_bits(int len, bool extended_id, int *nominal_bits, int *data_bits);
-/* Worst-case time on the wire of one of this configuration's frames, in s. */
+/* Worst-case time on the wire of the setpoint frame, in s. */
 double can_protocol_frame_time_s(const can_protocol_config_t *cfg);
-/* Worst-case fraction of the bus the configured rates occupy. */
+/* Worst-case fraction of the bus the configured rates occupy (every present message
+ * at its rate, each frame with its own length, ID width and kind). */
 double can_protocol_bus_load(const can_protocol_config_t *cfg);
 
 /* Which message a received frame is (CAN_MSG_UNKNOWN for other IDs, RTR, error frames,
- * and frames of the other kind: a classic frame when fd, an FD frame when not). */
+ * and frames of the other kind: a classic frame where the message is FD, an FD frame
+ * where it is not). Unpack also checks the length and the multiplexer page. */
 can_msg_kind_t can_protocol_kind(const can_protocol_config_t *cfg, const struct canfd_frame *f);
 
 int can_pack_setpoint(const can_protocol_config_t *cfg, const can_setpoint_t *m, struct canfd_frame *f);
@@ -123,7 +184,8 @@ int can_unpack_sample(const can_protocol_config_t *cfg, const struct canfd_frame
 int can_unpack_amp_status(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_amp_status_t *m);
 int can_unpack_heartbeat(const can_protocol_config_t *cfg, const struct canfd_frame *f, can_heartbeat_t *m);
 
-/* Writes the DBC of this configuration (config/can/pea.dbc is the default's). */
+/* Writes the DBC of this configuration (config/can/pea.dbc is the default's);
+ * CAN_PROTO_E_CONFIG for a mapped one (its DBC is the user's). */
 int can_protocol_write_dbc(const can_protocol_config_t *cfg, FILE *out);
 
 #endif

@@ -91,8 +91,9 @@ can_socket_t *can_socket_open(const char *ifname, const uint32_t *ids, int n_ids
             goto fail;
         }
         for (int i = 0; i < n_ids; i++) {
-            filters[i].can_id = extended ? (ids[i] | CAN_EFF_FLAG) : ids[i];
-            filters[i].can_mask = (extended ? CAN_EFF_MASK : CAN_SFF_MASK) | CAN_EFF_FLAG | CAN_RTR_FLAG;
+            const bool ext = extended || (ids[i] & CAN_EFF_FLAG);
+            filters[i].can_id = ext ? ((ids[i] & CAN_EFF_MASK) | CAN_EFF_FLAG) : ids[i];
+            filters[i].can_mask = (ext ? CAN_EFF_MASK : CAN_SFF_MASK) | CAN_EFF_FLAG | CAN_RTR_FLAG;
         }
         if (setsockopt(s->fd, SOL_CAN_RAW, CAN_RAW_FILTER, filters,
                        (socklen_t)((size_t)n_ids * sizeof *filters)) < 0) {

@@ -25,7 +25,8 @@ enum { CAN_SOCKET_OK = 0, CAN_SOCKET_TX_FULL = 1, CAN_SOCKET_NONE = 0, CAN_SOCKE
 
 typedef struct can_socket can_socket_t;
 
-/* ids: the 11- or 29-bit IDs to receive (extended: 29-bit). n_ids = 0: receive all.
+/* ids: the 11- or 29-bit IDs to receive (extended: all 29-bit; else an ID with
+ * CAN_EFF_FLAG set is a 29-bit one). n_ids = 0: receive all.
  * Returns NULL with "why" filled on failure. */
 can_socket_t *can_socket_open(const char *ifname, const uint32_t *ids, int n_ids, bool extended, bool fd,
                               char *why, size_t why_bytes);

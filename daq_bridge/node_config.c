@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "dbc_map.h"
 #include "pea_ini.h"
 
 void node_config_default(node_config_t *cfg)
@@ -50,11 +51,24 @@ static const pea_ini_key_t keys[] = {
     PEA_INI_KEY("bridge", "board_timeout_s", PEA_INI_DOUBLE, node_config_t, bridge.board_timeout_s),
     PEA_INI_KEY("bridge", "key_file", PEA_INI_STRING, node_config_t, key_file),
     PEA_INI_KEY("bridge", "insecure", PEA_INI_BOOL, node_config_t, insecure),
+#define DBC_KEY(i, name) PEA_INI_KEY("dbc", name, PEA_INI_STRING, node_config_t, dbc[i])
+    DBC_KEY(0, "file"), DBC_KEY(1, "setpoint"), DBC_KEY(2, "setpoint_gain"), DBC_KEY(3, "setpoint_offset"),
+    DBC_KEY(4, "setpoint_counter"), DBC_KEY(5, "enable"), DBC_KEY(6, "sample"), DBC_KEY(7, "sample_gain_m"),
+    DBC_KEY(8, "sample_offset_m"), DBC_KEY(9, "counter"), DBC_KEY(10, "status"), DBC_KEY(11, "amplifier_output"),
+    DBC_KEY(12, "amplifier_counter"), DBC_KEY(13, "amplifier_faults"), DBC_KEY(14, "amplifier_heartbeat"),
+    DBC_KEY(15, "amplifier_heartbeat_state"), DBC_KEY(16, "amplifier_heartbeat_uptime"),
+    DBC_KEY(17, "sensor_heartbeat"), DBC_KEY(18, "sensor_heartbeat_state"), DBC_KEY(19, "sensor_heartbeat_uptime"),
 };
 
 int node_config_load(const char *path, node_config_t *cfg, char *why, size_t why_bytes)
 {
-    return pea_ini_load(path, keys, sizeof keys / sizeof keys[0], cfg, why, why_bytes);
+    if (cfg->n_files >= NODE_CONFIG_FILES_MAX || strlen(path) >= NODE_CONFIG_PATH_MAX)
+        return snprintf(why, why_bytes, "%s: at most %d configuration files of paths below %d bytes", path,
+                        NODE_CONFIG_FILES_MAX, NODE_CONFIG_PATH_MAX), -1;
+    if (pea_ini_load(path, keys, sizeof keys / sizeof keys[0], cfg, why, why_bytes) != 0)
+        return -1;
+    snprintf(cfg->files[cfg->n_files++], NODE_CONFIG_PATH_MAX, "%s", path);
+    return 0;
 }
 
 int node_config_resolve(node_config_t *cfg, char *why, size_t why_bytes)
@@ -74,6 +88,22 @@ int node_config_resolve(node_config_t *cfg, char *why, size_t why_bytes)
     }
     cfg->bridge.can.rate_Hz[CAN_MSG_AMP_HEARTBEAT] = cfg->heartbeat_rate_Hz;
     cfg->bridge.can.rate_Hz[CAN_MSG_SENSOR_HEARTBEAT] = cfg->heartbeat_rate_Hz;
+    if (cfg->dbc[0][0]) {
+        const char *files[NODE_CONFIG_FILES_MAX];
+        for (int i = 0; i < cfg->n_files; i++)
+            files[i] = cfg->files[i];
+        double cycle_ms[CAN_MSG_COUNT];
+        if (cfg->dbc_table[0] ? dbc_map_load(cfg->dbc_table, &cfg->bridge.can, cycle_ms, why, why_bytes) != 0
+                              : dbc_map_resolve(files, cfg->n_files, &cfg->bridge.can, cycle_ms, why, why_bytes) != 0)
+            return -1;
+        /* The boards' own messages come at the rate their firmware has (the DBC's cycle
+         * time); the loop's two at the configured rates. */
+        for (int k = CAN_MSG_AMP_STATUS; k < CAN_MSG_COUNT; k++)
+            if (cycle_ms[k] > 0.0)
+                cfg->bridge.can.rate_Hz[k] = 1000.0 / cycle_ms[k];
+    } else {
+        can_protocol_builtin_layout(&cfg->bridge.can);
+    }
     if (cfg->interface[0] == '\0')
         return snprintf(why, why_bytes, "[can] interface is empty"), -1;
     if (!(cfg->status_rate_Hz > 0.0))

@@ -3,6 +3,10 @@
  *                scales, rates (board_emulator reads this section too)
  *   [supervisor] limits, slew, ramp, watchdogs, auto_arm
  *   [bridge]     status_rate_Hz, board_timeout_s, key_file, insecure
+ *   [dbc]        file (a DBC, relative to the INI) and the MESSAGE.SIGNAL names that
+ *                carry the setpoint, the sample and the optional counters, status and
+ *                heartbeats, with gains and offsets (dbc_map.h, daq_bridge/README.md);
+ *                without it, the built-in layout of the [can] IDs and scales (pea.dbc)
  * ([emulator] is board_emulator's own, board_emulator/emulator_main.c.)
  * Keys not in a file keep their value, so files apply in order. IDs are written in
  * hex or decimal ("0x100", "256"). */
@@ -16,6 +20,8 @@
 
 #define NODE_CONFIG_IFNAME_MAX 16
 #define NODE_CONFIG_PATH_MAX 512
+#define NODE_CONFIG_FILES_MAX 16
+#define NODE_CONFIG_DBC_KEYS 20
 
 typedef struct {
     bridge_config_t bridge;
@@ -25,13 +31,23 @@ typedef struct {
     double status_rate_Hz;              /* PEA_BRIDGE_STATUS publish rate */
     char key_file[NODE_CONFIG_PATH_MAX]; /* PEA_COMMAND/PEA_PARAM key (common/pea_auth.h); "" none */
     bool insecure;                      /* no key: still allow arming real hardware */
+    /* [dbc]: the keys as written (dbc_map.py reads them again, with their lines);
+     * [0] is file: non-empty means the frames are a DBC mapping. */
+    char dbc[NODE_CONFIG_DBC_KEYS][NODE_CONFIG_PATH_MAX];
+    char files[NODE_CONFIG_FILES_MAX][NODE_CONFIG_PATH_MAX]; /* the files loaded, in order */
+    int n_files;
+    /* A [dbc] table resolved beforehand (dbc_map.py's output, --dbc-table): loaded
+     * instead of running the resolver, for a host without the project's Python. */
+    char dbc_table[NODE_CONFIG_PATH_MAX];
 } node_config_t;
 
 void node_config_default(node_config_t *cfg);
 /* 0 ok; -1 with "file:line: why". */
 int node_config_load(const char *path, node_config_t *cfg, char *why, size_t why_bytes);
-/* Parses the IDs and copies the rates into cfg->bridge, then checks everything
- * (bridge_config_check: IDs, bus load, supervisor). 0 ok; -1 with why. */
+/* Parses the IDs and copies the rates into cfg->bridge, builds the frame table (the
+ * built-in layout, or the [dbc] mapping: its amplifier status and heartbeats at the
+ * DBC's cycle times where it gives them), then checks everything (bridge_config_check:
+ * IDs, signals, value ranges, bus load, supervisor). 0 ok; -1 with why. */
 int node_config_resolve(node_config_t *cfg, char *why, size_t why_bytes);
 
 #endif

@@ -48,6 +48,62 @@ pea_expect_test(bridge_fd_carries_overload LABELS unit EXIT 0
 
 # vcan: one scenario (one VM boot), several checks of what it recorded.
 math(EXPR vcan_port "${PEA_TEST_PORT_BASE} + 101")
+
+# DBC mappings ([dbc], daq_bridge/dbc_map.py): pea.dbc mapped gives the built-in table;
+# the foreign DBCs resolve; each refusal names the INI line and the DBC's names.
+set(dbcs ${here}/dbc)
+add_test(NAME bridge_pea_dbc_is_a_mapping COMMAND ${PEA_PYTHON} ${here}/check_mapping.py $<TARGET_FILE:daq_bridge>
+  ${PROJECT_SOURCE_DIR}/config/can/bridge.ini ${PROJECT_SOURCE_DIR}/config/can/pea_mapped.ini)
+set_tests_properties(bridge_pea_dbc_is_a_mapping PROPERTIES LABELS unit)
+# dbc_test(NAME EXIT MAPPING OPTION OUTPUT): daq_bridge on bridge.ini + dbc/MAPPING.ini.
+function(dbc_test name exit mapping option output)
+  pea_expect_test(${name} LABELS unit EXIT ${exit} OUTPUT "${output}"
+    COMMAND $<TARGET_FILE:daq_bridge> --config ${PROJECT_SOURCE_DIR}/config/can/bridge.ini
+            --config ${dbcs}/${mapping}.ini ${option})
+endfunction()
+dbc_test(bridge_dbc_motorola_12bit 0 motorola_12bit --print-config
+  "AO_CMD 0x500 classic 4 bytes.*AO_CMD.AO1 +7.12 Motorola unsigned scale 0.03663003663 offset 0 .0.150.*AI_DATA.Position +7.16 Motorola unsigned scale 1e-08 offset -0.0001")
+dbc_test(bridge_dbc_fd_mux_29bit 0 fd_mux_29bit --print-config
+  "AO_CMD 0x18FF1000 .29-bit. CAN FD 8 bytes.*AO_CMD.Channel +0.8 +Intel +page 1.*AI_DATA 0x18FF2000 .29-bit. CAN FD 16 bytes.*AI_DATA.Channel +0.8 +Intel +page 3.*AMP_FB 0x18FF3000 .29-bit. CAN FD 12 bytes at 20 Hz")
+dbc_test(bridge_dbc_intel_offset 0 intel_offset --print-config
+  "DAC_OUT.Ch1 +0.16 Intel +unsigned scale 0.005 offset -24 .-24.303.675.*ADC_IN.Ain1 +0.12 Intel +unsigned scale 1e-07 offset -5e-05")
+dbc_test(bridge_dbc_refuses_missing_signal 2 refuse_missing --check-config
+  "refuse_missing.ini:4: .dbc. setpoint = AO_CMD.AO3: message AO_CMD .[^ ]*motorola_12bit.dbc:9. has no signal 'AO3' .it has: AO1, Alive, OutputEnable.")
+dbc_test(bridge_dbc_refuses_out_of_range 2 refuse_range --check-config
+  "refuse_range.ini:4: .dbc. setpoint = AO_CMD.AO1 .12-bit unsigned, raw 0..4095: 0..100 V, the DBC's range 0..100 V. cannot carry .supervisor. max_V = 150 V")
+dbc_test(bridge_dbc_refuses_overlap 2 refuse_overlap --check-config
+  "refuse_overlap.ini:5: .dbc. setpoint_counter = AO_CMD.AO1_LO and setpoint = AO_CMD.AO1 .[^ ]*refuse_overlap.ini:4. overlap in AO_CMD: bits 0.8 and 0.16")
+dbc_test(bridge_dbc_refuses_mux_without_multiplexer 2 refuse_mux --check-config
+  "refuse_mux.ini:5: .dbc. sample = AI_DATA.Position: Position is multiplexed .m1, [^ ]*refused.dbc:15. but message AI_DATA has no multiplexer signal")
+pea_expect_test(board_emulator_refuses_missing_signal LABELS unit EXIT 2
+  OUTPUT "refuse_missing.ini:4: .dbc. setpoint = AO_CMD.AO3"
+  COMMAND $<TARGET_FILE:board_emulator> --config ${PROJECT_SOURCE_DIR}/config/can/bridge.ini
+          --config ${dbcs}/refuse_missing.ini --duration-s 1)
+
+# vcan, mapped: the loop, the candump traffic decoded by cantools through each mapping,
+# and the watchdog ramp, on three foreign DBCs (one VM boot: vcan_dbc.py).
+set(dbc_out ${CMAKE_CURRENT_BINARY_DIR}/vcan_dbc_out)
+set(dbc_maps motorola_12bit fd_mux_29bit intel_offset)
+set(dbc_args)
+foreach(m ${dbc_maps})
+  list(APPEND dbc_args --mapping ${m}=${dbcs}/${m}.ini)
+endforeach()
+set(vcan_dbc ${PEA_PYTHON} ${here}/vcan_dbc.py --build ${PROJECT_BINARY_DIR} --source ${PROJECT_SOURCE_DIR}
+  --out ${dbc_out} --tables ${CMAKE_CURRENT_BINARY_DIR}/vcan_dbc_tables
+  --lcm-url "udpm://239.255.76.67:${vcan_port}?ttl=0" ${dbc_args})
+add_test(NAME vcan_dbc_tables COMMAND ${vcan_dbc} --resolve)
+set_tests_properties(vcan_dbc_tables PROPERTIES LABELS vcan FIXTURES_SETUP vcan_dbc_tables)
+add_test(NAME vcan_dbc_run COMMAND ${CMAKE_COMMAND} -E env PEA_VCAN_OUT=${dbc_out}
+  ${here}/run_scenario.sh ${PEA_RUN_IN_VCAN} ${vcan_dbc})
+set_tests_properties(vcan_dbc_run PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 600
+  FIXTURES_SETUP vcan_dbc FIXTURES_REQUIRED vcan_dbc_tables RUN_SERIAL TRUE)
+foreach(m ${dbc_maps})
+  add_test(NAME vcan_dbc_${m} COMMAND ${py} ${here}/check_vcan_dbc.py --out ${dbc_out}/${m} --ini ${dbcs}/${m}.ini
+    --bridge-ini ${PROJECT_SOURCE_DIR}/config/can/bridge.ini --bridge-ini ${here}/vcan_bridge.ini
+    --bridge-ini ${here}/vcan_dbc.ini)
+  set_tests_properties(vcan_dbc_${m} PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 FIXTURES_REQUIRED vcan_dbc)
+endforeach()
+
 set(out ${CMAKE_CURRENT_BINARY_DIR}/vcan_out)
 file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 add_test(NAME vcan_bridge_scenario COMMAND ${CMAKE_COMMAND} -E env PEA_VCAN_OUT=${out}

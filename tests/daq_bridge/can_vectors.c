@@ -39,6 +39,7 @@ int main(int argc, char **argv)
     can_protocol_config_t cfg;
     can_protocol_config_default(&cfg);
     cfg.fd = argc == 3;
+    can_protocol_builtin_layout(&cfg);
     const bool pack = strcmp(argv[1], "pack") == 0;
     char line[512];
     while (fgets(line, sizeof line, stdin)) {

@@ -337,6 +337,7 @@ static void fd_frames_both_ways(void **state)
     bridge_config_t cfg;
     bridge_config_default(&cfg);
     cfg.can.fd = true;
+    can_protocol_builtin_layout(&cfg.can);
     bridge_io_t io = {.ctx = &fake, .now_us = fake_now, .send = fake_send};
     bridge_output_t out = {.ctx = &fake, .sensor = fake_sensor, .event = fake_event};
     bridge_t *b = bridge_create(&cfg, &io, &out, NULL);

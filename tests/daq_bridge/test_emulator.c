@@ -31,6 +31,7 @@ static void setpoint(emulator_t *e, bool fd, double v, bool enable, uint8_t coun
     can_protocol_config_t c;
     can_protocol_config_default(&c);
     c.fd = fd;
+    can_protocol_builtin_layout(&c);
     can_setpoint_t sp = {.voltage_V = v, .counter = counter, .enable = enable};
     struct canfd_frame f;
     assert_int_equal(can_pack_setpoint(&c, &sp, &f), 0);

@@ -35,6 +35,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     bridge_config_default(&cfg);
     const int fd = size % 14 == 1;
     cfg.can.fd = fd;
+    can_protocol_builtin_layout(&cfg.can);
     bridge_io_t io = {.ctx = &fake, .now_us = fake_now, .send = fake_send};
     bridge_output_t out = {.ctx = &fake, .sensor = fake_sensor, .event = fake_event};
     int err;
