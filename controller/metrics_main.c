@@ -29,13 +29,27 @@ static const char usage[] =
     "                       from --plateau-settle-s after its start): mean error (the\n"
     "                       affine error the level's constant is tuned on), RMSE, max |e|\n"
     "  --plateau-settle-s S skip the first S of each plateau (default: half of dwell_s)\n"
-    "  -h, --help           this text\n";
+    "  --accept-torn        a log LCM's reader stops in before its end (killed logger,\n"
+    "                       cut copy, an event LCM rejects): warn and use the events\n"
+    "                       before the tear (default: refuse it, exit 2)\n"
+    "  -h, --help           this text\n"
+    "\n"
+    "Exit status: 0 metrics printed, 1 no paired samples, 2 bad usage or a bad log\n"
+    "(missing, empty, not an LCM event log, torn without --accept-torn).\n";
 
 typedef struct {
     double *y_m, *r_m, *t_s;
     unsigned char *have; /* bit 1: sensor, bit 2: reference */
     int64_t n;
 } samples_t;
+
+static void samples_free(samples_t *s)
+{
+    free(s->y_m);
+    free(s->r_m);
+    free(s->t_s);
+    free(s->have);
+}
 
 static int grow(samples_t *s, int64_t index)
 {
@@ -135,6 +149,7 @@ int main(int argc, char **argv)
         {"json", no_argument, NULL, 'j'},
         {"per-level", required_argument, NULL, 'l'},
         {"plateau-settle-s", required_argument, NULL, 's'},
+        {"accept-torn", no_argument, NULL, 't'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},
     };
@@ -143,6 +158,7 @@ int main(int argc, char **argv)
     bool json = false;
     const char *per_level = NULL;
     double plateau_settle_s = -1.0;
+    bool accept_torn = false;
     int opt;
     while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
         switch (opt) {
@@ -168,6 +184,9 @@ int main(int argc, char **argv)
                 return 2;
             }
             break;
+        case 't':
+            accept_torn = true;
+            break;
         case 'h':
             fputs(usage, stdout);
             return 0;
@@ -191,9 +210,15 @@ int main(int argc, char **argv)
         return 2;
     }
     samples_t s = {0};
-    int64_t max_index = -1, undecodable = 0;
+    int64_t max_index = -1, undecodable = 0, events = 0;
+    /* LCM's reader returns NULL at the end and at a tear alike: where the last whole
+     * event ended tells them apart (lcm_eventlog_t is public: f). */
+    off_t end = 0, size = fseeko(log->f, 0, SEEK_END) == 0 ? ftello(log->f) : -1;
+    rewind(log->f);
     lcm_eventlog_event_t *ev;
     while ((ev = lcm_eventlog_read_next_event(log)) != NULL) {
+        events++;
+        end = ftello(log->f);
         bool is_sensor = strcmp(ev->channel, sensor_channel) == 0;
         bool is_reference = strcmp(ev->channel, reference_channel) == 0;
         if (is_sensor) {
@@ -221,6 +246,28 @@ int main(int argc, char **argv)
         lcm_eventlog_free_event(ev);
     }
     lcm_eventlog_destroy(log);
+    int log_rc = 0;
+    if (size == 0) {
+        fprintf(stderr, "pea_metrics: %s: empty file, no events\n", path);
+        log_rc = 2;
+    } else if (events == 0) {
+        fprintf(stderr, "pea_metrics: %s: not an LCM event log (no event in its %lld bytes)\n", path,
+                (long long)size);
+        log_rc = 2;
+    } else if (end != size) {
+        if (accept_torn)
+            fprintf(stderr, "pea_metrics: warning: %s: torn at byte %lld of %lld (after %lld events); using the %lld "
+                    "events before it\n", path, (long long)end, (long long)size, (long long)events, (long long)events);
+        else
+            fprintf(stderr, "pea_metrics: %s: torn at byte %lld of %lld (after %lld events): LCM's reader stops "
+                    "there and the rest is unread; --accept-torn to use the %lld events before it\n", path,
+                    (long long)end, (long long)size, (long long)events, (long long)events);
+        log_rc = accept_torn ? 0 : 2;
+    }
+    if (log_rc != 0) {
+        samples_free(&s);
+        return log_rc;
+    }
 
     int64_t first = -1, last = -1, unpaired = 0;
     for (int64_t k = 0; k <= max_index; k++) {
@@ -235,6 +282,7 @@ int main(int argc, char **argv)
     if (first < 0 || last == first) {
         fprintf(stderr, "pea_metrics: '%s' holds no paired %s/%s samples\n", path, sensor_channel,
                 reference_channel);
+        samples_free(&s);
         return 1;
     }
     double period_s = (s.t_s[last] - s.t_s[first]) / (double)(last - first);
@@ -276,9 +324,6 @@ int main(int argc, char **argv)
     int rc = 0;
     if (per_level)
         rc = print_per_level(per_level, plateau_settle_s, &s, first, last, json);
-    free(s.y_m);
-    free(s.r_m);
-    free(s.t_s);
-    free(s.have);
+    samples_free(&s);
     return rc;
 }

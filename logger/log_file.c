@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <lcm/eventlog.h>
+#include <lcm/lcm.h>
 
 /* LCM event framing (lcm/eventlog.c): sync word (4 bytes), eventnum and timestamp
  * (8 each), channel length and data length (4 each), then channel and data. */
@@ -38,8 +39,11 @@ struct log_file {
     int64_t events_lost;
     int last_errno;
     char (*parts)[LOG_FILE_PATH_MAX]; /* ring of the last part names, oldest first */
+    int64_t *parts_first_event;       /* ... and events_committed when each was opened */
     int parts_first;
     int parts_count;
+    int parts_deleted;
+    int64_t events_deleted;
 };
 
 static ssize_t default_pwrite(int fd, const void *buf, size_t bytes, off_t offset, void *user)
@@ -94,7 +98,8 @@ log_file_t *log_file_create(const log_file_config_t *cfg, int *err)
     lf->batch = malloc(lf->batch_capacity);
     lf->stdio_buffer = malloc(STDIO_BUFFER_BYTES);
     lf->parts = calloc(LOG_FILE_PARTS_KEPT, sizeof *lf->parts);
-    if (!lf->batch || !lf->stdio_buffer || !lf->parts)
+    lf->parts_first_event = calloc(LOG_FILE_PARTS_KEPT, sizeof *lf->parts_first_event);
+    if (!lf->batch || !lf->stdio_buffer || !lf->parts || !lf->parts_first_event)
         goto fail;
     lf->stream = fopencookie(lf, "w", (cookie_io_functions_t){.write = cookie_write});
     if (!lf->stream || setvbuf(lf->stream, lf->stdio_buffer, _IOFBF, STDIO_BUFFER_BYTES) != 0)
@@ -121,6 +126,7 @@ void log_file_destroy(log_file_t *lf)
     free(lf->stdio_buffer);
     free(lf->batch);
     free(lf->parts);
+    free(lf->parts_first_event);
     free(lf);
 }
 
@@ -176,8 +182,9 @@ int log_file_open_next(log_file_t *lf, int64_t wall_s)
         lf->parts_first = (lf->parts_first + 1) % LOG_FILE_PARTS_KEPT;
         lf->parts_count--;
     }
-    snprintf(lf->parts[(lf->parts_first + lf->parts_count) % LOG_FILE_PARTS_KEPT], LOG_FILE_PATH_MAX, "%s",
-             name);
+    int slot = (lf->parts_first + lf->parts_count) % LOG_FILE_PARTS_KEPT;
+    snprintf(lf->parts[slot], LOG_FILE_PATH_MAX, "%s", name);
+    lf->parts_first_event[slot] = lf->events_committed;
     lf->parts_count++;
     return LOG_FILE_OK;
 }
@@ -266,6 +273,8 @@ int log_file_write(log_file_t *lf, int64_t timestamp_us, const char *channel, co
 {
     if (lf->fd < 0)
         return LOG_FILE_E_CLOSED;
+    if (!log_file_channel_ok(channel))
+        return LOG_FILE_E_ARG;
     size_t channel_bytes = strlen(channel);
     if (channel_bytes + data_bytes > lf->cfg.max_event_bytes || data_bytes > INT32_MAX)
         return LOG_FILE_E_ARG;
@@ -297,6 +306,12 @@ int log_file_write(log_file_t *lf, int64_t timestamp_us, const char *channel, co
     return lf->batch_used >= lf->cfg.batch_bytes ? log_file_commit(lf) : LOG_FILE_OK;
 }
 
+bool log_file_channel_ok(const char *channel)
+{
+    size_t n = strnlen(channel, LCM_MAX_CHANNEL_NAME_LENGTH + 1);
+    return n >= 1 && n <= LCM_MAX_CHANNEL_NAME_LENGTH;
+}
+
 int log_file_delete_oldest(log_file_t *lf)
 {
     int closed = lf->parts_count - (lf->fd >= 0 ? 1 : 0);
@@ -304,8 +319,14 @@ int log_file_delete_oldest(log_file_t *lf)
         return LOG_FILE_E_ARG;
     const char *oldest = lf->parts[lf->parts_first];
     int rc = unlink(oldest) == 0 || errno == ENOENT ? LOG_FILE_OK : LOG_FILE_E_IO;
-    if (rc != LOG_FILE_OK)
+    if (rc != LOG_FILE_OK) {
         lf->last_errno = errno;
+    } else {
+        /* A closed part is followed in the ring by the next one opened. */
+        int next = (lf->parts_first + 1) % LOG_FILE_PARTS_KEPT;
+        lf->parts_deleted++;
+        lf->events_deleted += lf->parts_first_event[next] - lf->parts_first_event[lf->parts_first];
+    }
     lf->parts_first = (lf->parts_first + 1) % LOG_FILE_PARTS_KEPT;
     lf->parts_count--;
     return rc;
@@ -325,4 +346,6 @@ int64_t log_file_bytes_committed(const log_file_t *lf) { return lf->bytes_commit
 int64_t log_file_part_bytes(const log_file_t *lf) { return lf->part_bytes; }
 int64_t log_file_events_lost(const log_file_t *lf) { return lf->events_lost; }
 int64_t log_file_events_pending(const log_file_t *lf) { return lf->pending_events; }
+int log_file_parts_deleted(const log_file_t *lf) { return lf->parts_deleted; }
+int64_t log_file_events_deleted(const log_file_t *lf) { return lf->events_deleted; }
 int64_t log_file_payload_bytes_committed(const log_file_t *lf) { return lf->payload_bytes_committed; }

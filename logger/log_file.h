@@ -67,7 +67,12 @@ int log_file_open_next(log_file_t *lf, int64_t wall_s);
  * is discarded (counted lost) and the error returned. */
 int log_file_close(log_file_t *lf);
 
-/* Appends one event to the batch; commits first when the batch is full. An error
+/* True when LCM's log readers (lcm_eventlog_read_next_event, lcm-logplayer's
+ * publish) accept an event on channel: 1 to LCM_MAX_CHANNEL_NAME_LENGTH bytes. */
+bool log_file_channel_ok(const char *channel);
+
+/* Appends one event to the batch (LOG_FILE_E_ARG for a channel that is not
+ * log_file_channel_ok: the file never holds an event its readers stop at); commits first when the batch is full. An error
  * of that commit is returned (the new event is then not written either). */
 int log_file_write(log_file_t *lf, int64_t timestamp_us, const char *channel,
                    const void *data, size_t data_bytes);
@@ -77,7 +82,8 @@ void log_file_discard(log_file_t *lf);
 int log_file_sync(log_file_t *lf);   /* commit + fdatasync */
 
 /* Deletes the oldest closed part still remembered; 0 done, LOG_FILE_E_ARG when
- * there is none (only the open part, or nothing). */
+ * there is none (only the open part, or nothing). Its events are counted deleted:
+ * they were in the log and are lost. */
 int log_file_delete_oldest(log_file_t *lf);
 
 bool log_file_is_open(const log_file_t *lf);
@@ -93,5 +99,7 @@ int64_t log_file_events_lost(const log_file_t *lf);      /* discarded batches, a
                                                             whose write found the batch full
                                                             and could not commit it */
 int64_t log_file_events_pending(const log_file_t *lf);   /* in the batch, not yet committed */
+int log_file_parts_deleted(const log_file_t *lf);        /* by log_file_delete_oldest */
+int64_t log_file_events_deleted(const log_file_t *lf);   /* committed events in those parts */
 
 #endif

@@ -13,6 +13,8 @@
 #include <pea/pea_event_t.h>
 #include <pea/pea_logger_status_t.h>
 
+#include <lcm/lcm.h>
+
 #include "log_file.h"
 #include "pea_wire.h"
 #include "streams.h"
@@ -56,6 +58,8 @@ typedef struct {
     uint8_t *metadata_buffer;
     int64_t last_traffic_us;
     int64_t received_since_status;   /* messages handled since the last PEA_LOGGER_STATUS */
+    int64_t refused;                 /* messages not recordable (log_file_channel_ok) */
+    bool refusal_told, table_full_told; /* the first of each is told in an event */
     bool run_complete;
     /* Writer thread <-> LCM thread. */
     pthread_t writer;
@@ -67,6 +71,8 @@ typedef struct {
     _Atomic int64_t events_written;
     _Atomic int64_t payload_bytes_written;
     _Atomic int64_t events_lost;
+    _Atomic int64_t events_deleted;
+    atomic_int parts_deleted;
     pthread_mutex_t path_lock;    /* guards current_path and current_part (rotations are rare) */
     char current_path[LOGGER_PATH_MAX];
     int32_t current_part;         /* rotation part of current_path, from 0 */
@@ -133,6 +139,8 @@ static void publish_counters(logger_t *lg)
     atomic_store(&lg->events_written, log_file_events_committed(lg->file));
     atomic_store(&lg->payload_bytes_written, log_file_payload_bytes_committed(lg->file));
     atomic_store(&lg->events_lost, log_file_events_lost(lg->file));
+    atomic_store(&lg->events_deleted, log_file_events_deleted(lg->file));
+    atomic_store(&lg->parts_deleted, log_file_parts_deleted(lg->file));
 }
 
 static void sleep_us(int64_t us)
@@ -223,7 +231,23 @@ static void on_message(const lcm_recv_buf_t *rbuf, const char *channel, void *us
     if (rbuf->data_size >= 28 && strcmp(channel, lg->status_channel) == 0 &&
         read_source_id(rbuf->data) == pea_node_source_id(lg->node))
         return;
-    stream_table_observe(lg->streams, channel, rbuf->data, rbuf->data_size);
+    /* A datagram with an empty channel would be an event every LCM log reader stops
+     * at, hiding the rest of the log: refused, counted, told once. */
+    if (!log_file_channel_ok(channel)) {
+        if (lg->refused++ == 0)
+            pea_node_event(lg->node, PEA_SEV_WARNING, "message_refused", -1,
+                           "a message on a channel of %zu bytes (LCM logs take 1 to %d) was not recorded; "
+                           "PEA_LOGGER_STATUS counts them (refused)",
+                           strnlen(channel, LCM_MAX_CHANNEL_NAME_LENGTH + 1), LCM_MAX_CHANNEL_NAME_LENGTH);
+        return;
+    }
+    if (stream_table_observe(lg->streams, channel, rbuf->data, rbuf->data_size) == 2 && !lg->table_full_told) {
+        lg->table_full_told = true;
+        pea_node_event(lg->node, PEA_SEV_WARNING, "stream_table_full", -1,
+                       "%d (channel, source) streams tracked, %s from source %d is not: its seq gaps are not "
+                       "counted; PEA_LOGGER_STATUS counts such messages (untracked)",
+                       stream_table_capacity(lg->streams), channel, (int)read_source_id(rbuf->data));
+    }
     lg->received_since_status++;
     write_queue_push(lg->queue, rbuf->recv_utime, channel, rbuf->data, rbuf->data_size);
     if (lg->cfg->exit_after_run && strcmp(channel, pea_node_channel(lg->node, PEA_CH_EVENT)) == 0) {
@@ -253,6 +277,8 @@ static int publish_status(logger_t *lg)
         gaps[i] = s->gaps;
     }
     const int32_t self = pea_node_source_id(lg->node);
+    pea_node_rx_stats_t rx;
+    pea_node_rx_stats(lg->node, &rx);
     char path[LOGGER_PATH_MAX];
     pthread_mutex_lock(&lg->path_lock);
     snprintf(path, sizeof path, "%s", lg->current_path);
@@ -270,6 +296,14 @@ static int publish_status(logger_t *lg)
         .write_lost = atomic_load(&lg->events_lost),
         .queue_high_water_bytes = (int64_t)write_queue_high_water_bytes(lg->queue),
         .file_part = file_part,
+        .refused = lg->refused,
+        .untracked = stream_table_untracked(lg->streams),
+        .max_streams = stream_table_capacity(lg->streams),
+        .seq_jumps = stream_table_total_jumps(lg->streams),
+        .rx_bad = rx.bad,
+        .rx_fragments_inconsistent = rx.fragments_inconsistent,
+        .parts_deleted = atomic_load(&lg->parts_deleted),
+        .events_deleted = atomic_load(&lg->events_deleted),
         .n_streams = n,
         .channel = channels,
         .stream_source_id = sources,
@@ -345,6 +379,8 @@ int logger_run(const logger_config_t *cfg, pea_node_t *node, const logger_signal
     atomic_init(&lg.events_written, 0);
     atomic_init(&lg.payload_bytes_written, 0);
     atomic_init(&lg.events_lost, 0);
+    atomic_init(&lg.events_deleted, 0);
+    atomic_init(&lg.parts_deleted, 0);
     lg.status_channel = pea_node_channel(node, PEA_CH_LOGGER_STATUS);
     /* <prefix>LOG_METADATA: the event channel's name with its suffix replaced. */
     const char *event_channel = pea_node_channel(node, PEA_CH_EVENT);
@@ -451,14 +487,28 @@ int logger_run(const logger_config_t *cfg, pea_node_t *node, const logger_signal
         rc = werr == LOG_FILE_E_FULL ? LOGGER_E_DISK_FULL : LOGGER_E_IO;
         goto done;
     }
+    /* Deleted parts (rotate on disk full) held recorded events: data lost like a drop. */
+    int64_t deleted = atomic_load(&lg.events_deleted);
     int64_t dropped = write_queue_dropped_full(lg.queue) + write_queue_dropped_too_large(lg.queue) +
-                      atomic_load(&lg.events_lost);
+                      atomic_load(&lg.events_lost) + deleted;
+    pea_node_rx_stats(node, &rx);
     fprintf(stderr,
             "logger: %" PRId64 " events, %" PRId64 " payload bytes in %d file(s), last %s; %" PRId64
-            " messages missing (seq gaps) in %d streams; %" PRId64 " dropped by the logger\n",
+            " messages missing (seq gaps) in %d streams; %" PRId64 " dropped by the logger (%" PRId64
+            " in %d deleted files); not recorded: %" PRId64 " refused (no valid LCM log channel); %" PRId64
+            " untracked (beyond %d streams); %" PRId64 " seq jumps; %" PRId64 " malformed datagrams\n",
             written, atomic_load(&lg.payload_bytes_written), log_file_part(lg.file) + 1, log_file_path(lg.file),
-            stream_table_total_gaps(lg.streams), stream_table_count(lg.streams), dropped);
-    rc = LOGGER_OK; /* losses (rotate on disk full) are in the summary and the status */
+            stream_table_total_gaps(lg.streams), stream_table_count(lg.streams), dropped, deleted,
+            atomic_load(&lg.parts_deleted), lg.refused, stream_table_untracked(lg.streams),
+            stream_table_capacity(lg.streams), stream_table_total_jumps(lg.streams),
+            rx.bad + rx.fragments_inconsistent);
+    if (dropped > 0) {
+        fprintf(stderr, "logger: FAILED: %" PRId64 " received events are not in the log%s\n", dropped,
+                deleted ? " (files deleted to make room count as lost)" : "");
+        rc = LOGGER_E_LOST;
+        goto done;
+    }
+    rc = LOGGER_OK;
 done:
     if (sub)
         pea_node_unsubscribe(node, sub);

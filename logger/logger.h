@@ -14,19 +14,22 @@
  * status_period_s, after every LOGGER_PROGRESS_MESSAGES messages received (the
  * progress a lockstep plant paces itself by: plant_node.h) and at the end, written
  * into the log by the logger itself and published (its own loopback copy is not
- * recorded twice). Besides the per-stream
- * seq gaps, the status lists the logger's own losses as streams of source_id =
- * the logger's: "logger.queue_full" (received = messages queued, gaps = dropped
- * because the queue was full), "logger.too_large" (gaps = messages too large for
- * a queue record), "logger.write_lost" (received = events in the files, gaps =
- * events lost to write errors).
+ * recorded twice). Besides the per-stream seq gaps (streams.h), the status counts
+ * the logger's own losses (queue_dropped, too_large_dropped, write_lost,
+ * events_deleted in parts_deleted files), what it would not record (refused) or
+ * track (untracked beyond max_streams), seq_jumps, and the malformed datagrams its
+ * socket read (rx_bad, rx_fragments_inconsistent: pea_node_rx_stats).
  *
  * Crash behaviour: SIGKILL loses what was not yet write(2)n, at most one flush
  * interval (plus the queue); files always end on whole events except a write
  * torn by the kill itself, which LCM's readers stop before. Disk full: the file is
  * cut back to its last whole event and closed, then per on_disk_full the logger
  * either stops (LOGGER_E_DISK_FULL) or deletes its oldest part and goes on in a
- * new one (counting the events lost). SIGINT/SIGTERM: drain, final status, close. */
+ * new one (counting the events lost, so the run ends LOGGER_E_LOST).
+ * SIGINT/SIGTERM: drain, final status, close.
+ *
+ * Never recorded, counted in the status (refused): a message whose channel no LCM
+ * log reader accepts (empty, over 63 bytes): one would stop every reader there. */
 #ifndef PEA_LOGGER_H
 #define PEA_LOGGER_H
 
@@ -47,6 +50,8 @@ typedef enum {
     LOGGER_E_OPEN = -3,       /* the log file could not be created */
     LOGGER_E_DISK_FULL = -4,  /* no space left (and no part left to rotate away) */
     LOGGER_E_IO = -5,         /* another write or sync error */
+    LOGGER_E_LOST = -6,       /* closed cleanly, but received events are not in the log
+                                 (queue full, too large, write lost, files deleted) */
 } logger_error_t;
 
 typedef enum { LOGGER_DISK_FULL_EXIT = 0, LOGGER_DISK_FULL_ROTATE = 1 } logger_disk_full_t;
@@ -81,8 +86,8 @@ typedef struct {
 
 void logger_config_default(logger_config_t *cfg);
 
-/* Records until *stop (or run_complete). Prints a one-line summary and, on error,
- * what went wrong on stderr. Returns 0 or a negative logger_error_t. */
+/* Records until *stop (or run_complete). Prints a one-line summary and, on error
+ * or loss, what went wrong on stderr. Returns 0 or a negative logger_error_t. */
 int logger_run(const logger_config_t *cfg, pea_node_t *node, const logger_signals_t *signals);
 
 /* net.core.rmem_max read from path (normally /proc/sys/net/core/rmem_max):

@@ -36,6 +36,7 @@ static const char usage[] =
     "  --on-disk-full ACTION    exit: close the file (valid up to its last whole event) and\n"
     "                           exit with status 4 (default); rotate: delete this run's\n"
     "                           oldest file, go on in a new one, count the lost events\n"
+    "                           (its events are lost: the logger then exits 5)\n"
     "  --queue-mb MB            write queue between the LCM and writer threads (default 64);\n"
     "                           when full, messages are dropped and counted\n"
     "  --recv-buffer-bytes N    UDP socket receive buffer (default 16777216); root gets it\n"
@@ -47,8 +48,13 @@ static const char usage[] =
     PEA_CLI_COMMON_HELP
     "  -h, --help               this text\n"
     "\n"
-    "Exit status: 0 log closed cleanly, 2 bad usage, 3 the log could not be created or\n"
-    "written, 4 disk full (the file is valid up to its last whole event).\n";
+    "Never recorded, counted in PEA_LOGGER_STATUS and the summary: messages on a channel\n"
+    "LCM's log readers reject (empty or over 63 bytes; readers would stop there).\n"
+    "\n"
+    "Exit status: 0 log closed cleanly with every received message in it, 2 bad usage,\n"
+    "3 the log could not be created or written, 4 disk full (the file is valid up to its\n"
+    "last whole event), 5 closed cleanly but received messages are missing from the log\n"
+    "(queue full, files deleted by --on-disk-full rotate): the summary says how many.\n";
 
 enum {
     OPT_CHANNELS = PEA_OPT_FIRST_FREE, OPT_EXIT_AFTER_RUN, OPT_FLUSH, OPT_MAX_FILE, OPT_DISK_FULL,
@@ -146,6 +152,11 @@ int main(int argc, char **argv)
         case OPT_CHANNELS: {
             char *dst = opt == 'o' ? cfg.output_path : cfg.channels_regex;
             size_t cap = opt == 'o' ? sizeof cfg.output_path : sizeof cfg.channels_regex;
+            if (!optarg[0]) {
+                fprintf(stderr, "logger: %s: expected %s, got an empty string\n",
+                        opt == 'o' ? "--output" : "--channels", opt == 'o' ? "a file name" : "a regex");
+                return 2;
+            }
             if (strlen(optarg) >= cap) {
                 fprintf(stderr, "logger: %s: too long\n", opt == 'o' ? "--output" : "--channels");
                 return 2;
@@ -211,7 +222,11 @@ int main(int argc, char **argv)
     time_t now = time(NULL);
     struct tm tm;
     localtime_r(&now, &tm);
-    if (strftime(first, sizeof first, cfg.output_path, &tm) == 0 || make_parent_dirs(first) != 0) {
+    if (strftime(first, sizeof first, cfg.output_path, &tm) == 0) {
+        fprintf(stderr, "logger: --output '%s' expands to an empty or too long file name\n", cfg.output_path);
+        return 2;
+    }
+    if (make_parent_dirs(first) != 0) {
         fprintf(stderr, "logger: cannot create the folder of '%s': %s\n", cfg.output_path, strerror(errno));
         return 3;
     }
@@ -247,5 +262,5 @@ int main(int argc, char **argv)
     pea_node_destroy(node);
     if (rc == LOGGER_OK)
         return 0;
-    return rc == LOGGER_E_DISK_FULL ? 4 : rc == LOGGER_E_ARG ? 2 : 3;
+    return rc == LOGGER_E_DISK_FULL ? 4 : rc == LOGGER_E_LOST ? 5 : rc == LOGGER_E_ARG ? 2 : 3;
 }

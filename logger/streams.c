@@ -100,16 +100,22 @@ int stream_table_observe(stream_table_t *t, const char *channel, const void *dat
         return 0;
     }
     s->received++;
-    /* Senders count seq from 0 up; a negative seq is forged or corrupt: out of order.
-     * Then seq >= 0 and last_seq >= -1, so (seq - 1) - last_seq cannot overflow; the
-     * total saturates. */
-    if (seq < 0 || seq <= s->last_seq) {
-        s->out_of_order++;
-        return 0;
+    /* Differences in uint64_t: exact for any two int64_t on the side tested, no overflow. */
+    if (seq > s->last_seq && (uint64_t)seq - (uint64_t)s->last_seq <= (uint64_t)STREAM_SEQ_WINDOW) {
+        s->gaps += (seq - 1) - s->last_seq; /* at most the window: the total cannot overflow */
+        s->last_seq = seq;
+        s->has_jump = 0;
+    } else if (s->has_jump && s->jump_seq < INT64_MAX && seq == s->jump_seq + 1) {
+        s->last_seq = seq; /* the jump was confirmed: resynchronise */
+        s->has_jump = 0;
+    } else {
+        if (seq <= s->last_seq && (uint64_t)s->last_seq - (uint64_t)seq < (uint64_t)STREAM_SEQ_WINDOW)
+            s->out_of_order++;
+        else
+            s->seq_jumps++;
+        s->jump_seq = seq;
+        s->has_jump = 1;
     }
-    int64_t missing = (seq - 1) - s->last_seq;
-    s->gaps = missing > INT64_MAX - s->gaps ? INT64_MAX : s->gaps + missing;
-    s->last_seq = seq;
     return 0;
 }
 
@@ -117,6 +123,15 @@ int stream_table_count(const stream_table_t *t) { return t->n_streams; }
 const stream_stats_t *stream_table_get(const stream_table_t *t, int i) { return &t->streams[i]; }
 int64_t stream_table_foreign(const stream_table_t *t) { return t->foreign; }
 int64_t stream_table_untracked(const stream_table_t *t) { return t->untracked; }
+int stream_table_capacity(const stream_table_t *t) { return t->max_streams; }
+
+int64_t stream_table_total_jumps(const stream_table_t *t)
+{
+    int64_t jumps = 0;
+    for (int i = 0; i < t->n_streams; i++)
+        jumps += t->streams[i].seq_jumps;
+    return jumps;
+}
 
 int64_t stream_table_total_gaps(const stream_table_t *t)
 {

@@ -105,14 +105,16 @@ def main(argv=None):
     ap.add_argument("--plots", metavar="DIR", help="write tracking, error, hysteresis and timing PNGs into DIR")
     ap.add_argument("--prefix", default="PEA_", help="channel prefix of the run (default PEA_)")
     ap.add_argument("--title", default="", help="title of the tracking plot")
+    loop_log.add_accept_torn_argument(ap)
     args = ap.parse_args(argv)
     if not args.csv and not args.plots:
         ap.error("nothing to do: give --csv DIR and/or --plots DIR")
     types = pea_types()
+    log_events = loop_log.events(args.logs, accept_torn=args.accept_torn)  # a bad log: nothing written
     writer = CsvWriter(args.csv) if args.csv else None
     run = loop_log.Run()
     unknown, undecodable = collections.Counter(), collections.Counter()
-    for ev in loop_log.events(args.logs):
+    for ev in log_events:
         cls = types.get(bytes(ev.data[:8]))
         if cls is None:
             unknown[ev.channel] += 1

@@ -39,10 +39,10 @@ import loop_log  # noqa: E402
 MIN_PAIRS = 100
 
 
-def read_pairs(path, prefix="PEA_", from_s=0.0):
+def read_pairs(path, prefix="PEA_", from_s=0.0, accept_torn=False):
     """(t_s, u_V, y_m) arrays: t(k+1), u(k), y(k+1) for each enabled command k whose
     sensor sample k+1 is logged, from t(k+1) >= from_s on."""
-    run = loop_log.read(path, prefix)
+    run = loop_log.read(path, prefix, accept_torn=accept_torn)
     ks = [k for k in sorted(run.command) if run.command[k].enable and k + 1 in run.y and run.t[k + 1] >= from_s]
     if len(ks) < MIN_PAIRS:
         raise loop_log.LogError(f"{path}: only {len(ks)} (command, sensor) pairs"
@@ -79,6 +79,7 @@ def main(argv=None):
     ap.add_argument("--na", type=int, default=1, help="arx: past outputs (default 1)")
     ap.add_argument("--nb", type=int, default=1, help="arx: past inputs (default 1)")
     ap.add_argument("--quiet", action="store_true", help="print only warnings and errors (not pea_identify's report)")
+    loop_log.add_accept_torn_argument(ap)
     args, extra = ap.parse_known_args(argv)
     extra = extra[1:] if extra[:1] == ["--"] else extra
     if args.decimate < 1:
@@ -90,7 +91,7 @@ def main(argv=None):
     if args.model not in (None, "arx") and not args.csv_only and not args.identify:
         ap.error(f"--model {args.model} needs --identify PEA_IDENTIFY (./hil identify gives it)")
     say = (lambda *a, **k: None) if args.quiet else print
-    t, u, y = read_pairs(args.log, args.prefix, args.from_s)
+    t, u, y = read_pairs(args.log, args.prefix, args.from_s, args.accept_torn)
     if args.model == "arx" and not args.csv_only:
         a, b, period, rmse = fit_arx(t, u, y, args.na, args.nb, args.decimate)
         with open(args.out, "w") as f:

@@ -12,6 +12,7 @@ types, package pea), so every tool and test reads a log the same way:
     run.common("y", "r")               # sorted sample indices present in each named map
 
     for ev in loop_log.events(paths):  # every event of one log or of a rotated run's parts
+    loop_log.add_accept_torn_argument(ap)  # --accept-torn, for read(..., accept_torn=...)
 
 The checks that close a loop through tools/run_loop.py and judge its log share their
 options, their run and their verdict lines:
@@ -25,9 +26,12 @@ options, their run and their verdict lines:
     check.ok                           # every check so far passed
 
 A file that is empty or holds no LCM event raises LogError (its message names the file
-and what is wrong: tools print it and exit 2, through exit_code); a log torn in the
-middle of an event (a killed logger, a copy cut short) gives the events before the tear
-and a warning saying where it is."""
+and what is wrong: tools print it and exit 2, through exit_code). So does a log that
+LCM's reader stops in before its end (a killed logger, a copy cut short, an event LCM
+rejects such as an empty channel): the events after the tear are lost to every LCM
+reader, so a result from the events before it would silently be a result of part of
+the run. With accept_torn (a tool's --accept-torn) the events before the tear are used,
+after a warning saying where it is. Either is known before the first event is given."""
 import collections
 import os
 import subprocess
@@ -49,24 +53,54 @@ def warn(message):
     print(f"warning: {message}", file=sys.stderr)
 
 
-def events(paths, on_warning=warn):
-    """The events of the logs `paths` (one path or a list, in order), each a lcm.Event."""
-    for path in [paths] if isinstance(paths, (str, os.PathLike)) else paths:
-        try:
-            log = lcm.EventLog(path, "r")
-        except OSError as err:
-            raise LogError(f"{path}: cannot open: {err.strerror or err}") from None
-        size, n, end = log.size(), 0, 0
-        if size == 0:
-            raise LogError(f"{path}: empty file, no events")
-        for ev in log:
-            yield ev
-            n, end = n + 1, log.tell()
-        log.close()
-        if n == 0:
-            raise LogError(f"{path}: not an LCM event log (no event in its {size} bytes)")
-        if end != size:
-            on_warning(f"{path}: torn at byte {end} of {size} (after {n} events); using the {n} events before it")
+def _open(path):
+    try:
+        return lcm.EventLog(path, "r")
+    except OSError as err:
+        raise LogError(f"{path}: cannot open: {err.strerror or err}") from None
+
+
+def check_whole(path, on_warning=warn, accept_torn=False):
+    """Reads the log `path` through once: LogError unless it is an LCM event log that
+    LCM's reader reads to its end (or, with accept_torn, a warning where it stops);
+    the number of events it gives."""
+    log = _open(path)
+    size, n, end = log.size(), 0, 0
+    if size == 0:
+        raise LogError(f"{path}: empty file, no events")
+    for _ in log:
+        n, end = n + 1, log.tell()
+    log.close()
+    if n == 0:
+        raise LogError(f"{path}: not an LCM event log (no event in its {size} bytes)")
+    if end != size:
+        if not accept_torn:
+            raise LogError(f"{path}: torn at byte {end} of {size} (after {n} events): LCM's reader stops there "
+                           f"and the rest is unread; --accept-torn to use the {n} events before it")
+        on_warning(f"{path}: torn at byte {end} of {size} (after {n} events); using the {n} events before it")
+    return n
+
+
+def events(paths, on_warning=warn, accept_torn=False):
+    """An iterator over the events of the logs `paths` (one path or a list, in order),
+    each a lcm.Event. Every file is checked (check_whole) here, in the call: a bad one
+    raises before anything is read from the iterator."""
+    paths = [paths] if isinstance(paths, (str, os.PathLike)) else list(paths)
+    counts = [check_whole(path, on_warning, accept_torn) for path in paths]
+
+    def each():
+        for path, n in zip(paths, counts):
+            log = _open(path)
+            for ev, _ in zip(log, range(n)):
+                yield ev
+            log.close()
+    return each()
+
+
+def add_accept_torn_argument(ap):
+    ap.add_argument("--accept-torn", action="store_true",
+                    help="use a log that LCM's reader stops in before its end (killed logger, cut copy, an "
+                         "event LCM rejects) up to the tear, with a warning (default: refuse it, exit 2)")
 
 
 class Run:
@@ -100,11 +134,11 @@ class Run:
             self.acks[m.request_id] = m
 
 
-def read(paths, prefix="PEA_", on_warning=warn):
+def read(paths, prefix="PEA_", on_warning=warn, accept_torn=False):
     import pea
     classes = {name: getattr(pea, type_name) for name, type_name in TYPES.items()}
     run = Run()
-    for ev in events(paths, on_warning):
+    for ev in events(paths, on_warning, accept_torn):
         name = ev.channel[len(prefix):] if ev.channel.startswith(prefix) else None
         if name in classes:
             try:

@@ -21,8 +21,9 @@ def main(argv=None):
     ap.add_argument("-o", "--output", required=True, metavar="PNG", help="PNG file to write")
     ap.add_argument("--prefix", default="PEA_", help="channel prefix of the run (default PEA_)")
     ap.add_argument("--title", default="", help="title of the tracking plot")
+    loop_log.add_accept_torn_argument(ap)
     args = ap.parse_args(argv)
-    run = loop_log.read(args.log, args.prefix)
+    run = loop_log.read(args.log, args.prefix, accept_torn=args.accept_torn)
     if not run.common("y", "r"):
         raise loop_log.LogError(f"{args.log}: {export_plots.NO_PAIRS}")
     fig, ax = export_plots.plt.subplots(3, 1, figsize=(8, 10))

@@ -346,7 +346,12 @@ def main(argv=None):
         log = os.path.join(logs, e.name + ".lcmlog")
         if not runner.run_loop(e, log, extra):
             return
-        data = read_log(log)
+        import loop_log
+        try:
+            data = read_log(log)
+        except loop_log.LogError as err:  # a torn log: the run's result would be part of it
+            runner.failures.append(f"{e.name}: {err}")
+            return
         m = metrics(args.build, log, e.metrics_from_s * args.duration_scale, data)
         if not m["numpy_agrees"]:
             runner.failures.append(f"{e.name}: pea_metrics and numpy disagree on the same log")

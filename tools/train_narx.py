@@ -54,11 +54,17 @@ def series_from_csv(path):
     return u[1:].copy(), y[:-1].copy(), Ts
 
 
-def series_from_log(path, prefix="PEA_"):
-    import lcm
+def series_from_log(path, prefix="PEA_", accept_torn=False):
+    import os
     import pea
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import loop_log
     u, y, t = {}, {}, {}
-    for ev in lcm.EventLog(path, "r"):
+    try:
+        log = list(loop_log.events(path, accept_torn=accept_torn))
+    except loop_log.LogError as err:
+        raise SystemExit(f"train_narx: {err}") from None
+    for ev in log:
         if ev.channel == prefix + "COMMAND":
             m = pea.command_t.decode(ev.data)
             u.setdefault(m.sample_index, m.voltage_V if m.enable else None)
@@ -289,6 +295,8 @@ def main(argv=None):
     src.add_argument("--log", help="LCM event log of the excitation run")
     src.add_argument("--csv", help="t_s,u_V,y_m CSV (tools/identify_from_log.py --csv-only)")
     ap.add_argument("--prefix", default="PEA_", help="channel prefix of --log")
+    ap.add_argument("--accept-torn", action="store_true",
+                    help="use a --log that LCM's reader stops in before its end, up to the tear (default: refuse)")
     ap.add_argument("--from-s", type=float, default=0.0, help="drop samples before this time")
     ap.add_argument("-o", "--out", required=True, help="weights file to write")
     ap.add_argument("--past-y", type=int, default=2, help="ny: y(k) .. y(k-ny+1) (default 2)")
@@ -307,7 +315,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     if args.log:
-        u, y, Ts = series_from_log(args.log, args.prefix)
+        u, y, Ts = series_from_log(args.log, args.prefix, args.accept_torn)
     else:
         u, y, Ts = series_from_csv(args.csv)
     first = int(round(args.from_s / Ts))

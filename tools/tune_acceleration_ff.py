@@ -168,6 +168,7 @@ def main(argv=None):
                     help="actuator gain G for the update (default: the slope of y on u in the log)")
     ap.add_argument("--out", metavar="INI", help="write the [feedforward] override with the proposed k_fa here")
     ap.add_argument("--prefix", default="PEA_", help="channel prefix of the run (default PEA_)")
+    loop_log.add_accept_torn_argument(ap)
     args = ap.parse_args(argv)
     try:
         if args.gain_m_per_V is not None and not (args.gain_m_per_V > 0.0 and math.isfinite(args.gain_m_per_V)):
@@ -178,7 +179,8 @@ def main(argv=None):
             k_run = gain_from_configs(args.config)
             k_from = "--config" if k_run is not None else "assumed: no --config sets it"
             k_run = 0.0 if k_run is None else k_run
-        run = loop_log.read(args.log if len(args.log) > 1 else args.log[0], args.prefix)
+        run = loop_log.read(args.log if len(args.log) > 1 else args.log[0], args.prefix,
+                            accept_torn=args.accept_torn)
         res = analyse(run, args.settle_s, args.gain_m_per_V, args.prefix)
     except UsageError as err:
         print(f"tune_acceleration_ff: {args.log[0]}: {err}", file=sys.stderr)

@@ -14,3 +14,22 @@ set_tests_properties(faults_forged_commands_netns faults_kill9_each_node PROPERT
 
 # Timing-sensitive (real-time pacing, kill -9 timing): run alone, not beside other tests.
 set_tests_properties(faults_kill9_each_node faults_forged_commands_netns PROPERTIES RUN_SERIAL TRUE)
+
+# The logger's integrity (issue 17.1, 17.7): a datagram LCM's log readers would stop at
+# is refused and counted, and every reader of ours refuses a torn log unless told
+# (--accept-torn); forged seqs, (channel, source) pairs and malformed datagrams leave
+# the logger's counters true. Ports: PEA_TEST_PORT_BASE + 180..182.
+math(EXPR port_refuses "${PEA_TEST_PORT_BASE} + 180")
+math(EXPR port_refuses_player "${PEA_TEST_PORT_BASE} + 181")
+math(EXPR port_counters "${PEA_TEST_PORT_BASE} + 182")
+get_filename_component(lcm_prefix "${lcm_DIR}/../../.." ABSOLUTE)
+set(logger_test_env "PYTHONPATH=${PROJECT_BINARY_DIR}/python:${PROJECT_SOURCE_DIR}/tests/logger")
+add_test(NAME faults_log_refuses_bad_channel COMMAND ${PEA_PYTHON}
+  ${CMAKE_CURRENT_SOURCE_DIR}/log_refuses_bad_channel.py --build ${PROJECT_BINARY_DIR}
+  --logplayer ${lcm_prefix}/bin/lcm-logplayer --port ${port_refuses} --player-port ${port_refuses_player}
+  --export ${PROJECT_SOURCE_DIR}/tools/export_log.py --out ${CMAKE_CURRENT_BINARY_DIR}/out)
+add_test(NAME faults_logger_counter_trust COMMAND ${PEA_PYTHON}
+  ${CMAKE_CURRENT_SOURCE_DIR}/logger_counter_trust.py --build ${PROJECT_BINARY_DIR} --port ${port_counters}
+  --out ${CMAKE_CURRENT_BINARY_DIR}/out)
+set_tests_properties(faults_log_refuses_bad_channel faults_logger_counter_trust PROPERTIES
+  LABELS faults TIMEOUT 120 ENVIRONMENT "${logger_test_env}")

@@ -6,17 +6,20 @@ of an event. Each must give its one-line message and exit code, never a tracebac
 
 - empty, random bytes, missing: exit 2, "LOG: empty file, no events", "LOG: not an LCM
   event log (no event in its N bytes)", "LOG: cannot open: ...";
-- cut in the middle of event N: the warning "LOG: torn at byte X of Y (after N events);
-  using the N events before it", X and Y found here by walking the LCM framing by hand
-  (sync word, event number, timestamp, channel and data lengths), then identification
+- cut in the middle of event N: exit 2 and "LOG: torn at byte X of Y (after N events):
+  LCM's reader stops there ...; --accept-torn to use the N events before it", X and Y
+  found here by walking the LCM framing by hand (sync word, event number, timestamp,
+  channel and data lengths), nothing written; with --accept-torn the warning "LOG: torn
+  at byte X of Y (after N events); using the N events before it", then identification
   and export of the events before the tear: as many (u, y) pairs and SENSOR rows as the
   first N events hold, the four PNGs;
-- cut so early that too few pairs remain: the warning, then exit 2 and "only K
-  (command, sensor) pairs; identification needs 100"."""
+- cut so early that too few pairs remain (--accept-torn): the warning, then exit 2 and
+  "only K (command, sensor) pairs; identification needs 100"."""
 import argparse
 import csv
 import os
 import random
+import shutil
 import struct
 import subprocess
 import sys
@@ -116,12 +119,23 @@ def main():
             f.write(raw[:cut])
         warning = (f"warning: {path}: torn at byte {offset} of {cut} (after {n} events); "
                    f"using the {n} events before it")
+        refusal = (f"{path}: torn at byte {offset} of {cut} (after {n} events): LCM's reader stops there and "
+                   f"the rest is unread; --accept-torn to use the {n} events before it")
+        expect_error(f"identify {label} without --accept-torn",
+                     identify + ["--log", path, "--out", os.path.join(d, "x.ini")], f"identify_from_log: {refusal}")
+        refused_dir = os.path.join(d, label + "-refused")
+        shutil.rmtree(refused_dir, ignore_errors=True)
+        expect_error(f"export {label} without --accept-torn", export + [path, "--csv", refused_dir],
+                     f"export_log: {refusal}")
+        check(not os.path.exists(refused_dir), f"export {label} without --accept-torn: nothing written")
+        expect_error(f"plot {label} without --accept-torn", plot + [path, "-o", os.path.join(d, "x.png")],
+                     f"plot_run: {refusal}")
         pairs = pairs_in(events[:n], 10 if label == "torn" else 1)  # rows written; pairs found
         ini, csv_path = os.path.join(d, label + ".ini"), os.path.join(d, label + ".csv")
         for f in (ini, csv_path):
             if os.path.exists(f):
                 os.remove(f)
-        rc, _, err = run(identify + ["--log", path, "--out", ini])
+        rc, _, err = run(identify + ["--accept-torn", "--log", path, "--out", ini])
         lines = err.strip().splitlines()
         if label == "short":
             want = f"identify_from_log: {path}: only {pairs} (command, sensor) pairs; identification needs 100"
@@ -133,7 +147,7 @@ def main():
         check(rows == pairs and os.path.exists(ini) and "d_m_per_V" in open(ini).read(),
               f"identify {label}: {rows} (u, y) rows (want {pairs}, from the {n} events before the tear), INI written")
         out = os.path.join(d, label + "-export")
-        rc, stdout, err = run(export + [path, "--csv", out, "--plots", out])
+        rc, stdout, err = run(export + ["--accept-torn", path, "--csv", out, "--plots", out])
         check(rc == 0 and err.strip().splitlines() == [warning],
               f"export {label}: exit {rc} (want 0), stderr {err.strip().splitlines()} (want [{warning!r}])")
         sensors = sum(1 for _, ch, _ in events[:n] if ch == "PEA_SENSOR")

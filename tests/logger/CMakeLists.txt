@@ -82,3 +82,7 @@ add_test(NAME logger_stop_signals_drain_under_traffic COMMAND ${py} ${here}/chec
   --build ${PROJECT_BINARY_DIR} --out ${out} --port ${port_stop})
 set_tests_properties(logger_sighup_rotation_loses_nothing logger_size_rotation_loses_nothing
   logger_stop_signals_drain_under_traffic PROPERTIES LABELS integration TIMEOUT 90 RUN_SERIAL TRUE)
+# An empty output name is a usage error that says so (it was "...: Success", exit 3).
+pea_expect_test(logger_refuses_empty_output LABELS integration EXIT 2
+  OUTPUT "logger: --output: expected a file name, got an empty string"
+  COMMAND $<TARGET_FILE:logger> --output=)

@@ -7,9 +7,12 @@ and "No space left on device"; the file reads whole with lcm.EventLog (every byt
 belongs to an event: no torn tail), starts with the metadata event and holds
 PEA_SENSOR seq 0..L without a hole.
 rotate (--on-disk-full rotate, --max-file-mb): the logger deletes its oldest file
-and retries, losing nothing; it exits 0 on SIGTERM; the first file is gone, every
-remaining one reads whole, together they hold the newest messages without a hole,
-and the final status (in the newest) counts no event lost."""
+and retries, giving up no batch; the remaining files read whole and together hold
+the newest messages without a hole. The deleted files held recorded messages: that
+is data lost, so on SIGTERM the logger exits 5 and says "FAILED: N received events
+are not in the log"; its summary and final status (in the newest file) count the
+deleted files and their events: every PEA_SENSOR seq before the first one left, and
+exactly the events written less those in the files left."""
 import argparse
 import glob
 import os
@@ -69,7 +72,8 @@ def case_rotate(args, check, mnt, lc):
     time.sleep(0.2)
     alive = logger.proc.poll() is None
     rc = logger.stop()
-    check(alive and rc == 0, f"rotate: kept running through {sent} messages (~1.1 MB on 256 KiB), exit {rc}")
+    check(alive and rc == 5, f"rotate: kept running through {sent} messages (~1.1 MB on 256 KiB), "
+          f"exit {rc} (5: received events lost)")
     files = sorted(glob.glob(os.path.join(mnt, "ring*.lcmlog")))
     check(not os.path.exists(pattern) and len(files) >= 2,
           f"rotate: the first file was deleted; {len(files)} remain: {[os.path.basename(f) for f in files]}")
@@ -88,6 +92,23 @@ def case_rotate(args, check, mnt, lc):
         lost = status.write_lost if status else None
         check(lost == 0, f"rotate: the final status (in the newest file) counts {lost} events lost: "
               f"room was made before any batch was given up")
+        parts_opened = status.file_part + 1 if status else 0
+        deleted = status.events_deleted if status else -1
+        check(status is not None and status.parts_deleted == parts_opened - len(files) > 0,
+              f"rotate: status counts {status.parts_deleted if status else '-'} deleted files "
+              f"({parts_opened} opened, {len(files)} remain)")
+        check(seqs and deleted >= seqs[0],
+              f"rotate: status counts {deleted} events deleted: at least the {seqs[0] if seqs else '-'} PEA_SENSOR "
+              f"seqs before the first one left")
+        s = t.summary(logger.stderr)
+        remaining = sum(len(whole(f)[0]) for f in files)
+        # The summary comes after the last write; the final status just before it.
+        dropped = s[6] if s else -1
+        check(s is not None and dropped == s[0] - remaining and deleted <= dropped,
+              f"rotate: the summary's {dropped} dropped = its {s[0] if s else '-'} events written - {remaining} in "
+              f"the files left (the status's {deleted} at most that)")
+        check(f"FAILED: {dropped} received events are not in the log" in logger.stderr,
+              "rotate: " + (logger.stderr.strip().splitlines()[-1] if logger.stderr.strip() else "(none)"))
 
 
 def main():

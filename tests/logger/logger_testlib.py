@@ -54,6 +54,23 @@ class Logger:
         return self.wait(timeout_s)
 
 
+def fresh_log(folder, name):
+    """folder/name, the folder made and an old file of that name removed."""
+    os.makedirs(folder, exist_ok=True)
+    path = os.path.join(folder, name)
+    if os.path.exists(path):
+        os.remove(path)
+    return path
+
+
+def raw_sender(port):
+    """Sends raw bytes as one udpm datagram to the group of url(port): send(data)."""
+    import socket
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 0)
+    return lambda data: s.sendto(data, ("239.255.76.67", port))
+
+
 def sensor(seq, source_id, utime, k=None, position_m=0.0):
     import pea
     m = pea.sensor_t()

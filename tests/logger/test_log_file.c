@@ -194,8 +194,12 @@ static void parts_are_named_rotated_and_deleted(void **state)
     assert_string_equal(log_file_path(lf), expect1);
     assert_int_equal(log_file_part(lf), 1);
     assert_int_equal(file_bytes(expect0), 10 * EVENT_BYTES);
+    assert_int_equal(log_file_parts_deleted(lf), 0);
     assert_int_equal(log_file_delete_oldest(lf), LOG_FILE_OK);
     assert_int_equal(file_bytes(expect0), -1);
+    /* Its 10 events were in the log: counted as deleted, i.e. lost. */
+    assert_int_equal(log_file_parts_deleted(lf), 1);
+    assert_int_equal(log_file_events_deleted(lf), 10);
     assert_int_equal(log_file_close(lf), LOG_FILE_OK);
     assert_int_equal(file_bytes(expect1), 0);
     log_file_destroy(lf);

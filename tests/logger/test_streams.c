@@ -41,27 +41,54 @@ static void counts_gaps_exactly(void **state)
     stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
     assert_int_equal(a->out_of_order, 1);
     assert_int_equal(a->gaps, 4);
-    /* Forged extremes (found by fuzz_streams): a negative seq is out of order, not a
-     * gap of ~2^63; a huge seq after it saturates instead of overflowing. */
+    /* Forged extremes (found by fuzz_streams): a seq far outside the window, either
+     * way, is one jump, never a gap of ~2^63, and is not adopted. */
     n = encode_sensor(buf, INT64_MIN + 2, 1);
     stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
-    assert_int_equal(a->out_of_order, 2);
-    assert_int_equal(a->gaps, 4);
     n = encode_sensor(buf, INT64_MAX, 1);
     stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
-    assert_int_equal(a->gaps, 4 + (INT64_MAX - 9 - 1));
+    assert_int_equal(a->seq_jumps, 2);
+    assert_int_equal(a->out_of_order, 1);
+    assert_int_equal(a->gaps, 4);
+    /* The real stream goes on from 9: its next gap (10, 11 missing) is counted. */
+    n = encode_sensor(buf, 12, 1);
+    stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
+    assert_int_equal(a->gaps, 6);
+    assert_int_equal(a->last_seq, 12);
     n = encode_sensor(buf, 5, 7);  /* source 7: 2 -> 5 */
     stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
     assert_int_equal(b->gaps, 2);
-    /* A stream that starts with a negative seq (last_seq -1), then INT64_MAX: the gap
-     * is INT64_MAX itself, computed without overflow (found by fuzz_streams), and the
-     * total over the streams saturates. */
+    /* The largest gap still counted, and one past it. */
+    n = encode_sensor(buf, 5 + STREAM_SEQ_WINDOW, 7);
+    stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
+    assert_int_equal(b->gaps, 2 + STREAM_SEQ_WINDOW - 1);
+    n = encode_sensor(buf, 5 + 2 * STREAM_SEQ_WINDOW + 1, 7);
+    stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
+    assert_int_equal(b->gaps, 2 + STREAM_SEQ_WINDOW - 1);
+    assert_int_equal(b->seq_jumps, 1);
+    /* A sender restarted at 0 (a jump back), confirmed by its next seq: the stream
+     * resynchronises there, and a later gap is counted again. */
+    n = encode_sensor(buf, 0, 7);
+    stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
+    n = encode_sensor(buf, 1, 7);
+    stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
+    assert_int_equal(b->last_seq, 1);
+    n = encode_sensor(buf, 4, 7);
+    stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n);
+    assert_int_equal(b->gaps, 2 + STREAM_SEQ_WINDOW - 1 + 2);
+    assert_int_equal(b->seq_jumps, 2);
+    /* A stream that starts with a negative seq (last_seq -1), then INT64_MAX: a jump,
+     * computed without overflow (found by fuzz_streams); INT64_MAX + 1 cannot confirm it. */
     n = encode_sensor(buf, -5, 3);
     stream_table_observe(t, "PEA_COMMAND", buf, (size_t)n);
     n = encode_sensor(buf, INT64_MAX, 3);
     stream_table_observe(t, "PEA_COMMAND", buf, (size_t)n);
-    assert_int_equal(stream_table_get(t, 2)->gaps, INT64_MAX);
-    assert_int_equal(stream_table_total_gaps(t), INT64_MAX);
+    n = encode_sensor(buf, INT64_MIN, 3);
+    stream_table_observe(t, "PEA_COMMAND", buf, (size_t)n);
+    assert_int_equal(stream_table_get(t, 2)->gaps, 0);
+    assert_int_equal(stream_table_get(t, 2)->seq_jumps, 2);
+    assert_int_equal(stream_table_total_gaps(t), 6 + 2 + STREAM_SEQ_WINDOW - 1 + 2);
+    assert_int_equal(stream_table_total_jumps(t), 6);
     stream_table_destroy(t);
 }
 
@@ -80,6 +107,7 @@ static void foreign_and_full(void **state)
     n = encode_sensor(buf, 0, 1);
     assert_int_equal(stream_table_observe(t, "PEA_SENSOR", buf, (size_t)n), 2);
     assert_int_equal(stream_table_untracked(t), 1);
+    assert_int_equal(stream_table_capacity(t), 1);
     stream_table_destroy(t);
     assert_null(stream_table_create(0));
 }
