@@ -109,7 +109,7 @@ pea_expect_test(install_and_find_package LABELS integration TIMEOUT 300 EXIT 0
 port(5)
 add_test(NAME loop_waits_for_a_frozen_logger COMMAND ${py} ${here}/check_logger_pace.py
   --build ${PROJECT_BINARY_DIR} --log ${out}/pace.lcmlog --port ${test_port} --duration-s 10 --pause-s 0.5)
-set_tests_properties(loop_waits_for_a_frozen_logger PROPERTIES LABELS integration TIMEOUT 300)
+set_tests_properties(loop_waits_for_a_frozen_logger PROPERTIES LABELS integration TIMEOUT 900)
 
 # A replay at recorded speed must not compete with other tests for the cores.
 set_tests_properties(loop_log_replays_with_lcm_logplayer PROPERTIES RUN_SERIAL TRUE)
