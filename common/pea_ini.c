@@ -11,13 +11,59 @@
 
 #include "pea_parse.h"
 
+/* Sections of every table of the project; a section missing here makes other nodes
+ * refuse the files that hold it (tests/cli: every config file loads everywhere). */
+const char *const pea_ini_project_sections[] = {
+    /* plant_sim (plant_config.c, plant_node.c) and pea_identify's params files */
+    "plant", "amplifier", "hysteresis", "mpi", "dynamics", "creep", "sensor", "solver", "run",
+    /* controller (controller_node.c, reference.c, feedforward.c, linear_model.c) */
+    "controller", "feedforward", "mpc", "reference", "model", "pi", "memory_pi",
+    /* daq_bridge and board_emulator (node_config.c, emulator_main.c) */
+    "can", "supervisor", "bridge", "emulator",
+    /* tools/report.py */
+    "experiment", "excitation",
+    NULL};
+
 typedef struct {
-    const pea_ini_key_t *keys;
+    char *name; /* "section\nkey", owned */
+    int line;
+} seen_key_t;
+
+typedef struct {
+    const pea_ini_key_t *keys; /* NULL: locating find_section/find_key only */
     size_t n_keys;
     char *base;
     char *why;
     size_t why_bytes;
+    int line_no;
+    seen_key_t *seen; /* keys this file set so far: a second one is an error */
+    size_t n_seen, seen_capacity;
+    const char *find_section, *find_key;
+    int found_line;
 } load_ctx_t;
+
+/* The unit a key's name ends with ("sample_period_s": "s"), for range messages. */
+static const char *unit_of(const char *key)
+{
+    const char *u = strrchr(key, '_');
+    return u && strlen(u + 1) <= 8 ? u + 1 : "";
+}
+
+/* 0 when v is in k's range, else -1 with the range in why. */
+static int check_range(load_ctx_t *ctx, const pea_ini_key_t *k, double v)
+{
+    if (v >= k->min && v <= k->max)
+        return 0;
+    const char *unit = unit_of(k->key);
+    if (k->max >= HUGE_VAL)
+        snprintf(ctx->why, ctx->why_bytes, "%.6g is out of range: must be >= %.6g %s", v, k->min, unit);
+    else if (k->min <= -HUGE_VAL)
+        snprintf(ctx->why, ctx->why_bytes, "%.6g is out of range: must be <= %.6g %s", v, k->max, unit);
+    else
+        snprintf(ctx->why, ctx->why_bytes, "%.6g is out of range: must be in [%.6g, %.6g] %s", v, k->min,
+                 k->max, unit);
+    return -1;
+}
 
 static int set_value(load_ctx_t *ctx, const pea_ini_key_t *k, const char *value)
 {
@@ -28,11 +74,15 @@ static int set_value(load_ctx_t *ctx, const pea_ini_key_t *k, const char *value)
     case PEA_INI_DOUBLE:
         if (pea_parse_double(value, &d) != 0)
             return snprintf(ctx->why, ctx->why_bytes, "expected a finite number, got '%s'", value), -1;
+        if (check_range(ctx, k, d) != 0)
+            return -1;
         *(double *)field = d;
         return 0;
     case PEA_INI_INT:
         if (pea_parse_int64(value, &i) != 0 || i < INT32_MIN || i > INT32_MAX)
             return snprintf(ctx->why, ctx->why_bytes, "expected an integer, got '%s'", value), -1;
+        if (check_range(ctx, k, (double)i) != 0)
+            return -1;
         *(int *)field = (int)i;
         return 0;
     case PEA_INI_UINT64: {
@@ -74,6 +124,8 @@ static int set_value(load_ctx_t *ctx, const pea_ini_key_t *k, const char *value)
                 return snprintf(ctx->why, ctx->why_bytes, "more than %zu values", capacity), -1;
             if (pea_parse_double(item, &list[n]) != 0)
                 return snprintf(ctx->why, ctx->why_bytes, "expected a finite number, got '%s'", item), -1;
+            if (check_range(ctx, k, list[n]) != 0)
+                return -1;
             n++;
             p += strcspn(p, ",");
             if (*p == ',')
@@ -96,9 +148,43 @@ static int set_value(load_ctx_t *ctx, const pea_ini_key_t *k, const char *value)
     return -1;
 }
 
+/* Records [section] name as set on this line; -1 with why when the file set it before. */
+static int mark_seen(load_ctx_t *ctx, const char *section, const char *name)
+{
+    char *joined = NULL;
+    if (asprintf(&joined, "%s\n%s", section, name) < 0)
+        return snprintf(ctx->why, ctx->why_bytes, "out of memory"), -1;
+    for (size_t i = 0; i < ctx->n_seen; i++)
+        if (strcmp(ctx->seen[i].name, joined) == 0) {
+            free(joined);
+            return snprintf(ctx->why, ctx->why_bytes, "[%s] %s is set twice (first on line %d)", section,
+                            name, ctx->seen[i].line), -1;
+        }
+    if (ctx->n_seen == ctx->seen_capacity) {
+        size_t capacity = ctx->seen_capacity ? 2 * ctx->seen_capacity : 32;
+        seen_key_t *grown = realloc(ctx->seen, capacity * sizeof *grown);
+        if (!grown) {
+            free(joined);
+            return snprintf(ctx->why, ctx->why_bytes, "out of memory"), -1;
+        }
+        ctx->seen = grown;
+        ctx->seen_capacity = capacity;
+    }
+    ctx->seen[ctx->n_seen].name = joined;
+    ctx->seen[ctx->n_seen++].line = ctx->line_no;
+    return 0;
+}
+
 /* One key = value of section: 0 ok (or another node's section), -1 with why. */
 static int on_key(load_ctx_t *ctx, const char *section, const char *name, const char *value)
 {
+    if (!ctx->keys) {
+        if (strcmp(section, ctx->find_section) == 0 && strcmp(name, ctx->find_key) == 0)
+            ctx->found_line = ctx->line_no;
+        return 0;
+    }
+    if (mark_seen(ctx, section, name) != 0)
+        return -1;
     bool section_known = false;
     for (size_t i = 0; i < ctx->n_keys; i++) {
         const pea_ini_key_t *k = &ctx->keys[i];
@@ -144,6 +230,20 @@ static void cut_comment(char *s)
         }
 }
 
+/* A section of the table, or of another node of the project (any, when locating). */
+static bool section_is_known(const load_ctx_t *ctx, const char *name)
+{
+    if (!ctx->keys)
+        return true;
+    for (size_t i = 0; i < ctx->n_keys; i++)
+        if (strcmp(ctx->keys[i].section, name) == 0)
+            return true;
+    for (int i = 0; pea_ini_project_sections[i]; i++)
+        if (strcmp(pea_ini_project_sections[i], name) == 0)
+            return true;
+    return false;
+}
+
 /* Parses one line; 0 ok, -1 with why. section is the current section (updated). */
 static int parse_line(load_ctx_t *ctx, char *raw, char *section, size_t section_bytes)
 {
@@ -159,6 +259,12 @@ static int parse_line(load_ctx_t *ctx, char *raw, char *section, size_t section_
         char *name = trim(line + 1);
         if (!*name || strlen(name) >= section_bytes)
             return snprintf(ctx->why, ctx->why_bytes, "bad section name"), -1;
+        if (!section_is_known(ctx, name)) {
+            int off = snprintf(ctx->why, ctx->why_bytes, "unknown section [%s]; the sections are:", name);
+            for (int i = 0; pea_ini_project_sections[i] && off > 0 && (size_t)off < ctx->why_bytes; i++)
+                off += snprintf(ctx->why + off, ctx->why_bytes - (size_t)off, " %s", pea_ini_project_sections[i]);
+            return -1;
+        }
         memcpy(section, name, strlen(name) + 1);
         return 0;
     }
@@ -178,29 +284,53 @@ static int parse_line(load_ctx_t *ctx, char *raw, char *section, size_t section_
 static int parse_text(load_ctx_t *ctx, char *text)
 {
     char section[128] = "";
-    int line_no = 0;
+    ctx->line_no = 0;
     for (char *line = text; line; ) {
         char *next = strchr(line, '\n');
         if (next)
             *next++ = '\0';
-        line_no++;
+        ctx->line_no++;
         if (parse_line(ctx, line, section, sizeof section) != 0)
-            return line_no;
+            return ctx->line_no;
         line = next;
     }
     return 0;
 }
 
-static int load(const char *text, const char *name, const pea_ini_key_t *keys, size_t n_keys, void *base,
-                char *why, size_t why_bytes)
+/* The line number of the first NUL byte of text[0, bytes), or 0 when there is none. */
+static int nul_line(const char *text, size_t bytes)
 {
-    char detail[300] = "";
-    load_ctx_t ctx = {keys, n_keys, base, detail, sizeof detail};
-    char *copy = strdup(text);
+    const char *nul = memchr(text, '\0', bytes);
+    if (!nul)
+        return 0;
+    int line = 1;
+    for (const char *p = text; p < nul; p++)
+        line += *p == '\n';
+    return line;
+}
+
+static void ctx_free(load_ctx_t *ctx)
+{
+    for (size_t i = 0; i < ctx->n_seen; i++)
+        free(ctx->seen[i].name);
+    free(ctx->seen);
+}
+
+/* Parses text[0, bytes) (a file's whole content, NULs included) through ctx. */
+static int load(load_ctx_t *ctx, const char *text, size_t bytes, const char *name, char *why, size_t why_bytes)
+{
+    char detail[400] = "";
+    ctx->why = detail;
+    ctx->why_bytes = sizeof detail;
+    int bad_nul = nul_line(text, bytes);
+    if (bad_nul)
+        return snprintf(why, why_bytes, "%s:%d: a NUL byte (not a text file?)", name, bad_nul), -1;
+    char *copy = strndup(text, bytes);
     if (!copy)
         return snprintf(why, why_bytes, "%s: out of memory", name), -1;
-    int bad_line = parse_text(&ctx, copy);
+    int bad_line = parse_text(ctx, copy);
     free(copy);
+    ctx_free(ctx);
     if (bad_line)
         return snprintf(why, why_bytes, "%s:%d: %s", name, bad_line, detail), -1;
     return 0;
@@ -209,18 +339,19 @@ static int load(const char *text, const char *name, const pea_ini_key_t *keys, s
 int pea_ini_load_string(const char *text, const char *name, const pea_ini_key_t *keys, size_t n_keys,
                         void *base, char *why, size_t why_bytes)
 {
-    return load(text, name, keys, n_keys, base, why, why_bytes);
+    load_ctx_t ctx = {.keys = keys, .n_keys = n_keys, .base = base};
+    return load(&ctx, text, strlen(text), name, why, why_bytes);
 }
 
-int pea_ini_load(const char *path, const pea_ini_key_t *keys, size_t n_keys, void *base,
-                 char *why, size_t why_bytes)
+/* The whole of path in *text (malloc'd, NUL-terminated besides) and *bytes; 0, or -1 with why. */
+static int read_file(const char *path, char **text, size_t *bytes, char *why, size_t why_bytes)
 {
+    *text = NULL;
+    *bytes = 0;
     FILE *f = fopen(path, "r");
     if (!f)
         return snprintf(why, why_bytes, "%s: cannot open: %s", path, strerror(errno)), -1;
-    char *text = NULL;
-    size_t text_bytes = 0;
-    FILE *mem = open_memstream(&text, &text_bytes);
+    FILE *mem = open_memstream(text, bytes);
     char chunk[4096];
     size_t n;
     while (mem && (n = fread(chunk, 1, sizeof chunk, f)) > 0)
@@ -228,10 +359,48 @@ int pea_ini_load(const char *path, const pea_ini_key_t *keys, size_t n_keys, voi
     int read_failed = ferror(f);
     fclose(f);
     if (!mem || fclose(mem) != 0 || read_failed) {
-        free(text);
+        free(*text);
+        *text = NULL;
         return snprintf(why, why_bytes, "%s: cannot read: %s", path, strerror(errno)), -1;
     }
-    int rc = load(text, path, keys, n_keys, base, why, why_bytes);
+    return 0;
+}
+
+int pea_ini_load(const char *path, const pea_ini_key_t *keys, size_t n_keys, void *base,
+                 char *why, size_t why_bytes)
+{
+    char *text;
+    size_t bytes;
+    if (read_file(path, &text, &bytes, why, why_bytes) != 0)
+        return -1;
+    load_ctx_t ctx = {.keys = keys, .n_keys = n_keys, .base = base};
+    int rc = load(&ctx, text, bytes, path, why, why_bytes);
     free(text);
     return rc;
+}
+
+int pea_ini_line_of(const char *path, const char *section, const char *key)
+{
+    char *text, why[16];
+    size_t bytes;
+    if (read_file(path, &text, &bytes, why, sizeof why) != 0)
+        return 0;
+    load_ctx_t ctx = {.find_section = section, .find_key = key};
+    int rc = load(&ctx, text, bytes, path, why, sizeof why);
+    free(text);
+    return rc == 0 ? ctx.found_line : 0;
+}
+
+int pea_ini_set(const pea_ini_key_t *keys, size_t n_keys, const char *section, const char *key,
+                const char *value, void *base, char *why, size_t why_bytes)
+{
+    char detail[300] = "";
+    load_ctx_t ctx = {.keys = keys, .n_keys = n_keys, .base = base, .why = detail, .why_bytes = sizeof detail};
+    for (size_t i = 0; i < n_keys; i++)
+        if (strcmp(keys[i].section, section) == 0 && strcmp(keys[i].key, key) == 0) {
+            if (set_value(&ctx, &keys[i], value) == 0)
+                return 0;
+            return snprintf(why, why_bytes, "[%s] %s: %s", section, key, detail), -1;
+        }
+    return snprintf(why, why_bytes, "[%s] %s: no such key", section, key), -1;
 }

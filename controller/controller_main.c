@@ -62,6 +62,16 @@ static const char usage[] =
 
 enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_EXIT_AFTER_RUN, OPT_PRINT_CONFIG, OPT_KEY_FILE };
 
+static int load_config(const char *path, void *user)
+{
+    char why[512];
+    if (controller_node_config_load(path, user, why, sizeof why) != 0) {
+        fprintf(stderr, "controller: %s\n", why);
+        return 2;
+    }
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     static const struct option options[] = {
@@ -86,6 +96,9 @@ int main(int argc, char **argv)
     const char *key_file = NULL;
     int opt, common;
     bool print_config = false;
+    pea_cli_sources_t sources = {0};
+    if (pea_cli_configs(argc, argv, "h", options, OPT_CONFIG, load_config, &cfg, &sources) != 0)
+        return 2;
     while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
         if ((common = pea_cli_common(opt, optarg, &node_cfg)) != 0) {
             if (common < 0)
@@ -94,11 +107,7 @@ int main(int argc, char **argv)
         }
         switch (opt) {
         case OPT_CONFIG:
-            if (controller_node_config_load(optarg, &cfg, why, sizeof why) != 0) {
-                fprintf(stderr, "controller: %s\n", why);
-                return 2;
-            }
-            break;
+            break; /* read first (pea_cli_configs) */
         case OPT_EXIT_AFTER_RUN:
             cfg.exit_after_run = true;
             break;
@@ -115,7 +124,7 @@ int main(int argc, char **argv)
     if (pea_cli_no_arguments("controller", argc, argv, usage, NULL) != 0)
         return 2;
     if (controller_node_config_check(&cfg, why, sizeof why) != 0) {
-        fprintf(stderr, "controller: invalid configuration: %s\n", why);
+        pea_cli_config_error("controller", "invalid configuration", why, &sources);
         return 2;
     }
     if (print_config) {

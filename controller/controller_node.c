@@ -35,18 +35,22 @@ void controller_node_config_default(controller_node_config_t *cfg)
 }
 
 #define C_KEY(sec, name, type, field) PEA_INI_KEY(sec, name, type, controller_node_config_t, field)
+#define C_RANGE(sec, name, type, field, lo, hi) \
+    PEA_INI_RANGE_KEY(sec, name, type, controller_node_config_t, field, lo, hi)
 static const pea_ini_key_t controller_keys[] = {
     PEA_INI_CHOICE_KEY("controller", "mode", controller_node_config_t, law.mode, control_mode_names),
-    C_KEY("controller", "sample_period_s", PEA_INI_DOUBLE, law.sample_period_s),
-    C_KEY("controller", "feedback_decimation", PEA_INI_INT, law.feedback_decimation),
+    C_RANGE("controller", "sample_period_s", PEA_INI_DOUBLE, law.sample_period_s, PEA_SAMPLE_PERIOD_MIN_S,
+            PEA_SAMPLE_PERIOD_MAX_S),
+    C_RANGE("controller", "feedback_decimation", PEA_INI_INT, law.feedback_decimation, 1, 1e6),
     C_KEY("controller", "kp_V_per_m", PEA_INI_DOUBLE, law.pid.kp_V_per_m),
     C_KEY("controller", "ki_V_per_m_s", PEA_INI_DOUBLE, law.pid.ki_V_per_m_s),
     C_KEY("controller", "kd_V_s_per_m", PEA_INI_DOUBLE, law.pid.kd_V_s_per_m),
-    C_KEY("controller", "derivative_filter_s", PEA_INI_DOUBLE, law.pid.derivative_filter_s),
+    C_RANGE("controller", "derivative_filter_s", PEA_INI_DOUBLE, law.pid.derivative_filter_s, 0.0,
+            PEA_TIMEOUT_MAX_S),
     C_KEY("controller", "u_min_V", PEA_INI_DOUBLE, law.pid.u_min_V),
     C_KEY("controller", "u_max_V", PEA_INI_DOUBLE, law.pid.u_max_V),
-    C_KEY("controller", "sensor_timeout_periods", PEA_INI_INT, sensor_timeout_periods),
-    C_KEY("controller", "deadline_us", PEA_INI_DOUBLE, deadline_us),
+    C_RANGE("controller", "sensor_timeout_periods", PEA_INI_INT, sensor_timeout_periods, 1, 1e8),
+    C_RANGE("controller", "deadline_us", PEA_INI_DOUBLE, deadline_us, 0.0, 1e6 * PEA_SAMPLE_PERIOD_MAX_S),
     PEA_INI_CHOICE_KEY("feedforward", "model", controller_node_config_t, law.feedforward.model,
                        feedforward_model_names),
     C_KEY("feedforward", "params_file", PEA_INI_STRING, law.feedforward.params_file),

@@ -73,20 +73,23 @@ int feedforward_params_load(const char *path, feedforward_config_t *cfg, char *w
     int n;
     if (rc != 0)
         goto done;
-    snprintf(cfg->params_file, sizeof cfg->params_file, "%s", path);
+    if (path != cfg->params_file) /* snprintf onto its own argument would clear it */
+        snprintf(cfg->params_file, sizeof cfg->params_file, "%s", path);
     cfg->offset_m = p->offset_m;
     switch (cfg->model) {
-    case FEEDFORWARD_BOUC_WEN:
-        if (p->hysteresis_model != 0 || bouc_wen_params_check(&p->bw) != 0) {
-            rc = (snprintf(why, why_bytes,
-                           "%s: needs [hysteresis] model = bouc-wen with a usable d_m_per_V, "
-                           "alpha, beta_per_V, gamma_per_V, n",
-                           path),
-                  -1);
+    case FEEDFORWARD_BOUC_WEN: {
+        char bw_why[200];
+        if (p->hysteresis_model != 0) {
+            rc = (snprintf(why, why_bytes, "%s: needs [hysteresis] model = bouc-wen", path), -1);
+            goto done;
+        }
+        if (bouc_wen_params_why(&p->bw, bw_why, sizeof bw_why)) {
+            rc = (snprintf(why, why_bytes, "%s: [hysteresis] %s", path, bw_why), -1);
             goto done;
         }
         cfg->bouc_wen = p->bw;
         break;
+    }
     case FEEDFORWARD_PI:
     case FEEDFORWARD_MPI: {
         bool mpi = cfg->model == FEEDFORWARD_MPI;

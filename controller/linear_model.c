@@ -44,7 +44,8 @@ static const pea_ini_key_t model_keys[] = {
     PEA_INI_KEY("model", "A", PEA_INI_STRING, model_file_t, A),
     PEA_INI_KEY("model", "B", PEA_INI_STRING, model_file_t, B),
     PEA_INI_KEY("model", "C", PEA_INI_STRING, model_file_t, C),
-    PEA_INI_KEY("model", "sample_period_s", PEA_INI_DOUBLE, model_file_t, sample_period_s),
+    PEA_INI_RANGE_KEY("model", "sample_period_s", PEA_INI_DOUBLE, model_file_t, sample_period_s,
+                      PEA_SAMPLE_PERIOD_MIN_S, PEA_SAMPLE_PERIOD_MAX_S),
 };
 
 static int parse_model(const char *path, const model_file_t *fp, linear_model_t *out, char *why,

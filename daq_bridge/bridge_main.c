@@ -63,6 +63,16 @@ enum { CAN_RX_BUFFER_DEFAULT_BYTES = 8 << 20 };
 enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_INTERFACE, OPT_PRINT_DBC, OPT_PRINT_CONFIG, OPT_DBC_TABLE, OPT_CHECK_CONFIG, OPT_KEY_FILE,
        OPT_INSECURE, OPT_CAN_RX_BUFFER };
 
+static int load_config(const char *path, void *cfg)
+{
+    char why[768];
+    if (node_config_load(path, cfg, why, sizeof why) != 0) {
+        fprintf(stderr, "daq_bridge: %s\n", why);
+        return 2;
+    }
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     static const struct option options[] = {
@@ -91,6 +101,9 @@ int main(int argc, char **argv)
     bool print_dbc = false, print_config = false, check_only = false;
     char why[768];
     int opt, common;
+    pea_cli_sources_t sources = {0};
+    if (pea_cli_configs(argc, argv, "h", options, OPT_CONFIG, load_config, &cfg, &sources) != 0)
+        return 2;
     while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
         if ((common = pea_cli_common(opt, optarg, &node_cfg)) != 0) {
             if (common < 0)
@@ -99,11 +112,7 @@ int main(int argc, char **argv)
         }
         switch (opt) {
         case OPT_CONFIG:
-            if (node_config_load(optarg, &cfg, why, sizeof why) != 0) {
-                fprintf(stderr, "daq_bridge: %s\n", why);
-                return 2;
-            }
-            break;
+            break; /* read first (pea_cli_configs): the command line wins */
         case OPT_INTERFACE:
             interface = optarg;
             break;
@@ -146,7 +155,7 @@ int main(int argc, char **argv)
         snprintf(cfg.interface, sizeof cfg.interface, "%s", interface);
     }
     if (node_config_resolve(&cfg, why, sizeof why) != 0) {
-        fprintf(stderr, "daq_bridge: invalid configuration: %s\n", why);
+        pea_cli_config_error("daq_bridge", "invalid configuration", why, &sources);
         return 2;
     }
     if (print_dbc && cfg.bridge.can.mapped) {

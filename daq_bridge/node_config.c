@@ -20,6 +20,8 @@ void node_config_default(node_config_t *cfg)
 }
 
 #define CAN_KEY(name, type, field) PEA_INI_KEY("can", name, type, node_config_t, field)
+#define CAN_RATE(name, field) \
+    PEA_INI_RANGE_KEY("can", name, PEA_INI_DOUBLE, node_config_t, field, PEA_RATE_MIN_HZ, PEA_RATE_MAX_HZ)
 #define SUP_KEY(name, type, field) PEA_INI_KEY("supervisor", name, type, node_config_t, bridge.supervisor.field)
 static const pea_ini_key_t keys[] = {
     CAN_KEY("interface", PEA_INI_STRING, interface),
@@ -35,10 +37,10 @@ static const pea_ini_key_t keys[] = {
     CAN_KEY("sensor_heartbeat_id", PEA_INI_STRING, id_text[CAN_MSG_SENSOR_HEARTBEAT]),
     CAN_KEY("voltage_scale_V", PEA_INI_DOUBLE, bridge.can.voltage_scale_V),
     CAN_KEY("displacement_scale_m", PEA_INI_DOUBLE, bridge.can.displacement_scale_m),
-    CAN_KEY("setpoint_rate_Hz", PEA_INI_DOUBLE, bridge.can.rate_Hz[CAN_MSG_SETPOINT]),
-    CAN_KEY("sample_rate_Hz", PEA_INI_DOUBLE, bridge.can.rate_Hz[CAN_MSG_SAMPLE]),
-    CAN_KEY("amplifier_status_rate_Hz", PEA_INI_DOUBLE, bridge.can.rate_Hz[CAN_MSG_AMP_STATUS]),
-    CAN_KEY("heartbeat_rate_Hz", PEA_INI_DOUBLE, heartbeat_rate_Hz),
+    CAN_RATE("setpoint_rate_Hz", bridge.can.rate_Hz[CAN_MSG_SETPOINT]),
+    CAN_RATE("sample_rate_Hz", bridge.can.rate_Hz[CAN_MSG_SAMPLE]),
+    CAN_RATE("amplifier_status_rate_Hz", bridge.can.rate_Hz[CAN_MSG_AMP_STATUS]),
+    CAN_RATE("heartbeat_rate_Hz", heartbeat_rate_Hz),
     SUP_KEY("min_V", PEA_INI_DOUBLE, min_V),
     SUP_KEY("max_V", PEA_INI_DOUBLE, max_V),
     SUP_KEY("safe_V", PEA_INI_DOUBLE, safe_V),
@@ -47,8 +49,10 @@ static const pea_ini_key_t keys[] = {
     SUP_KEY("command_timeout_periods", PEA_INI_INT, command_timeout_periods),
     SUP_KEY("sensor_timeout_periods", PEA_INI_INT, sensor_timeout_periods),
     SUP_KEY("auto_arm", PEA_INI_BOOL, auto_arm),
-    PEA_INI_KEY("bridge", "status_rate_Hz", PEA_INI_DOUBLE, node_config_t, status_rate_Hz),
-    PEA_INI_KEY("bridge", "board_timeout_s", PEA_INI_DOUBLE, node_config_t, bridge.board_timeout_s),
+    PEA_INI_RANGE_KEY("bridge", "status_rate_Hz", PEA_INI_DOUBLE, node_config_t, status_rate_Hz,
+                      1.0 / PEA_STATUS_PERIOD_MAX_S, 1.0 / PEA_STATUS_PERIOD_MIN_S),
+    PEA_INI_RANGE_KEY("bridge", "board_timeout_s", PEA_INI_DOUBLE, node_config_t, bridge.board_timeout_s,
+                      PEA_TIMEOUT_MIN_S, PEA_TIMEOUT_MAX_S),
     PEA_INI_KEY("bridge", "key_file", PEA_INI_STRING, node_config_t, key_file),
     PEA_INI_KEY("bridge", "insecure", PEA_INI_BOOL, node_config_t, insecure),
 #define DBC_KEY(i, name) PEA_INI_KEY("dbc", name, PEA_INI_STRING, node_config_t, dbc[i])

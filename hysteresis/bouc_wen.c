@@ -1,6 +1,7 @@
 #include "bouc_wen.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdbool.h>
 
 void bouc_wen_params_apa230l(bouc_wen_params_t *p)
@@ -13,12 +14,28 @@ void bouc_wen_params_apa230l(bouc_wen_params_t *p)
     p->n = 1.0;
 }
 
-int bouc_wen_params_check(const bouc_wen_params_t *p)
+const char *bouc_wen_params_why(const bouc_wen_params_t *p, char *buf, int buf_bytes)
 {
+    size_t bytes = buf_bytes > 0 ? (size_t)buf_bytes : 0;
     if (!(isfinite(p->d_m_per_V) && p->d_m_per_V > 0.0 && isfinite(p->alpha) &&
           isfinite(p->beta_per_V) && isfinite(p->gamma_per_V) && isfinite(p->n) && p->n >= 1.0))
-        return -1;
-    return 0;
+        return snprintf(buf, bytes, "d_m_per_V, alpha, beta_per_V, gamma_per_V, n: need finite values, "
+                        "d_m_per_V > 0, n >= 1"), buf;
+    if (!(p->alpha >= 0.0))
+        return snprintf(buf, bytes, "alpha = %g must be >= 0 (alpha < 0 turns the loop inside out)", p->alpha),
+               buf;
+    if (!(p->beta_per_V + p->gamma_per_V > 0.0))
+        return snprintf(buf, bytes, "beta_per_V + gamma_per_V = %g must be > 0: otherwise h grows without "
+                        "bound on a monotone input and the loop never closes%s",
+                        p->beta_per_V + p->gamma_per_V,
+                        p->beta_per_V + p->gamma_per_V < 0.0 ? " (it folds back)" : ""), buf;
+    return NULL;
+}
+
+int bouc_wen_params_check(const bouc_wen_params_t *p)
+{
+    char why[8];
+    return bouc_wen_params_why(p, why, sizeof why) ? -1 : 0;
 }
 
 /* |h|^(n-1), written so n = 1 costs nothing and 0^0 = 1. */

@@ -19,8 +19,13 @@ typedef struct {
 /* Seed 000, Table 1 (APA230L identified parameters). */
 void bouc_wen_params_apa230l(bouc_wen_params_t *p);
 
-/* 0 when the parameters are usable (finite, d > 0, n >= 1), -1 otherwise. */
+/* 0 when the parameters describe a physical loop, -1 otherwise: finite, d > 0, n >= 1,
+ * alpha >= 0, and beta + gamma > 0 (else h grows without bound on a monotone input:
+ * the loop does not close, and for beta + gamma < 0 it folds back). */
 int bouc_wen_params_check(const bouc_wen_params_t *p);
+/* The same, saying why in terms of the INI keys (d_m_per_V, alpha, beta_per_V,
+ * gamma_per_V, n): NULL when usable, else a sentence in buf. */
+const char *bouc_wen_params_why(const bouc_wen_params_t *p, char *buf, int buf_bytes);
 
 /* h' [m/s] for input rate du_V_per_s and state h_m. */
 double bouc_wen_rate(const bouc_wen_params_t *p, double du_V_per_s, double h_m);

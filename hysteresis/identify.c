@@ -25,6 +25,8 @@ const char *identify_strerror(int err)
         return "the optimizer failed";
     case IDENTIFY_E_NOT_INVERTIBLE:
         return "the fitted model is not invertible";
+    case IDENTIFY_E_UNPHYSICAL:
+        return "the fitted Bouc-Wen parameters are not a physical hysteresis loop";
     default:
         return "unknown error";
     }
@@ -276,7 +278,8 @@ int identify_bouc_wen(const double *u_V, const double *y_m, size_t n, const iden
         report_param(rep, names[i], values[i], lo[i], hi[i], hi[i] - lo[i]);
     if (offset_m)
         *offset_m = offset;
-    return IDENTIFY_OK;
+    /* A fit may land where the loop does not close (beta + gamma <= 0): no model to use. */
+    return bouc_wen_params_check(out) == 0 ? IDENTIFY_OK : IDENTIFY_E_UNPHYSICAL;
 }
 
 /* ---- PI and MPI ----------------------------------------------------------------- */

@@ -36,7 +36,9 @@ typedef enum {
     IDENTIFY_E_NOT_EXCITING = -4, /* constant input or output, or a level never reached */
     IDENTIFY_E_NOMEM = -5,
     IDENTIFY_E_OPTIMIZER = -6,     /* NLopt failed (status in report.optimizer_status) */
-    IDENTIFY_E_NOT_INVERTIBLE = -7 /* fitted M(p) level <= 0 */
+    IDENTIFY_E_NOT_INVERTIBLE = -7, /* fitted M(p) level <= 0 */
+    IDENTIFY_E_UNPHYSICAL = -8      /* the fitted Bouc-Wen loop is not a physical one
+                                       (bouc_wen_params_why; the parameters are still filled) */
 } identify_error_t;
 
 const char *identify_strerror(int err);

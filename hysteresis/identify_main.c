@@ -24,6 +24,8 @@ static const char usage[] =
     "  --y-column NAME      measured output column [m] (default y_m)\n"
     "  --zero-start         subtract the first y from all y (models start at rest)\n"
     "  --max-evaluations N  per optimizer run (default 20000)\n"
+    "  --check-options      check the options and exit (0 valid, 2 not), reading and\n"
+    "                       writing nothing: for a tool that does work before the fit\n"
     " bouc-wen:\n"
     "  --amplification AF   output per stack displacement (default 1); only AF*d is\n"
     "                       identifiable, so d is reported for this AF\n"
@@ -64,12 +66,13 @@ enum {
     OPT_LEVELS,
     OPT_SETTLE,
     OPT_JOINT,
-    OPT_SKIP
+    OPT_SKIP,
+    OPT_CHECK
 };
 
 typedef struct {
     const char *model, *csv, *out, *u_column, *y_column;
-    int zero_start, fit_offset, max_evaluations, plays, dead_zones, levels, settle, joint, skip;
+    int zero_start, fit_offset, max_evaluations, plays, dead_zones, levels, settle, joint, skip, check_only;
     double amplification, exponent;
 } options_t;
 
@@ -101,6 +104,7 @@ static int parse_options(int argc, char **argv, options_t *o)
                                              {"settle", required_argument, NULL, OPT_SETTLE},
                                              {"joint", no_argument, NULL, OPT_JOINT},
                                              {"skip", required_argument, NULL, OPT_SKIP},
+                                             {"check-options", no_argument, NULL, OPT_CHECK},
                                              {NULL, 0, NULL, 0}};
     *o = (options_t){.u_column = "u_V",
                      .y_column = "y_m",
@@ -155,6 +159,9 @@ static int parse_options(int argc, char **argv, options_t *o)
             break;
         case OPT_JOINT:
             o->joint = 1;
+            break;
+        case OPT_CHECK:
+            o->check_only = 1;
             break;
         case OPT_SKIP:
             bad |= parse_int(optarg, 0, &o->skip);
@@ -236,6 +243,9 @@ static int identify_and_write(const options_t *o, const double *u, const double 
         bouc_wen_params_t p;
         double offset_m;
         err = identify_bouc_wen(u, y, n, &cfg, &p, &offset_m, r);
+        char why[200];
+        if (err == IDENTIFY_E_UNPHYSICAL && bouc_wen_params_why(&p, why, sizeof why))
+            fprintf(stderr, "pea_identify: the fit gives %s; %s is not written\n", why, o->out);
         if (err)
             return err;
         write_header(out, o, n, r);
@@ -295,6 +305,8 @@ int main(int argc, char **argv)
         fprintf(stderr, "pea_identify: unknown model '%s' (bouc-wen, pi, mpi, memory-pi)\n", o.model);
         return 2;
     }
+    if (o.check_only)
+        return 0;
     const char *names[2] = {o.u_column, o.y_column};
     double *col[2];
     size_t n = 0;

@@ -167,12 +167,14 @@ int main(int argc, char **argv)
         case OPT_EXIT_AFTER_RUN:
             cfg.exit_after_run = true;
             break;
-        case OPT_FLUSH:
-            if (parse_positive("--flush-interval-s", optarg, &cfg.flush_interval_s) != 0)
+        case OPT_FLUSH: /* beyond a minute, SIGKILL loses more than a short run */
+            if (pea_cli_number("logger", "--flush-interval-s", optarg, PEA_STATUS_PERIOD_MIN_S, 60.0,
+                               &cfg.flush_interval_s) != 0)
                 return 2;
             break;
         case OPT_STATUS_PERIOD:
-            if (parse_positive("--status-period-s", optarg, &cfg.status_period_s) != 0)
+            if (pea_cli_number("logger", "--status-period-s", optarg, PEA_STATUS_PERIOD_MIN_S,
+                               PEA_STATUS_PERIOD_MAX_S, &cfg.status_period_s) != 0)
                 return 2;
             break;
         case OPT_MAX_FILE:

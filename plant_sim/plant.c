@@ -113,21 +113,25 @@ static int fail_why(char *why, int why_bytes, const char *text)
 int plant_config_check(const plant_config_t *c, char *why, int why_bytes)
 {
     if (!(c->sample_period_s > 0.0 && isfinite(c->sample_period_s)))
-        return fail_why(why, why_bytes, "sample_period_s must be > 0");
+        return fail_why(why, why_bytes, "[plant] sample_period_s must be > 0");
     if (!(c->amplifier_gain > 0.0 && isfinite(c->amplifier_gain)))
-        return fail_why(why, why_bytes, "amplifier gain must be > 0");
+        return fail_why(why, why_bytes, "[amplifier] gain must be > 0");
     if (!(c->amplifier_min_V < c->amplifier_max_V) || !isfinite(c->amplifier_min_V) ||
         !isfinite(c->amplifier_max_V))
-        return fail_why(why, why_bytes, "amplifier_min_V must be below amplifier_max_V");
+        return fail_why(why, why_bytes, "[amplifier] min_V must be below max_V");
     if (!isfinite(c->amplifier_bandwidth_Hz))
-        return fail_why(why, why_bytes, "amplifier_bandwidth_Hz must be finite");
+        return fail_why(why, why_bytes, "[amplifier] bandwidth_Hz must be finite");
     if (c->hysteresis_enabled && !(c->amplifier_bandwidth_Hz > 0.0))
         return fail_why(why, why_bytes,
-                        "hysteresis needs a continuous amplifier output: amplifier_bandwidth_Hz > 0");
-    if (bouc_wen_params_check(&c->bouc_wen) != 0)
-        return fail_why(why, why_bytes, "Bouc-Wen parameters: need finite values, d > 0, n >= 1");
+                        "[hysteresis] needs a continuous amplifier output: [amplifier] bandwidth_Hz > 0");
+    char bw_why[200];
+    if (bouc_wen_params_why(&c->bouc_wen, bw_why, sizeof bw_why)) {
+        if (why && why_bytes > 0)
+            snprintf(why, (size_t)why_bytes, "[hysteresis] Bouc-Wen: %s", bw_why);
+        return PLANT_E_CONFIG;
+    }
     if ((int)c->hysteresis_model < 0 || (int)c->hysteresis_model > PLANT_HYSTERESIS_MPI)
-        return fail_why(why, why_bytes, "hysteresis model: bouc-wen or mpi");
+        return fail_why(why, why_bytes, "[hysteresis] model: bouc-wen or mpi");
     if (c->hysteresis_enabled && c->hysteresis_model == PLANT_HYSTERESIS_MPI) {
         char mpi_why[96];
         if (pi_config_check(&c->mpi, mpi_why, sizeof mpi_why) != PI_OK) {
@@ -139,35 +143,35 @@ int plant_config_check(const plant_config_t *c, char *why, int why_bytes)
             return fail_why(why, why_bytes, "[mpi]: the plant takes the forward model (plays, then dead zones)");
     }
     if ((int)c->mechanics < 0 || (int)c->mechanics > PLANT_MECHANICS_CVODE)
-        return fail_why(why, why_bytes, "mechanics: exact or cvode");
+        return fail_why(why, why_bytes, "[solver] mechanics: exact or cvode");
     if (c->exact_nodes < 2 || c->exact_nodes > PLANT_EXACT_NODES_MAX)
-        return fail_why(why, why_bytes, "exact_nodes must be 2..12");
+        return fail_why(why, why_bytes, "[solver] exact_nodes must be 2..12");
     if (!(c->mass_kg > 0.0 && c->stiffness_N_per_m > 0.0 && c->damping_N_s_per_m >= 0.0 &&
           isfinite(c->mass_kg) && isfinite(c->stiffness_N_per_m) && isfinite(c->damping_N_s_per_m)))
-        return fail_why(why, why_bytes, "dynamics: need mass_kg > 0, stiffness_N_per_m > 0, damping >= 0");
+        return fail_why(why, why_bytes, "[dynamics] needs mass_kg > 0, stiffness_N_per_m > 0, damping_N_s_per_m >= 0");
     if (!(c->amplification > 0.0 && isfinite(c->amplification)))
-        return fail_why(why, why_bytes, "amplification must be > 0");
+        return fail_why(why, why_bytes, "[dynamics] amplification must be > 0");
     if (!isfinite(c->sensor_bandwidth_Hz))
-        return fail_why(why, why_bytes, "sensor bandwidth_Hz must be finite");
+        return fail_why(why, why_bytes, "[sensor] bandwidth_Hz must be finite");
     if (c->creep_n < 0 || c->creep_n > PLANT_CREEP_MAX || c->creep_n_time_constants != c->creep_n)
-        return fail_why(why, why_bytes, "creep: as many gains_m_per_V as time_constants_s, at most 4");
+        return fail_why(why, why_bytes, "[creep] needs as many gains_m_per_V as time_constants_s, at most 4");
     for (int i = 0; i < c->creep_n; i++)
         if (!(isfinite(c->creep_gain_m_per_V[i]) && c->creep_time_constant_s[i] > 0.0 &&
               isfinite(c->creep_time_constant_s[i])))
-            return fail_why(why, why_bytes, "creep: finite gains and time constants > 0");
+            return fail_why(why, why_bytes, "[creep] needs finite gains_m_per_V and time_constants_s > 0");
     if (!(c->sensor_noise_rms_m >= 0.0 && c->sensor_resolution_m >= 0.0 && isfinite(c->sensor_offset_m) &&
           isfinite(c->sensor_noise_rms_m) && isfinite(c->sensor_resolution_m)))
-        return fail_why(why, why_bytes, "sensor: noise and resolution must be >= 0");
+        return fail_why(why, why_bytes, "[sensor] noise_rms_m and resolution_m must be >= 0");
     if (!(c->relative_tolerance > 0.0 && c->relative_tolerance < 1e-2))
-        return fail_why(why, why_bytes, "relative_tolerance must be in (0, 1e-2)");
+        return fail_why(why, why_bytes, "[solver] relative_tolerance must be in (0, 1e-2)");
     if (!isfinite(c->absolute_tolerance_m))
-        return fail_why(why, why_bytes, "absolute_tolerance_m must be finite");
+        return fail_why(why, why_bytes, "[solver] absolute_tolerance_m must be finite");
     if ((int)c->solver_method < 0 || (int)c->solver_method > PLANT_METHOD_ADAMS)
-        return fail_why(why, why_bytes, "solver method: bdf or adams");
+        return fail_why(why, why_bytes, "[solver] method: bdf or adams");
     if (c->max_order < 1 || c->max_order > (c->solver_method == PLANT_METHOD_BDF ? 5 : 12))
-        return fail_why(why, why_bytes, "max_order must be 1..5 (BDF) or 1..12 (Adams)");
+        return fail_why(why, why_bytes, "[solver] max_order must be 1..5 (BDF) or 1..12 (Adams)");
     if ((int)c->solver_restart < 0 || (int)c->solver_restart > PLANT_RESTART_NEVER)
-        return fail_why(why, why_bytes, "solver restart: every_sample, on_change or never");
+        return fail_why(why, why_bytes, "[solver] restart: every_sample, on_change or never");
     return PLANT_OK;
 }
 

@@ -18,7 +18,8 @@ typedef struct {
 
 #define K(sec, name, type, field) PEA_INI_KEY(sec, name, type, plant_ini_t, plant.field)
 static const pea_ini_key_t plant_keys[] = {
-    K("plant", "sample_period_s", PEA_INI_DOUBLE, sample_period_s),
+    PEA_INI_RANGE_KEY("plant", "sample_period_s", PEA_INI_DOUBLE, plant_ini_t, plant.sample_period_s,
+                      PEA_SAMPLE_PERIOD_MIN_S, PEA_SAMPLE_PERIOD_MAX_S),
     K("amplifier", "gain", PEA_INI_DOUBLE, amplifier_gain),
     K("amplifier", "bandwidth_Hz", PEA_INI_DOUBLE, amplifier_bandwidth_Hz),
     K("amplifier", "min_V", PEA_INI_DOUBLE, amplifier_min_V),
@@ -40,8 +41,8 @@ static const pea_ini_key_t plant_keys[] = {
     K("dynamics", "stiffness_N_per_m", PEA_INI_DOUBLE, stiffness_N_per_m),
     K("dynamics", "amplification", PEA_INI_DOUBLE, amplification),
     PEA_INI_LIST_KEY("creep", "gains_m_per_V", plant_ini_t, plant.creep_gain_m_per_V, plant.creep_n),
-    PEA_INI_LIST_KEY("creep", "time_constants_s", plant_ini_t, plant.creep_time_constant_s,
-                     plant.creep_n_time_constants),
+    PEA_INI_RANGE_LIST_KEY("creep", "time_constants_s", plant_ini_t, plant.creep_time_constant_s,
+                           plant.creep_n_time_constants, PEA_SAMPLE_PERIOD_MIN_S, PEA_DURATION_MAX_S),
     K("sensor", "bandwidth_Hz", PEA_INI_DOUBLE, sensor_bandwidth_Hz),
     K("sensor", "offset_m", PEA_INI_DOUBLE, sensor_offset_m),
     K("sensor", "noise_rms_m", PEA_INI_DOUBLE, sensor_noise_rms_m),

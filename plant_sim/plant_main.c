@@ -76,12 +76,22 @@ static const char usage_keys[] =
 enum { OPT_CONFIG = PEA_OPT_FIRST_FREE, OPT_DURATION, OPT_WAIT_FOR, OPT_MODE, OPT_TIMEOUT,
        OPT_TIMEOUT_ACTION, OPT_PRIORITY, OPT_MLOCKALL, OPT_PRINT, OPT_KEY_FILE, OPT_INSECURE };
 
-static int choice(const char *const *names, const char *arg)
+/* One --config file: the plant's sections and [run]. */
+typedef struct {
+    plant_config_t *plant;
+    plant_node_config_t *run;
+} configs_t;
+
+static int load_config(const char *path, void *user)
 {
-    for (int i = 0; names[i]; i++)
-        if (strcmp(names[i], arg) == 0)
-            return i;
-    return -1;
+    configs_t *c = user;
+    char why[512];
+    if (plant_config_load(path, c->plant, why, sizeof why) != 0 ||
+        plant_node_config_load(path, c->run, why, sizeof why) != 0) {
+        fprintf(stderr, "plant_sim: %s\n", why);
+        return 2;
+    }
+    return 0;
 }
 
 static void print_config(const plant_config_t *c, const plant_node_config_t *r)
@@ -126,61 +136,46 @@ int main(int argc, char **argv)
     bool print_only = false, insecure = false;
     const char *key_file = NULL;
     char why[512];
-    int opt, common, n;
+    int opt, common;
+    pea_cli_sources_t sources = {0};
+    configs_t configs = {&plant_cfg, &run_cfg};
+    if (pea_cli_configs(argc, argv, "h", options, OPT_CONFIG, load_config, &configs, &sources) != 0)
+        return 2;
+    size_t n_run_keys;
+    const pea_ini_key_t *run_keys = plant_node_config_keys(&n_run_keys);
+    /* Options that set [run] keys: the key, and the value of an option without one. */
+    static const struct {
+        int opt;
+        const char *option, *key, *value;
+    } run_options[] = {
+        {OPT_DURATION, "--duration-s", "duration_s", NULL},
+        {OPT_WAIT_FOR, "--wait-for", "wait_for", NULL},
+        {OPT_MODE, "--mode", "mode", NULL},
+        {OPT_TIMEOUT, "--command-timeout-s", "command_timeout_s", NULL},
+        {OPT_TIMEOUT_ACTION, "--on-command-timeout", "command_timeout_action", NULL},
+        {OPT_PRIORITY, "--rt-priority", "realtime_priority", NULL},
+        {OPT_MLOCKALL, "--mlockall", "lock_memory", "true"},
+    };
     while ((opt = getopt_long(argc, argv, "h", options, NULL)) != -1) {
         if ((common = pea_cli_common(opt, optarg, &node_cfg)) != 0) {
             if (common < 0)
                 return 2;
             continue;
         }
+        bool is_run_option = false;
+        for (size_t i = 0; i < sizeof run_options / sizeof run_options[0]; i++)
+            if (run_options[i].opt == opt) {
+                const char *value = run_options[i].value ? run_options[i].value : optarg;
+                if (pea_cli_set("plant_sim", run_options[i].option, value, run_keys, n_run_keys, "run",
+                                run_options[i].key, &run_cfg, &sources) != 0)
+                    return 2;
+                is_run_option = true;
+            }
+        if (is_run_option)
+            continue;
         switch (opt) {
         case OPT_CONFIG:
-            if (plant_config_load(optarg, &plant_cfg, why, sizeof why) != 0 ||
-                plant_node_config_load(optarg, &run_cfg, why, sizeof why) != 0) {
-                fprintf(stderr, "plant_sim: %s\n", why);
-                return 2;
-            }
-            break;
-        case OPT_DURATION:
-        case OPT_TIMEOUT: {
-            double *dst = opt == OPT_DURATION ? &run_cfg.duration_s : &run_cfg.command_timeout_s;
-            if (pea_parse_double(optarg, dst) != 0 || !(*dst > 0.0)) {
-                fprintf(stderr, "plant_sim: --%s: expected a positive number, got '%s'\n",
-                        opt == OPT_DURATION ? "duration-s" : "command-timeout-s", optarg);
-                return 2;
-            }
-            break;
-        }
-        case OPT_WAIT_FOR:
-            if (strlen(optarg) >= sizeof run_cfg.wait_for) {
-                fprintf(stderr, "plant_sim: --wait-for: list too long\n");
-                return 2;
-            }
-            snprintf(run_cfg.wait_for, sizeof run_cfg.wait_for, "%s", optarg);
-            break;
-        case OPT_MODE:
-        case OPT_TIMEOUT_ACTION:
-            n = choice(opt == OPT_MODE ? plant_mode_names : plant_timeout_action_names, optarg);
-            if (n < 0) {
-                fprintf(stderr, "plant_sim: %s %s: expected %s\n",
-                        opt == OPT_MODE ? "--mode" : "--on-command-timeout", optarg,
-                        opt == OPT_MODE ? "lockstep or realtime" : "hold or zero");
-                return 2;
-            }
-            *(opt == OPT_MODE ? &run_cfg.mode : &run_cfg.command_timeout_action) = n;
-            break;
-        case OPT_PRIORITY: {
-            int64_t prio = 0;
-            if (pea_parse_int64(optarg, &prio) != 0 || prio < 1 || prio > 99) {
-                fprintf(stderr, "plant_sim: --rt-priority: expected 1..99, got '%s'\n", optarg);
-                return 2;
-            }
-            run_cfg.realtime_priority = (int)prio;
-            break;
-        }
-        case OPT_MLOCKALL:
-            run_cfg.lock_memory = true;
-            break;
+            break; /* read first (pea_cli_configs): the command line wins */
         case OPT_PRINT:
             print_only = true;
             break;
@@ -197,11 +192,17 @@ int main(int argc, char **argv)
     if (pea_cli_no_arguments("plant_sim", argc, argv, usage, usage_keys) != 0)
         return 2;
     if (plant_config_check(&plant_cfg, why, sizeof why) != 0) {
-        fprintf(stderr, "plant_sim: invalid plant configuration: %s\n", why);
+        pea_cli_config_error("plant_sim", "invalid plant configuration", why, &sources);
         return 2;
     }
     if (plant_node_config_check(&run_cfg, why, sizeof why) != 0) {
-        fprintf(stderr, "plant_sim: invalid run configuration: %s\n", why);
+        pea_cli_config_error("plant_sim", "invalid run configuration", why, &sources);
+        return 2;
+    }
+    if (run_cfg.duration_s < plant_cfg.sample_period_s) {
+        snprintf(why, sizeof why, "[run] duration_s %g s is shorter than one sample ([plant] sample_period_s "
+                 "%g s): the run would have no sample", run_cfg.duration_s, plant_cfg.sample_period_s);
+        pea_cli_config_error("plant_sim", "invalid run configuration", why, &sources);
         return 2;
     }
     if (print_only) {

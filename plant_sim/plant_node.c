@@ -37,24 +37,32 @@ void plant_node_config_default(plant_node_config_t *cfg)
 }
 
 #define RK(name, type, field) PEA_INI_KEY("run", name, type, plant_node_config_t, field)
+#define RANGED(name, type, field, lo, hi) PEA_INI_RANGE_KEY("run", name, type, plant_node_config_t, field, lo, hi)
 static const pea_ini_key_t run_keys[] = {
-    RK("duration_s", PEA_INI_DOUBLE, duration_s),
+    RANGED("duration_s", PEA_INI_DOUBLE, duration_s, PEA_SAMPLE_PERIOD_MIN_S, PEA_DURATION_MAX_S),
     RK("wait_for", PEA_INI_STRING, wait_for),
-    RK("start_timeout_s", PEA_INI_DOUBLE, start_timeout_s),
+    RANGED("start_timeout_s", PEA_INI_DOUBLE, start_timeout_s, PEA_TIMEOUT_MIN_S, PEA_TIMEOUT_MAX_S),
     PEA_INI_CHOICE_KEY("run", "mode", plant_node_config_t, mode, plant_mode_names),
-    RK("lockstep_timeout_s", PEA_INI_DOUBLE, lockstep_timeout_s),
-    RK("lockstep_max_retries", PEA_INI_INT, lockstep_max_retries),
-    RK("command_timeout_s", PEA_INI_DOUBLE, command_timeout_s),
+    RANGED("lockstep_timeout_s", PEA_INI_DOUBLE, lockstep_timeout_s, PEA_TIMEOUT_MIN_S, PEA_TIMEOUT_MAX_S),
+    RANGED("lockstep_max_retries", PEA_INI_INT, lockstep_max_retries, 1, 1e6),
+    RANGED("command_timeout_s", PEA_INI_DOUBLE, command_timeout_s, PEA_TIMEOUT_MIN_S, PEA_TIMEOUT_MAX_S),
     PEA_INI_CHOICE_KEY("run", "command_timeout_action", plant_node_config_t, command_timeout_action,
                        plant_timeout_action_names),
-    RK("realtime_priority", PEA_INI_INT, realtime_priority),
+    RANGED("realtime_priority", PEA_INI_INT, realtime_priority, 0, 99),
     RK("lock_memory", PEA_INI_BOOL, lock_memory),
 };
 #undef RK
+#undef RANGED
 
 int plant_node_config_load(const char *path, plant_node_config_t *cfg, char *why, size_t why_bytes)
 {
     return pea_ini_load(path, run_keys, sizeof run_keys / sizeof run_keys[0], cfg, why, why_bytes);
+}
+
+const pea_ini_key_t *plant_node_config_keys(size_t *n_keys)
+{
+    *n_keys = sizeof run_keys / sizeof run_keys[0];
+    return run_keys;
 }
 
 int plant_node_config_check(const plant_node_config_t *c, char *why, size_t why_bytes)

@@ -35,6 +35,7 @@
 #include <stdbool.h>
 
 #include "pea_auth.h"
+#include "pea_ini.h"
 #include "pea_node.h"
 #include "plant.h"
 
@@ -69,6 +70,8 @@ void plant_node_config_default(plant_node_config_t *cfg);
 
 /* Section [run]: 0 ok, -1 with "file:line: why" in why. */
 int plant_node_config_load(const char *path, plant_node_config_t *cfg, char *why, size_t why_bytes);
+/* The [run] key table, for options that set the same keys (pea_cli_set). */
+const pea_ini_key_t *plant_node_config_keys(size_t *n_keys);
 /* 0 ok, -1 with a one-line reason in why. */
 int plant_node_config_check(const plant_node_config_t *cfg, char *why, size_t why_bytes);
 

@@ -90,6 +90,23 @@ def main(argv=None):
         ap.error(f"unknown options {' '.join(extra)} (pea_identify options go with a hysteresis model)")
     if args.model not in (None, "arx") and not args.csv_only and not args.identify:
         ap.error(f"--model {args.model} needs --identify PEA_IDENTIFY (./hil identify gives it)")
+    # Everything that can be refused is refused before the log is read and the CSV written.
+    for path in (args.out, args.csv_only):
+        folder = os.path.dirname(os.path.abspath(path)) if path else None
+        if folder and not os.path.isdir(folder):
+            ap.error(f"cannot write {path}: no folder {folder}")
+        if folder and not os.access(folder, os.W_OK):
+            ap.error(f"cannot write {path}: the folder {folder} is not writable")
+    csv = args.csv_only or (os.path.splitext(args.out)[0] + ".csv")
+    cmd = [args.identify, "--model", args.model, "--csv", csv, "--out", args.out] + extra
+    if args.model not in (None, "arx") and not args.csv_only:
+        try:
+            checked = subprocess.run(cmd + ["--check-options"])
+        except OSError as err:
+            print(f"identify_from_log: cannot run {args.identify}: {err.strerror}", file=sys.stderr)
+            return 2
+        if checked.returncode != 0:
+            return checked.returncode
     say = (lambda *a, **k: None) if args.quiet else print
     t, u, y = read_pairs(args.log, args.prefix, args.from_s, args.accept_torn)
     if args.model == "arx" and not args.csv_only:
@@ -102,14 +119,12 @@ def main(argv=None):
         say(f"identify_from_log: arx a = {a}, b = {b}, T = {period:g} s, one-step RMSE {rmse:.3g} m -> {args.out}")
         return 0
     t, u, y = t[::args.decimate], u[::args.decimate], y[::args.decimate]
-    csv = args.csv_only or os.path.splitext(args.out)[0] + ".csv"
     with open(csv, "w") as f:
         f.write(f"# from {args.log}: u = command(k), y = sensor(k+1)\nt_s,u_V,y_m\n")
         f.writelines(f"{a:.9g},{b:.17g},{c:.17g}\n" for a, b, c in zip(t, u, y))
     say(f"identify_from_log: {len(t)} (u, y) pairs -> {csv}", flush=True)
     if args.csv_only:
         return 0
-    cmd = [args.identify, "--model", args.model, "--csv", csv, "--out", args.out] + extra
     try:
         return subprocess.run(cmd, stdout=subprocess.DEVNULL if args.quiet else None).returncode
     except OSError as err:

@@ -20,6 +20,9 @@ import select
 import sys
 import time
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lcm_url  # noqa: E402
+
 MAC_BYTES = 16
 SOURCE_TOOL = 5  # common/pea_node.h PEA_SOURCE_TOOL
 
@@ -72,7 +75,7 @@ def main():
     ap.add_argument("--key-file", help="sign with this key (default: $PEA_KEY_FILE, then "
                                        "~/.config/pea-hil/command.key when it exists)")
     ap.add_argument("--unsigned", action="store_true", help="send without a MAC")
-    ap.add_argument("--lcm-url", default=os.environ.get("LCM_DEFAULT_URL"),
+    ap.add_argument("--lcm-url", type=lcm_url.argument, default=os.environ.get("LCM_DEFAULT_URL"),
                     help="LCM provider (default $LCM_DEFAULT_URL, then LCM's default)")
     ap.add_argument("--channel-prefix", default="PEA_")
     ap.add_argument("--timeout-s", type=float, default=2.0)

@@ -48,6 +48,23 @@ import report_tables  # noqa: E402  (the papers' tables and orderings)
 import report_plots  # noqa: E402
 
 IDENTIFY_MODELS = ("none", "linear", "bouc-wen", "pi", "mpi", "memory-pi", "arx", "narx")
+# The [experiment] keys this tool reads: any other is a typo, refused with its line.
+EXPERIMENT_KEYS = {"kind", "seed", "table", "row", "column", "actuator", "plant", "identification", "identify",
+                   "identify_options", "duration_s", "metrics_from_s", "worse_because"} | {
+                      f"worse_because_{i}" for i in range(2, 50)}
+
+
+def key_line(path, section, key):
+    """The line of path that sets [section] key (1-based), or 0."""
+    current = None
+    with open(path, errors="replace") as f:
+        for n, line in enumerate(f, 1):
+            text = line.strip()
+            if text.startswith("[") and text.endswith("]"):
+                current = text[1:-1].strip()
+            elif current == section and "=" in text and text.split("=", 1)[0].strip() == key:
+                return n
+    return 0
 
 
 class Experiment:
@@ -56,10 +73,18 @@ class Experiment:
     def __init__(self, path):
         cp = configparser.ConfigParser(inline_comment_prefixes=(";", "#"), interpolation=None, strict=False)
         cp.optionxform = str
-        cp.read(path)
+        try:
+            cp.read(path)
+        except configparser.Error as err:
+            raise ValueError(f"{path}: {err}") from None
         if not cp.has_section("experiment"):
             raise ValueError(f"{path}: no [experiment] section")
         s = dict(cp["experiment"])
+        for key in s:
+            if key not in EXPERIMENT_KEYS:
+                raise ValueError(f"{path}:{key_line(path, 'experiment', key)}: [experiment] unknown key '{key}' "
+                                 f"(keys: {', '.join(sorted(k for k in EXPERIMENT_KEYS if '_because_' not in k))}, "
+                                 f"worse_because_2 ...)")
         here = os.path.dirname(os.path.abspath(path))
 
         def rel(p):
@@ -95,6 +120,12 @@ class Experiment:
         for p in [self.actuator] + self.plants + ([self.identification] if self.identification else []):
             if not os.path.isfile(p):
                 raise ValueError(f"{path}: no such file: {p}")
+
+
+def failure_text(name, returncode, stderr):
+    """A failed run as the report shows it: all of its stderr, one indented line each (the
+    node's own error comes first, run_loop's summary last: a cut would lose one)."""
+    return f"{name}: run_loop exit {returncode}:" + "".join(f"\n    {line}" for line in stderr.strip().splitlines())
 
 
 class Runner:
@@ -142,7 +173,7 @@ class Runner:
             self.say(f"[{n}/{self.total}] {exp.name}: {exp.duration_s * self.args.duration_scale:g} s simulated "
                      f"in {time.monotonic() - t:.1f} s wall{'' if ok else ' FAILED'}")
             if not ok:
-                self.failures.append(f"{exp.name}: run_loop exit {p.returncode}: {p.stderr.strip()[-500:]}")
+                self.failures.append(failure_text(exp.name, p.returncode, p.stderr))
             return ok
         finally:
             self.ports.put(port)

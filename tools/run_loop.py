@@ -11,6 +11,9 @@ import subprocess
 import sys
 import time
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lcm_url  # noqa: E402
+
 
 def wait_for_heartbeat(url, channel, node, timeout_s):
     """True once a heartbeat of `node` is heard on `channel` (LCM over `url`)."""
@@ -40,7 +43,7 @@ def main(argv=None):
     ap.add_argument("--config", action="append", default=[], help="INI file for every node (repeatable)")
     ap.add_argument("--plant-config", action="append", default=[], help="INI file for plant_sim only")
     ap.add_argument("--duration-s", type=float, help="simulated time (default: the config's, else 5 s)")
-    ap.add_argument("--lcm-url", help="LCM URL for all three nodes (default: LCM's)")
+    ap.add_argument("--lcm-url", type=lcm_url.argument, help="LCM URL for all three nodes (default: LCM's)")
     ap.add_argument("--channel-prefix", help="channel prefix for all three nodes")
     ap.add_argument("--timeout-s", type=float, default=600.0, help="wall-time limit of the run")
     ap.add_argument("--netns", nargs=3, metavar=("PLANT", "CONTROLLER", "LOGGER"),

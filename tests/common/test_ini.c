@@ -1,4 +1,5 @@
 /* Table-driven INI loading, through the plant's keys. */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -106,12 +107,77 @@ static void lists_and_long_lines(void **state)
     assert_non_null(strstr(why, "t.ini:3: expected key = value"));
 }
 
+typedef struct {
+    double period_s;
+    double taus_s[4];
+    int n_taus;
+} ranged_cfg_t;
+
+static const pea_ini_key_t ranged_keys[] = {
+    PEA_INI_RANGE_KEY("plant", "period_s", PEA_INI_DOUBLE, ranged_cfg_t, period_s, 1e-6, 1.0),
+    PEA_INI_RANGE_LIST_KEY("creep", "taus_s", ranged_cfg_t, taus_s, n_taus, 1e-3, HUGE_VAL),
+};
+
+/* A typo must not be skipped: an unknown section, a key set twice, a NUL byte, a
+ * value outside its range are errors with the line; another node's section is not. */
+static void refuses_what_would_pass_silently(void **state)
+{
+    (void)state;
+    ranged_cfg_t c = {0};
+    char why[600];
+    assert_int_equal(pea_ini_load_string("[plant]\nperiod_s = 1e-3\n[controller]\nkp_V_per_m = 5\n[run]\nx = 1\n",
+                                         "t.ini", ranged_keys, 2, &c, why, sizeof why), 0);
+    assert_near(c.period_s, 1e-3, 0.0);
+    assert_int_equal(pea_ini_load_string("[plant]\nperiod_s = 1e-3\n\n[controler]\nkp_V_per_m = 5\n", "t.ini",
+                                         ranged_keys, 2, &c, why, sizeof why), -1);
+    assert_non_null(strstr(why, "t.ini:4: unknown section [controler]; the sections are: plant amplifier"));
+    assert_int_equal(pea_ini_load_string("[sensors]\n", "t.ini", ranged_keys, 2, &c, why, sizeof why), -1);
+    assert_non_null(strstr(why, "t.ini:1: unknown section [sensors]"));
+    /* Twice in one file, also in another node's section (each node reads the whole file). */
+    assert_int_equal(pea_ini_load_string("[plant]\nperiod_s = 1e-3\n; later\nperiod_s = 2e-3\n", "t.ini",
+                                         ranged_keys, 2, &c, why, sizeof why), -1);
+    assert_non_null(strstr(why, "t.ini:4: [plant] period_s is set twice (first on line 2)"));
+    assert_int_equal(pea_ini_load_string("[controller]\nmode = fb\n[plant]\n[controller]\nmode = ff\n", "t.ini",
+                                         ranged_keys, 2, &c, why, sizeof why), -1);
+    assert_non_null(strstr(why, "t.ini:5: [controller] mode is set twice (first on line 2)"));
+    /* Ranges, with the unit of the key's name. */
+    c.period_s = 1e-3;
+    assert_int_equal(pea_ini_load_string("[plant]\nperiod_s = 1e-300\n", "t.ini", ranged_keys, 2, &c, why,
+                                         sizeof why), -1);
+    assert_non_null(strstr(why, "t.ini:2: [plant] period_s: 1e-300 is out of range: must be in [1e-06, 1] s"));
+    assert_near(c.period_s, 1e-3, 0.0);
+    assert_int_equal(pea_ini_load_string("[creep]\ntaus_s = 1, 1e-4\n", "t.ini", ranged_keys, 2, &c, why,
+                                         sizeof why), -1);
+    assert_non_null(strstr(why, "t.ini:2: [creep] taus_s: 0.0001 is out of range: must be >= 0.001 s"));
+    /* The command line gets the same checks. */
+    assert_int_equal(pea_ini_set(ranged_keys, 2, "plant", "period_s", "2e-4", &c, why, sizeof why), 0);
+    assert_near(c.period_s, 2e-4, 0.0);
+    assert_int_equal(pea_ini_set(ranged_keys, 2, "plant", "period_s", "10", &c, why, sizeof why), -1);
+    assert_non_null(strstr(why, "[plant] period_s: 10 is out of range: must be in [1e-06, 1] s"));
+    /* Text after a NUL byte would be skipped by a C-string reader: the file is refused. */
+    static const char with_nul[] = "[plant]\nperiod_s = 1e-3\n\0[sensors]\n";
+    char *path = write_file("");
+    FILE *f = fopen(path, "wb");
+    assert_non_null(f);
+    assert_int_equal(fwrite(with_nul, 1, sizeof with_nul - 1, f), sizeof with_nul - 1);
+    fclose(f);
+    assert_int_equal(pea_ini_load(path, ranged_keys, 2, &c, why, sizeof why), -1);
+    assert_non_null(strstr(why, ":3: a NUL byte"));
+    unlink(path);
+    /* Where a key was set, for messages about it. */
+    path = write_file("[run]\nduration_s = 1\n[plant]\n\nperiod_s = 1e-3  ; here\n");
+    assert_int_equal(pea_ini_line_of(path, "plant", "period_s"), 5);
+    assert_int_equal(pea_ini_line_of(path, "run", "period_s"), 0);
+    unlink(path);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(loads_keys_and_skips_other_sections),
         cmocka_unit_test(reports_errors_with_line),
         cmocka_unit_test(lists_and_long_lines),
+        cmocka_unit_test(refuses_what_would_pass_silently),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

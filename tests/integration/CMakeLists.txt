@@ -59,7 +59,7 @@ endfunction()
 cli_test(cli_plant_help 0 "Usage: plant_sim" $<TARGET_FILE:plant_sim> --help)
 cli_test(cli_controller_help 0 "Usage: controller" $<TARGET_FILE:controller> --help)
 cli_test(cli_logger_help 0 "Usage: logger" $<TARGET_FILE:logger> --help)
-cli_test(cli_plant_bad_duration 2 "--duration-s: expected a positive number, got '-1'"
+cli_test(cli_plant_bad_duration 2 "--duration-s -1: \\[run\\] duration_s: -1 is out of range"
   $<TARGET_FILE:plant_sim> --duration-s -1)
 cli_test(cli_controller_bad_busy_poll 2 "--busy-poll-us: expected microseconds 0..10000000, got '-5'"
   $<TARGET_FILE:controller> --busy-poll-us -5)
@@ -67,10 +67,11 @@ cli_test(cli_controller_bad_cpu 2 "--cpu: expected a list of cores like 0 or 0,2
   $<TARGET_FILE:controller> --cpu 0,)
 cli_test(cli_plant_unknown_key 2 "unknown key 'mas_kg'"
   $<TARGET_FILE:plant_sim> --config ${here}/bad_key.ini)
-cli_test(cli_plant_invalid_value 2 "invalid plant configuration: dynamics"
+cli_test(cli_plant_invalid_value 2 "bad_value.ini:[0-9]+: invalid plant configuration: \\[dynamics\\]"
   $<TARGET_FILE:plant_sim> --config ${here}/bad_value.ini)
 cli_test(cli_logger_unwritable 3 "logger: cannot (create|open)"
   $<TARGET_FILE:logger> -o /proc/no/such/dir/x.lcmlog)
+include(${here}/cli_input.cmake)
 # --cpu pins the running node (the kernel's own view of it, /proc/PID/status).
 port(6)
 add_test(NAME cli_cpu_pins_the_node COMMAND sh -c

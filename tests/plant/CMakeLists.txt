@@ -49,9 +49,9 @@ endforeach()
 # Command line: the new options are documented and checked; --print-config reads back.
 add_test(NAME plant_cli_help_documents_options COMMAND sh -c
   "$<TARGET_FILE:plant_sim> --help | grep -q -- '--mode MODE' && $<TARGET_FILE:plant_sim> --help | grep -q -- '--on-command-timeout' && $<TARGET_FILE:plant_sim> --help | grep -q -- '--rt-priority' && $<TARGET_FILE:plant_sim> --help | grep -q -- '--mlockall' && $<TARGET_FILE:plant_sim> --help | grep -q -- '--command-timeout-s' && $<TARGET_FILE:plant_sim> --help | grep -q 'absolute_tolerance_m'")
-pea_expect_test(plant_cli_bad_mode EXIT 2 OUTPUT "--mode fast: expected lockstep or realtime"
+pea_expect_test(plant_cli_bad_mode EXIT 2 OUTPUT "--mode fast: \\[run\\] mode: 'fast' is not one of: lockstep realtime"
   COMMAND $<TARGET_FILE:plant_sim> --mode fast)
-pea_expect_test(plant_cli_bad_priority EXIT 2 OUTPUT "--rt-priority: expected 1..99"
+pea_expect_test(plant_cli_bad_priority EXIT 2 OUTPUT "--rt-priority 100: \\[run\\] realtime_priority: 100 is out of range: must be in \\[0, 99\\]"
   COMMAND $<TARGET_FILE:plant_sim> --rt-priority 100)
 set(printed ${CMAKE_CURRENT_BINARY_DIR}/printed.ini)
 add_test(NAME plant_print_config_reads_back COMMAND bash -c

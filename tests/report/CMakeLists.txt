@@ -17,3 +17,14 @@ pea_expect_test(report_refuses_bad_experiment LABELS integration TIMEOUT 30 EXIT
   OUTPUT "no such file: .*missing.ini"
   COMMAND ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/report.py --build ${PROJECT_BINARY_DIR}
           --experiments ${CMAKE_CURRENT_BINARY_DIR}/bad --out ${CMAKE_CURRENT_BINARY_DIR}/bad_out)
+# A typo in an [experiment] key is refused with its line, not read as the default.
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/typo/seed999_typo.ini
+  "[experiment]\nkind = tracking\nseed = 999\nactuator = ${PROJECT_SOURCE_DIR}/config/actuators/apa230l.ini\nidentfy = bouc-wen\nduration_s = 1\n")
+pea_expect_test(report_refuses_unknown_experiment_key LABELS integration TIMEOUT 30 EXIT 2
+  OUTPUT "seed999_typo.ini:5: \\[experiment\\] unknown key 'identfy' \\(keys: actuator, column, duration_s"
+  COMMAND ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/report.py --build ${PROJECT_BINARY_DIR}
+          --experiments ${CMAKE_CURRENT_BINARY_DIR}/typo --out ${CMAKE_CURRENT_BINARY_DIR}/typo_out)
+# A failed run's text keeps the node's error that comes before 2 kB of other output.
+pea_expect_test(report_failure_text_is_whole LABELS unit EXIT 0
+  OUTPUT "seed999: run_loop exit 2:\n    plant_sim: x.ini:3: unknown section \\[sensors\\]\n    (filler line of other output\n    ){40}run_loop: nodes failed"
+  COMMAND ${PEA_PYTHON} -c "import sys; sys.path.insert(0, '${PROJECT_SOURCE_DIR}/tools'); import report; print(report.failure_text('seed999', 2, 'plant_sim: x.ini:3: unknown section [sensors]\\n' + 'filler line of other output\\n' * 40 + 'run_loop: nodes failed\\n'))")
