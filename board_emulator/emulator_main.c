@@ -45,8 +45,10 @@ enum { OPT_CONFIG = 0x100, OPT_PLANT_CONFIG, OPT_INTERFACE, OPT_DURATION, OPT_DB
 
 /* [emulator]: the emulated amplifier's behaviour (config/can/bridge.ini). */
 static const pea_ini_key_t emulator_keys[] = {
-    PEA_INI_KEY("emulator", "setpoint_timeout_s", PEA_INI_DOUBLE, emulator_config_t, setpoint_timeout_s),
-    PEA_INI_KEY("emulator", "watchdog_timeout_s", PEA_INI_DOUBLE, emulator_config_t, watchdog_timeout_s),
+    PEA_INI_RANGE_KEY("emulator", "setpoint_timeout_s", PEA_INI_DOUBLE, emulator_config_t, setpoint_timeout_s,
+                      PEA_TIMEOUT_MIN_S, PEA_TIMEOUT_MAX_S),
+    PEA_INI_RANGE_KEY("emulator", "watchdog_timeout_s", PEA_INI_DOUBLE, emulator_config_t, watchdog_timeout_s,
+                      0.0, PEA_TIMEOUT_MAX_S),
     PEA_INI_KEY("emulator", "watchdog_ramp_V_per_s", PEA_INI_DOUBLE, emulator_config_t, watchdog_ramp_V_per_s),
 };
 
@@ -103,10 +105,9 @@ int main(int argc, char **argv)
             snprintf(ncfg.dbc_table, sizeof ncfg.dbc_table, "%s", optarg);
             break;
         case OPT_DURATION:
-            if (pea_parse_double(optarg, &duration_s) != 0 || !(duration_s > 0.0)) {
-                fprintf(stderr, "board_emulator: --duration-s: expected a positive number, got '%s'\n", optarg);
+            if (pea_cli_number("board_emulator", "--duration-s", optarg, PEA_SAMPLE_PERIOD_MIN_S, PEA_DURATION_MAX_S,
+                               &duration_s) != 0)
                 return 2;
-            }
             break;
         default:
             return pea_cli_usage(opt, usage, NULL);
