@@ -1,3 +1,4 @@
+# (No ";" in a command: cli_test's ARGN would split it; sh -c scripts use newlines.)
 # Input that used to pass silently (issue 18 A): each case is refused with its exit
 # code and a message that says where (file:line or the option) and why. Included by
 # tests/integration/CMakeLists.txt after cli_test. --print-config makes a node stop
@@ -54,7 +55,7 @@ cli_test(cli_feedforward_refuses_folding_bouc_wen 2
 set(fold ${CMAKE_CURRENT_BINARY_DIR}/folding)
 cli_test(cli_identify_refuses_folding_fit 1
   "the fit gives beta_per_V \\+ gamma_per_V = -0.00[0-9]+ must be > 0.*folding.ini is not written" sh -c
-  "${PEA_PYTHON} ${input}/folding_bouc_wen_data.py ${fold}.csv && rm -f ${fold}.ini && $<TARGET_FILE:pea_identify> --model bouc-wen --csv ${fold}.csv --out ${fold}.ini; rc=$?; test ! -e ${fold}.ini || rc=9; exit $rc")
+  "${PEA_PYTHON} ${input}/folding_bouc_wen_data.py ${fold}.csv && rm -f ${fold}.ini && $<TARGET_FILE:pea_identify> --model bouc-wen --csv ${fold}.csv --out ${fold}.ini\nrc=$?\ntest ! -e ${fold}.ini || rc=9\nexit $rc")
 # A logger that accepted the option would record until killed.
 set_tests_properties(cli_logger_status_period_out_of_range PROPERTIES TIMEOUT 20)
 
@@ -66,12 +67,11 @@ cli_test(cli_hil_run_unknown_actuator_name 2 "^run: no actuator 'apa231': not a 
 
 # ./hil identify: an --out in no folder, and a misspelled pea_identify option, are
 # refused before the log is read or the CSV written (no Python traceback).
-set(identify_from_log ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/identify_from_log.py
-  --identify $<TARGET_FILE:pea_identify> --model bouc-wen --log ${out}/loop.lcmlog)
+set(identify_from_log "${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/identify_from_log.py --identify $<TARGET_FILE:pea_identify> --model bouc-wen --log ${out}/loop.lcmlog")
 cli_test(cli_identify_out_in_no_folder 2 "identify_from_log.py: error: cannot write /nodir/x.ini: no folder /nodir\n$"
-  ${identify_from_log} --out /nodir/x.ini)
+  sh -c "${identify_from_log} --out /nodir/x.ini")
 cli_test(cli_identify_misspelled_option_before_work 2 "unrecognized option '--amplifcation'.*bad option or value \\(--amplifcation\\)\n$"
-  sh -c "rm -f ${out}/misspelled.csv; ${identify_from_log} --out ${out}/misspelled.ini --amplifcation 3; rc=$?; test ! -e ${out}/misspelled.csv || rc=9; exit $rc")
+  sh -c "rm -f ${out}/misspelled.csv\n${identify_from_log} --out ${out}/misspelled.ini --amplifcation 3\nrc=$?\ntest ! -e ${out}/misspelled.csv || rc=9\nexit $rc")
 set_tests_properties(cli_identify_out_in_no_folder cli_identify_misspelled_option_before_work
   PROPERTIES FIXTURES_REQUIRED loop_log)
 
