@@ -18,8 +18,8 @@ const char *const pea_ini_project_sections[] = {
     "plant", "amplifier", "hysteresis", "mpi", "dynamics", "creep", "sensor", "solver", "run",
     /* controller (controller_node.c, reference.c, feedforward.c, linear_model.c) */
     "controller", "feedforward", "mpc", "reference", "model", "pi", "memory_pi",
-    /* daq_bridge and board_emulator (node_config.c, emulator_main.c) */
-    "can", "supervisor", "bridge", "emulator",
+    /* daq_bridge and board_emulator (node_config.c, dbc_map.c, emulator_main.c) */
+    "can", "supervisor", "bridge", "emulator", "dbc",
     /* tools/report.py */
     "experiment", "excitation",
     NULL};

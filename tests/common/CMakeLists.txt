@@ -8,3 +8,9 @@ math(EXPR node_direct_port "${PEA_TEST_PORT_BASE} + 210")
 pea_unit_test(test_node_direct SOURCES test_node_direct.c LIBS pea_node)
 target_compile_definitions(test_node_direct PRIVATE
   PEA_TEST_URL="udpm://239.255.76.67:${node_direct_port}?ttl=0")
+
+# Every section of a key table is one pea_ini knows the project reads (else the other
+# nodes would refuse the files that hold it).
+pea_expect_test(ini_project_sections_complete LABELS unit EXIT 0
+  OUTPUT "sections in key tables, [0-9]+ listed, 0 missing"
+  COMMAND ${PEA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_ini_sections.py ${PROJECT_SOURCE_DIR})
