@@ -13,7 +13,10 @@ pea_warnings(pea_util)
 # its path, so find_package(pea_hil) consumers need no extra find step.
 find_path(SODIUM_INCLUDE_DIR sodium.h REQUIRED)
 find_library(SODIUM_LIBRARY sodium REQUIRED)
-add_library(pea_node STATIC pea_node.c pea_cli.c pea_auth.c)
+# The transport behind pea_node (pea_transport.h): LCM's udpm protocol on the node's own
+# sockets (with fragment reassembly and the kernel channel filter), or liblcm.
+add_library(pea_node STATIC pea_node.c pea_transport.c pea_transport_udpm.c pea_transport_lcm.c
+  pea_udpm_reassembly.c pea_udpm_filter.c pea_cli.c pea_auth.c)
 target_include_directories(pea_node PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/pea>)
 target_include_directories(pea_node SYSTEM PRIVATE ${SODIUM_INCLUDE_DIR})

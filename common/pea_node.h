@@ -1,10 +1,13 @@
 /* pea_node: what every pea-hil node shares: clock, channel names, publishing with
- * seq and source_id from a buffer allocated once, heartbeats and events.
+ * seq and source_id from a buffer allocated once, subscriptions and their handlers,
+ * heartbeats and events.
  *
- * On a udpm URL (unless it says pea_direct=0) the node speaks LCM's wire format on
- * its own sockets: short messages (LC02) are sent as single datagrams on a connected
- * socket (optionally batched into one sendmmsg), longer ones through liblcm (LC03
- * fragments); receiving is direct too (see direct_receive below). Any LCM peer
+ * Messages travel through one transport, chosen at create from the URL
+ * (common/pea_transport.h): on a udpm URL (unless it says pea_direct=0) the node
+ * speaks LCM's wire format on its own sockets (pea_transport_udpm.c: short messages
+ * as single LC02 datagrams, optionally batched into one sendmmsg, longer ones through
+ * liblcm's LC03 fragments; receiving in the caller's thread, see direct_receive
+ * below); on any other URL liblcm does everything (pea_transport_lcm.c). Any LCM peer
  * (liblcm, lcm-spy, lcm-logger) reads and writes the same datagrams.
  *
  * Ownership: pea_node_create allocates every buffer; publishing never allocates.
@@ -60,9 +63,9 @@ typedef struct {
                                    the caller's thread (no LCM reader thread, no notify
                                    pipe, no LCM queue: the socket buffer is the queue).
                                    Same wire format as liblcm (LC02, fragmented LC03), so
-                                   stock LCM peers see no difference. See pea_node_lcm.
-                                   It also turns on the direct publishing above; false
-                                   (or pea_direct=0 in the URL): liblcm does both. */
+                                   stock LCM peers see no difference. It also turns on
+                                   the direct publishing above; false (or pea_direct=0
+                                   in the URL): liblcm does both. */
     int max_message_bytes;      /* direct receive: largest fragmented (LC03) message it
                                    reassembles, allocated at create; 0: 256 KiB. Larger
                                    ones are counted (pea_node_rx_stats) and dropped. */
@@ -87,21 +90,26 @@ typedef struct {
                                    sleeps for the rest. On a core of its own it spares the
                                    wake-up of a sleeping core (tens of us in a VM) at the
                                    cost of that core; for the plant and controller of a
-                                   latency-bound loop (--busy-poll-us). */
+                                   latency-bound loop (--busy-poll-us). Through liblcm,
+                                   the wait for its notify pipe spins likewise. */
 } pea_node_config_t;
 
 typedef struct pea_node pea_node_t;
+
+/* The largest receive_batch. */
+#define PEA_NODE_DRAIN_MAX 64
 
 void pea_node_config_default(pea_node_config_t *cfg);
 /* Creates the LCM handle. Returns NULL and prints nothing on failure; *err says why. */
 pea_node_t *pea_node_create(const pea_node_config_t *cfg, int *err);
 void pea_node_destroy(pea_node_t *node);
 
-/* The LCM handle, for publishing and for receiving through liblcm. Asking for it says
- * the caller will use LCM's receive side itself (lcm_subscribe, lcm_get_fileno,
- * lcm_handle), which the direct path cannot see: from this call on, pea_node_subscribe
- * subscribes through liblcm and pea_node_handle_timeout also services LCM's handle.
- * A node that receives only through pea_node never needs it (pea_node_unsubscribe). */
+/* The node's LCM handle (the udpm transport publishes its fragmented messages through
+ * it), for a caller that wants liblcm's own API, lcm-gen's typed subscribe among it.
+ * Asking for it changes nothing. What is subscribed on it directly is liblcm's to
+ * receive: pea_node_handle_timeout services it when liblcm is the node's transport
+ * (pea_node_direct_active false: memq, file, pea_direct=0); on the udpm transport the
+ * caller services it (lcm_handle). A node receiving through pea_node never needs it. */
 lcm_t *pea_node_lcm(pea_node_t *node);
 const char *pea_node_channel(const pea_node_t *node, pea_channel_t ch);
 const char *pea_node_name(const pea_node_t *node);
@@ -134,23 +142,29 @@ int pea_node_batch_end(pea_node_t *node);
         pea_node_send((node), (ch), type##_encode(pea_buf_, 0, pea_cap_, (msg)));    \
     })
 
-/* Subscribes to one of the node's channels with a queue of PEA_NODE_QUEUE_CAPACITY
- * messages instead of LCM's 30, so a burst (a flood from another host, a stall of
- * this process) is dispatched late rather than silently dropped inside LCM. */
-#define PEA_NODE_QUEUE_CAPACITY 1024
-lcm_subscription_t *pea_node_subscribe(pea_node_t *node, pea_channel_t ch,
-                                       lcm_msg_handler_t handler, void *user);
-/* Releases a subscription of pea_node_subscribe (either path). 0 ok, E_ARG if sub is
- * not one of this node's. Direct subscriptions are the node's, not LCM's: lcm_unsubscribe
- * on one returns -1 and does nothing. Safe inside a handler. */
-int pea_node_unsubscribe(pea_node_t *node, lcm_subscription_t *sub);
+/* A subscription of pea_node_subscribe or _subscribe_all: the node's, whatever the
+ * transport (not an lcm_subscription_t). At most PEA_NODE_SUBSCRIPTIONS_MAX at once. */
+typedef struct pea_subscription pea_subscription_t;
+#define PEA_NODE_SUBSCRIPTIONS_MAX 32
 
-/* Subscribes to the channels matching an LCM regex (the logger's "record these").
- * ".*" on a direct node is served by the node's own socket like pea_node_subscribe
- * (every channel, no kernel filter), and so is a plain channel name (no regex syntax);
- * any other regex goes through liblcm with a queue of queue_capacity messages.
- * Release with pea_node_unsubscribe. */
-lcm_subscription_t *pea_node_subscribe_all(pea_node_t *node, const char *regex, lcm_msg_handler_t handler,
+/* Subscribes to one of the node's channels (that exact name). Through liblcm with a
+ * queue of PEA_NODE_QUEUE_CAPACITY messages instead of LCM's 30, so a burst (a flood
+ * from another host, a stall of this process) is dispatched late rather than silently
+ * dropped inside LCM. NULL when the table is full or the transport refused. */
+#define PEA_NODE_QUEUE_CAPACITY 1024
+pea_subscription_t *pea_node_subscribe(pea_node_t *node, pea_channel_t ch, lcm_msg_handler_t handler, void *user);
+/* Releases a subscription. 0 ok, E_ARG if sub is not one of this node's active ones.
+ * Safe inside a handler. */
+int pea_node_unsubscribe(pea_node_t *node, pea_subscription_t *sub);
+
+/* Subscribes to the channels matching an LCM regex, matched whole (the logger's
+ * "record these"; at most PEA_NODE_PATTERN_MAX characters). On the udpm transport ".*"
+ * takes every channel (the kernel filter then accepts all), a plain channel name (no
+ * regex syntax) is one exact channel, and any other regex is matched by the node
+ * (POSIX extended syntax; the kernel filter then accepts all); through liblcm, with a
+ * queue of queue_capacity messages. Release with pea_node_unsubscribe. */
+#define PEA_NODE_PATTERN_MAX 255
+pea_subscription_t *pea_node_subscribe_all(pea_node_t *node, const char *regex, lcm_msg_handler_t handler,
                                            void *user, int queue_capacity);
 
 /* Direct receive: what the node's socket read. */
@@ -159,7 +173,7 @@ typedef struct {
     int64_t dispatched;         /* messages handed to at least one handler */
     int64_t unsubscribed;       /* complete messages on channels nobody here subscribed */
     int64_t bad;                /* too short, bad magic, channel not terminated, bad fragment */
-    int64_t fragments_dropped;  /* LC03 fragments of a message not reassembled (too large,
+    int64_t fragments_dropped;  /* LC03 messages not reassembled (too large,
                                    superseded by another message) */
     int64_t fragments_inconsistent; /* LC03 messages dropped because their fragments did not
                                    tile them: one out of turn (duplicated, missing,
@@ -170,7 +184,8 @@ typedef struct {
     int recv_buffer_bytes;      /* the socket receive buffer the kernel granted (data
                                    bytes; 0 before the socket exists) */
 } pea_node_rx_stats_t;
-/* True when the node's subscriptions are served by its own socket. */
+/* True when the node's subscriptions are served by its own socket: the udpm transport,
+ * once something is subscribed. */
 bool pea_node_direct_active(const pea_node_t *node);
 void pea_node_rx_stats(const pea_node_t *node, pea_node_rx_stats_t *out);
 
@@ -196,28 +211,25 @@ void pea_node_set_state(pea_node_t *node, int8_t state);
 int pea_node_heartbeat_tick(pea_node_t *node, int64_t period_us);
 
 /* The file descriptor to poll for this node's traffic, for a caller with a poll loop
- * of its own (daq_bridge: CAN and LCM): the direct socket when the node receives
- * directly (its first subscription opens it), else liblcm's. When it is readable, call
- * pea_node_handle_timeout(node, 0) until it returns 0. -1: a direct node without a
+ * of its own (daq_bridge: CAN and LCM): the udpm transport's socket (its first
+ * subscription opens it), else liblcm's. When it is readable, call
+ * pea_node_handle_timeout(node, 0) until it returns 0. -1: a udpm node without a
  * subscription yet. */
 int pea_node_fileno(pea_node_t *node);
 
-/* ppoll(fds, n, timeout_us) for such a loop, the node's busy_poll_us honoured: first
- * zero-timeout polls, again and again, for up to busy_poll_us (not past timeout_us),
- * then a sleeping ppoll for the rest. Returns as ppoll does (EINTR: 0). */
+/* ppoll(fds, n, timeout_us) for such a loop, the node's busy_poll_us honoured
+ * (pea_poll: first zero-timeout polls, again and again, for up to busy_poll_us, not past
+ * timeout_us, then a sleeping ppoll for the rest). Returns as ppoll does (EINTR: 0). */
 struct pollfd;
 int pea_node_poll(const pea_node_t *node, struct pollfd *fds, int n, int64_t timeout_us);
 
-/* Waits up to timeout_us for LCM traffic and dispatches it: a node on the direct path
- * alone reads one datagram per call (the one queued, else the first to come; up to
- * receive_batch when configured); one that
- * also receives through liblcm every datagram queued on its socket (at most
- * PEA_NODE_DRAIN_MAX) and one LCM message. Returns 1 when traffic was handled, 0 on
- * timeout (or EINTR), negative on error. Never allocates. The direct path may return
- * 0 before timeout_us (after 40 % of it at the least): wait in a loop to a deadline;
- * a wait of 50 ms or more may end a kernel tick (a few ms) late, a shorter one is
- * precise. */
-#define PEA_NODE_DRAIN_MAX 64
+/* Waits up to timeout_us for LCM traffic and dispatches it: on the udpm transport one
+ * datagram per call (the one queued, else the first to come; up to receive_batch when
+ * configured), through liblcm one message of its queue. Returns 1 when traffic was
+ * handled, 0 on timeout (or EINTR), negative on error. Never allocates. The udpm
+ * transport may return 0 before timeout_us (after 40 % of it at the least): wait in a
+ * loop to a deadline; a wait of 50 ms or more may end a kernel tick (a few ms) late, a
+ * shorter one is precise. */
 int pea_node_handle_timeout(pea_node_t *node, int64_t timeout_us);
 
 #endif

@@ -378,9 +378,9 @@ int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *no
         pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
         return -1;
     }
-    lcm_subscription_t *sensor_sub = pea_node_subscribe(node, PEA_CH_SENSOR, on_sensor, &c);
-    lcm_subscription_t *event_sub = pea_node_subscribe(node, PEA_CH_EVENT, on_event_raw, &c);
-    lcm_subscription_t *param_sub = pea_node_subscribe(node, PEA_CH_PARAM, on_param_raw, &c);
+    pea_subscription_t *sensor_sub = pea_node_subscribe(node, PEA_CH_SENSOR, on_sensor, &c);
+    pea_subscription_t *event_sub = pea_node_subscribe(node, PEA_CH_EVENT, on_event_raw, &c);
+    pea_subscription_t *param_sub = pea_node_subscribe(node, PEA_CH_PARAM, on_param_raw, &c);
     int rc = 0;
     if (!sensor_sub || !event_sub || !param_sub || pea_node_track_peers(node) != 0) {
         rc = -1;

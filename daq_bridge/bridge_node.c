@@ -155,8 +155,8 @@ static int publish_status(app_t *app)
 
 static int run(const node_config_t *cfg, app_t *app, volatile sig_atomic_t *stop_requested)
 {
-    lcm_subscription_t *cmd_sub = pea_node_subscribe(app->node, PEA_CH_COMMAND, on_command, app);
-    lcm_subscription_t *param_sub = pea_node_subscribe(app->node, PEA_CH_PARAM, on_param, app);
+    pea_subscription_t *cmd_sub = pea_node_subscribe(app->node, PEA_CH_COMMAND, on_command, app);
+    pea_subscription_t *param_sub = pea_node_subscribe(app->node, PEA_CH_PARAM, on_param, app);
     if (!cmd_sub || !param_sub || pea_node_track_peers(app->node) != 0)
         return -1;
     pea_node_set_state(app->node, PEA_STATE_RUNNING);

@@ -371,7 +371,7 @@ int logger_run(const logger_config_t *cfg, pea_node_t *node, const logger_signal
     rc = LOGGER_E_SETUP;
     logger_t lg = {.cfg = cfg, .node = node};
     bool lock_made = false;
-    lcm_subscription_t *sub = NULL;
+    pea_subscription_t *sub = NULL;
     atomic_init(&lg.writer_stop, 0);
     atomic_init(&lg.rotate_requests, 0);
     atomic_init(&lg.writer_error, 0);

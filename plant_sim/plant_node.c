@@ -489,7 +489,7 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
                         pea_auth_stats_t *auth_stats)
 {
     int rc = -1;
-    lcm_subscription_t *sub = NULL;
+    pea_subscription_t *sub = NULL;
     int err = 0;
     char why[160];
     loop_t L = {.cfg = cfg, .plant_cfg = plant_cfg, .node = node};

@@ -1,9 +1,9 @@
 /* pea_node's direct receive path against stock liblcm on a real udpm group
  * (PEA_TEST_URL, loopback, ttl=0): the bytes a liblcm publisher sends, short and
  * fragmented, arrive unchanged through the node's own socket; what the node must not
- * dispatch (other channels, garbage, oversized messages) is counted instead; and the
- * node falls back to liblcm when its LCM handle is used directly or the URL says
- * pea_direct=0. The reference bytes are built here, independently of the code under
+ * dispatch (other channels, garbage, oversized messages, fragments with holes) is
+ * counted instead; and the node uses liblcm when configured so or the URL says
+ * pea_direct=0 (asking for its LCM handle changes nothing). The reference bytes are built here, independently of the code under
  * test, and compared byte for byte. */
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -95,7 +95,7 @@ static void short_message_from_stock_lcm(void **state)
     pea_node_t *node = make_node(PEA_TEST_URL, 0);
     static inbox_t in;
     memset(&in, 0, sizeof in);
-    lcm_subscription_t *sub = pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in);
+    pea_subscription_t *sub = pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in);
     assert_non_null(sub);
     assert_true(pea_node_direct_active(node));
     lcm_t *stock = lcm_create(PEA_TEST_URL);
@@ -120,8 +120,6 @@ static void short_message_from_stock_lcm(void **state)
     assert_int_equal(st.datagrams, 1);
     assert_int_equal(st.unsubscribed, 0);
     assert_int_equal(st.bad, 0);
-    /* The handle is the node's, not LCM's. */
-    assert_int_equal(lcm_unsubscribe(stock, sub), -1);
     assert_int_equal(pea_node_unsubscribe(node, sub), PEA_NODE_OK);
     assert_int_equal(pea_node_unsubscribe(node, sub), PEA_NODE_E_ARG);
     assert_int_equal(lcm_publish(stock, "DT_SENSOR", payload, sizeof payload), 0);
@@ -632,7 +630,7 @@ static void subscribe_all_takes_every_channel(void **state)
     static inbox_t all, sensor;
     memset(&all, 0, sizeof all);
     memset(&sensor, 0, sizeof sensor);
-    lcm_subscription_t *sub = pea_node_subscribe_all(node, ".*", on_message, &all, 1000);
+    pea_subscription_t *sub = pea_node_subscribe_all(node, ".*", on_message, &all, 1000);
     assert_non_null(sub);
     assert_non_null(pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &sensor));
     assert_true(pea_node_direct_active(node));
@@ -652,18 +650,27 @@ static void subscribe_all_takes_every_channel(void **state)
     assert_int_equal(st.dispatched, 3);
     assert_true(st.recv_buffer_bytes > 0);
     assert_int_equal(pea_node_unsubscribe(node, sub), PEA_NODE_OK);
-    /* Another regex goes through liblcm, and pea_node_handle_timeout serves it too. */
+    /* Any other regex is matched whole by the node, on its own socket too (the kernel
+     * filter then accepts all: OTHER is read and counted as nobody's). */
     static inbox_t some;
     memset(&some, 0, sizeof some);
-    lcm_subscription_t *regex_sub = pea_node_subscribe_all(node, "ANY.*", on_message, &some, 1000);
+    pea_subscription_t *regex_sub = pea_node_subscribe_all(node, "ANY(THING|WHERE)", on_message, &some, 1000);
     assert_non_null(regex_sub);
-    assert_int_equal(lcm_publish(stock, "ANYTHING", payload, sizeof payload), 0);
-    assert_int_equal(lcm_publish(stock, "OTHER", payload, sizeof payload), 0);
-    pump(node, &some, 1, 2000000);
+    static const char *const more[] = {"ANYTHING", "OTHER", "ANYWHERE", "ANYTHINGS", "XANYWHERE"};
+    for (int i = 0; i < 5; i++)
+        assert_int_equal(lcm_publish(stock, more[i], payload, sizeof payload), 0);
+    pump(node, &some, 2, 2000000);
     pea_node_handle_timeout(node, 50000);
-    assert_int_equal(some.count, 1);
-    assert_string_equal(some.channel, "ANYTHING");
+    pea_node_handle_timeout(node, 50000);
+    assert_int_equal(some.count, 2);
+    assert_string_equal(some.channel, "ANYWHERE");
+    assert_int_equal(sensor.count, 1);
+    pea_node_rx_stats(node, &st);
+    assert_int_equal(st.datagrams, 3 + 5);
+    assert_int_equal(st.dispatched, 3 + 2);
+    assert_int_equal(st.unsubscribed, 3);
     assert_int_equal(pea_node_unsubscribe(node, regex_sub), PEA_NODE_OK);
+    assert_null(pea_node_subscribe_all(node, "BAD(", on_message, &some, 1000)); /* not a regex */
     lcm_destroy(stock);
     pea_node_destroy(node);
 }
@@ -675,17 +682,34 @@ static void falls_back_to_liblcm(void **state)
     lcm_t *stock = lcm_create(PEA_TEST_URL);
     uint8_t payload[16];
     fill_pattern(payload, sizeof payload, 1);
-    /* Handle exposed before subscribing: liblcm subscriptions, real LCM handles. */
+    /* Asking for the LCM handle changes nothing: the node still reads its own socket. */
     pea_node_t *node = make_node(PEA_TEST_URL, 0);
     memset(&in, 0, sizeof in);
-    lcm_t *lcm = pea_node_lcm(node);
-    lcm_subscription_t *sub = pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in);
+    assert_non_null(pea_node_lcm(node));
+    pea_subscription_t *sub = pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in);
     assert_non_null(sub);
-    assert_false(pea_node_direct_active(node));
+    assert_true(pea_node_direct_active(node));
     assert_int_equal(lcm_publish(stock, "DT_SENSOR", payload, sizeof payload), 0);
     pump(node, &in, 1, 2000000);
     assert_int_equal(in.count, 1);
-    assert_int_equal(lcm_unsubscribe(lcm, sub), 0);
+    pea_node_rx_stats_t st;
+    pea_node_rx_stats(node, &st);
+    assert_int_equal(st.dispatched, 1);
+    pea_node_destroy(node);
+    /* direct_receive = false: liblcm, whose subscriptions pea_node_handle_timeout serves. */
+    pea_node_config_t cfg = test_config();
+    cfg.direct_receive = false;
+    node = create_node(&cfg);
+    memset(&in, 0, sizeof in);
+    sub = pea_node_subscribe(node, PEA_CH_SENSOR, on_message, &in);
+    assert_non_null(sub);
+    assert_false(pea_node_direct_active(node));
+    assert_true(pea_node_fileno(node) >= 0);
+    assert_int_equal(lcm_publish(stock, "DT_SENSOR", payload, sizeof payload), 0);
+    pump(node, &in, 1, 2000000);
+    assert_int_equal(in.count, 1);
+    assert_int_equal(pea_node_unsubscribe(node, sub), PEA_NODE_OK);
+    assert_int_equal(pea_node_unsubscribe(node, sub), PEA_NODE_E_ARG);
     pea_node_destroy(node);
     /* pea_direct=0 in the URL: off, and taken out before liblcm sees it. */
     node = make_node(PEA_TEST_URL "&pea_direct=0", 0);
@@ -699,7 +723,6 @@ static void falls_back_to_liblcm(void **state)
     assert_int_equal(pea_node_unsubscribe(node, sub), PEA_NODE_OK);
     pea_node_destroy(node);
     /* A malformed switch is a configuration error. */
-    pea_node_config_t cfg;
     pea_node_config_default(&cfg);
     cfg.lcm_url = PEA_TEST_URL "&pea_direct=yes";
     int err = 0;
