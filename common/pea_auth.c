@@ -152,6 +152,7 @@ void pea_auth_destroy(pea_auth_t *a)
 }
 
 int64_t pea_auth_epoch(const pea_auth_t *a) { return a->epoch_us; }
+int64_t pea_auth_max_age_us(const pea_auth_t *a) { return a->max_age_us; }
 
 static void compute_mac(const pea_auth_t *a, const char *channel, const uint8_t *buf, int len,
                         uint8_t mac[PEA_AUTH_MAC_BYTES])
@@ -192,6 +193,12 @@ int pea_auth_verify(const pea_auth_t *a, const char *channel, const void *buf, i
 
 int pea_auth_check(pea_auth_t *a, const char *channel, const void *buf, int len, int64_t now_us)
 {
+    return pea_auth_check_fresh(a, channel, buf, len, now_us, a ? a->max_age_us : 0);
+}
+
+int pea_auth_check_fresh(pea_auth_t *a, const char *channel, const void *buf, int len, int64_t now_us,
+                         int64_t max_age_us)
+{
     int rc = pea_auth_verify(a, channel, buf, len);
     if (rc == PEA_AUTH_E_ARG)
         return rc;
@@ -204,11 +211,19 @@ int pea_auth_check(pea_auth_t *a, const char *channel, const void *buf, int len,
             a->stats.bad_mac++;
         return rc;
     }
+    return pea_auth_admit(a, buf, len, now_us, max_age_us);
+}
+
+int pea_auth_admit(pea_auth_t *a, const void *buf, int len, int64_t now_us, int64_t max_age_us)
+{
+    int rc;
+    if (!a || !buf || len < PEA_AUTH_MIN_MESSAGE_BYTES)
+        return PEA_AUTH_E_ARG;
     const uint8_t *p = buf;
     const int64_t type_hash = read_be64(p);
-    if (a->max_age_us > 0) {
+    if (max_age_us > 0) {
         const int64_t age_us = now_us - read_be64(p + 8);
-        if (age_us > a->max_age_us || age_us < -a->max_age_us) {
+        if (age_us > max_age_us || age_us < -max_age_us) {
             a->stats.replayed++;
             return PEA_AUTH_E_REPLAY;
         }
@@ -239,8 +254,10 @@ int pea_auth_check(pea_auth_t *a, const char *channel, const void *buf, int len,
     s->epoch_us = epoch_us;
     s->seq = seq;
     a->stats.accepted++;
-    if (rc == PEA_AUTH_NEW_EPOCH)
+    if (rc == PEA_AUTH_NEW_EPOCH) {
         a->stats.new_epochs++;
+        a->stats.restarts++;
+    }
     return rc;
 }
 

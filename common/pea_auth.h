@@ -4,7 +4,7 @@
  * the rig's key and newer than the last one accepted from their sender.
  *
  * Wire form. A signable type ends with three int64 fields: auth_epoch, mac_0, mac_1
- * (command_t, param_t). The MAC is the last 16 bytes of the encoded message:
+ * (command_t, param_t, sensor_t, event_t, heartbeat_t). The MAC is the last 16 bytes of the encoded message:
  *
  *   MAC = BLAKE2b-128(key, channel || 0x00 || encoded[0 .. len - 16))
  *
@@ -48,7 +48,7 @@
 #define PEA_AUTH_MAC_BYTES 16
 /* Distinct (type, source_id) pairs a receiver tracks; more valid senders than this
  * are refused (PEA_AUTH_E_FULL). Forged messages never reach the table. */
-#define PEA_AUTH_MAX_SENDERS 16
+#define PEA_AUTH_MAX_SENDERS 32
 /* fingerprint 8 + utime 8 + seq 8 + source_id 4, then auth_epoch 8 + MAC 16. */
 #define PEA_AUTH_MIN_MESSAGE_BYTES 52
 
@@ -77,6 +77,7 @@ typedef struct {
 typedef struct {
     int64_t accepted;
     int64_t new_epochs;  /* accepted messages that began a sender session */
+    int64_t restarts;    /* ... of a sender already known: it restarted (or a second one has the key) */
     int64_t too_short;
     int64_t unsigned_rejected;
     int64_t bad_mac;
@@ -97,6 +98,8 @@ void pea_auth_destroy(pea_auth_t *auth);
 
 /* The epoch a sender puts in auth_epoch. */
 int64_t pea_auth_epoch(const pea_auth_t *auth);
+/* max_age_us of the configuration. */
+int64_t pea_auth_max_age_us(const pea_auth_t *auth);
 
 /* Writes the MAC into the last PEA_AUTH_MAC_BYTES of an encoded message (its
  * auth_epoch already set). 0 or PEA_AUTH_E_ARG / PEA_AUTH_E_SHORT. */
@@ -111,6 +114,16 @@ int pea_auth_verify(const pea_auth_t *auth, const char *channel, const void *buf
  * PEA_AUTH_NEW_EPOCH: accept; negative: reject. Call it on the raw received bytes
  * after pea_wire has found them well formed, before using them. */
 int pea_auth_check(pea_auth_t *auth, const char *channel, const void *buf, int len, int64_t now_us);
+
+/* The same with the freshness bound given per call (a receiver checks channels whose
+ * utime is a wall clock and channels whose utime is simulated time: 0). */
+int pea_auth_check_fresh(pea_auth_t *auth, const char *channel, const void *buf, int len, int64_t now_us,
+                         int64_t max_age_us);
+
+/* The second half of the check alone, for a message pea_auth_verify passed (a
+ * receiver that checks more between the two, pea_guard.h): freshness and the replay
+ * window, counted in the stats. */
+int pea_auth_admit(pea_auth_t *auth, const void *buf, int len, int64_t now_us, int64_t max_age_us);
 
 void pea_auth_stats(const pea_auth_t *auth, pea_auth_stats_t *stats);
 

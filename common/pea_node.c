@@ -9,6 +9,7 @@
 #include <pea/pea_event_t.h>
 #include <pea/pea_heartbeat_t.h>
 
+#include "pea_guard.h"
 #include "pea_transport.h"
 #include "pea_wait.h"
 #include "pea_wire.h"
@@ -31,6 +32,7 @@ static const char *const channel_suffix[PEA_CH_COUNT] = {
 typedef struct {
     char name[PEA_NODE_NAME_MAX];
     int8_t state;
+    bool answered;                /* it answered this node's hello_nonce: live, not a recording */
 } peer_t;
 
 struct pea_subscription {
@@ -58,6 +60,9 @@ struct pea_node {
     peer_t peers[PEA_MAX_PEERS];
     int n_peers;
     pea_subscription_t subs[PEA_NODE_SUBSCRIPTIONS_MAX];
+    int64_t hello_nonce, answers_nonce; /* heartbeat_t's: this process's, the peer's it answers */
+    pea_auth_t *auth;             /* pea_node_set_auth: signs heartbeats and events */
+    pea_guard_t heartbeat_guard;  /* ... and peers' heartbeats must be signed */
 };
 
 void pea_node_config_default(pea_node_config_t *cfg)
@@ -200,9 +205,11 @@ int pea_node_heartbeat(pea_node_t *node, int8_t state)
         .node = node->name,
         .state = state,
         .uptime_us = now_us - node->start_us,
+        .hello_nonce = node->hello_nonce,
+        .answers_nonce = node->answers_nonce,
     };
     node->last_heartbeat_us = now_us;
-    return PEA_NODE_PUBLISH(node, PEA_CH_HEARTBEAT, pea_heartbeat_t, &msg, pea_wall_us());
+    return PEA_AUTH_PUBLISH(node, node->auth, PEA_CH_HEARTBEAT, pea_heartbeat_t, &msg, pea_wall_us());
 }
 
 int pea_node_event(pea_node_t *node, int8_t severity, const char *code, int64_t sample_index,
@@ -224,13 +231,11 @@ int pea_node_event(pea_node_t *node, int8_t severity, const char *code, int64_t 
         .text = text,
         .sample_index = sample_index,
     };
-    return PEA_NODE_PUBLISH(node, PEA_CH_EVENT, pea_event_t, &msg, pea_wall_us());
+    return PEA_AUTH_PUBLISH(node, node->auth, PEA_CH_EVENT, pea_event_t, &msg, pea_wall_us());
 }
 
 static void handle_heartbeat(pea_node_t *node, const pea_heartbeat_t *msg)
 {
-    if (strcmp(msg->node, node->name) == 0 && msg->source_id == node->source_id)
-        return; /* our own heartbeat, looped back */
     int i = 0;
     while (i < node->n_peers && strcmp(node->peers[i].name, msg->node) != 0)
         i++;
@@ -238,10 +243,17 @@ static void handle_heartbeat(pea_node_t *node, const pea_heartbeat_t *msg)
         snprintf(node->peers[i].name, PEA_NODE_NAME_MAX, "%s", msg->node);
         node->n_peers++;
     }
-    if (i < node->n_peers)
+    if (i < node->n_peers) {
         node->peers[i].state = msg->state;
-    /* A starting peer wants to know who is up: answer now, at most every 50 ms. */
+        /* 0: a peer that does not echo (not a pea node); accepted only without a key. */
+        if (msg->answers_nonce == node->hello_nonce || (!node->auth && msg->answers_nonce == 0))
+            node->peers[i].answered = true;
+    }
+    /* A starting peer wants to know who is up: answer now, at most every 50 ms, with
+     * its nonce (the answer is the proof that this node is alive now). */
     int64_t now_us = pea_monotonic_us();
+    if (msg->state == PEA_STATE_STARTING)
+        node->answers_nonce = msg->hello_nonce;
     if (msg->state == PEA_STATE_STARTING && now_us - node->last_hello_reply_us > 50000) {
         node->last_hello_reply_us = now_us;
         pea_node_heartbeat(node, node->state);
@@ -250,12 +262,14 @@ static void handle_heartbeat(pea_node_t *node, const pea_heartbeat_t *msg)
 
 static void on_heartbeat(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
 {
-    (void)channel;
     pea_node_t *node = user;
     pea_heartbeat_t decoded;
     if (PEA_WIRE_DECODE(pea_heartbeat_t, rbuf->data, (int)rbuf->data_size, &decoded) < 0)
         return; /* malformed: never handed to the decoder's mallocs */
-    handle_heartbeat(node, &decoded);
+    const bool own = strcmp(decoded.node, node->name) == 0 && decoded.source_id == node->source_id;
+    if (!own && (!node->auth || pea_guard_check(&node->heartbeat_guard, channel, rbuf->data,
+                                                (int)rbuf->data_size, -1) == PEA_GUARD_ACCEPT))
+        handle_heartbeat(node, &decoded);
     pea_heartbeat_t_decode_cleanup(&decoded);
 }
 
@@ -300,14 +314,24 @@ int pea_node_unsubscribe(pea_node_t *node, pea_subscription_t *sub)
 
 int pea_node_track_peers(pea_node_t *node)
 {
+    node->hello_nonce = pea_guard_new_run_nonce();
     return pea_node_subscribe(node, PEA_CH_HEARTBEAT, on_heartbeat, node) ? PEA_NODE_OK : PEA_NODE_E_LCM;
+}
+
+void pea_node_set_auth(pea_node_t *node, pea_auth_t *auth)
+{
+    node->auth = auth;
+    /* Heartbeats carry the sender's wall clock: older than 2 s is a recording. */
+    const pea_guard_config_t g = {.node = node, .auth = auth, .what = "heartbeat",
+                                  .reject_code = "heartbeat_rejected", .max_age_us = 2000000};
+    pea_guard_init(&node->heartbeat_guard, &g);
 }
 
 bool pea_node_peer_ready(const pea_node_t *node, const char *name)
 {
     for (int i = 0; i < node->n_peers; i++)
         if (strcmp(node->peers[i].name, name) == 0)
-            return node->peers[i].state >= PEA_STATE_READY &&
+            return node->peers[i].answered && node->peers[i].state >= PEA_STATE_READY &&
                    node->peers[i].state <= PEA_STATE_RUNNING;
     return false;
 }

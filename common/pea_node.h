@@ -203,7 +203,14 @@ int pea_node_event(pea_node_t *node, int8_t severity, const char *code,
  * answers a peer's STARTING heartbeat at once, so a starting node learns who is up
  * without waiting a heartbeat period. Call pea_node_track_peers once after create. */
 int pea_node_track_peers(pea_node_t *node);
-/* True when a heartbeat from `name` in a state >= READY has been received. */
+/* With a key (pea_auth.h; NULL: none): the node signs its heartbeats and events, and
+ * takes a peer's heartbeat only when signed with the key and fresh (pea_guard.h), so
+ * a forged or replayed one never counts as a peer that is up. Before track_peers. */
+struct pea_auth;
+void pea_node_set_auth(pea_node_t *node, struct pea_auth *auth);
+/* True when a heartbeat from `name` in a state >= READY has been received and the
+ * peer answered this node's own hello (heartbeat_t.answers_nonce: a recording of an
+ * earlier run never does; a peer that does not echo, 0, counts only without a key). */
 bool pea_node_peer_ready(const pea_node_t *node, const char *name);
 /* Sets the state this node reports in its heartbeats. */
 void pea_node_set_state(pea_node_t *node, int8_t state);

@@ -1,6 +1,7 @@
 #include "controller_node.h"
 
 #include "pea_auth.h"
+#include "pea_guard.h"
 #include "pea_wire.h"
 
 #include <math.h>
@@ -16,6 +17,9 @@
 
 enum { FAULT_NONE = 0, FAULT_SENSOR_SILENCE = 1, FAULT_NON_FINITE = 2 };
 enum { MODE_IDLE = 0 };
+/* A sample index more than this far from the expected one is not adopted (a forged or
+ * stray datagram) until SAMPLE_RESYNC consecutive ones confirm the jump. */
+enum { SAMPLE_WINDOW = 1000, SAMPLE_RESYNC = 3 };
 
 void controller_node_config_default(controller_node_config_t *cfg)
 {
@@ -162,8 +166,9 @@ void controller_node_config_print(const controller_node_config_t *cfg, FILE *out
 typedef struct {
     const controller_node_config_t *cfg;
     pea_node_t *node;
-    pea_auth_t *auth; /* signs PEA_COMMAND, verifies PEA_PARAM requests; NULL: neither */
-    int64_t params_rejected, last_reject_event_us;
+    pea_auth_t *auth; /* signs PEA_COMMAND, verifies what it acts on; NULL: neither */
+    pea_guard_t sensor_guard, event_guard, param_guard;
+    int64_t resync_next, resync_count; /* out-of-window samples in a row, and the next such */
     control_law_t *law;
     int64_t last_index; /* -1: no sample of this run yet */
     pea_command_t last_command;
@@ -188,12 +193,38 @@ static void start_run(controller_t *c)
     pea_node_set_state(c->node, PEA_STATE_RUNNING);
 }
 
+/* Follows a sample index only near the expected one (or 0: a run starts), so one
+ * datagram cannot move the loop; SAMPLE_RESYNC consecutive out-of-window samples are
+ * a real jump: followed, and a jump back starts the run anew. */
+static bool sample_in_window(controller_t *c, int64_t k)
+{
+    if (c->last_index < 0 || k == 0 || (k >= c->last_index - SAMPLE_WINDOW && k <= c->last_index + 1 + SAMPLE_WINDOW)) {
+        c->resync_count = 0;
+        return true;
+    }
+    c->resync_count = k == c->resync_next ? c->resync_count + 1 : 1;
+    c->resync_next = k + 1;
+    if (c->resync_count < SAMPLE_RESYNC) {
+        pea_guard_refuse(&c->sensor_guard, "sample index out of window", k);
+        return false;
+    }
+    pea_node_event(c->node, PEA_SEV_WARNING, "sensor_resync", k,
+                   "%d consecutive samples from %lld on, far from the expected %lld: following them",
+                   SAMPLE_RESYNC, (long long)(k - SAMPLE_RESYNC + 1), (long long)(c->last_index + 1));
+    c->resync_count = 0;
+    if (k < c->last_index)
+        start_run(c);
+    return true;
+}
+
 static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
 {
-    (void)channel;
     controller_t *c = user;
     pea_sensor_t s;
-    if (pea_sensor_t_decode(rbuf->data, 0, (int)rbuf->data_size, &s) < 0)
+    if (pea_sensor_t_decode(rbuf->data, 0, (int)rbuf->data_size, &s) < 0 ||
+        pea_guard_check(&c->sensor_guard, channel, rbuf->data, (int)rbuf->data_size, c->last_index) !=
+            PEA_GUARD_ACCEPT ||
+        !sample_in_window(c, s.sample_index))
         return;
     c->last_sensor_us = pea_monotonic_us();
     if (s.sample_index == c->last_index) {
@@ -237,7 +268,8 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
         out.error_m = e_m;
         out.u_V = control_law_safe_voltage(c->law);
     }
-    c->last_command = (pea_command_t){.sample_index = s.sample_index, .voltage_V = out.u_V, .enable = enable};
+    c->last_command = (pea_command_t){.sample_index = s.sample_index, .voltage_V = out.u_V, .enable = enable,
+                                      .run_nonce = s.run_nonce};
     pea_node_batch_begin(c->node); /* command, reference and status: one system call */
     PEA_AUTH_PUBLISH(c->node, c->auth, PEA_CH_COMMAND, pea_command_t, &c->last_command, s.utime);
     int64_t t1_us = pea_monotonic_us();
@@ -285,10 +317,10 @@ static void report_run(controller_t *c)
 
 static void on_event(const lcm_recv_buf_t *rbuf, const char *channel, const pea_event_t *ev, void *user)
 {
-    (void)rbuf;
-    (void)channel;
     controller_t *c = user;
-    if (strcmp(ev->node, "plant_sim") == 0 && strcmp(ev->code, "run_complete") == 0) {
+    if (strcmp(ev->node, "plant_sim") == 0 && strcmp(ev->code, "run_complete") == 0 &&
+        pea_guard_check(&c->event_guard, channel, rbuf->data, (int)rbuf->data_size, c->last_index) ==
+            PEA_GUARD_ACCEPT) {
         report_run(c);
         c->run_ended = true;
         c->last_index = -1;
@@ -296,34 +328,16 @@ static void on_event(const lcm_recv_buf_t *rbuf, const char *channel, const pea_
     }
 }
 
-/* With a key, a request must be signed and fresh (pea_auth.h): a forged or replayed
+/* With a key, a request must be signed and fresh (pea_guard.h): a forged or replayed
  * one is neither applied nor answered, only counted, with an event at most every
  * second. Without a key (a simulation) every request is taken. */
-static bool param_authentic(controller_t *c, const lcm_recv_buf_t *rbuf, const char *channel)
-{
-    if (!c->auth)
-        return true;
-    const int rc = pea_auth_check(c->auth, channel, rbuf->data, (int)rbuf->data_size, pea_wall_us());
-    if (rc >= 0)
-        return true;
-    c->params_rejected++;
-    const int64_t now_us = pea_monotonic_us();
-    if (now_us - c->last_reject_event_us >= 1000000) {
-        pea_node_event(c->node, PEA_SEV_WARNING, "param_rejected", c->last_index,
-                       "%s request rejected (%s): this controller runs with a key and takes only requests "
-                       "signed with it (./hil param signs with ~/.config/pea-hil/command.key); %lld rejected "
-                       "so far", channel, pea_auth_result_name(rc), (long long)c->params_rejected);
-        c->last_reject_event_us = now_us;
-    }
-    return false;
-}
-
 static void on_param(const lcm_recv_buf_t *rbuf, const char *channel, const pea_param_t *p, void *user)
 {
     controller_t *c = user;
     if (p->is_ack || strcmp(p->target_node, pea_node_name(c->node)) != 0)
         return;
-    if (!param_authentic(c, rbuf, channel))
+    if (pea_guard_check(&c->param_guard, channel, rbuf->data, (int)rbuf->data_size, c->last_index) !=
+        PEA_GUARD_ACCEPT)
         return;
     int result = control_law_set_parameter(c->law, p->name, p->value);
     pea_param_t ack = {.target_node = p->target_node,
@@ -374,6 +388,17 @@ int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *no
 {
     char why[512];
     controller_t c = {.cfg = cfg, .node = node, .auth = auth, .last_index = -1};
+    /* Sensor samples stamp simulated time in lockstep: no freshness bound, the replay
+     * window alone; events and params carry the sender's wall clock. */
+    const int64_t max_age_us = auth ? pea_auth_max_age_us(auth) : 0;
+    pea_guard_init(&c.sensor_guard, &(pea_guard_config_t){.node = node, .auth = auth, .what = "sensor sample",
+                                                          .reject_code = "sensor_rejected"});
+    pea_guard_init(&c.event_guard, &(pea_guard_config_t){.node = node, .auth = auth, .what = "event",
+                                                         .reject_code = "event_rejected", .max_age_us = max_age_us});
+    pea_guard_init(&c.param_guard, &(pea_guard_config_t){
+        .node = node, .auth = auth, .what = "param request (./hil param signs with ~/.config/pea-hil/command.key)",
+        .reject_code = "param_rejected", .max_age_us = max_age_us});
+    pea_node_set_auth(node, auth);
     if (!(c.law = control_law_create(&cfg->law, why, sizeof why))) {
         pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
         return -1;

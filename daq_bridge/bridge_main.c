@@ -56,7 +56,8 @@ static const char usage[] =
     "  -h, --help             this text\n"
     "\n"
     "Exit status: 0 stopped by a signal, 2 bad usage or config (e.g. bus load above\n"
-    "max_bus_load), 3 CAN or LCM failure.\n";
+    "max_bus_load), 3 CAN or LCM failure, 4 the run failed: two senders of PEA_COMMAND\n"
+    "were heard (the amplifier went to safe, arming was refused from then on).\n";
 
 enum { CAN_RX_BUFFER_DEFAULT_BYTES = 8 << 20 };
 

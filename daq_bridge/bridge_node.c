@@ -15,6 +15,7 @@
 #include "bridge.h"
 #include "can_socket.h"
 #include "pea_cli.h"
+#include "pea_guard.h"
 #include "pea_wire.h"
 
 /* Frames handled per wake-up before LCM and the tick get their turn (a flood cannot
@@ -27,42 +28,10 @@ typedef struct {
     can_socket_t *can;
     pea_auth_t *auth;             /* NULL: no key, unsigned messages accepted */
     const char *arm_refusal;      /* non-NULL: arming is refused, for this reason */
-    int64_t rejected_reported;    /* rejections already told in an event */
-    int64_t last_reject_event_us; /* monotonic; such events at most once a second */
+    int64_t run_nonce;            /* this run's: published with every sample, commands answer with it */
+    pea_guard_t command_guard, param_guard; /* MAC, run and second-commander checks (pea_guard.h) */
     int rx_buffer_asked_bytes, rx_buffer_granted_bytes;
 } app_t;
-
-static int64_t auth_rejected(const pea_auth_stats_t *st)
-{
-    return st->too_short + st->unsigned_rejected + st->bad_mac + st->replayed + st->too_many_senders;
-}
-
-/* MAC and replay check of a command or param on its raw bytes (pea_auth.h).
- * Rejections are counted by pea_auth (published in the status) and told by an
- * event at most once a second; a sender's new signing session by an event. */
-static bool authentic(app_t *app, const lcm_recv_buf_t *rbuf, const char *channel, int32_t source_id)
-{
-    if (!app->auth)
-        return true;
-    const int rc = pea_auth_check(app->auth, channel, rbuf->data, (int)rbuf->data_size, pea_wall_us());
-    pea_auth_stats_t st;
-    pea_auth_stats(app->auth, &st);
-    if (rc == PEA_AUTH_NEW_EPOCH)
-        pea_node_event(app->node, PEA_SEV_INFO, "sender_session", -1,
-                       "%s: sender %d began a signing session (a start or a restart)", channel, (int)source_id);
-    if (rc >= 0)
-        return true;
-    const int64_t now_us = pea_monotonic_us();
-    if (auth_rejected(&st) > app->rejected_reported && now_us - app->last_reject_event_us >= 1000000) {
-        pea_node_event(app->node, PEA_SEV_WARNING, "command_rejected", -1,
-                       "%s rejected (%s); so far %lld unsigned, %lld bad MAC, %lld replayed, %lld short",
-                       channel, pea_auth_result_name(rc), (long long)st.unsigned_rejected, (long long)st.bad_mac,
-                       (long long)st.replayed, (long long)st.too_short);
-        app->rejected_reported = auth_rejected(&st);
-        app->last_reject_event_us = now_us;
-    }
-    return false;
-}
 
 /* A CAN interface backed by a device (/sys/class/net/IF/device) is real hardware;
  * vcan, vxcan and slcan-less virtual ones have none. */
@@ -93,7 +62,8 @@ static int io_recv_batch(void *ctx, struct canfd_frame *f, int64_t *rx_utime_us,
 static void out_sensor(void *ctx, pea_sensor_t *msg)
 {
     app_t *app = ctx;
-    PEA_NODE_PUBLISH(app->node, PEA_CH_SENSOR, pea_sensor_t, msg, msg->utime);
+    msg->run_nonce = app->run_nonce;
+    PEA_AUTH_PUBLISH(app->node, app->auth, PEA_CH_SENSOR, pea_sensor_t, msg, msg->utime);
 }
 
 static void out_event(void *ctx, int severity, const char *code, int64_t sample_index, const char *text)
@@ -108,9 +78,19 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *us
     pea_command_t cmd; /* fixed-size type: decoding does not allocate */
     if (pea_command_t_decode(rbuf->data, 0, (int)rbuf->data_size, &cmd) < 0)
         return;
-    if (!authentic(app, rbuf, channel, cmd.source_id))
+    const bool ok = pea_guard_check(&app->command_guard, channel, rbuf->data, (int)rbuf->data_size,
+                                    cmd.sample_index) == PEA_GUARD_ACCEPT;
+    if (pea_guard_second_sender(&app->command_guard)) {
+        /* Two commanders: neither is obeyed; safe voltage, and no arming until a restart. */
+        if (!app->arm_refusal) {
+            app->arm_refusal = "two senders of PEA_COMMAND were seen (second_sender event): restart the bridge "
+                               "after stopping one";
+            bridge_arm(app->bridge, false);
+        }
         return;
-    bridge_on_command(app->bridge, cmd.voltage_V, cmd.enable != 0);
+    }
+    if (ok)
+        bridge_on_command(app->bridge, cmd.voltage_V, cmd.enable != 0);
 }
 
 static void on_param(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
@@ -121,7 +101,7 @@ static void on_param(const lcm_recv_buf_t *rbuf, const char *channel, void *user
     if (PEA_WIRE_DECODE(pea_param_t, rbuf->data, (int)rbuf->data_size, &p) < 0)
         return;
     if (!p.is_ack && strcmp(p.target_node, pea_node_name(app->node)) == 0 && strcmp(p.name, "arm") == 0 &&
-        authentic(app, rbuf, channel, p.source_id)) {
+        pea_guard_check(&app->param_guard, channel, rbuf->data, (int)rbuf->data_size, -1) == PEA_GUARD_ACCEPT) {
         const bool arm = p.value > 0.5;
         int rc;
         if (arm && app->arm_refusal) {
@@ -143,13 +123,10 @@ static int publish_status(app_t *app)
     memset(&st, 0, sizeof st);
     bridge_status(app->bridge, &st);
     st.auth_required = app->auth != NULL;
-    if (app->auth) {
-        pea_auth_stats_t as;
-        pea_auth_stats(app->auth, &as);
-        st.auth_unsigned = as.unsigned_rejected;
-        st.auth_bad_mac = as.bad_mac + as.too_short;
-        st.auth_replayed = as.replayed;
-    }
+    const pea_guard_stats_t *c = &app->command_guard.stats, *p = &app->param_guard.stats;
+    st.auth_unsigned = c->unsigned_rejected + p->unsigned_rejected;
+    st.auth_bad_mac = c->bad_mac + p->bad_mac;
+    st.auth_replayed = c->replayed + c->wrong_run + p->replayed;
     return PEA_NODE_PUBLISH(app->node, PEA_CH_BRIDGE_STATUS, pea_bridge_status_t, &st, pea_wall_us());
 }
 
@@ -235,7 +212,7 @@ static int run(const node_config_t *cfg, app_t *app, volatile sig_atomic_t *stop
 int bridge_node_run(const node_config_t *cfg, const pea_node_config_t *node_cfg, pea_auth_t *auth, bool insecure,
                     int rx_buffer_bytes, volatile sig_atomic_t *stop_requested)
 {
-    app_t app = {.auth = auth, .last_reject_event_us = INT64_MIN / 2};
+    app_t app = {.auth = auth, .run_nonce = pea_guard_new_run_nonce()};
     bridge_config_t bcfg = cfg->bridge;
     char why[512];
     int rc = 3, err = 0;
@@ -257,6 +234,16 @@ int bridge_node_run(const node_config_t *cfg, const pea_node_config_t *node_cfg,
     }
     if (!(app.node = pea_cli_create_node("daq_bridge", node_cfg)))
         goto done;
+    pea_node_set_auth(app.node, app.auth);
+    /* Commands answer a sample this bridge stamped with its own clock and nonce; params
+     * carry the sender's wall clock (pea_auth_max_age_us: 2 s). */
+    const int64_t max_age_us = app.auth ? pea_auth_max_age_us(app.auth) : 0;
+    pea_guard_init(&app.command_guard, &(pea_guard_config_t){
+        .node = app.node, .auth = app.auth, .what = "command", .reject_code = "command_rejected",
+        .max_age_us = max_age_us, .run_nonce = &app.run_nonce, .single_sender = true});
+    pea_guard_init(&app.param_guard, &(pea_guard_config_t){
+        .node = app.node, .auth = app.auth, .what = "param request", .reject_code = "command_rejected",
+        .max_age_us = max_age_us});
     char refusal[200];
     if (!auth && !insecure && interface_is_hardware(cfg->interface)) {
         snprintf(refusal, sizeof refusal, "%s is real hardware and there is no key: start daq_bridge with "
@@ -276,7 +263,10 @@ int bridge_node_run(const node_config_t *cfg, const pea_node_config_t *node_cfg,
         pea_node_event(app.node, PEA_SEV_WARNING, "commands_unsigned", -1,
                        "no key: PEA_COMMAND and PEA_PARAM are accepted unsigned from anyone on the network%s",
                        app.arm_refusal ? "; arming refused (real hardware)" : "");
-    rc = run(cfg, &app, stop_requested) < 0 ? 3 : 0;
+    rc = run(cfg, &app, stop_requested) < 0 ? 3 : pea_guard_second_sender(&app.command_guard) ? 4 : 0;
+    if (rc == 4)
+        fprintf(stderr, "daq_bridge: the run failed: two senders of PEA_COMMAND (the second_sender event); "
+                        "the amplifier was sent to safe and arming refused\n");
 done:
     bridge_destroy(app.bridge);
     pea_node_destroy(app.node);

@@ -16,7 +16,8 @@
 /* Runs until *stop_requested. auth: the command key (NULL: unsigned accepted; then
  * arming an interface backed by a device is refused unless insecure); the node takes
  * it over and destroys it. rx_buffer_bytes: the CAN receive buffer to ask for.
- * Returns the exit status: 0 stopped, 3 CAN or LCM failure (said on stderr). */
+ * Returns the exit status: 0 stopped, 3 CAN or LCM failure, 4 two senders of
+ * PEA_COMMAND were heard (pea_guard.h: safe, arming refused), said on stderr. */
 int bridge_node_run(const node_config_t *cfg, const pea_node_config_t *node_cfg, pea_auth_t *auth, bool insecure,
                     int rx_buffer_bytes, volatile sig_atomic_t *stop_requested);
 

@@ -16,6 +16,7 @@
 #include <lcm/lcm.h>
 
 #include "log_file.h"
+#include "pea_guard.h"
 #include "pea_wire.h"
 #include "streams.h"
 #include "write_queue.h"
@@ -61,6 +62,8 @@ typedef struct {
     int64_t refused;                 /* messages not recordable (log_file_channel_ok) */
     bool refusal_told, table_full_told; /* the first of each is told in an event */
     bool run_complete;
+    pea_guard_t event_guard;                 /* run_complete must be authentic */
+    pea_guard_t command_guard, sensor_guard; /* one sender each (pea_guard.h) */
     /* Writer thread <-> LCM thread. */
     pthread_t writer;
     bool writer_started;
@@ -248,12 +251,18 @@ static void on_message(const lcm_recv_buf_t *rbuf, const char *channel, void *us
                        "counted; PEA_LOGGER_STATUS counts such messages (untracked)",
                        stream_table_capacity(lg->streams), channel, (int)read_source_id(rbuf->data));
     }
+    pea_guard_t *one_sender = strcmp(channel, pea_node_channel(lg->node, PEA_CH_COMMAND)) == 0 ? &lg->command_guard
+                              : strcmp(channel, pea_node_channel(lg->node, PEA_CH_SENSOR)) == 0 ? &lg->sensor_guard
+                                                                                                 : NULL;
+    if (one_sender) /* everything is recorded; the guard only follows who sends */
+        pea_guard_check(one_sender, channel, rbuf->data, (int)rbuf->data_size, -1);
     lg->received_since_status++;
     write_queue_push(lg->queue, rbuf->recv_utime, channel, rbuf->data, rbuf->data_size);
     if (lg->cfg->exit_after_run && strcmp(channel, pea_node_channel(lg->node, PEA_CH_EVENT)) == 0) {
         pea_event_t ev_msg; /* rare: the decode's allocation is harmless here */
         if (PEA_WIRE_DECODE(pea_event_t, rbuf->data, (int)rbuf->data_size, &ev_msg) >= 0) {
-            if (strcmp(ev_msg.node, "plant_sim") == 0 && strcmp(ev_msg.code, "run_complete") == 0)
+            if (strcmp(ev_msg.node, "plant_sim") == 0 && strcmp(ev_msg.code, "run_complete") == 0 &&
+                pea_guard_check(&lg->event_guard, channel, rbuf->data, (int)rbuf->data_size, -1) == PEA_GUARD_ACCEPT)
                 lg->run_complete = true;
             pea_event_t_decode_cleanup(&ev_msg);
         }
@@ -382,6 +391,14 @@ int logger_run(const logger_config_t *cfg, pea_node_t *node, const logger_signal
     atomic_init(&lg.events_deleted, 0);
     atomic_init(&lg.parts_deleted, 0);
     lg.status_channel = pea_node_channel(node, PEA_CH_LOGGER_STATUS);
+    pea_node_set_auth(node, cfg->auth);
+    pea_guard_init(&lg.event_guard, &(pea_guard_config_t){
+        .node = node, .auth = cfg->auth, .what = "event", .reject_code = "event_rejected",
+        .max_age_us = cfg->auth ? pea_auth_max_age_us(cfg->auth) : 0});
+    pea_guard_init(&lg.command_guard, &(pea_guard_config_t){.node = node, .auth = cfg->auth, .what = "command",
+                                                            .single_sender = true});
+    pea_guard_init(&lg.sensor_guard, &(pea_guard_config_t){.node = node, .auth = cfg->auth,
+                                                           .what = "sensor sample", .single_sender = true});
     /* <prefix>LOG_METADATA: the event channel's name with its suffix replaced. */
     const char *event_channel = pea_node_channel(node, PEA_CH_EVENT);
     snprintf(lg.metadata_channel, sizeof lg.metadata_channel, "%.*sLOG_METADATA",
@@ -509,6 +526,12 @@ int logger_run(const logger_config_t *cfg, pea_node_t *node, const logger_signal
         goto done;
     }
     rc = LOGGER_OK;
+    if (pea_guard_second_sender(&lg.command_guard) || pea_guard_second_sender(&lg.sensor_guard)) {
+        fprintf(stderr, "logger: the recorded run failed: two senders at once on %s (second_sender event)\n",
+                pea_guard_second_sender(&lg.command_guard) ? pea_node_channel(node, PEA_CH_COMMAND)
+                                                           : pea_node_channel(node, PEA_CH_SENSOR));
+        rc = LOGGER_E_TWO_SENDERS;
+    }
 done:
     if (sub)
         pea_node_unsubscribe(node, sub);

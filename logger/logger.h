@@ -52,6 +52,8 @@ typedef enum {
     LOGGER_E_IO = -5,         /* another write or sync error */
     LOGGER_E_LOST = -6,       /* closed cleanly, but received events are not in the log
                                  (queue full, too large, write lost, files deleted) */
+    LOGGER_E_TWO_SENDERS = -7, /* the log is complete, but PEA_COMMAND or PEA_SENSOR had two
+                                  senders at once (pea_guard.h): the run it records failed */
 } logger_error_t;
 
 typedef enum { LOGGER_DISK_FULL_EXIT = 0, LOGGER_DISK_FULL_ROTATE = 1 } logger_disk_full_t;
@@ -76,6 +78,10 @@ typedef struct {
     const char *lcm_url;
     int recv_buffer_bytes;     /* requested socket receive buffer */
     int64_t rmem_max_bytes;    /* net.core.rmem_max, -1 unknown */
+    /* With a key (NULL: none) the logger signs its heartbeats and events, takes
+     * run_complete only when signed and fresh, and follows the senders of PEA_COMMAND
+     * and PEA_SENSOR among the signed messages only. */
+    struct pea_auth *auth;
 } logger_config_t;
 
 /* Stop and rotate requests, set by signal handlers. */

@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include "logger.h"
+#include "pea_auth.h"
 #include "pea_cli.h"
 
 static volatile sig_atomic_t stop_requested;
@@ -31,6 +32,8 @@ static const char usage[] =
     "                           folder is created\n"
     "  --channels REGEX         channels to record (default .*)\n"
     "  --exit-after-run         close and exit when plant_sim reports run_complete\n"
+    "  --key-file FILE          the rig's key (tools/keygen.sh): heartbeats and events are\n"
+    "                           signed, run_complete is taken only when signed and fresh\n"
     "  --flush-interval-s S     write(2) and fdatasync at least every S s (default 0.1)\n"
     "  --max-file-mb MB         start a new file when one reaches MB MiB (default 0: never)\n"
     "  --on-disk-full ACTION    exit: close the file (valid up to its last whole event) and\n"
@@ -54,11 +57,13 @@ static const char usage[] =
     "Exit status: 0 log closed cleanly with every received message in it, 2 bad usage,\n"
     "3 the log could not be created or written, 4 disk full (the file is valid up to its\n"
     "last whole event), 5 closed cleanly but received messages are missing from the log\n"
-    "(queue full, files deleted by --on-disk-full rotate): the summary says how many.\n";
+    "(queue full, files deleted by --on-disk-full rotate): the summary says how many;\n"
+    "6 the log is complete but the run failed: two senders at once on PEA_COMMAND or\n"
+    "PEA_SENSOR (the second_sender event).\n";
 
 enum {
     OPT_CHANNELS = PEA_OPT_FIRST_FREE, OPT_EXIT_AFTER_RUN, OPT_FLUSH, OPT_MAX_FILE, OPT_DISK_FULL,
-    OPT_QUEUE, OPT_RECV_BUFFER, OPT_STATUS_PERIOD, OPT_GIT,
+    OPT_QUEUE, OPT_RECV_BUFFER, OPT_STATUS_PERIOD, OPT_GIT, OPT_KEY_FILE,
 };
 
 /* mkdir -p of the folder holding path. */
@@ -121,6 +126,7 @@ int main(int argc, char **argv)
         {"recv-buffer-bytes", required_argument, NULL, OPT_RECV_BUFFER},
         {"status-period-s", required_argument, NULL, OPT_STATUS_PERIOD},
         {"git-revision", required_argument, NULL, OPT_GIT},
+        {"key-file", required_argument, NULL, OPT_KEY_FILE},
         {"help", no_argument, NULL, 'h'},
         PEA_CLI_COMMON_OPTIONS,
         {NULL, 0, NULL, 0},
@@ -139,6 +145,7 @@ int main(int argc, char **argv)
     node_cfg.kernel_timestamps = true; /* each event's time is the kernel's receive time */
     node_cfg.receive_batch = 64;       /* what is queued, in one system call */
     char git[128] = "";
+    const char *key_file = NULL;
     double v;
     int opt, common;
     while ((opt = getopt_long(argc, argv, "ho:", options, NULL)) != -1) {
@@ -213,6 +220,9 @@ int main(int argc, char **argv)
         case OPT_GIT:
             snprintf(git, sizeof git, "%s", optarg);
             break;
+        case OPT_KEY_FILE:
+            key_file = optarg;
+            break;
         default:
             return pea_cli_usage(opt, usage, NULL);
         }
@@ -253,16 +263,23 @@ int main(int argc, char **argv)
                 "  descheduled is dropped silently by the kernel (it shows as seq gaps). Raise the cap:\n"
                 "  sysctl -w net.core.rmem_max=%d\n",
                 cfg.recv_buffer_bytes, (long long)cfg.rmem_max_bytes, cfg.recv_buffer_bytes);
-    pea_node_t *node = pea_cli_create_node("logger", &node_cfg);
-    if (!node)
+    /* Events carry the sender's wall clock: older than 2 s is a recording. */
+    if (key_file && !(cfg.auth = pea_cli_auth_from_key_file("logger", key_file, 2000000)))
         return 2;
+    pea_node_t *node = pea_cli_create_node("logger", &node_cfg);
+    if (!node) {
+        pea_auth_destroy(cfg.auth);
+        return 2;
+    }
     pea_cli_on_stop_signals(on_stop);
     struct sigaction hup = {.sa_handler = on_hup};
     sigaction(SIGHUP, &hup, NULL);
     logger_signals_t signals = {.stop = &stop_requested, .rotate = &rotate_requested};
     int rc = logger_run(&cfg, node, &signals);
     pea_node_destroy(node);
+    pea_auth_destroy(cfg.auth);
     if (rc == LOGGER_OK)
         return 0;
-    return rc == LOGGER_E_DISK_FULL ? 4 : rc == LOGGER_E_LOST ? 5 : rc == LOGGER_E_ARG ? 2 : 3;
+    return rc == LOGGER_E_DISK_FULL ? 4 : rc == LOGGER_E_LOST ? 5 : rc == LOGGER_E_ARG ? 2
+           : rc == LOGGER_E_TWO_SENDERS ? 6 : 3;
 }

@@ -14,6 +14,7 @@
 #include <pea/pea_sensor_t.h>
 
 #include "pea_auth.h"
+#include "pea_guard.h"
 #include "pea_ini.h"
 #include "pea_wait.h"
 #include "pea_wire.h"
@@ -92,9 +93,8 @@ typedef struct {
     int64_t stale_commands;          /* commands for another sample (late duplicates) */
     int64_t bad_commands;            /* undecodable */
     pea_auth_t *auth;                /* NULL: unsigned commands accepted */
-    pea_node_t *node;
-    int64_t rejected_reported;       /* rejections already told in a command_rejected event */
-    int64_t last_reject_event_us;    /* monotonic; such events at most once a second */
+    int64_t run_nonce;               /* this run's: commands must answer with it */
+    pea_guard_t guard;               /* MAC, run and second-commander check (pea_guard.h) */
 } command_inbox_t;
 
 /* Lockstep pacing by the logger (plant_node.h): its PEA_LOGGER_STATUS says how many of
@@ -138,40 +138,6 @@ static bool names_node(const char *wait_for, const char *name)
     return false;
 }
 
-static int64_t auth_rejected(const pea_auth_stats_t *st)
-{
-    return st->too_short + st->unsigned_rejected + st->bad_mac + st->replayed + st->too_many_senders;
-}
-
-/* The MAC and replay check on the raw bytes (pea_auth.h); rejections are counted
- * there, published in PEA_TRUTH and told by an event at most once a second. */
-static bool command_authentic(command_inbox_t *in, const char *channel, const void *data, int size,
-                              int32_t source_id)
-{
-    if (!in->auth)
-        return true;
-    const int rc = pea_auth_check(in->auth, channel, data, size, pea_wall_us());
-    pea_auth_stats_t st;
-    pea_auth_stats(in->auth, &st);
-    if (rc == PEA_AUTH_NEW_EPOCH && st.new_epochs > 1) {
-        pea_node_event(in->node, PEA_SEV_WARNING, "sender_restarted", in->awaited_index,
-                       "command sender %d started a new signing session (it restarted); accepted",
-                       (int)source_id);
-    }
-    if (rc >= 0)
-        return true;
-    const int64_t now_us = pea_monotonic_us();
-    if (auth_rejected(&st) > in->rejected_reported && now_us - in->last_reject_event_us >= 1000000) {
-        pea_node_event(in->node, PEA_SEV_WARNING, "command_rejected", in->awaited_index,
-                       "command rejected (%s); so far %lld unsigned, %lld bad MAC, %lld replayed, %lld short",
-                       pea_auth_result_name(rc), (long long)st.unsigned_rejected, (long long)st.bad_mac,
-                       (long long)st.replayed, (long long)st.too_short);
-        in->rejected_reported = auth_rejected(&st);
-        in->last_reject_event_us = now_us;
-    }
-    return false;
-}
-
 static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
 {
     command_inbox_t *in = user;
@@ -180,7 +146,8 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *us
         in->bad_commands++;
         return;
     }
-    if (!command_authentic(in, channel, rbuf->data, (int)rbuf->data_size, msg.source_id))
+    if (pea_guard_check(&in->guard, channel, rbuf->data, (int)rbuf->data_size, in->awaited_index) !=
+        PEA_GUARD_ACCEPT)
         return;
     if (msg.sample_index != in->awaited_index || in->have_command) {
         in->stale_commands++;
@@ -201,18 +168,17 @@ static bool peers_ready(pea_node_t *node, const char *wait_for)
     return true;
 }
 
-static int publish_sample(pea_node_t *node, const plant_t *plant, const pea_auth_t *auth, int64_t utime,
+static int publish_sample(pea_node_t *node, const plant_t *plant, const command_inbox_t *in, int64_t utime,
                           int32_t status)
 {
     const plant_state_t *st = plant_state(plant);
-    pea_auth_stats_t as = {0};
-    if (auth)
-        pea_auth_stats(auth, &as);
+    const pea_guard_stats_t *as = &in->guard.stats;
     pea_sensor_t sensor = {
         .sample_index = st->sample_index,
         .t_s = st->t_s,
         .position_m = st->measured_m,
         .status = status,
+        .run_nonce = in->run_nonce,
     };
     pea_plant_truth_t truth = {
         .sample_index = st->sample_index,
@@ -223,14 +189,14 @@ static int publish_sample(pea_node_t *node, const plant_t *plant, const pea_auth
         .hysteresis_m = st->hysteresis_m,
         .position_m = st->position_m,
         .solver_steps = st->solver_steps,
-        .auth_required = auth != NULL,
-        .auth_unsigned = as.unsigned_rejected,
-        .auth_bad_mac = as.bad_mac + as.too_short,
-        .auth_replayed = as.replayed,
+        .auth_required = in->auth != NULL,
+        .auth_unsigned = as->unsigned_rejected,
+        .auth_bad_mac = as->bad_mac,
+        .auth_replayed = as->replayed + as->wrong_run,
     };
     /* The sensor sample first (the controller waits for it), both in one system call. */
     pea_node_batch_begin(node);
-    int rc = PEA_NODE_PUBLISH(node, PEA_CH_SENSOR, pea_sensor_t, &sensor, utime);
+    int rc = PEA_AUTH_PUBLISH(node, in->auth, PEA_CH_SENSOR, pea_sensor_t, &sensor, utime);
     if (rc == 0)
         rc = PEA_NODE_PUBLISH(node, PEA_CH_TRUTH, pea_plant_truth_t, &truth, utime);
     int sent = pea_node_batch_end(node);
@@ -322,6 +288,10 @@ static int step_plant(loop_t *L, double u_V, int64_t k)
     return 0;
 }
 
+/* Two commanders answer this plant (pea_guard.h): the loop is not under control, the
+ * run ends as failed (the guard's second_sender event says who). */
+static bool commander_lost(const loop_t *L) { return pea_guard_second_sender(&L->inbox.guard); }
+
 /* Lockstep: 0 done, 1 stopped, negative fault. */
 static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *stop)
 {
@@ -332,7 +302,7 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         int64_t utime = llround(plant_state(L->plant)->t_s * 1e6); /* simulated: deterministic */
         if (wait_for_logger(L, k, stop) != 0)
             return 1;
-        if (publish_sample(L->node, L->plant, L->inbox.auth, utime, 0) != 0)
+        if (publish_sample(L->node, L->plant, &L->inbox, utime, 0) != 0)
             return -1;
         L->pace.published++;
         int tries = 0;
@@ -340,6 +310,8 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         while (!L->inbox.have_command) {
             if (*stop)
                 return 1;
+            if (commander_lost(L))
+                return -1;
             int64_t left_us = sent_us + timeout_us - pea_monotonic_us();
             if (left_us <= 0) {
                 if (++tries > L->cfg->lockstep_max_retries) {
@@ -348,7 +320,7 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
                     return -1;
                 }
                 L->stats.resends++;
-                if (publish_sample(L->node, L->plant, L->inbox.auth, utime, 0) != 0)
+                if (publish_sample(L->node, L->plant, &L->inbox, utime, 0) != 0)
                     return -1;
                 L->pace.published++;
                 sent_us = pea_monotonic_us();
@@ -358,7 +330,7 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
                 return -1;
         }
         bool valid;
-        if (step_plant(L, take_command(L, k, &valid), k) != 0)
+        if (commander_lost(L) || step_plant(L, take_command(L, k, &valid), k) != 0)
             return -1;
         pea_node_heartbeat_tick(L->node, 1000000);
     }
@@ -421,7 +393,7 @@ static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         int32_t status = (late ? PLANT_STATUS_LATE : 0) | (timed_out ? PLANT_STATUS_COMMAND_TIMEOUT : 0);
         L->inbox.awaited_index = k;
         L->inbox.have_command = false;
-        if (publish_sample(L->node, L->plant, L->inbox.auth, pea_wall_us(), status) != 0)
+        if (publish_sample(L->node, L->plant, &L->inbox, pea_wall_us(), status) != 0)
             return -1;
         /* The command window closes at the next deadline, but stays open at least half
          * a period after publishing: a plant that is itself behind (an overrun) must
@@ -431,6 +403,8 @@ static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         while (!L->inbox.have_command && (now_us = pea_monotonic_us()) < window_end_us)
             if (pea_node_handle_timeout(L->node, window_end_us - now_us) < 0)
                 return -1;
+        if (commander_lost(L))
+            return -1;
         double u_V = L->last_valid_V;        /* late or timed out: hold, unless zero below */
         late = !L->inbox.have_command;
         now_us = pea_monotonic_us();
@@ -494,8 +468,13 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
     char why[160];
     loop_t L = {.cfg = cfg, .plant_cfg = plant_cfg, .node = node};
     L.inbox.auth = auth;
-    L.inbox.node = node;
-    L.inbox.last_reject_event_us = INT64_MIN / 2;
+    L.inbox.run_nonce = pea_guard_new_run_nonce();
+    const pea_guard_config_t guard = {.node = node, .auth = auth, .what = "command",
+                                      .reject_code = "command_rejected",
+                                      .max_age_us = auth ? pea_auth_max_age_us(auth) : 0,
+                                      .run_nonce = &L.inbox.run_nonce, .single_sender = true};
+    pea_guard_init(&L.inbox.guard, &guard);
+    pea_node_set_auth(node, auth);
 
     if (plant_node_config_check(cfg, why, sizeof why) != 0) {
         pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
@@ -547,20 +526,22 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
     if (loop_rc > 0)
         goto stopped;
     /* The final state, answered by nobody. */
-    publish_sample(node, L.plant, L.inbox.auth, cfg->mode == PLANT_MODE_REALTIME ? pea_wall_us()
+    publish_sample(node, L.plant, &L.inbox, cfg->mode == PLANT_MODE_REALTIME ? pea_wall_us()
                                   : llround(plant_state(L.plant)->t_s * 1e6), 0);
     plant_solver_stats_t ss;
     plant_solver_stats(L.plant, &ss);
-    char auth_text[200] = "commands unsigned (no key)";
-    if (auth) {
-        pea_auth_stats_t as;
-        pea_auth_stats(auth, &as);
+    char auth_text[240] = "commands unsigned (no key)";
+    const pea_guard_stats_t *as = &L.inbox.guard.stats;
+    if (auth)
         snprintf(auth_text, sizeof auth_text,
                  "%lld signed commands accepted, %lld rejected (%lld unsigned, %lld bad MAC, %lld replayed, "
-                 "%lld short), %lld sender sessions", (long long)as.accepted, (long long)auth_rejected(&as),
-                 (long long)as.unsigned_rejected, (long long)as.bad_mac, (long long)as.replayed,
-                 (long long)as.too_short, (long long)as.new_epochs);
-    }
+                 "%lld of another run), %lld sender sessions", (long long)as->accepted,
+                 (long long)pea_guard_rejected(&L.inbox.guard), (long long)as->unsigned_rejected,
+                 (long long)as->bad_mac, (long long)as->replayed, (long long)as->wrong_run,
+                 (long long)as->sessions);
+    else if (as->wrong_run > 0)
+        snprintf(auth_text, sizeof auth_text, "commands unsigned (no key); %lld of another run refused",
+                 (long long)as->wrong_run);
     L.stats.stale_commands = L.inbox.stale_commands;
     pea_node_event(node, PEA_SEV_INFO, "run_complete", n_samples,
                    "%lld samples; %lld solver steps (%.2f per sample, %lld restarts); %lld clamped, "
@@ -585,10 +566,13 @@ done:
     L.stats.stale_commands = L.inbox.stale_commands;
     if (stats_out)
         *stats_out = L.stats;
-    if (auth_stats && auth)
-        pea_auth_stats(auth, auth_stats);
-    else if (auth_stats)
-        memset(auth_stats, 0, sizeof *auth_stats);
+    if (auth_stats) {
+        const pea_guard_stats_t *gs = &L.inbox.guard.stats;
+        *auth_stats = (pea_auth_stats_t){.accepted = gs->accepted, .new_epochs = gs->sessions,
+                                         .unsigned_rejected = gs->unsigned_rejected, .bad_mac = gs->bad_mac,
+                                         .replayed = gs->replayed + gs->wrong_run,
+                                         .too_many_senders = gs->too_many_senders};
+    }
     plant_destroy(L.plant);
     return rc;
 }

@@ -1,7 +1,15 @@
 #!/usr/bin/env python3
 """./hil doctor: checks what pea-hil needs from this machine and says what to fix.
 
+  ./hil doctor [--listen-s S [--lcm-url URL] [--channel-prefix P]]
+
+--listen-s S: instead, listen to the LCM network for S seconds and list the senders
+heard on every channel (source_id, signing session, messages, seq range); two
+senders at once on <prefix>COMMAND or <prefix>SENSOR fail (a second controller or
+plant on the rig, or something replaying a recording).
+
 Exit status: 0 when nothing fails (warnings allowed), 1 when a check fails."""
+import argparse
 import ctypes
 import os
 import resource
@@ -148,7 +156,91 @@ def check_stalls(seconds=1.0):
               "\n       or --busy-poll-us with a core per node (deploy/README.md)")
 
 
+class Lane:
+    """One sender's series on a channel: a signing session (source, epoch), or unsigned
+    a run of seq counting up (a restart or another sender opens a new one)."""
+    MAX_GAP = 4096
+
+    def __init__(self, source, epoch, seq, t):
+        self.source, self.epoch, self.first_seq, self.last_seq = source, epoch, seq, seq
+        self.first_t = self.last_t = t
+        self.messages = 1
+
+    def take(self, seq, t):
+        self.last_seq, self.last_t = seq, t
+        self.messages += 1
+
+
+def lane_for(lanes, source, epoch, seq, t):
+    same = [ln for ln in lanes if ln.source == source and ln.epoch == epoch]
+    if epoch:
+        if same:
+            if seq > same[0].last_seq:
+                same[0].take(seq, t)
+            return  # an old seq of a session: a replay or duplicate
+    else:
+        fits = [ln for ln in same if ln.last_seq < seq <= ln.last_seq + Lane.MAX_GAP]
+        if fits:
+            max(fits, key=lambda ln: ln.last_t).take(seq, t)
+            return
+    lanes.append(Lane(source, epoch, seq, t))
+
+
+def listen(args):
+    """Lists the senders per channel; FAIL for two at once on COMMAND or SENSOR."""
+    import lcm
+    try:
+        import pea
+        signed = {getattr(pea, n)._get_packed_fingerprint() for n in
+                  ("command_t", "sensor_t", "param_t", "event_t", "heartbeat_t") if hasattr(pea, n)}
+    except ImportError:  # without the types: no signing sessions told apart
+        signed = set()
+    lc = lcm.LCM(args.lcm_url) if args.lcm_url else lcm.LCM()
+    channels = {}
+
+    def on_message(channel, data):
+        if len(data) < 28:
+            return
+        seq, source = int.from_bytes(data[16:24], "big", signed=True), int.from_bytes(data[24:28], "big", signed=True)
+        epoch = int.from_bytes(data[-24:-16], "big", signed=True) if data[:8] in signed and len(data) >= 52 else 0
+        lane_for(channels.setdefault(channel, []), source, epoch, seq, time.monotonic())
+
+    lc.subscribe(".*", on_message)
+    end = time.monotonic() + args.listen_s
+    while time.monotonic() < end:
+        lc.handle_timeout(max(1, int(1000 * min(0.1, end - time.monotonic()))))
+    print(f"pea-hil doctor: senders heard in {args.listen_s:g} s\n")
+    if not channels:
+        report("WARN", "senders", "nothing heard (is a loop running on this LCM URL?)")
+    for channel in sorted(channels):
+        lanes = [ln for ln in channels[channel] if ln.messages >= 2] or channels[channel]
+        at_once = [(a, b) for i, a in enumerate(lanes) for b in lanes[i + 1:]
+                   if a.first_t <= b.last_t and b.first_t <= a.last_t]
+        one_only = channel in (args.channel_prefix + "COMMAND", args.channel_prefix + "SENSOR")
+        detail = f"{len(lanes)} sender{'s' if len(lanes) != 1 else ''}" + "".join(
+            f"\n         source {ln.source}" + (f" session {ln.epoch}" if ln.epoch else " unsigned") +
+            f": {ln.messages} messages, seq {ln.first_seq}..{ln.last_seq}" for ln in lanes)
+        if one_only and at_once:
+            report("FAIL", channel, detail + f"\n         {len(at_once) + 1} of them at once",
+                   "one controller and one plant or bridge per rig (channel prefix): stop the other, "
+                   "or stop what replays a recording")
+        else:
+            report("ok", channel, detail)
+    fails = results.count("FAIL")
+    print(f"\n{len(channels)} channels, {fails} with two senders at once")
+    return 1 if fails else 0
+
+
 def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--listen-s", type=float, help="listen for S seconds and list the senders per channel")
+    ap.add_argument("--lcm-url", default=os.environ.get("LCM_DEFAULT_URL"))
+    ap.add_argument("--channel-prefix", default="PEA_")
+    args = ap.parse_args()
+    if args.listen_s is not None:
+        if not args.listen_s > 0:
+            ap.error("--listen-s: want seconds > 0")
+        return listen(args)
     print("pea-hil doctor: this machine, for running the nodes\n")
     for check in (check_multicast, check_ttl, check_rmem, check_can, check_clock, check_realtime,
                   check_stalls):

@@ -48,7 +48,8 @@ def main(argv=None):
     ap.add_argument("--timeout-s", type=float, default=600.0, help="wall-time limit of the run")
     ap.add_argument("--netns", nargs=3, metavar=("PLANT", "CONTROLLER", "LOGGER"),
                     help="run each node in this network namespace (ip netns exec): separate hosts")
-    ap.add_argument("--key-file", help="command key: the controller signs, plant_sim verifies")
+    ap.add_argument("--key-file", help="the rig's key, given to every node: commands, samples, events and "
+                    "heartbeats are signed and checked")
     ap.add_argument("--rt-priority", type=int, metavar="N",
                     help="run every node under SCHED_FIFO priority N (chrt; needs the permission)")
     ap.add_argument("--quiet", action="store_true")
@@ -83,7 +84,8 @@ def main(argv=None):
 
     # The logger first, and only then the others: it records every message from
     # each node's first heartbeat on (the seq check of the tests relies on it).
-    start("logger", [f"{b}/logger/logger", "-o", args.log, "--exit-after-run"] + common)
+    keyed = ["--key-file", args.key_file] if args.key_file else []  # every node: heartbeats and events are signed
+    start("logger", [f"{b}/logger/logger", "-o", args.log, "--exit-after-run"] + common + keyed)
     heartbeat_channel = (args.channel_prefix or "PEA_") + "HEARTBEAT"
     if "logger" in ns:  # listen where the logger is
         waited = subprocess.run(in_ns("logger", [sys.executable, os.path.abspath(__file__), "--wait-heartbeat",
@@ -97,7 +99,6 @@ def main(argv=None):
         procs["logger"].kill()
         print("run_loop: the logger did not come up within 15 s", file=sys.stderr)
         return 1
-    keyed = ["--key-file", args.key_file] if args.key_file else []
     start("controller", [f"{b}/controller/controller", "--exit-after-run"] + configs + common + keyed)
     plant_cmd = [f"{b}/plant_sim/plant_sim", "--wait-for", "controller,logger"] + plant_configs + configs + common + keyed
     if args.duration_s:

@@ -22,6 +22,7 @@ def command():
     m.sample_index = 9
     m.voltage_V = 75.5
     m.enable = True
+    m.run_nonce = 0x0123456789ABCDEF
     m.auth_epoch = 1700000000000000
     return m
 

@@ -131,6 +131,7 @@ def main():
         result["phases"][name] = time.time()
 
     seq = [0]
+    run_nonce = [0]  # the bridge's current run (its PEA_SENSOR): commands answer with it
     sent_log = []   # this script's signed commands, as sent (the replay burst reuses them)
 
     def encode_command(v, seq_no, enable=True, ep=None):
@@ -142,6 +143,7 @@ def main():
         m.voltage_V = v
         m.enable = enable
         m.auth_epoch = epoch if ep is None else ep
+        m.run_nonce = run_nonce[0]
         return m.encode()
 
     def publish_command(v, enable=True):
@@ -274,6 +276,20 @@ def main():
         th = threading.Thread(target=pump, daemon=True)
         th.start()
 
+        def learn_run_nonce(what):
+            """The bridge's run nonce, from one PEA_SENSOR sample (then unsubscribed: decoding
+            every sample in Python loads the VM)."""
+            got = threading.Event()
+
+            def grab(ch, data):
+                run_nonce[0] = sensor_t.decode(data).run_nonce
+                got.set()
+            sub = lc.subscribe("PEA_SENSOR", grab)
+            result["seen"][what] = got.wait(5)
+            lc.unsubscribe(sub)
+
+        learn_run_nonce("run_nonce")
+
         # kill: the controller dies without a word.
         mark("kill")
         stop("controller", signal.SIGKILL)
@@ -344,6 +360,7 @@ def main():
         result["seen"]["restarted_disarmed"] = wait_for(
             "restarted_disarmed", lambda s: s["status"] is not None and s["status"].tx_frames >= 100, 15)
         hold(60.0, 0.5)
+        learn_run_nonce("run_nonce_after_restart")  # a new bridge process: a new run
         mark("rearm_request")
         with lock:
             state["ack"] = None

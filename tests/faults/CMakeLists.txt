@@ -33,3 +33,15 @@ add_test(NAME faults_logger_counter_trust COMMAND ${PEA_PYTHON}
   --out ${CMAKE_CURRENT_BINARY_DIR}/out)
 set_tests_properties(faults_log_refuses_bad_channel faults_logger_counter_trust PROPERTIES
   LABELS faults TIMEOUT 120 ENVIRONMENT "${logger_test_env}")
+
+# Control-plane trust (issue 17.3-17.5): forged samples, events and heartbeats;
+# recordings replayed into a fresh plant; a second controller (control_trust.py).
+set(trust_port 162)
+foreach(case forged replay second)
+  math(EXPR port_trust "${PEA_TEST_PORT_BASE} + ${trust_port}")
+  math(EXPR trust_port "${trust_port} + 1")
+  add_test(NAME faults_trust_${case} COMMAND ${PEA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/control_trust.py ${case}
+    --build ${PROJECT_BINARY_DIR} --port ${port_trust} --out ${CMAKE_CURRENT_BINARY_DIR}/out)
+  set_tests_properties(faults_trust_${case} PROPERTIES LABELS faults TIMEOUT 300
+    ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python")
+endforeach()

@@ -31,10 +31,10 @@ from pea_param import load_key, sign  # noqa: E402  (hashlib's BLAKE2b, as ./hil
 VOLTAGE_OFFSET = 8 + 8 + 8 + 4 + 8   # fingerprint, utime, seq, source_id, sample_index
 
 
-def command(k, utime, seq, source, voltage, epoch):
+def command(k, utime, seq, source, voltage, epoch, nonce):
     m = pea.command_t()
     m.utime, m.seq, m.source_id = utime, seq, source
-    m.sample_index, m.voltage_V, m.enable, m.auth_epoch = k, voltage, True, epoch
+    m.sample_index, m.voltage_V, m.enable, m.auth_epoch, m.run_nonce = k, voltage, True, epoch, nonce
     return m.encode()
 
 
@@ -58,7 +58,8 @@ def legit(args, lc, ch):
 
     def on_sensor(channel, data):
         s = pea.sensor_t.decode(data)
-        enc = command(s.sample_index, s.utime, state["seq"], args.source_id, args.voltage, epoch if key else 0)
+        enc = command(s.sample_index, s.utime, state["seq"], args.source_id, args.voltage, epoch if key else 0,
+                      s.run_nonce)
         if key:
             enc = sign(key, ch("COMMAND"), enc)
         lc.publish(ch("COMMAND"), enc)
@@ -96,13 +97,13 @@ def legit(args, lc, ch):
 
 def attacker(args, lc, ch):
     own_key = os.urandom(32)
-    newest = {"k": 0, "utime": 0}
+    newest = {"k": 0, "utime": 0, "nonce": 0}
     captured = []
     sent = {"unsigned": 0, "other_key": 0, "altered": 0, "replayed": 0, "replayed_old": 0}
 
     def on_sensor(channel, data):
         s = pea.sensor_t.decode(data)
-        newest["k"], newest["utime"] = s.sample_index, s.utime
+        newest["k"], newest["utime"], newest["nonce"] = s.sample_index, s.utime, s.run_nonce
 
     def on_command(channel, data):
         m = pea.command_t.decode(data)
@@ -123,12 +124,13 @@ def attacker(args, lc, ch):
     period = 5.0 / args.rate_per_s
     next_t = time.monotonic()
     while sum(sent.values()) < args.count and time.monotonic() < end:
-        k, utime = newest["k"], newest["utime"]
-        # The forged kinds claim the legit sender's id, with seqs far ahead of its own.
-        lc.publish(ch("COMMAND"), command(k, utime, seq, args.source_id, args.voltage, 0))
+        k, utime, nonce = newest["k"], newest["utime"], newest["nonce"]
+        # The forged kinds claim the legit sender's id and the run's nonce, with seqs far
+        # ahead of its own.
+        lc.publish(ch("COMMAND"), command(k, utime, seq, args.source_id, args.voltage, 0, nonce))
         sent["unsigned"] += 1
         lc.publish(ch("COMMAND"), sign(own_key, ch("COMMAND"),
-                                       command(k, utime, seq + 1, args.source_id, args.voltage, 2 ** 62)))
+                                       command(k, utime, seq + 1, args.source_id, args.voltage, 2 ** 62, nonce)))
         sent["other_key"] += 1
         altered = bytearray(captured[-1])
         altered[VOLTAGE_OFFSET:VOLTAGE_OFFSET + 8] = struct.pack(">d", args.voltage)

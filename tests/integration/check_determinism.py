@@ -3,7 +3,8 @@
 on the loop channels.
 
 Compared, sample by sample on each channel: SENSOR, COMMAND, REFERENCE, TRUTH (whole
-payloads, byte for byte, but for the seq field, which counts publishes) and
+payloads, byte for byte, but for the seq field, which counts publishes, and on
+SENSOR and COMMAND the run_nonce, random per run by design: common/pea_guard.h) and
 CONTROLLER_STATUS (every field but seq and step_time_us, the measured wall time of
 the step). A sample the plant re-sent (its answer took longer than the lockstep
 timeout on a busy machine) appears twice in a log; the repeat must equal the first
@@ -28,6 +29,8 @@ def payloads(path, prefix):
         name = ev.channel[len(prefix):] if ev.channel.startswith(prefix) else None
         if name in EXACT:
             payload = ev.data[:16] + ev.data[24:]  # bytes 16..24: seq
+            if name in ("SENSOR", "COMMAND"):  # run_nonce: the int64 before auth_epoch and the MAC
+                payload = payload[:-32] + payload[-24:]
         elif name == "CONTROLLER_STATUS":
             m = pea.controller_status_t.decode(ev.data)
             payload = tuple(getattr(m, f) for f in m.__slots__ if f not in ("seq", "step_time_us"))
