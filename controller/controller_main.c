@@ -49,8 +49,9 @@ static const char usage[] =
     "  --exit-after-run       exit when plant_sim reports run_complete\n"
     "  --key-file FILE        sign every PEA_COMMAND with this key (tools/keygen.sh makes\n"
     "                         one; mode 0600); plant_sim and daq_bridge given the same\n"
-    "                         key accept only signed, fresh commands; PEA_PARAM requests\n"
-    "                         to this controller must then be signed too (./hil param)\n" PEA_CLI_COMMON_HELP
+    "                         key accept only signed, fresh commands; sensor samples,\n"
+    "                         run_complete, heartbeats and PEA_PARAM requests to this\n"
+    "                         controller must then be signed too (./hil param signs)\n" PEA_CLI_COMMON_HELP
     "  -h, --help             this text\n"
     "\n"
     "\n"

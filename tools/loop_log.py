@@ -137,13 +137,23 @@ class Run:
 def read(paths, prefix="PEA_", on_warning=warn, accept_torn=False):
     import pea
     classes = {name: getattr(pea, type_name) for name, type_name in TYPES.items()}
+    try:  # a log written before sensor_t, command_t and event_t gained their auth fields
+        import pea_v1
+        old = {name: getattr(pea_v1, type_name) for name, type_name in TYPES.items() if hasattr(pea_v1, type_name)}
+    except ImportError:
+        old = {}
     run = Run()
     for ev in events(paths, on_warning, accept_torn):
         name = ev.channel[len(prefix):] if ev.channel.startswith(prefix) else None
         if name in classes:
-            try:
-                m = classes[name].decode(ev.data)
-            except Exception:  # noqa: BLE001  (a corrupt payload: counted, reported below)
+            m = None
+            for cls in (classes[name], old.get(name)):
+                try:
+                    m = cls.decode(ev.data) if cls else None
+                except Exception:  # noqa: BLE001  (a corrupt payload: counted, reported below)
+                    continue
+                break
+            if m is None:
                 run.undecodable[ev.channel] += 1
                 continue
             run.add(name, m, ev.timestamp)

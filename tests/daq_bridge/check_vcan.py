@@ -34,6 +34,9 @@ CHECK is one of:
              ramp (+ slack) at a bounded dV/dt; the restarted bridge sent only Enable 0
              at safe_V, the amplifier stayed at 0 V until the signed re-arm, then 60 V
              reached the bus and the amplifier
+  second     a second signed commander (its own signing session) joined the armed
+             bridge: second_sender event, SETPOINT frames at safe_V after the ramp,
+             arming refused from then on
 
 Exit 0 pass, 1 fail, 77 skip (the scenario was skipped: no vcan on this machine).
 """
@@ -103,7 +106,7 @@ def read_candump(path, db, fd_db=None):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("check", choices=["loop", "candump", "watchdog", "limits", "inject", "classic", "auth",
-                                      "bridge_kill"])
+                                      "bridge_kill", "second"])
     ap.add_argument("--out", required=True)
     ap.add_argument("--dbc", required=True)
     ap.add_argument("--fd-dbc", help="the CAN FD DBC (config/can/pea_fd.dbc) for the FD stages")
@@ -360,6 +363,24 @@ def main():
             fail(f"during the forged burst {len(burst)} SETPOINT frames, not all the signed 10 V: {off[:3]}")
         print(f"auth: {len(burst)} SETPOINT frames during the burst, all the signed 10 V (none at the forged 100 V); "
               f"the loop ran on {len(signed)} signed controller commands")
+
+    elif args.check == "second":
+        t0, t1 = ph["second_start"], ph["second_end"]
+        det = [t for t, n, c in events if n == "daq_bridge" and c == "second_sender" and t0 <= t <= t1]
+        if not det:
+            fail("daq_bridge did not report the second signed commander (second_sender event)")
+        t_det = det[0]
+        # The ramp from 60 V to safe, then nothing but safe until the stage ends.
+        t_safe = t_det + abs(60.0 - safe_V) / ramp + args.slack_s
+        after = [(t, s) for t, s in setpoints if t_safe <= t <= t1]
+        bad = [(round(t - t_det, 3), s["Voltage"], s["Enable"]) for t, s in after if abs(s["Voltage"] - safe_V) > 1e-6]
+        if len(after) < 10 or bad:
+            fail(f"after second_sender: {len(after)} SETPOINT frames, not at safe {safe_V} V: {bad[:3]}")
+        acks = [m.result for t, m in msgs["PEA_PARAM"] if m.is_ack and m.name == "arm" and m.request_id >= 90]
+        if not acks or any(r == 0 for r in acks):
+            fail(f"arming after the second commander was not refused: acknowledgements {acks}")
+        print(f"second: second_sender {1e3 * (t_det - t0):.0f} ms after the second commander began; "
+              f"{len(after)} SETPOINT frames at safe {safe_V} V after the ramp; arming refused {acks}")
 
     elif args.check == "bridge_kill":
         emu = ini["emulator"]

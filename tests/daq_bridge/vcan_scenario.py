@@ -27,6 +27,8 @@ Phases:
            own watchdog ramps to 0 V; daq_bridge restarts (auto_arm off, as on a rig)
            disarmed while 60 V commands keep coming; only an explicit signed arm lets
            them reach the bus
+  second   a second signed commander (its own signing session) joins at 60 V: the
+           bridge reports second_sender, goes to safe, refuses to arm again
   inject   board_emulator stopped; cansend a SAMPLE frame (must reach PEA_SENSOR),
            then error frames: error-passive with counters, bus-off, restarted
 """
@@ -369,8 +371,27 @@ def main():
         result["seen"]["amp_60V_after_rearm"] = wait_for(
             "amp_60V_after_rearm", lambda s: s["status"] is not None and s["status"].amplifier_V > 55.0, 10)
         hold(60.0, 0.2)
-        current["V"] = None
         mark("bridge_kill_end")
+
+        # second: another commander with the key (a signing session of its own) joins the
+        # armed bridge at 60 V while this one goes on: the bridge tells it (second_sender),
+        # goes to safe and refuses arming from then on (docs/faults.md, 17.5).
+        mark("second_start")
+
+        def second_commander():
+            for s2 in range(100):
+                lc.publish("PEA_COMMAND", sign(key, "PEA_COMMAND", encode_command(60.0, s2, ep=epoch + 1)))
+                time.sleep(0.004)
+        th2 = threading.Thread(target=second_commander, daemon=True)
+        th2.start()
+        result["seen"]["second_sender"] = wait_for(
+            "second_sender", lambda s: ("daq_bridge", "second_sender") in s["events"], 3)
+        th2.join()
+        hold(60.0, 0.5)    # the first commander goes on: no longer obeyed
+        mark("second_arm")
+        arm(90, "arm_after_second")
+        current["V"] = None
+        mark("second_end")
 
         # inject: the emulated boards go quiet; frames from cansend only.
         stop("board_emulator")

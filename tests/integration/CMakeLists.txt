@@ -26,6 +26,9 @@ add_test(NAME loop_log_complete COMMAND ${py} ${here}/check_log.py ${out}/loop.l
   --max-error-um 1.0 --settle-s 1.0 --samples 20000)
 add_test(NAME loop_metrics_match_numpy COMMAND ${py} ${here}/check_metrics.py
   --metrics $<TARGET_FILE:pea_metrics> --log ${out}/loop.lcmlog)
+# Logs written before the types gained auth fields still read (lcmtypes/legacy).
+add_test(NAME old_logs_still_read COMMAND ${py} ${here}/check_old_log.py --log ${out}/old_types.lcmlog)
+set_tests_properties(old_logs_still_read PROPERTIES LABELS integration)
 port(2)
 add_test(NAME loop_log_replays_with_lcm_logplayer COMMAND ${py} ${here}/check_replay.py
   --build ${PROJECT_BINARY_DIR} --logplayer ${logplayer} --log ${out}/loop.lcmlog --out ${out} --port ${test_port})

@@ -1,0 +1,58 @@
+#!/usr/bin/env python3
+"""A log written before sensor_t, command_t and event_t gained their authentication
+and run-binding fields (lcmtypes/legacy, package pea_v1) still reads: tools/loop_log.py
+decodes it with the old types. The log is made here with lcm.EventLog from pea_v1
+messages (as the nodes of that time wrote them), beside one message of today's types;
+every sample, command and event must come back, none reported undecodable.
+
+usage: check_old_log.py --log FILE"""
+import argparse
+import os
+import sys
+
+import lcm
+import pea
+import pea_v1
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
+import loop_log  # noqa: E402
+
+N = 200
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--log", required=True)
+    args = ap.parse_args()
+    log = lcm.EventLog(args.log, "w", overwrite=True)
+    for k in range(N):
+        s = pea_v1.sensor_t()
+        s.utime, s.seq, s.source_id, s.sample_index, s.t_s, s.position_m = 100 * k, k, 1, k, k * 1e-4, 1e-6 * k
+        c = pea_v1.command_t()
+        c.utime, c.seq, c.source_id, c.sample_index, c.voltage_V, c.enable = 100 * k, k, 2, k, 0.5 * k, True
+        log.write_event(100 * k, "PEA_SENSOR", s.encode())
+        log.write_event(100 * k + 1, "PEA_COMMAND", c.encode())
+    e = pea_v1.event_t()
+    e.node, e.code, e.text, e.sample_index = "plant_sim", "run_complete", "old", N
+    log.write_event(100 * N, "PEA_EVENT", e.encode())
+    e2 = pea.event_t()
+    e2.node, e2.code, e2.text, e2.sample_index = "plant_sim", "run_start", "new", 0
+    log.write_event(100 * N + 1, "PEA_EVENT", e2.encode())
+    log.close()
+    warnings = []
+    run = loop_log.read([args.log], on_warning=warnings.append)
+    fails = []
+    for ok, what in ((sorted(run.y) == list(range(N)), f"{len(run.y)} of {N} old sensor samples read"),
+                     (sorted(run.u) == list(range(N)) and run.u[N - 1] == 0.5 * (N - 1),
+                      f"{len(run.u)} of {N} old commands read, voltages as written"),
+                     ([m.code for m in run.events] == ["run_complete", "run_start"],
+                      f"the old and the new event read ({[m.code for m in run.events]})"),
+                     (not warnings and not run.undecodable, f"nothing undecodable ({warnings})")):
+        print(("ok   " if ok else "FAIL ") + what)
+        if not ok:
+            fails.append(what)
+    return 1 if fails else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
