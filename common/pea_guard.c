@@ -24,11 +24,17 @@ bool pea_guard_second_sender(const pea_guard_t *g) { return g->second_sender; }
 
 int64_t pea_guard_new_run_nonce(void)
 {
+    /* A nonce must be unique, not secret (it is published): never wait for the entropy
+     * pool (a freshly booted VM may not fill it for tens of seconds); without it, the
+     * clocks, the pid and a counter. */
+    static uint64_t counter;
     uint64_t v = 0;
-    if (getrandom(&v, sizeof v, 0) != (ssize_t)sizeof v) { /* no entropy source: still unique per run */
-        struct timespec t;
-        clock_gettime(CLOCK_REALTIME, &t);
-        v = (uint64_t)t.tv_sec * 1000000007u ^ (uint64_t)t.tv_nsec ^ ((uint64_t)getpid() << 40);
+    if (getrandom(&v, sizeof v, GRND_NONBLOCK) != (ssize_t)sizeof v) {
+        struct timespec wall, mono;
+        clock_gettime(CLOCK_REALTIME, &wall);
+        clock_gettime(CLOCK_MONOTONIC, &mono);
+        v = ((uint64_t)wall.tv_sec * 1000000000u + (uint64_t)wall.tv_nsec) ^
+            ((uint64_t)mono.tv_nsec << 20) ^ ((uint64_t)getpid() << 44) ^ (++counter * 0x9E3779B97F4A7C15u);
     }
     return v ? (int64_t)v : 1;
 }

@@ -75,7 +75,8 @@ void pea_guard_refuse(pea_guard_t *g, const char *reason, int64_t sample_index);
 /* True once two senders have been seen alive on the channel (single_sender). */
 bool pea_guard_second_sender(const pea_guard_t *g);
 
-/* A new run nonce: 64 random bits (getrandom), never 0. */
+/* A new run nonce: 64 random bits (getrandom, never waiting for entropy: then the
+ * clocks, pid and a counter), never 0. */
 int64_t pea_guard_new_run_nonce(void);
 
 /* Rejections of every kind so far. */

@@ -1,5 +1,6 @@
 #include "pea_senders.h"
 
+#include <stdint.h>
 #include <string.h>
 
 #include "pea_auth.h"
@@ -38,8 +39,11 @@ static int find_lane(const pea_senders_t *s, int32_t source_id, int64_t epoch, i
             *repeat = seq <= l->last_seq;
             return *repeat ? -1 : i;
         }
-        if (seq > l->last_seq && seq - l->last_seq <= PEA_SENDERS_MAX_GAP &&
-            (best < 0 || l->updated > s->lane[best].updated))
+        const int64_t gap = seq - l->last_seq;
+        if (gap <= 0 || gap > PEA_SENDERS_MAX_GAP)
+            continue;
+        const int64_t best_gap = best < 0 ? INT64_MAX : seq - s->lane[best].last_seq;
+        if (gap < best_gap || (gap == best_gap && l->updated > s->lane[best].updated))
             best = i;
     }
     return best;

@@ -5,9 +5,10 @@
  *  - signed (epoch != 0): one lane per (source_id, epoch); a seq not above the lane's
  *    last is a replay or a duplicate and changes nothing;
  *  - unsigned (epoch 0): a lane per run of seq a sender counts up, each message going
- *    to the most recently active lane of its source it continues (last < seq <= last
- *    + PEA_SENDERS_MAX_GAP); one that continues none opens a new lane (a restart,
- *    seq from 0 again, or another sender).
+ *    to the lane of its source it continues most closely (last < seq <= last +
+ *    PEA_SENDERS_MAX_GAP, the smallest step; a tie to the most recently active); one
+ *    that continues none opens a new lane (a restart, seq from 0 again, or another
+ *    sender).
  *
  * A restart leaves its old lane silent. Two senders alive at once show as a lane
  * that sends again after another lane of two or more messages sent since its own

@@ -180,8 +180,8 @@ def lane_for(lanes, source, epoch, seq, t):
             return  # an old seq of a session: a replay or duplicate
     else:
         fits = [ln for ln in same if ln.last_seq < seq <= ln.last_seq + Lane.MAX_GAP]
-        if fits:
-            max(fits, key=lambda ln: ln.last_t).take(seq, t)
+        if fits:  # the closest continuation, a tie to the most recently active
+            min(fits, key=lambda ln: (seq - ln.last_seq, -ln.last_t)).take(seq, t)
             return
     lanes.append(Lane(source, epoch, seq, t))
 

@@ -370,17 +370,25 @@ def main():
         if not det:
             fail("daq_bridge did not report the second signed commander (second_sender event)")
         t_det = det[0]
-        # The ramp from 60 V to safe, then nothing but safe until the stage ends.
-        t_safe = t_det + abs(60.0 - safe_V) / ramp + args.slack_s
-        after = [(t, s) for t, s in setpoints if t_safe <= t <= t1]
+        # From the detection on the setpoint only falls (the ramp: its pace is the VM's),
+        # reaches safe (safe_reached) and stays there until the stage ends.
+        ramp_down = [(t, s["Voltage"]) for t, s in setpoints if t_det <= t <= t1]
+        rises = [(round(t2 - t_det, 3), a, b) for (_, a), (t2, b) in zip(ramp_down, ramp_down[1:]) if b > a + 1e-6]
+        if rises:
+            fail(f"after second_sender the setpoint rose: {rises[:3]}")
+        safe_at = [t for t, n, c in events if n == "daq_bridge" and c == "safe_reached" and t_det <= t <= t1]
+        if not safe_at:
+            fail("after second_sender the bridge did not reach safe (safe_reached) within the stage")
+        after = [(t, s) for t, s in setpoints if safe_at[0] <= t <= t1]
         bad = [(round(t - t_det, 3), s["Voltage"], s["Enable"]) for t, s in after if abs(s["Voltage"] - safe_V) > 1e-6]
         if len(after) < 10 or bad:
-            fail(f"after second_sender: {len(after)} SETPOINT frames, not at safe {safe_V} V: {bad[:3]}")
+            fail(f"after safe_reached: {len(after)} SETPOINT frames, not all at safe {safe_V} V: {bad[:3]}")
         acks = [m.result for t, m in msgs["PEA_PARAM"] if m.is_ack and m.name == "arm" and m.request_id >= 90]
         if not acks or any(r == 0 for r in acks):
             fail(f"arming after the second commander was not refused: acknowledgements {acks}")
-        print(f"second: second_sender {1e3 * (t_det - t0):.0f} ms after the second commander began; "
-              f"{len(after)} SETPOINT frames at safe {safe_V} V after the ramp; arming refused {acks}")
+        print(f"second: second_sender {1e3 * (t_det - t0):.0f} ms after the second commander began; safe "
+              f"{1e3 * (safe_at[0] - t_det):.0f} ms later, then {len(after)} SETPOINT frames at {safe_V} V; "
+              f"arming refused {acks}")
 
     elif args.check == "bridge_kill":
         emu = ini["emulator"]

@@ -207,6 +207,9 @@ def main():
         dump = open(os.path.join(out, "can.log"), "w")
         procs["candump"] = subprocess.Popen(["candump", "-L", "vcan0,0:0,#FFFFFFFF"], stdout=dump,
                                             stderr=subprocess.DEVNULL)
+        # Unkeyed: libsodium's start-up waits for the entropy pool, which a VM just booted
+        # has not filled yet (the log would miss the start). Unkeyed it follows every
+        # sender, the forged ones too: its second_sender event in the auth stage is right.
         start("logger", [f"{b}/logger/logger", "-o", os.path.join(out, "run.lcmlog"), "--lcm-url", url])
         # classic: a short stage in classic CAN on the same (FD-capable) interface.
         start("daq_bridge", [f"{b}/daq_bridge/daq_bridge", *classic_cfg, *auth_args, "--lcm-url", url])

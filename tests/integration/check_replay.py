@@ -30,6 +30,9 @@ def main():
     ap.add_argument("--log", required=True)
     ap.add_argument("--out", required=True)
     ap.add_argument("--port", type=int, required=True)
+    ap.add_argument("--logger-exit", type=int, default=0,
+                    help="the second logger's expected exit status (5: the log has two senders at once on "
+                         "PEA_SENSOR or PEA_COMMAND, a failed run, recorded whole)")
     args = ap.parse_args()
     url = f"udpm://239.255.76.67:{args.port}?ttl=0"
     replayed = os.path.join(args.out, "replayed.lcmlog")
@@ -46,8 +49,9 @@ def main():
                    stdout=subprocess.DEVNULL)
     time.sleep(0.5)
     logger.terminate()
-    if logger.wait(timeout=20) != 0:
-        print("FAIL second logger exited non-zero")
+    rc = logger.wait(timeout=20)
+    if rc != args.logger_exit:
+        print(f"FAIL second logger exited {rc}, not {args.logger_exit}")
         return 1
     original, copy = by_channel(args.log), by_channel(replayed, skip_source=99)
     failures = 0
