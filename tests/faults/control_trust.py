@@ -16,7 +16,7 @@ LCM network (loopback), the attackers Python peers in this process:
   second   two controllers on one rig. Unkeyed, both from the start; keyed, the
            second started mid-run with the same key. plant_sim and the logger detect
            it within a few samples: second_sender event, the run fails (plant exit 3,
-           logger exit 5). ./hil doctor --listen-s lists the two senders.
+           logger exit 6). ./hil doctor --listen-s lists the two senders.
 
 usage: control_trust.py CASE --build DIR --port N --out DIR"""
 import argparse
@@ -373,7 +373,7 @@ def case_second(args, url):
         check(lev is not None, f"logger: second_sender event ({lev[2] if lev else None})")
         measured[mode] = {"second_from_sample": began, "detected_at_sample": ev[3] if ev else None,
                           "samples_until_detection": after, "second_commands_before": before, "plant_exit": prc}
-        check(lrc == 5 and "two senders" in lerr, f"logger: exit {lrc} (5: the recorded run failed): "
+        check(lrc == 6 and "two senders" in lerr, f"logger: exit {lrc} (6: the recorded run failed): "
               f"{first_line(lerr, 'two senders')}")
 
     print("-- ./hil doctor --listen-s: one, then two senders of PEA_COMMAND (Python peers)", flush=True)

@@ -31,7 +31,7 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--port", type=int, required=True)
     ap.add_argument("--logger-exit", type=int, default=0,
-                    help="the second logger's expected exit status (5: the log has two senders at once on "
+                    help="the second logger's expected exit status (6: the log has two senders at once on "
                          "PEA_SENSOR or PEA_COMMAND, a failed run, recorded whole)")
     args = ap.parse_args()
     url = f"udpm://239.255.76.67:{args.port}?ttl=0"

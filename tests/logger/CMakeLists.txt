@@ -39,7 +39,7 @@ set_tests_properties(logger_counts_injected_seq_gaps PROPERTIES FIXTURES_SETUP l
 # lcm-logplayer replays it into a second logger: identical payloads per channel.
 add_test(NAME logger_replay_gives_identical_payloads COMMAND ${py}
   ${PROJECT_SOURCE_DIR}/tests/integration/check_replay.py --build ${PROJECT_BINARY_DIR}
-  --logplayer ${logplayer} --log ${out}/gaps.lcmlog --out ${out} --port ${port_replay} --logger-exit 5)
+  --logplayer ${logplayer} --log ${out}/gaps.lcmlog --out ${out} --port ${port_replay} --logger-exit 6)
 add_test(NAME logger_export_csv_round_trip COMMAND ${py} ${here}/check_export.py
   --python ${PEA_PYTHON} --tool ${PROJECT_SOURCE_DIR}/tools/export_log.py --log ${out}/gaps.lcmlog --out ${out})
 set_tests_properties(logger_replay_gives_identical_payloads logger_export_csv_round_trip PROPERTIES

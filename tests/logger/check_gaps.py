@@ -5,7 +5,7 @@ and CONTROLLER_STATUS from source 2; a second SENSOR stream from source 7) and
 leaves out known seqs. The logger's final PEA_LOGGER_STATUS, read from its own log,
 must report for every stream exactly the seqs missing in the log between the first
 and last logged, and those must be exactly the ones left out. Also: the metadata
-event comes first, the logger's own drop counters are zero, it exits 5 (the
+event comes first, the logger's own drop counters are zero, it exits 6 (the
 two SENSOR senders: a failed run, all recorded).
 
 The log stays behind (--log) for the replay and export tests."""
@@ -73,8 +73,8 @@ def main():
             time.sleep(delay)
     rc = logger.stop()
     # Two PEA_SENSOR senders at once (sources 1 and 7) is a rig out of control: the log
-    # is complete, the run it records failed (exit 5, pea_guard.h).
-    check(rc == 5 and "two senders at once on PEA_SENSOR" in logger.stderr, f"logger exited {rc} (5: two senders)")
+    # is complete, the run it records failed (exit 6, pea_guard.h).
+    check(rc == 6 and "two senders at once on PEA_SENSOR" in logger.stderr, f"logger exited {rc} (6: two senders)")
     events, _, torn = t.read_events(args.log)
     check(torn == 0, f"log ends on a whole event ({len(events)} events)")
     check(events and events[0].channel == "PEA_LOG_METADATA", "metadata event first")
