@@ -18,7 +18,7 @@ if(PEA_FUZZ)
 endif()
 set(PEA_PYTHON "python3" CACHE FILEPATH "Python of the project venv (has the lcm module)")
 
-# The warning set of STYLE.md, applied to the project's own targets only.
+# The warning set of docs/style.md, applied to the project's own targets only.
 function(pea_warnings target)
   target_compile_options(${target} PRIVATE
     -Wall -Wextra -Wpedantic -Wconversion -Wdouble-promotion -Wfloat-equal -Wshadow

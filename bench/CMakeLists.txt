@@ -54,7 +54,7 @@ add_executable(bench_auth_overhead auth_overhead.c)
 target_link_libraries(bench_auth_overhead PRIVATE pea_node)
 pea_warnings(bench_auth_overhead)
 
-# Seed 004's two MPC variants on the CVODE plant, in-process (tools/narx_compare.py
+# The two MPC variants of seed 004 (docs/papers.md) on the CVODE plant, in-process (tools/narx_compare.py
 # runs it): bench_narx_mpc --plant INI --narx WEIGHTS [--arx PARAMS] ...
 add_executable(bench_narx_mpc narx_mpc.c)
 target_link_libraries(bench_narx_mpc PRIVATE pea_plant pea_control)

@@ -143,7 +143,7 @@ int main(void)
         feedforward_config_t f;
         feedforward_config_default(&f);
         f.model = models[mi];
-        /* timing only: seed-000 Table 1 for Bouc-Wen; a 7-play, 3-dead-zone MPI and a
+        /* timing only: seed-000 (docs/papers.md) Table 1 for Bouc-Wen; a 7-play, 3-dead-zone MPI and a
          * 4-level M(p) of the sizes identification produces for the APA230L */
         bouc_wen_params_apa230l(&f.bouc_wen);
         f.amplification = 11.5;

@@ -81,7 +81,7 @@ static int run(const options_t *o, int variant)
         if (!(net = narx_create(&ncfg, why, sizeof why)))
             goto fail_why;
         mpc_narx_config_t mc;
-        mpc_narx_config_default(&mc); /* seed 004: Np 6, Nc 1, 0-10 V, KPZ101 gain 15 */
+        mpc_narx_config_default(&mc); /* seed 004 (docs/papers.md): Np 6, Nc 1, 0-10 V, KPZ101 gain 15 */
         mc.max_move = o->max_move_V;
         mc.disturbance = o->disturbance;
         mc.disturbance_filter = o->disturbance_filter;

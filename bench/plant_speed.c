@@ -2,7 +2,7 @@
  * strategy costs and gets right.
  *
  * 1. The defaults (mechanics = exact) and mechanics = cvode (the full CVODE integration
- *    it is checked against), driven by the demo's PI loop (seed 000's 1 Hz, 200 um sine
+ *    it is checked against), driven by the demo's PI loop (the 1 Hz, 200 um sine of seed 000, docs/papers.md,
  *    at 10 kHz), and a held command: real-time factor (wall and CPU), steps/sample
  *    (exact: intervals advanced), the ratio of the two in the same run, and their max
  *    difference in closed loop.

@@ -1,5 +1,5 @@
 /* board_emulator: the amplifier and sensor boards on a CAN interface, for emulated
- * HIL (ARCHITECTURE.md deployment 2). Options and wiring; the logic is emulator.c.
+ * HIL (docs/architecture.md deployment 2). Options and wiring; the logic is emulator.c.
  * Paced by its own clock: absolute CLOCK_MONOTONIC deadlines every sample period,
  * like a sensor board's ADC, whatever the bridge and controller do. */
 #include <errno.h>

@@ -38,7 +38,7 @@ enum { PEA_STATE_STARTING = 0, PEA_STATE_READY = 1, PEA_STATE_RUNNING = 2,
 /* Event severities (event_t.severity). */
 enum { PEA_SEV_INFO = 0, PEA_SEV_WARNING = 1, PEA_SEV_ERROR = 2, PEA_SEV_FATAL = 3 };
 
-/* The channels of ARCHITECTURE.md, named prefix + suffix (default prefix "PEA_"). */
+/* The channels of docs/architecture.md, named prefix + suffix (default prefix "PEA_"). */
 typedef enum {
     PEA_CH_SENSOR, PEA_CH_COMMAND, PEA_CH_REFERENCE, PEA_CH_TRUTH,
     PEA_CH_CONTROLLER_STATUS, PEA_CH_BRIDGE_STATUS, PEA_CH_HEARTBEAT, PEA_CH_PARAM,

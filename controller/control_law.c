@@ -19,7 +19,7 @@ void control_law_config_default(control_law_config_t *cfg)
     feedforward_config_default(&cfg->feedforward);
     reference_config_default(&cfg->reference);
     control_law_mpc_config_t *m = &cfg->mpc;
-    m->prediction_horizon = 6; /* seed 004 */
+    m->prediction_horizon = 6; /* seed 004 (docs/papers.md) */
     m->control_horizon = 1;    /* seed 004 */
     m->output_weight = 1.0;
     m->move_weight = 0.0; /* seed 004's cost */

@@ -4,7 +4,7 @@
  *
  *   mode fb:     u = clamp(PID(e))
  *   mode ff:     u = clamp(u_ff(r, r''))
- *   mode ff+fb:  u = clamp(u_ff + PID(e)), the PID's anti-windup seeing u_ff (seed 000)
+ *   mode ff+fb:  u = clamp(u_ff + PID(e)), the PID's anti-windup seeing u_ff (seed 000, docs/papers.md)
  *   mode mpc:    u = clamp(driver_gain * MPC(y, r(k+1..k+Np))), or with a hysteresis
  *                inverse in front, u = clamp(H^-1(MPC(...))) where the MPC's input is
  *                the output of the hysteresis model [m] (seed 004's model structure)

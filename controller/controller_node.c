@@ -26,7 +26,7 @@ void controller_node_config_default(controller_node_config_t *cfg)
     memset(cfg, 0, sizeof *cfg);
     control_law_config_t *law = &cfg->law;
     control_law_config_default(law);
-    /* PI for the APA230L at 10 kHz, designed here (seed 000's gains are for a
+    /* PI for the APA230L at 10 kHz, designed here (seed 000's gains, docs/papers.md, are for a
      * continuous-time simulation and do not transfer): with the plant's static gain
      * G = d AF = 1.65e-6 m/V, ki T G = 0.15 per sample (crossover ~240 Hz, far below
      * the 5 kHz amplifier and the 18 kHz resonance) and kp G = 0.05. */

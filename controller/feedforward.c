@@ -15,7 +15,7 @@ void feedforward_config_default(feedforward_config_t *cfg)
 {
     memset(cfg, 0, sizeof *cfg);
     cfg->model = FEEDFORWARD_NONE;
-    cfg->gain_m_per_V = 230e-6 / 150.0; /* seed 000: ~230 um at 150 V */
+    cfg->gain_m_per_V = 230e-6 / 150.0; /* seed 000 (docs/papers.md): ~230 um at 150 V */
     cfg->amplification = 1.0;           /* pea_identify's default AF */
     cfg->u_min_V = 0.0;
     cfg->u_max_V = 150.0;

@@ -2,7 +2,7 @@
  * to a voltage, with the hysteresis models of hysteresis/:
  *
  *   linear:     u = (r - offset) / gain                     (no hysteresis model; e.g.
- *               the excitation run that identification needs, seed 000: 0-150 V sine)
+ *               the excitation run that identification needs, seed 000 (docs/papers.md): 0-150 V sine)
  *   bouc-wen:   inverse Bouc-Wen, u = ((r - offset)/AF + h_hat)/d   (seed 000)
  *   pi, mpi:    the analytic inverse operator of the identified PI / MPI   (seed 001)
  *   memory-pi:  u_ff' = r' / M(p)                                        (seed 003)

@@ -1,4 +1,4 @@
-/* metrics: tracking indicators of seed 004 (Table 5), accumulated sample by sample.
+/* metrics: tracking indicators of seed 004 (docs/papers.md; Table 5), accumulated sample by sample.
  *
  *   IAE   = sum |e_i| T           [m s]
  *   MIAE  = IAE / N               [m s]

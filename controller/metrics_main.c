@@ -1,4 +1,4 @@
-/* pea_metrics: tracking indicators of a logged run (seed 004, Table 5), from the
+/* pea_metrics: tracking indicators of a logged run (seed 004, docs/papers.md, Table 5), from the
  * PEA_SENSOR and PEA_REFERENCE events of an LCM event log, paired by sample index. */
 #include <getopt.h>
 #include <math.h>

@@ -107,7 +107,7 @@ void mpc_config_default(mpc_config_t *cfg)
 {
     *cfg = mpc_config_t{};
     cfg->n_state = 0;
-    cfg->prediction_horizon = 6; // seed 004
+    cfg->prediction_horizon = 6; // seed 004 (docs/papers.md)
     cfg->control_horizon = 1;    // seed 004
     cfg->output_weight = 1.0;
     cfg->move_weight = 0.0; // seed 004's cost has no move penalty

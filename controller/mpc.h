@@ -7,7 +7,7 @@
  * mpc_step sets d(k) = y_measured(k) - C x_hat(k), x_hat propagated by the model).
  *
  * Decision: U = [u(k) .. u(k+Nc-1)], u(k+i) = u(k+Nc-1) for i >= Nc (move blocking),
- * plus one slack eps >= 0 when output bounds are set. Cost (seed 004, with a move
+ * plus one slack eps >= 0 when output bounds are set. Cost (seed 004, docs/papers.md, with a move
  * penalty added; lambda = 0 gives the paper's cost exactly):
  *
  *   J = sum_{i=1..Np} (w_i (r(k+i) - y(k+i)) / y_ref)^2

@@ -31,7 +31,7 @@ struct mpc_narx {
 void mpc_narx_config_default(mpc_narx_config_t *c)
 {
     memset(c, 0, sizeof *c);
-    c->prediction_horizon = 6; /* seed 004, Table 2 */
+    c->prediction_horizon = 6; /* seed 004 (docs/papers.md), Table 2 */
     c->output_weight = 1.0;
     c->slack_weight = 1e4; /* as mpc.h */
     c->output_reference = 1e-6;

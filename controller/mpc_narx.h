@@ -5,7 +5,7 @@
  *   J(v) = sum_{i=1..Np} (w_i (r(k+i) - y(k+i)) / y_ref)^2 + rho_eps (eps / y_ref)^2
  *   eps  = max(0, max_i (y(k+i) - y_max), max_i (y_min - y(k+i)))   (soft bounds)
  *   with y(k+1..k+Np) the NARX prediction for u(k) = .. = u(k+Np-1) = gain v
- *   subject to v_min <= v <= v_max (hard; seed 004: 0-10 V of the KPZ101 input)
+ *   subject to v_min <= v <= v_max (hard; seed 004 (docs/papers.md): 0-10 V of the KPZ101 input)
  * With Nc = 1 and one slack, the smallest feasible eps for a given v is the formula
  * above, so J(v) is exactly the QP's cost minimised over eps: a function of one
  * variable on an interval.

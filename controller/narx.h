@@ -1,4 +1,4 @@
-/* narx: inference of a learned NARX model of the actuator (seed 004), a multilayer
+/* narx: inference of a learned NARX model of the actuator (seed 004, docs/papers.md), a multilayer
  * perceptron whose weights tools/train_narx.py writes.
  *
  * Seed 004, Eq. (1), the one-step NARX in series-parallel form:

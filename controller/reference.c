@@ -14,7 +14,7 @@ void reference_config_default(reference_config_t *cfg)
 {
     memset(cfg, 0, sizeof *cfg);
     cfg->kind = REFERENCE_SINE;
-    /* Seed 000: tracking of a 1 Hz sine of 200 um. It is placed at 20-220 um because the
+    /* Seed 000 (docs/papers.md): tracking of a 1 Hz sine of 200 um. It is placed at 20-220 um because the
      * Bouc-Wen actuator keeps ~16 um at 0 V after its first cycle (the remanence seed 004
      * also reports) and reaches ~230 um at 150 V: the whole sine stays reachable. */
     cfg->min_m = 20e-6;

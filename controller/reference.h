@@ -3,7 +3,7 @@
  *   sine:      r(t) = min + (max - min) (1 - cos(2 pi f t)) / 2   (starts at min, at rest)
  *   triangle:  r(t) from min up to max and back, period 1/f, starting at min
  *   step:      r(t) = min for t < t_step, max after
- *   staircase: multi-amplitude piecewise-constant reference for the seed-003 tuning of
+ *   staircase: multi-amplitude piecewise-constant reference for the seed-003 (docs/papers.md) tuning of
  *              the M(p) levels ("a piecewise-constant reference of low amplitude tunes
  *              level 1; raise the amplitude for each next level"): for each amplitude
  *              A_j of levels_m in turn, `repeats` cycles of min for dwell_s then

@@ -20,7 +20,7 @@ void can_protocol_config_default(can_protocol_config_t *cfg)
     /* 24 bits at 20 uV: +-167 V, enough for the 0-150 V amplifiers of seeds 000 and
      * 004 with headroom; far finer than their 16-bit DACs (2.3 mV at 150 V). */
     cfg->voltage_scale_V = 2e-5;
-    /* 1 nm: the KSG101 strain-gauge reader's resolution (seed 004). */
+    /* 1 nm: the KSG101 strain-gauge reader's resolution (seed 004, docs/papers.md). */
     cfg->displacement_scale_m = 1e-9;
     /* 1 kHz: the sample rate of seed 004's dSPACE loop and of seed 001's slow loop. */
     cfg->rate_Hz[CAN_MSG_SETPOINT] = 1000.0;

@@ -1,5 +1,5 @@
 /* supervisor: the safety layer between the controller's commands and the amplifier
- * (ARCHITECTURE.md, Safety model). Pure logic: time comes in as now_us arguments
+ * (docs/architecture.md, Safety). Pure logic: time comes in as now_us arguments
  * (monotonic microseconds), so tests run it in simulated time.
  *
  * States (bridge_status_t.safety_state):
@@ -71,7 +71,7 @@ typedef struct {
     int64_t trips;                /* transitions to RAMPING or FAULT */
 } supervisor_status_t;
 
-/* Defaults: 0-150 V (seed 000's LA75), safe 0 V, slew 1.5e4 V/s (15 V per 1 ms
+/* Defaults: 0-150 V (seed 000's LA75, docs/papers.md), safe 0 V, slew 1.5e4 V/s (15 V per 1 ms
  * period), ramp 1500 V/s (150 V to 0 in 100 ms), T = 1 ms, N = 20, M = 20, no auto-arm.
  * The rates are design choices, not from a paper: the 1 Hz, 200 um tracking of seed
  * 000 needs about 2 pi x 1 Hz x 75 V = 470 V/s, far below either. */

@@ -1,4 +1,4 @@
-# Hysteresis models shared by plant_sim and controller (MODELS.md): Bouc-Wen and its
+# Hysteresis models shared by plant_sim and controller (docs/models.md): Bouc-Wen and its
 # inverse feedforward, PI / MPI and their inverses, the M(p) form, identification.
 find_package(NLopt REQUIRED)
 

@@ -6,7 +6,7 @@
 
 void bouc_wen_params_apa230l(bouc_wen_params_t *p)
 {
-    /* Seed 000, Table 1: identified Bouc-Wen parameters of the APA230L. */
+    /* Seed 000 (docs/papers.md), Table 1: identified Bouc-Wen parameters of the APA230L. */
     p->d_m_per_V = 1.4310e-7;
     p->alpha = 0.2220;
     p->beta_per_V = 0.0150;

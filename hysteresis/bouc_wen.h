@@ -1,4 +1,4 @@
-/* Bouc-Wen hysteresis in the form of seed 000 (MODELS.md), with the general
+/* Bouc-Wen hysteresis in the form of seed 000 (docs/papers.md; docs/models.md), with the general
  * exponent n of the classical model:
  *
  *   h' = alpha d u' - beta |u'| |h|^(n-1) h - gamma u' |h|^n

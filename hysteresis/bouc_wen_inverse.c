@@ -13,8 +13,8 @@ struct bouc_wen_inverse {
 
 void bouc_wen_inverse_config_default(bouc_wen_inverse_config_t *cfg)
 {
-    bouc_wen_params_apa230l(&cfg->model); /* seed 000, Table 1 */
-    cfg->amplification = 10.7;            /* seed 000: 230 um / (d * 150 V) (MODELS.md) */
+    bouc_wen_params_apa230l(&cfg->model); /* seed 000 (docs/papers.md), Table 1 */
+    cfg->amplification = 10.7;            /* seed 000: 230 um / (d * 150 V) (docs/models.md) */
     cfg->u0_V = 0.0;
     cfg->h0_m = 0.0;
     cfg->min_V = -HUGE_VAL;

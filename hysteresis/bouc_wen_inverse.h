@@ -1,4 +1,4 @@
-/* Inverse Bouc-Wen feedforward (seed 000):
+/* Inverse Bouc-Wen feedforward (seed 000, docs/papers.md):
  *
  *   u_ff = (y_d / AF + h_hat) / d,   h_hat = Bouc-Wen observer driven by u_ff,
  *
@@ -38,7 +38,7 @@ typedef struct {
     double tolerance_V;  /* stop when an iteration moves u by less (default 1e-12) */
 } bouc_wen_inverse_config_t;
 
-/* Defaults: seed-000 APA230L model, AF = 10.7 (MODELS.md), start at 0 V, h = 0. */
+/* Defaults: seed-000 APA230L model, AF = 10.7 (docs/models.md), start at 0 V, h = 0. */
 void bouc_wen_inverse_config_default(bouc_wen_inverse_config_t *cfg);
 
 typedef struct bouc_wen_inverse bouc_wen_inverse_t;

@@ -108,7 +108,7 @@ void identify_bouc_wen_config_default(identify_bouc_wen_config_t *cfg)
     memset(cfg, 0, sizeof *cfg);
     options_default(&cfg->options);
     cfg->amplification = 1.0;
-    bouc_wen_params_apa230l(&cfg->initial); /* seed 000, Table 1: a typical stack */
+    bouc_wen_params_apa230l(&cfg->initial); /* seed 000 (docs/papers.md), Table 1: a typical stack */
     cfg->initial.d_m_per_V = 0.0;           /* from the data */
     cfg->lower = (bouc_wen_params_t){
         .d_m_per_V = 1e-10, .alpha = 0.0, .beta_per_V = 0.0, .gamma_per_V = -1.0, .n = 1.0};

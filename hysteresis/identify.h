@@ -1,7 +1,7 @@
 /* Identification of the hysteresis models from sampled (u, y) data, with NLopt.
  *
  * Data: u [V] the voltage at the actuator, y [m] the measured output, n samples in time
- * order, taken slowly enough that the dynamics do not matter (seed 000 uses a 1 Hz
+ * order, taken slowly enough that the dynamics do not matter (seed 000 (docs/papers.md) uses a 1 Hz
  * sine against an 18 kHz resonance). The models start in the virgin state at u[0]:
  * h = 0 (Bouc-Wen), all play states 0 (PI), so y should be measured from the rest
  * position (subtract the rest reading, or fit the offset where offered).

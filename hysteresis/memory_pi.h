@@ -1,4 +1,4 @@
-/* The Prandtl-Ishlinskii model in memory-element form (seed 003):
+/* The Prandtl-Ishlinskii model in memory-element form (seed 003, docs/papers.md):
  *
  *   y' = M(p) u'          model
  *   u_ff' = y_d' / M(p)   feedforward (its exact inverse)

@@ -68,7 +68,7 @@ int pi_config_check(const pi_config_t *c, char *why, int why_bytes)
 
 double play_step(double threshold, double x, double y_prev)
 {
-    return fmax(x - threshold, fmin(x + threshold, y_prev)); /* seed 001, eq. (1) */
+    return fmax(x - threshold, fmin(x + threshold, y_prev)); /* seed 001 (docs/papers.md), eq. (1) */
 }
 
 double dead_zone(double threshold, double x)

@@ -1,4 +1,4 @@
-/* Prandtl-Ishlinskii (PI) and modified PI (MPI) hysteresis operators (seed 001) and
+/* Prandtl-Ishlinskii (PI) and modified PI (MPI) hysteresis operators (seed 001, docs/papers.md) and
  * their analytic inverses.
  *
  *   play (backlash), threshold r >= 0, seed 001 eq. (1)-(2):

@@ -63,8 +63,8 @@ struct plant {
 void plant_config_default(plant_config_t *cfg)
 {
     memset(cfg, 0, sizeof *cfg);
-    cfg->sample_period_s = 1e-4;               /* 10 kHz, the fast rate of ARCHITECTURE.md */
-    /* LA75 amplifier, 0-150 V (seed 000). PEA_COMMAND carries the output setpoint, so
+    cfg->sample_period_s = 1e-4;               /* 10 kHz, the fast rate of docs/architecture.md */
+    /* LA75 amplifier, 0-150 V (seed 000, docs/papers.md). PEA_COMMAND carries the output setpoint, so
      * the gain from command to output is 1 (the LA75's 20 V/V sits between a DAC and
      * the stack in hardware). Its small-signal bandwidth on the APA230L's capacitance
      * is not given in seed 000: 5 kHz is an assumption of this preset. */
@@ -79,7 +79,7 @@ void plant_config_default(plant_config_t *cfg)
     cfg->mass_kg = 0.0150;                     /* seed 000, Table 1 */
     cfg->damping_N_s_per_m = 150.0;            /* seed 000, Table 1 */
     cfg->stiffness_N_per_m = 2.0e8;            /* seed 000, Table 1 */
-    /* Seed 000: 150 V gives ~230 um at the output. MODELS.md's 230e-6 / (d 150 V) = 10.7
+    /* Seed 000: 150 V gives ~230 um at the output. docs/models.md's 230e-6 / (d 150 V) = 10.7
      * ignores h; with the Bouc-Wen state the 0-150 V 1 Hz loop peaks at 230 um for 11.5. */
     cfg->amplification = 11.5;
     cfg->sensor_bandwidth_Hz = 0.0;            /* seed 000 models an ideal sensor */

@@ -17,6 +17,8 @@
  * BDF history is restarted there (CVodeReInit) is plant_config_t.solver_restart;
  * bench/plant_speed.c measures each option.
  *
+ * Seed 000 .. seed 004: the papers of docs/papers.md; the equations: docs/models.md.
+ *
  * Allocation only in plant_create. plant_step does not allocate, print or block.
  * Returns: 0 ok, negative plant_error_t. */
 #ifndef PEA_PLANT_H

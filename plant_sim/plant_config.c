@@ -30,7 +30,7 @@ static const pea_ini_key_t plant_keys[] = {
     K("hysteresis", "beta_per_V", PEA_INI_DOUBLE, bouc_wen.beta_per_V),
     K("hysteresis", "gamma_per_V", PEA_INI_DOUBLE, bouc_wen.gamma_per_V),
     K("hysteresis", "n", PEA_INI_DOUBLE, bouc_wen.n),
-    /* model = mpi: the forward MPI of seed 001, in pea_identify --model mpi's keys */
+    /* model = mpi: the forward MPI of seed 001 (docs/papers.md), in pea_identify --model mpi's keys */
     PEA_INI_LIST_KEY("mpi", "play_threshold_V", plant_ini_t, plant.mpi.play_threshold, plant.mpi.n_play),
     PEA_INI_LIST_KEY("mpi", "play_weight_m_per_V", plant_ini_t, plant.mpi.play_weight, n_play_weights),
     PEA_INI_LIST_KEY("mpi", "dead_zone_threshold_m", plant_ini_t, plant.mpi.dead_zone_threshold,

@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import train_narx  # noqa: E402
 
-# Seed 004, Table 7 (MPC vs PID): IAE and RMSE [um]; the four experiments.
+# Seed 004 (docs/papers.md), Table 7 (MPC vs PID): IAE and RMSE [um]; the four experiments.
 TABLE7 = [
     ("triangle 0.1 Hz 1.4-38 um", ["--reference", "triangle", "--min-um", "1.4", "--max-um", "38",
                                     "--frequency-Hz", "0.1", "--duration-s", "10"], (0.4151, 1.9710), (0.0179, 0.0731)),

@@ -418,7 +418,8 @@ def main(argv=None):
               f"{len(idents)} identification runs in lockstep, {args.jobs} at a time. Every model the "
               f"controllers use was fitted to a logged identification run on the simulated actuator (never "
               f"read from its preset), with sensor noise and amplifier bandwidth on. Experiment files: "
-              f"`config/experiments/seed*.ini`.\n\n"
+              f"`config/experiments/seed*.ini`; the papers (seed 000 .. seed 004) and which file gives "
+              f"which table: `docs/papers.md`.\n\n"
               f"**Orderings: {verdict}.**\n\n")
     with open(os.path.join(out, "README.md"), "w") as f:
         f.write(header + md + "".join(f"\nFAILED {x}\n" for x in runner.failures)

@@ -8,7 +8,7 @@ import numpy as np
 
 UM = 1e6
 
-# Seed 000, section V (no table in the paper: its results are in the text).
+# Seed 000 (docs/papers.md), section V (no table in the paper: its results are in the text).
 # error %: "open loop ... error of 3.3 %" (experiment), "feedforward ... 1.8 % at steady
 # state" (simulation), "feedforward-feedback ... error of 2.02 %" (experiment);
 # max |e|: "maximum tracking error of 7 to 9 um" (feedforward, experiment);

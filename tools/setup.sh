@@ -11,7 +11,7 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 venv="$root/.venv"
 build="${PEA_BUILD_DIR:-$root/build}"
 
-# Debian packages the build and the tests need (see ARCHITECTURE.md, Dependencies).
+# Debian packages the build and the tests need (see docs/architecture.md, Dependencies).
 debian_packages=(
   build-essential cmake ninja-build pkg-config git
   python3 python3-venv python3-pip

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Trains a NARX model of the actuator (seed 004) on a logged run and writes the
+"""Trains a NARX model of the actuator (seed 004, docs/papers.md) on a logged run and writes the
 weights file controller/narx.c reads (the format is in controller/narx.h).
 
 Seed 004, Eq. (2): [y(k+1) .. y(k+Np)] = f[y(k) .. y(k-ny), u(k+Np-1) .. u(k) .. u(k-nu)],

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """One step of seed 003's tuning of the acceleration feedforward u_ff = k_fa r'' from a
 logged run: the gain is right when the tracking error is uncorrelated with the
-reference acceleration (seed 003; for a mass the optimum is k_fa = m, MODELS.md).
+reference acceleration (seed 003, docs/papers.md; for a mass the optimum is k_fa = m, docs/models.md).
 
 From the log (tools/loop_log.py read(): PEA_REFERENCE r, PEA_SENSOR y, PEA_COMMAND u,
 PEA_CONTROLLER_STATUS), on the samples from --settle-s on:

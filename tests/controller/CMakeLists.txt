@@ -62,7 +62,7 @@ file(WRITE ${out}/use_memory_pi.ini "[feedforward]\nparams_file = ${out}/memory_
 file(WRITE ${out}/use_arx.ini "[mpc]\nmodel_file = ${out}/arx.ini\n")
 file(WRITE ${out}/silence.ini "[controller]\nsensor_timeout_periods = 2000\n") # 0.2 s at 10 kHz
 
-# Seed 000: 0-150 V 1 Hz sine, open loop -> Bouc-Wen and MPI params.
+# Seed 000 (docs/papers.md): 0-150 V 1 Hz sine, open loop -> Bouc-Wen and MPI params.
 ctl_port(10 p)
 ctl_test(ctl_excitation_seed000 SETUP ctl_exc000 COMMAND ${loop} --log ${out}/exc000.lcmlog --port ${p}
   --config ${cfg}/seed000_excitation.ini --duration-s 2 --mode 2)

@@ -24,7 +24,7 @@ Checks (stock lcm.EventLog through tools/loop_log.py, numpy):
   with the closed form k_fa* = (1 - 1/Re H(jw)) / (G w^2), which is m / (k G) for a
   bare mass-spring stage (H the stage's normalised frequency response with the
   amplifier's first-order lag and the sample-and-hold e^(-jwT/2) sinc(wT/2), G the
-  small-signal gain in m/V of the preset's MPI along the tracked loop: seed 001 eq.
+  small-signal gain in m/V of the preset's MPI along the tracked loop: seed 001 (docs/papers.md) eq.
   (1), (6), (8) re-implemented here, driven quasi-statically by the voltage path that
   makes it follow r, G = sum(dGamma a) / (eps sum(a^2)) for a perturbation eps a of
   that path, a = r''); and within --steady-state-tolerance with a steady-state

@@ -7,7 +7,7 @@ checks the log independently of the C code (stock lcm.EventLog + numpy):
   excitation run: open loop, its log is what identification needs);
 - optional: the controller status mode (--mode), and that u_ff + u_fb = u;
 - optional: --fast-feedback-every N: u_fb changes only on samples k % N == 0 while
-  u_ff changes on the others too (multirate, seed 001).
+  u_ff changes on the others too (multirate, seed 001 (docs/papers.md)).
 Prints the metrics and one line per check; exit 0 when all pass."""
 import argparse
 import os

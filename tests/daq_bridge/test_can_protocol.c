@@ -88,7 +88,7 @@ static void worst_case_bits_by_hand(void **state)
     assert_int_equal(can_frame_worst_case_bits(8, false), 135);
     assert_int_equal(can_frame_worst_case_bits(8, true), 160);
     assert_int_equal(can_frame_worst_case_bits(0, false), 55);
-    /* 1 Mbit/s / 135 bits = 7407 frames/s, ARCHITECTURE.md's ~7,400. */
+    /* 1 Mbit/s / 135 bits = 7407 frames/s, docs/architecture.md's ~7,400. */
     assert_int_equal((int)(1e6 / can_frame_worst_case_bits(8, false)), 7407);
 }
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Derives the Bouc-Wen numbers of config/actuators/p611_1s.ini and pk4fyc2.ini from
 what the seed papers (and the stated assumptions) give, with an RK4 integration of the
-seed-000 rate form written here; with --check, also asserts the INI files hold them.
+seed-000 (docs/papers.md) rate form written here; with --check, also asserts the INI files hold them.
 
   P-611.1S-like stage (seed 001 gives no stage data): 0-100 V, 100 um travel. Loop
   shape of seed 000's APA230L moved to 100 V: same alpha, beta * U and gamma * U

@@ -60,7 +60,7 @@ static void bound_is_alpha_d_over_beta_plus_gamma(void **state)
 {
     (void)state;
     bouc_wen_params_t p = seed000();
-    /* Seed 000, Table 1: 0.2220 * 1.4310e-7 / (0.0150 + 0.0045) */
+    /* Seed 000 (docs/papers.md), Table 1: 0.2220 * 1.4310e-7 / (0.0150 + 0.0045) */
     assert_near(bouc_wen_h_bound_m(&p), 0.2220 * 1.4310e-7 / 0.0195, 1e-18);
     /* A long rise saturates at the bound. */
     assert_near(integrate_ramp(&p, 0.0, 2000.0, 1.0), bouc_wen_h_bound_m(&p), 1e-12);

@@ -1,4 +1,4 @@
-/* Inverse Bouc-Wen feedforward (seed 000) through an independently integrated
+/* Inverse Bouc-Wen feedforward (seed 000, docs/papers.md) through an independently integrated
  * Bouc-Wen model: a 1 Hz full-range reference is followed to rounding (10 fm). */
 #include <setjmp.h>
 #include <stdarg.h>

@@ -74,7 +74,7 @@ static void test_substeps_n2_match_rk4(void **state)
     }
 }
 
-/* Seed 000 parameters, cycling 0 <-> 2000 V: far beyond (beta + gamma)^-1 = 51 V, so the
+/* Seed 000 (docs/papers.md) parameters, cycling 0 <-> 2000 V: far beyond (beta + gamma)^-1 = 51 V, so the
  * steady loop spans h from -bound to +bound with bound = alpha d / (beta + gamma)
  * = 0.2220 * 1.4310e-7 / 0.0195 = 1.62912e-6 m, computed here from Table 1. */
 static void test_steady_loop_height_is_the_bound(void **state)

@@ -1,5 +1,5 @@
 /* Identification (NLopt) from data simulated in the test, with noise at a 1 nm sensor
- * resolution (KSG101, seed 004), using parameter sets that are not the presets; and the
+ * resolution (KSG101, seed 004 (docs/papers.md)), using parameter sets that are not the presets; and the
  * errors for bad data. */
 #include <setjmp.h>
 #include <stdarg.h>

@@ -1,4 +1,4 @@
-/* The M(p) memory-element form of PI (seed 003): the model equals the PI it was built
+/* The M(p) memory-element form of PI (seed 003, docs/papers.md): the model equals the PI it was built
  * from, M(p) takes one level per play, and the feedforward inverts it exactly. */
 #include <setjmp.h>
 #include <stdarg.h>

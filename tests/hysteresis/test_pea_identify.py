@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """pea_identify end to end: a CSV of (u, y) simulated here (an independent RK4 of the
-seed-000 Bouc-Wen rate form, with parameters that are not a preset, 1 nm noise), the
+seed-000 (docs/papers.md) Bouc-Wen rate form, with parameters that are not a preset, 1 nm noise), the
 tool's INI output checked against the true parameters (5 % each), then bad input
 files, each of which must give a clear error and a nonzero exit, and no INI.
 

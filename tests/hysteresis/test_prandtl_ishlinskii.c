@@ -1,4 +1,4 @@
-/* Play, dead zone, PI and MPI (seed 001) and their analytic inverses. */
+/* Play, dead zone, PI and MPI (seed 001, docs/papers.md) and their analytic inverses. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>

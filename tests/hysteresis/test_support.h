@@ -41,7 +41,7 @@ static inline void test_random_reversals(double *x, size_t n, double lo, double 
     x[0] = lo;
 }
 
-/* The Bouc-Wen rate of seed 000 with exponent n, written out again here:
+/* The Bouc-Wen rate of seed 000 (docs/papers.md) with exponent n, written out again here:
  * h' = alpha d u' - beta |u'| |h|^(n-1) h - gamma u' |h|^n. */
 typedef struct {
     double d, alpha, beta, gamma, n;
@@ -68,7 +68,7 @@ static inline double test_bw_rk4(const test_bw_t *p, double h, double du, int st
     return h;
 }
 
-/* Seed 000, Table 1 (MODELS.md), typed in again so tests do not depend on the preset
+/* Seed 000, Table 1 (docs/models.md), typed in again so tests do not depend on the preset
  * function under test. */
 static const test_bw_t test_bw_seed000 = {
     .d = 1.4310e-7, .alpha = 0.2220, .beta = 0.0150, .gamma = 0.0045, .n = 1.0};

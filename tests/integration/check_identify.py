@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Identification from a logged closed-loop run recovers the simulated actuator:
 log -> tools/identify_from_log.py --model bouc-wen (./hil identify: the (u, y) pairs,
-every 10th, into pea_identify) -> INI, whose values must be close to the seed-000
+every 10th, into pea_identify) -> INI, whose values must be close to the seed-000 (docs/papers.md)
 Table 1 parameters the plant simulated.
 Tolerances reflect what the data can tell: d is fixed by the gain; alpha and beta
 by the loop's width and shape; gamma alone is the least determined (30 %), the loop

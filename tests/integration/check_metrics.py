@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""pea_metrics against an independent computation: the indicators of seed 004,
+"""pea_metrics against an independent computation: the indicators of seed 004 (docs/papers.md),
 Table 5, computed here with numpy from the log's SENSOR and REFERENCE samples."""
 import argparse
 import json

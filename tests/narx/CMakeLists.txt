@@ -1,4 +1,4 @@
-# NARX model of seed 004 (controller/narx, controller/mpc_narx): a network trained by
+# NARX model of seed 004 (docs/papers.md; controller/narx, controller/mpc_narx): a network trained by
 # tools/train_narx.py on simulated data (simulate_hysteresis.py, independent of
 # plant_sim), then the C inference checked against the tool's own predictions, and the
 # NARX MPC checked against a dense scan of its cost and in a closed loop on the CVODE

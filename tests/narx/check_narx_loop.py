@@ -5,7 +5,7 @@ code (stock lcm.EventLog, numpy, the weights read by tools/train_narx.py):
 
 - every sensor sample answered by a command, controller status mode 4 (MPC);
 - the decisions: at every --every-th sample, the driver input v(k) = u(k) / gain the
-  controller commanded minimises seed 004's cost, recomputed here in numpy from the
+  controller commanded minimises seed 004's cost (docs/papers.md), recomputed here in numpy from the
   logged history (y(k), y(k-1), u(k-1), u(k-2)), the logged reference r(k+1..k+Np),
   the disturbance estimate d(k) = y(k) - y_model(k | k-1) of mpc_narx.h and the soft
   bounds, over a dense grid of the trust region [v(k-1) -+ max_move] in [0, 10] V;

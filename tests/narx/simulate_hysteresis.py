@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Simulated training data for the NARX tests, independent of plant_sim: a KPZ101-like
-first-order amplifier (1 kHz, seed 004) driving a static Bouc-Wen stack with the
+first-order amplifier (1 kHz, seed 004 (docs/papers.md)) driving a static Bouc-Wen stack with the
 PK4FYC2 preset's numbers (config/actuators/pk4fyc2.ini; the stack's 34 kHz resonance
 is far above the 1 kHz sample rate, so the stack is taken as static), excited by seed
 004's 150 V, 10 s-period triangle, plus (--steps-V) a random piecewise-constant

@@ -416,7 +416,7 @@ static void test_closed_loop_on_plant(void **state)
     }
     /* the offset-free correction is what it is for: a smaller RMSE than the bare model
      * (the increment form is not asserted better here: on this fast triangle it is not;
-     * on seed 004's 0.1 Hz one it is, bench_narx_mpc --disturbance increment) */
+     * on seed 004's 0.1 Hz one (docs/papers.md) it is, bench_narx_mpc --disturbance increment) */
     assert_true(output.rmse_m < 0.8 * bare.rmse_m);
 }
 

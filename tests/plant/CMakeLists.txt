@@ -18,7 +18,7 @@ plant_unit_test(test_plant_tolerance pea_control)
 plant_unit_test(test_plant_exact pea_control)
 target_compile_definitions(test_plant_exact PRIVATE PEA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
-# The MPI plant (the P-611.1S preset) against MODELS.md's MPI evaluated in numpy, both
+# The MPI plant (the P-611.1S preset) against docs/models.md's MPI evaluated in numpy, both
 # mechanics; and the preset's [mpi] weights re-derived (derive_p611_mpi.py).
 add_executable(plant_trace plant_trace.c)
 target_link_libraries(plant_trace PRIVATE pea_plant ${MATH_LIBRARY})

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""The plant's MPI hysteresis against an independent evaluation of seed 001's model as
-MODELS.md states it (its own code here, not hysteresis/prandtl_ishlinskii.c):
+"""The plant's MPI hysteresis against an independent evaluation of seed 001's model (docs/papers.md) as
+docs/models.md states it (its own code here, not hysteresis/prandtl_ishlinskii.c):
 
     play:  y_i(k) = max(x(k) - r_i, min(x(k) + r_i, y_i(k-1))),  y_i(-1) = 0
     MPI:   Gamma = sum_j w_s,j S_dj[ sum_i w_h,i y_i ],  S_d[v] = max(v - d, 0), S_0[v] = v
@@ -59,14 +59,14 @@ def main():
     settled = t >= 0.1  # the input starts with a 5 V jump: its ringing decays in ~10 ms
     lag = b / k_N_per_m * np.max(np.abs(np.gradient(gamma, t))[settled])
     dist = np.max(np.abs(x - gamma)[settled])
-    print(f"{args.mechanics}: {len(va)} samples, stroke {stroke * 1e6:.2f} um, max |Gamma_plant - Gamma_MODELS.md| "
+    print(f"{args.mechanics}: {len(va)} samples, stroke {stroke * 1e6:.2f} um, max |Gamma_plant - Gamma_models.md| "
           f"= {err:.3g} m ({err / stroke:.2g} of the stroke); max |x - Gamma| = {dist * 1e9:.1f} nm "
           f"(spring-damper lag alone {lag * 1e9:.1f} nm)")
     fail = []
     if not stroke > 50e-6:
         fail.append("stroke below 50 um: the input did not reach the plays")
     if not err < 1e-9 * stroke:
-        fail.append("the plant's Gamma differs from the MODELS.md evaluation")
+        fail.append("the plant's Gamma differs from the docs/models.md evaluation")
     if not (dist < 0.02 * stroke and dist > 0.5 * lag):
         fail.append("the stack does not follow Gamma quasi-statically")
     if fail:

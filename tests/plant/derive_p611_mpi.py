@@ -2,7 +2,7 @@
 """Derives the [mpi] weights of config/actuators/p611_1s.ini (seed 001's P-611.1S-like
 stage) and, with --check, that the preset holds them.
 
-Seed 001 models its stage with the modified Prandtl-Ishlinskii operator but gives no
+Seed 001 (docs/papers.md) models its stage with the modified Prandtl-Ishlinskii operator but gives no
 weights. They are identified here the way seed 001 does it (thresholds fixed at equal
 intervals, weights by least squares, pea_identify --model mpi) from the loop the preset
 had before: seed 000's Bouc-Wen shape moved to 100 V

@@ -78,7 +78,7 @@ static void open_loop_sine_shows_seed000_loop(void **state)
     }
     double width_percent = 100.0 * (y_down - y_up) / y_max;
     print_message("peak %.1f um, loop width at 75 V %.2f %% of range\n", y_max * 1e6, width_percent);
-    /* Seed 000: ~230 um at 150 V and a hysteresis of about 10 % of the range. */
+    /* Seed 000 (docs/papers.md): ~230 um at 150 V and a hysteresis of about 10 % of the range. */
     assert_true(y_max > 200e-6 && y_max < 240e-6);
     assert_true(width_percent > 5.0 && width_percent < 15.0);
     plant_destroy(p);

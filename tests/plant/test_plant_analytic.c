@@ -70,7 +70,7 @@ static void closed_forms_are_consistent(void **state)
     assert_near(closed_form_step(&f, 1.0), 1.0, 1e-12);      /* static gain 1 */
     closed_form_t f2 = form_of(&c, 0.0);
     assert_near(closed_form_step(&f2, 0.0), 0.0, 1e-15);
-    /* The seed 000 resonance: ~18 kHz, damping ratio ~0.04 (MODELS.md). */
+    /* The seed 000 (docs/papers.md) resonance: ~18 kHz, damping ratio ~0.04 (docs/models.md). */
     assert_true(f.w / (2.0 * M_PI) > 18.0e3 && f.w / (2.0 * M_PI) < 18.6e3);
     assert_true(f.z > 0.035 && f.z < 0.045);
 }

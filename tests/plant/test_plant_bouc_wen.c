@@ -3,7 +3,7 @@
  *     sample the amplifier output relaxes monotonically (va' keeps its sign), so for
  *     n = 1 the rate-independent form dh/dva = alpha d - (beta sgn va' + gamma sgn h) h
  *     is solved exactly by bouc_wen_observe over each sample's va increment.
- * (2) The loop: ~230 um at 150 V and a hysteresis of ~10 % of the range (seed 000). */
+ * (2) The loop: ~230 um at 150 V and a hysteresis of ~10 % of the range (seed 000, docs/papers.md). */
 #include "pea_test.h"
 
 #include "bouc_wen.h"

@@ -47,7 +47,7 @@ static void run(const plant_config_t *c, drive_t drive, double stroke_ratio, int
     pid_controller_t pid;
     assert_int_equal(pid_init(&pid, &pc), 0);
     reference_config_t ref;
-    reference_config_default(&ref); /* seed 000: 1 Hz sine, 20-220 um */
+    reference_config_default(&ref); /* seed 000 (docs/papers.md): 1 Hz sine, 20-220 um */
     for (int k = 0; k < n; k++) {
         const plant_state_t *st = plant_state(p);
         double r, dr, u;

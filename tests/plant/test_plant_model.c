@@ -10,7 +10,7 @@ static void amplifier_gain_and_saturation(void **state)
     plant_config_t c;
     plant_config_default(&c);
     c.hysteresis_enabled = false;
-    c.amplifier_gain = 20.0;          /* LA75 (seed 000) */
+    c.amplifier_gain = 20.0;          /* LA75 (seed 000, docs/papers.md) */
     int err;
     plant_t *p = plant_create(&c, &err);
     assert_non_null(p);

@@ -1,7 +1,7 @@
 /* Halving the solver tolerances changes what the sensor sees by less than the sensor
  * resolution: the defaults are converged for the sensor. Resolution 5 nm: 2e-5 of the
  * 250 um range, what a capacitive or strain-gauge sensor of this stroke resolves at a
- * kHz bandwidth (an assumption; seed 000 gives none, seed 004's 38.5 um stage has
+ * kHz bandwidth (an assumption; seed 000 (docs/papers.md) gives none, seed 004's 38.5 um stage has
  * 1 nm, i.e. 2.6e-5 of its range). Open loop (1 Hz, 0-150 V) and closed loop (the demo's
  * PI tracking seed 000's 200 um sine). */
 #include "pea_test.h"

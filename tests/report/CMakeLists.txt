@@ -1,4 +1,4 @@
-# tools/report.py (./hil report): a quick end-to-end run of the seed-000 subset
+# tools/report.py (./hil report): a quick end-to-end run of the seed-000 (docs/papers.md) subset
 # (identification run, Bouc-Wen and linear fits from its log, open loop / FF / FF+PI in
 # lockstep, two at a time) that fails unless the paper's ordering FF+PI < FF < open
 # loop holds, pea_metrics agrees with numpy on every log, and the tables, figures and
