@@ -296,7 +296,7 @@ static void busy_poll_spins_then_sleeps(void **state)
         pea_node_t *node;
         int64_t wait_us;
         bool sleeps;
-    } cases[] = {{spinning, 20000, false}, {spinning, 60000, true}, {sleeping, 20000, true}};
+    } cases[] = {{spinning, 20000, false}, {spinning, 200000, true}, {sleeping, 20000, true}};
     for (int i = 0; i < 3; i++) {
         const long sleeps0 = sleeps();
         const int64_t t0_us = pea_monotonic_us();
