@@ -20,6 +20,15 @@ enum { MODE_IDLE = 0 };
 /* A sample index more than this far from the expected one is not adopted (a forged or
  * stray datagram) until SAMPLE_RESYNC consecutive ones confirm the jump. */
 enum { SAMPLE_WINDOW = 1000, SAMPLE_RESYNC = 3 };
+/* sensor_t.status bit 8: the sender paces the loop by simulated time (a lockstep
+ * plant waits for its peers), so wall-clock silence is no fault (sensor_t.lcm). */
+enum { SENSOR_STATUS_PACED = 8 };
+/* Datagrams read without waiting before silence is judged: a controller that was itself
+ * stopped finds the samples queued; bounded, so a flood of other traffic cannot defer
+ * the judgement for ever. */
+enum { SILENCE_DRAIN_MAX = 100000 };
+/* A run whose commands sat at one bound for more than this share gets a warning event. */
+#define SATURATION_WARN_SHARE 0.01
 
 void controller_node_config_default(controller_node_config_t *cfg)
 {
@@ -174,9 +183,13 @@ typedef struct {
     pea_command_t last_command;
     int64_t last_sensor_us; /* monotonic */
     int64_t gaps, repeats, stale, deadline_misses;
+    int64_t answered, at_min, at_max; /* samples stepped this run, commands clamped at each bound */
+    int64_t fault_samples;            /* samples answered with enable = 0 */
+    int64_t silence_start_us;         /* monotonic: the last sample before a sensor_silence */
     double max_step_us;
     int32_t fault;
-    bool period_warned;
+    bool paced;      /* the last sample said the loop is paced by simulated time (lockstep) */
+    bool period_bad; /* the plant's period is not this controller's: the run fails */
     bool run_ended;
 } controller_t;
 
@@ -186,9 +199,9 @@ static void start_run(controller_t *c)
         pea_node_event(c->node, PEA_SEV_ERROR, "reset_failed", 0, "could not reset the control law");
     c->last_index = -1;
     c->gaps = c->repeats = c->stale = c->deadline_misses = 0;
+    c->answered = c->at_min = c->at_max = c->fault_samples = 0;
     c->max_step_us = 0.0;
     c->fault = FAULT_NONE;
-    c->period_warned = false;
     c->run_ended = false;
     pea_node_set_state(c->node, PEA_STATE_RUNNING);
 }
@@ -227,6 +240,9 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
         !sample_in_window(c, s.sample_index))
         return;
     c->last_sensor_us = pea_monotonic_us();
+    c->paced = (s.status & SENSOR_STATUS_PACED) != 0;
+    if (c->period_bad)
+        return; /* the run has failed; the main loop ends this node */
     if (s.sample_index == c->last_index) {
         /* The plant re-sent k: answer again, do not step the law twice. */
         c->repeats++;
@@ -247,11 +263,26 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
 
     int64_t t0_us = pea_monotonic_us();
     const double T = c->cfg->law.sample_period_s;
-    if (!c->period_warned && fabs(s.t_s - (double)s.sample_index * T) > 0.5 * T) {
-        c->period_warned = true;
-        pea_node_event(c->node, PEA_SEV_WARNING, "period_mismatch", s.sample_index,
-                       "sample %lld at t = %g s, but this controller's period is %g s",
-                       (long long)s.sample_index, s.t_s, T);
+    if (fabs(s.t_s - (double)s.sample_index * T) > 0.5 * T) {
+        /* A law designed for another period (gains, filters, the reference's clock)
+         * does not control this plant: nothing is sent, the run fails. */
+        c->period_bad = true;
+        pea_node_event(c->node, PEA_SEV_FATAL, "period_mismatch", s.sample_index,
+                       "sample %lld at t = %g s is a sample period of %g s, but this controller's "
+                       "sample_period_s is %g s: set the same period on every node",
+                       (long long)s.sample_index, s.t_s, s.t_s / (double)s.sample_index, T);
+        return;
+    }
+    if (c->fault == FAULT_SENSOR_SILENCE) {
+        /* Re-arm: the law goes on from its state at the last sample before the silence
+         * (integrator, feedforward memory), so the first command continues from the
+         * last one sent: bumpless. */
+        c->fault = FAULT_NONE;
+        pea_node_set_state(c->node, PEA_STATE_RUNNING);
+        pea_node_event(c->node, PEA_SEV_WARNING, "sensor_resumed", s.sample_index,
+                       "sensor samples back after %.3f s of silence: re-armed at sample %lld, the law "
+                       "continuing from its state before the silence",
+                       (double)(c->last_sensor_us - c->silence_start_us) * 1e-6, (long long)s.sample_index);
     }
     control_output_t out = {0};
     bool enable = c->fault == FAULT_NONE;
@@ -261,7 +292,18 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
         c->fault = FAULT_NON_FINITE;
         enable = false;
     }
-    if (!enable) {
+    if (enable) {
+        c->answered++;
+        /* Clamped: the law's limit cut the command, or, with a PID, the command sits at
+         * a bound while the error asks for more (its anti-windup limited it). A command
+         * the law chose at a bound (an excitation's 0 V) is not clamped. */
+        const control_mode_t mode = c->cfg->law.mode;
+        const bool pid = mode == CONTROL_MODE_FB || mode == CONTROL_MODE_FF_FB;
+        const double u_min = c->cfg->law.pid.u_min_V, u_max = c->cfg->law.pid.u_max_V;
+        c->at_min += out.saturated < 0 || (pid && out.u_V <= u_min && out.error_m < 0.0);
+        c->at_max += out.saturated > 0 || (pid && out.u_V >= u_max && out.error_m > 0.0);
+    } else {
+        c->fault_samples++;
         double r_m = out.r_m, e_m = out.error_m;
         memset(&out, 0, sizeof out);
         out.r_m = r_m;
@@ -305,6 +347,22 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
 
 static void report_run(controller_t *c)
 {
+    /* Samples clamped at each bound: a reference the actuator cannot reach, or a
+     * feedforward model that disagrees with the plant, shows as a run at one bound. */
+    const controller_node_config_t *cfg = c->cfg;
+    const int64_t n = c->answered + c->fault_samples;
+    const double share = n > 0 ? (double)(c->at_min > c->at_max ? c->at_min : c->at_max) / (double)n : 0.0;
+    pea_node_event(c->node, share > SATURATION_WARN_SHARE ? PEA_SEV_WARNING : PEA_SEV_INFO, "saturation",
+                   c->last_index,
+                   "%lld of %lld samples clamped: %lld at the lower bound (u_min_V %g V), %lld at the upper "
+                   "bound (u_max_V %g V); %lld answered in fault%s",
+                   (long long)(c->at_min + c->at_max), (long long)n, (long long)c->at_min,
+                   cfg->law.pid.u_min_V, (long long)c->at_max, cfg->law.pid.u_max_V,
+                   (long long)c->fault_samples,
+                   share > SATURATION_WARN_SHARE
+                       ? ": the reference may be beyond what the actuator reaches, or the feedforward's "
+                         "model disagrees with the plant"
+                       : "");
     mpc_info_t mi;
     control_law_mpc_info(c->law, &mi);
     if (c->cfg->law.mode == CONTROL_MODE_MPC)
@@ -424,12 +482,24 @@ int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *no
         pea_node_heartbeat_tick(node, 1000000);
         if (c.run_ended && cfg->exit_after_run)
             break;
-        bool in_run = c.last_index >= 0 && c.fault == FAULT_NONE;
+        if (c.period_bad) {
+            rc = -1;
+            break;
+        }
+        /* Lockstep: the plant paces the loop and judges a silent controller itself
+         * (lockstep_timeout); here wall time says nothing. */
+        bool in_run = c.last_index >= 0 && c.fault == FAULT_NONE && !c.paced;
+        for (int n = 0; in_run && pea_monotonic_us() - c.last_sensor_us > timeout_us && n < SILENCE_DRAIN_MAX; n++)
+            if (pea_node_handle_timeout(node, 0) <= 0)
+                break;
+        in_run = c.last_index >= 0 && c.fault == FAULT_NONE && !c.paced;
         if (in_run && pea_monotonic_us() - c.last_sensor_us > timeout_us) {
             c.fault = FAULT_SENSOR_SILENCE;
+            c.silence_start_us = c.last_sensor_us;
             pea_node_set_state(node, PEA_STATE_FAULT);
             pea_node_event(node, PEA_SEV_ERROR, "sensor_silence", c.last_index,
-                           "no sensor sample for %d periods (%.3f s) after sample %lld: commanding stops",
+                           "no sensor sample for %d periods (%.3f s) after sample %lld: commanding stops "
+                           "until samples come back",
                            cfg->sensor_timeout_periods, (double)timeout_us * 1e-6, (long long)c.last_index);
         }
     }

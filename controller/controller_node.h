@@ -9,9 +9,17 @@
  * PID's parameters bumplessly; each is answered by a param_t with is_ack = true and
  * result (0 applied, negative refused) and logged as an event.
  *
- * Sensor silence for sensor_timeout_periods sample periods of wall time during a run:
- * fault event, commanding stops (the status reports fault 1). In lockstep the plant
- * may be slower than real time, so keep the default (1 s at 10 kHz) or more. */
+ * Sensor silence for sensor_timeout_periods sample periods of wall time during a run,
+ * judged only after reading what is queued (a controller that was itself stopped finds
+ * the samples waiting): sensor_silence event, commanding stops (the status reports
+ * fault 1). The next sample re-arms it (sensor_resumed event): the law goes on from its
+ * state before the silence, bumpless. Samples marked paced (sensor_t status bit 8, a
+ * lockstep plant) are never judged by wall time: that plant waits for its peers and
+ * ends the run itself when the controller is silent (lockstep_timeout).
+ *
+ * A sample whose t_s is not k times this controller's sample_period_s: period_mismatch
+ * fatal event, nothing more is sent, the node exits with a fault. At run_complete a
+ * saturation event counts the commands clamped at each bound (a warning above 1 %). */
 #ifndef PEA_CONTROLLER_NODE_H
 #define PEA_CONTROLLER_NODE_H
 

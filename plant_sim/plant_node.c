@@ -280,6 +280,9 @@ static double take_command(loop_t *L, int64_t k, bool *valid)
 
 static int step_plant(loop_t *L, double u_V, int64_t k)
 {
+    const double asked_V = L->plant_cfg->amplifier_gain * u_V;
+    L->stats.clamped_low += asked_V < L->plant_cfg->amplifier_min_V;
+    L->stats.clamped_high += asked_V > L->plant_cfg->amplifier_max_V;
     if (plant_step(L->plant, u_V) != PLANT_OK) {
         pea_node_event(L->node, PEA_SEV_FATAL, "solver_failed", k, "CVODE failed at sample %lld", (long long)k);
         return -1;
@@ -302,7 +305,7 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         int64_t utime = llround(plant_state(L->plant)->t_s * 1e6); /* simulated: deterministic */
         if (wait_for_logger(L, k, stop) != 0)
             return 1;
-        if (publish_sample(L->node, L->plant, &L->inbox, utime, 0) != 0)
+        if (publish_sample(L->node, L->plant, &L->inbox, utime, PLANT_STATUS_PACED) != 0)
             return -1;
         L->pace.published++;
         int tries = 0;
@@ -320,7 +323,7 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
                     return -1;
                 }
                 L->stats.resends++;
-                if (publish_sample(L->node, L->plant, &L->inbox, utime, 0) != 0)
+                if (publish_sample(L->node, L->plant, &L->inbox, utime, PLANT_STATUS_PACED) != 0)
                     return -1;
                 L->pace.published++;
                 sent_us = pea_monotonic_us();
@@ -374,17 +377,34 @@ static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
 {
     const plant_node_config_t *cfg = L->cfg;
     const int64_t period_ns = llround(L->plant_cfg->sample_period_s * 1e9);
-    const int64_t command_timeout_us = (int64_t)(cfg->command_timeout_s * 1e6);
+    /* The timeout in samples this plant ran, not in wall time: a plant stopped for a
+     * while (a stall of its own) finds the controller's answer to its next sample
+     * within the window as usual, and must not take its own pause for silence. */
+    const int64_t timeout_samples = llround(cfg->command_timeout_s / L->plant_cfg->sample_period_s);
+    const int64_t stall_us = (int64_t)(cfg->command_timeout_s * 1e6);
     struct timespec deadline, next;
     clock_gettime(CLOCK_MONOTONIC, &deadline);
     pea_timespec_add_ns(&deadline, 1000000);     /* sample 0 one millisecond from now */
-    int64_t last_valid_us = timespec_us(&deadline);
+    int64_t samples_without_command = 0;
     int64_t last_late_event_us = 0, late_reported = 0;
     bool late = false, timed_out = false;
     for (int64_t k = 0; k < n_samples; k++) {
         if (*stop)
             return 1;
         pea_wait_until(&deadline, 0);
+        const int64_t behind_us = pea_monotonic_us() - timespec_us(&deadline);
+        if (behind_us > stall_us) {
+            /* This plant stood still (stopped, or the machine took its core) for longer
+             * than the controller is given: catching up would race through the missed
+             * samples with half windows. The simulated plant stood still with it, so
+             * the schedule starts again from now. */
+            L->stats.stalls++;
+            pea_node_event(L->node, PEA_SEV_WARNING, "plant_stalled", k,
+                           "plant_sim itself stood still for %.3f s before sample %lld: deadlines start again "
+                           "from now (%lld such stalls)", (double)behind_us * 1e-6, (long long)k,
+                           (long long)L->stats.stalls);
+            clock_gettime(CLOCK_MONOTONIC, &deadline);
+        }
         next = deadline;
         pea_timespec_add_ns(&next, period_ns);
         int64_t next_us = timespec_us(&next);
@@ -408,11 +428,11 @@ static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         double u_V = L->last_valid_V;        /* late or timed out: hold, unless zero below */
         late = !L->inbox.have_command;
         now_us = pea_monotonic_us();
+        bool valid = false;
         if (!late) {
-            bool valid;
             u_V = take_command(L, k, &valid);
             if (valid) {
-                last_valid_us = now_us;
+                samples_without_command = 0;
                 if (timed_out) {
                     timed_out = false;
                     pea_node_event(L->node, PEA_SEV_INFO, "command_resumed", k,
@@ -420,10 +440,12 @@ static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
                                    (long long)L->stats.timeout_samples);
                 }
             }
-        } else {
-            L->stats.late_samples++;
         }
-        if (!timed_out && now_us - last_valid_us >= command_timeout_us) {
+        if (late)
+            L->stats.late_samples++;
+        if (!valid)
+            samples_without_command++;
+        if (!timed_out && samples_without_command >= (timeout_samples > 0 ? timeout_samples : 1)) {
             timed_out = true;
             L->stats.command_timeouts++;
             pea_node_event(L->node, PEA_SEV_WARNING, "command_timeout", k,
@@ -543,16 +565,23 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
         snprintf(auth_text, sizeof auth_text, "commands unsigned (no key); %lld of another run refused",
                  (long long)as->wrong_run);
     L.stats.stale_commands = L.inbox.stale_commands;
+    const int64_t clamped = L.stats.clamped_low + L.stats.clamped_high;
+    pea_node_event(node, (double)clamped > 0.01 * (double)n_samples ? PEA_SEV_WARNING : PEA_SEV_INFO, "saturation",
+                   n_samples,
+                   "%lld of %lld samples clamped: %lld at the lower bound (amplifier_min_V %g V), %lld at the "
+                   "upper bound (amplifier_max_V %g V)", (long long)clamped, (long long)n_samples,
+                   (long long)L.stats.clamped_low, plant_cfg->amplifier_min_V, (long long)L.stats.clamped_high,
+                   plant_cfg->amplifier_max_V);
     pea_node_event(node, PEA_SEV_INFO, "run_complete", n_samples,
                    "%lld samples; %lld solver steps (%.2f per sample, %lld restarts); %lld clamped, "
                    "%lld refused, %lld stale commands; %lld re-sends, %lld waits for the logger; %lld late "
-                   "samples, %lld overruns, %lld command timeouts (%lld samples); %s",
+                   "samples, %lld overruns, %lld stalls of its own, %lld command timeouts (%lld samples); %s",
                    (long long)n_samples, (long long)ss.steps,
                    (double)ss.steps / (double)(n_samples > 0 ? n_samples : 1), (long long)ss.restarts,
                    (long long)plant_state(L.plant)->clamped_commands, (long long)L.stats.refused_commands,
                    (long long)L.stats.stale_commands, (long long)L.stats.resends,
                    (long long)L.stats.logger_waits, (long long)L.stats.late_samples, (long long)L.stats.overruns,
-                   (long long)L.stats.command_timeouts, (long long)L.stats.timeout_samples, auth_text);
+                   (long long)L.stats.stalls, (long long)L.stats.command_timeouts, (long long)L.stats.timeout_samples, auth_text);
     rc = 0;
     goto done;
 stopped:

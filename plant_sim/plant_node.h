@@ -15,19 +15,22 @@
  *
  * Real time: sample k is due at t_start + k T on CLOCK_MONOTONIC and the node sleeps
  * to it with clock_nanosleep(TIMER_ABSTIME) (absolute deadlines, so lateness never
- * accumulates). sensor(k) is published at its deadline (utime: wall clock), the
+ * accumulates); a plant that finds itself behind by more than command_timeout_s (it
+ * was stopped) restarts the schedule from now, with a plant_stalled warning. sensor(k) is published at its deadline (utime: wall clock), the
  * command answering k is applied over [k T, (k+1) T] when it arrives before deadline
  * k+1 (or within T/2 of publishing, when the plant itself is behind: an overrun);
  * otherwise sample k is late: counted, the previous command is held over it,
  * sensor(k+1) carries status bit 2, and a late_samples event reports the count (at
- * most once a second). No valid command for command_timeout_s: a command_timeout
+ * most once a second). No valid command for command_timeout_s (counted in samples the
+ * plant ran, so a plant that was itself stopped does not blame the controller): a command_timeout
  * event, status bit 4 on every sensor sample while it lasts, and the plant either
  * holds the last command or goes to 0 V (command_timeout_action). Commands coming
  * back end it with a command_resumed event.
  *
  * Commands: NaN/Inf refused (the last valid one is held), outside the amplifier
  * limits clamped; both counted and reported by an event on the first occurrence and
- * in run_complete. */
+ * in run_complete; a saturation event before run_complete counts the samples clamped
+ * at each bound. Lockstep samples carry status bit 8 (paced: no wall-clock deadline). */
 #ifndef PEA_PLANT_NODE_H
 #define PEA_PLANT_NODE_H
 
@@ -51,7 +54,8 @@ extern const char *const plant_mode_names[];           /* "lockstep", "realtime"
 extern const char *const plant_timeout_action_names[]; /* "hold", "zero", NULL */
 
 /* Sensor status bits (sensor_t.status). */
-enum { PLANT_STATUS_SATURATED = 1, PLANT_STATUS_LATE = 2, PLANT_STATUS_COMMAND_TIMEOUT = 4 };
+enum { PLANT_STATUS_SATURATED = 1, PLANT_STATUS_LATE = 2, PLANT_STATUS_COMMAND_TIMEOUT = 4,
+       PLANT_STATUS_PACED = 8 /* lockstep: the loop runs on simulated time, no wall-clock silence */ };
 
 typedef struct {
     double duration_s;               /* simulated time to run; must be > 0 */
@@ -80,12 +84,14 @@ typedef struct {
     int64_t samples;
     int64_t late_samples;            /* command for k not there by deadline k+1 */
     int64_t overruns;                /* the plant itself finished a sample after its deadline */
+    int64_t stalls;                  /* it stood still longer than command_timeout_s: schedule restarted */
     int64_t command_timeouts;        /* times a command timeout began */
     int64_t timeout_samples;         /* samples integrated while timed out */
     int64_t refused_commands;        /* non-finite */
     int64_t stale_commands;          /* for another sample, or duplicates */
     int64_t resends;                 /* lockstep re-sends */
     int64_t logger_waits;            /* lockstep: waits (up to 10 ms each) for the logger to catch up */
+    int64_t clamped_low, clamped_high; /* samples whose command was below / above the amplifier range */
 } plant_node_stats_t;
 
 /* Runs to completion. 0 when the run completed, 1 when stopped by a signal

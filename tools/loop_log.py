@@ -25,6 +25,12 @@ options, their run and their verdict lines:
     check(cond, text)                  # prints "ok   text" or "FAIL text"
     check.ok                           # every check so far passed
 
+A run that lost control or data is a failed run; judge(run) says so (tools/run_loop.py
+prints its lines and exits non-zero on a failure):
+
+    v = loop_log.judge(run)            # v.failures, v.warnings: one-line texts; v.saturation:
+                                       # the per-node summary of samples clamped at each bound
+
 A file that is empty or holds no LCM event raises LogError (its message names the file
 and what is wrong: tools print it and exit 2, through exit_code). So does a log that
 LCM's reader stops in before its end (a killed logger, a copy cut short, an event LCM
@@ -34,6 +40,7 @@ the run. With accept_torn (a tool's --accept-torn) the events before the tear ar
 after a warning saying where it is. Either is known before the first event is given."""
 import collections
 import os
+import re
 import subprocess
 import sys
 
@@ -42,7 +49,7 @@ import lcm
 # Channel (after the prefix) -> the pea type it carries, for the channels Run keeps.
 TYPES = {"SENSOR": "sensor_t", "REFERENCE": "reference_t", "COMMAND": "command_t",
          "CONTROLLER_STATUS": "controller_status_t", "TRUTH": "plant_truth_t", "EVENT": "event_t",
-         "PARAM": "param_t"}
+         "PARAM": "param_t", "LOGGER_STATUS": "logger_status_t"}
 
 
 class LogError(RuntimeError):
@@ -106,6 +113,7 @@ def add_accept_torn_argument(ap):
 class Run:
     def __init__(self):
         self.y, self.t, self.r, self.u, self.command, self.status, self.truth = {}, {}, {}, {}, {}, {}, {}
+        self.sensor_status, self.logger_status = {}, None  # sensor status bits by k; the logger's last status
         self.sensor_recv_us, self.events, self.acks = [], [], {}
         self.undecodable = collections.Counter()  # channel -> events that did not decode
 
@@ -119,6 +127,7 @@ class Run:
             return
         if name == "SENSOR":
             self.y[m.sample_index], self.t[m.sample_index] = m.position_m, m.t_s
+            self.sensor_status[m.sample_index] = m.status
             self.sensor_recv_us.append(recv_us)
         elif name == "REFERENCE":
             self.r[m.sample_index] = m.position_m
@@ -132,6 +141,8 @@ class Run:
             self.events.append(m)
         elif name == "PARAM" and m.is_ack:
             self.acks[m.request_id] = m
+        elif name == "LOGGER_STATUS":
+            self.logger_status = m
 
 
 def read(paths, prefix="PEA_", on_warning=warn, accept_torn=False):
@@ -160,6 +171,81 @@ def read(paths, prefix="PEA_", on_warning=warn, accept_torn=False):
     for channel, n in sorted(run.undecodable.items()):
         on_warning(f"{n} events on {channel} do not decode; skipped")
     return run
+
+
+# Sensor status bits (plant_sim/plant_node.h) and the failed-run rule's shares.
+STATUS_LATE, STATUS_COMMAND_TIMEOUT = 2, 4
+SATURATION_WARN_SHARE = 0.01   # commands at one bound: a warning above this share of samples
+SATURATION_FAIL_SHARE = 0.10   # ... and a failed run above this one ("far beyond its share")
+_SATURATION = re.compile(r"(\d+) of (\d+) samples clamped: (\d+) at the lower bound \(([^)]*)\), "
+                         r"(\d+) at the upper bound \(([^)]*)\)")
+
+
+class Verdict:
+    def __init__(self):
+        self.failures, self.warnings, self.saturation = [], [], []
+
+    @property
+    def failed(self):
+        return bool(self.failures)
+
+
+def _count(n):
+    return f"{n:,}"
+
+
+def judge(run, saturation_fail_share=SATURATION_FAIL_SHARE):
+    """What `run` (a Run) lost, counted from its samples, not from the nodes' own claims:
+    failures (samples in fault, in command timeout, missing from the log, a fatal event, no
+    run_complete, commands at one bound beyond saturation_fail_share of the samples) and
+    warnings (late samples, saturation above SATURATION_WARN_SHARE)."""
+    v = Verdict()
+    for e in run.events:
+        if e.severity >= 3:
+            v.failures.append(f"{e.node}: {e.code}: {e.text}")
+    if not any(e.node == "plant_sim" and e.code == "run_complete" for e in run.events):
+        v.failures.append("plant_sim never reported run_complete")
+    answered = sorted(run.command)
+    fault = [k for k in answered if not run.command[k].enable or (k in run.status and run.status[k].fault)]
+    if fault:
+        v.failures.append(f"{_count(len(fault))} samples answered in fault (enable = 0, the safe voltage; "
+                          f"first at sample {fault[0]})")
+    timed_out = [k for k, st in run.sensor_status.items() if st & STATUS_COMMAND_TIMEOUT]
+    if timed_out:
+        actions = {"0 V" if "0 V" in e.text else "held" for e in run.events if e.code == "command_timeout"}
+        v.failures.append(f"{_count(len(timed_out))} samples in command timeout (the plant "
+                          f"{' or '.join(sorted(actions)) or 'at 0 V or held'}; first at sample {min(timed_out)})")
+    late = sum(1 for st in run.sensor_status.values() if st & STATUS_LATE)
+    if late:
+        v.warnings.append(f"{_count(late)} late samples (the previous command held one period each)")
+    if run.y:
+        last = max(run.y)
+        missing = last + 1 - len(run.y)
+        if missing:
+            v.failures.append(f"{_count(missing)} of {_count(last + 1)} sensor samples missing from the log")
+    st = run.logger_status
+    if st is not None:
+        dropped = st.queue_dropped + st.too_large_dropped + st.write_lost
+        gaps = sum(st.gaps)
+        if dropped or gaps:
+            v.failures.append(f"the logger lost {_count(dropped)} messages and counted {_count(gaps)} missing "
+                              f"on the network")
+    for e in run.events:
+        m = _SATURATION.search(e.text) if e.code == "saturation" else None
+        if not m:
+            continue
+        n, low, high = int(m[2]), int(m[3]), int(m[5])
+        v.saturation.append(f"{e.node} {low:,} at the lower bound ({m[4]}), {high:,} at the upper ({m[6]}) "
+                            f"of {n:,}")
+        share = max(low, high) / n if n else 0.0
+        text = (f"{e.node}: {100 * share:.1f} % of the samples clamped at one bound "
+                f"({low:,} at {m[4]}, {high:,} at {m[6]} of {n:,}): the reference may be beyond what the "
+                f"actuator reaches (or below its remanence), or a feedforward model disagrees with the plant")
+        if share > saturation_fail_share:
+            v.failures.append(text)
+        elif share > SATURATION_WARN_SHARE:
+            v.warnings.append(text)
+    return v
 
 
 def exit_code(main, argv=None):

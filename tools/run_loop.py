@@ -3,6 +3,11 @@
 controller and plant_sim (lockstep), each given the same config files. Waits for
 the run to complete, checks every exit code, and prints the path of the log.
 
+A run that lost control or data (samples in fault, in command timeout at 0 V or held,
+missing from the log, commands clamped at one bound for more than a tenth of the
+samples) is a failed run: one line says how many samples and why, exit 1. Every run
+ends with a saturation summary line (samples clamped at each bound, per node).
+
 Used by `./hil demo` and the integration tests."""
 import argparse
 import os
@@ -52,6 +57,9 @@ def main(argv=None):
                     "heartbeats are signed and checked")
     ap.add_argument("--rt-priority", type=int, metavar="N",
                     help="run every node under SCHED_FIFO priority N (chrt; needs the permission)")
+    ap.add_argument("--saturation-fail-share", type=float, default=None, metavar="SHARE",
+                    help="a run with more than this share of its samples clamped at one bound fails "
+                         "(default 0.10; warned above 0.01)")
     ap.add_argument("--quiet", action="store_true")
     ap.add_argument("--wait-heartbeat", metavar="NODE", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -143,12 +151,36 @@ def main(argv=None):
                 codes[name] = "killed"
     wall_s = time.monotonic() - t0
     bad = {n: c for n, c in codes.items() if c != 0}
+    verdict = judge_log(args)
+    failures = verdict.failures if verdict else []
     if bad or len(codes) < 3:
-        print(f"run_loop: nodes failed: {bad or 'not all exited'} (exit codes {codes})", file=sys.stderr)
+        failures = failures + [f"nodes failed: {bad or 'not all exited'} (exit codes {codes})"]
+    if failures or verdict is None:
+        if failures:
+            print(f"run_loop: FAILED: {'; '.join(failures)}", file=sys.stderr)
         return 1
     if not args.quiet:
         print(f"run_loop: run complete in {wall_s:.1f} s wall; log {args.log}")
     return 0
+
+
+def judge_log(args):
+    """The log's verdict (tools/loop_log.py judge), the saturation summary and the warnings
+    printed (the caller says the failures in one line). None when the log is unreadable."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    sys.path.append(os.path.join(args.build, "python"))  # the generated types, when not on PYTHONPATH
+    import loop_log
+    try:
+        run = loop_log.read(args.log, prefix=args.channel_prefix or "PEA_")
+    except loop_log.LogError as err:
+        print(f"run_loop: FAILED: {err}", file=sys.stderr)
+        return None
+    share = loop_log.SATURATION_FAIL_SHARE if args.saturation_fail_share is None else args.saturation_fail_share
+    v = loop_log.judge(run, share)
+    print("run_loop: saturation: " + ("; ".join(v.saturation) or "no node reported it"), flush=True)
+    for w in v.warnings:
+        print(f"run_loop: warning: {w}", file=sys.stderr)
+    return v
 
 
 if __name__ == "__main__":

@@ -45,3 +45,18 @@ foreach(case forged replay second)
   set_tests_properties(faults_trust_${case} PROPERTIES LABELS faults TIMEOUT 300
     ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python")
 endforeach()
+
+# A 3 s SIGSTOP of each node, lockstep and real time (stall.py): the loop goes on with
+# nothing lost, or the run ends failed saying what it lost.
+set(stall_port 183) # PEA_TEST_PORT_BASE + 183..188
+foreach(mode lockstep realtime)
+  foreach(victim plant_sim controller logger)
+    math(EXPR port "${PEA_TEST_PORT_BASE} + ${stall_port}")
+    math(EXPR stall_port "${stall_port} + 1")
+    add_test(NAME faults_stall_${mode}_${victim} COMMAND ${PEA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/stall.py
+      --build ${PROJECT_BINARY_DIR} --port ${port} --out ${CMAKE_CURRENT_BINARY_DIR}/out --mode ${mode}
+      --victim ${victim})
+    set_tests_properties(faults_stall_${mode}_${victim} PROPERTIES LABELS faults TIMEOUT 180 RUN_SERIAL TRUE
+      ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python")
+  endforeach()
+endforeach()

@@ -117,3 +117,15 @@ set_tests_properties(loop_waits_for_a_frozen_logger PROPERTIES LABELS integratio
 
 # A replay at recorded speed must not compete with other tests for the cores.
 set_tests_properties(loop_log_replays_with_lcm_logplayer PROPERTIES RUN_SERIAL TRUE)
+
+# Inputs that gave a wrong result with exit 0 now fail the run in one line: a period
+# mismatch, a reference beyond reach, a feedforward amplification that disagrees
+# (check_failed_runs.py). Ports PEA_TEST_PORT_BASE + 195..197.
+set(failed_port 195)
+foreach(case period reach amplification)
+  math(EXPR port "${PEA_TEST_PORT_BASE} + ${failed_port}")
+  math(EXPR failed_port "${failed_port} + 1")
+  add_test(NAME failed_run_${case} COMMAND ${py} ${here}/check_failed_runs.py ${case} --build ${PROJECT_BINARY_DIR}
+    --log ${out}/failed_${case}.lcmlog --port ${port})
+  set_tests_properties(failed_run_${case} PROPERTIES LABELS integration TIMEOUT 120)
+endforeach()
