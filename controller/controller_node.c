@@ -294,14 +294,16 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
     }
     if (enable) {
         c->answered++;
-        /* Clamped: the law's limit cut the command, or, with a PID, the command sits at
-         * a bound while the error asks for more (its anti-windup limited it). A command
-         * the law chose at a bound (an excitation's 0 V) is not clamped. */
+        /* Clamped: the law's limit cut the command; with a PID, the command sits at a
+         * bound while the error asks beyond it (its anti-windup limited it); without
+         * one, it sits at u_max (a hysteresis inverse clamps inside itself). A
+         * feedforward's command at u_min is the rest level an open-loop excitation asks
+         * for, not a clamp. */
         const control_mode_t mode = c->cfg->law.mode;
         const bool pid = mode == CONTROL_MODE_FB || mode == CONTROL_MODE_FF_FB;
         const double u_min = c->cfg->law.pid.u_min_V, u_max = c->cfg->law.pid.u_max_V;
         c->at_min += out.saturated < 0 || (pid && out.u_V <= u_min && out.error_m < 0.0);
-        c->at_max += out.saturated > 0 || (pid && out.u_V >= u_max && out.error_m > 0.0);
+        c->at_max += out.saturated > 0 || (out.u_V >= u_max && (!pid || out.error_m > 0.0));
     } else {
         c->fault_samples++;
         double r_m = out.r_m, e_m = out.error_m;

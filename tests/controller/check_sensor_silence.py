@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Sensor silence: a controller alone (no plant) gets sensor samples 0..4 from this
 script, answered with enable = true; then nothing for longer than
-sensor_timeout_periods sample periods: it must publish a sensor_silence error event,
-and sample 5, arriving after it, is answered with enable = false and status fault 1."""
+sensor_timeout_periods sample periods: it must publish a sensor_silence error event;
+sample 5, arriving after it, re-arms it (a sensor_resumed event) and is answered with
+enable = true, status fault 0 (the fault is never latched for the rest of a run)."""
 import argparse
 import os
 import subprocess
@@ -71,8 +72,11 @@ def main():
     ev = [e for e in got["events"] if e.code == "sensor_silence"]
     check(ev and ev[0].severity == 2 and ev[0].sample_index == 4, f"sensor_silence error event after sample 4 "
           f"({waited:.2f} s)")
-    check(5 in c and not c[5].enable, "sample 5 after the silence answered with enable = false")
-    check(5 in got["status"] and got["status"][5].fault == 1 and got["status"][5].mode == 0, "status: fault 1, mode idle")
+    resumed = [e for e in got["events"] if e.code == "sensor_resumed"]
+    check(resumed and resumed[0].sample_index == 5, "sample 5 after the silence re-arms it: sensor_resumed at 5")
+    check(5 in c and c[5].enable, "sample 5 answered with enable = true")
+    check(5 in got["status"] and got["status"][5].fault == 0 and got["status"][5].mode != 0,
+          "status: fault 0, mode not idle")
     return 0 if check.ok else 1
 
 

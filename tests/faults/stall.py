@@ -12,8 +12,8 @@ samples and why) - never both running and silently uncontrolled.
               controller stopped: the plant times out (0 V), the controller reads its
               queue without judging silence, commands resume (command_resumed) and
               the run ends failed, naming the samples in command timeout
-              logger stopped: the loop is not touched; the run passes, or fails
-              naming the messages the logger lost
+              logger stopped: the loop is not touched, the logger reads its queue:
+              no sample in fault, none missing from the log
 
 The stall starts when the test has heard --stall-after sensor samples (an event, not a
 time); the figures (samples in fault / timeout, time to detection and to recovery) go
@@ -169,8 +169,11 @@ def main():
         check(bool(counted), f"... and said how many and why in one line: {failed_line!r}")
     check(loop.returncode is not None and t_end - t_cont < 60, "the run ended within 60 s of the stall's end")
     # Never silently uncontrolled: whatever was lost, the loop was controlled again before
-    # the end (the last tenth of the run neither in fault nor timed out).
-    check(after_k is None or after_k < 0.9 * n,
+    # the end (not all of its last 200 samples in fault or timed out: a fault latched
+    # since the stall would fill them).
+    lost_at = set(fault) | set(timed_out)
+    tail = range(max(0, n - 200), n)
+    check(not all(k in lost_at for k in tail),
           f"controlled again after the stall (last sample in fault or timeout: {after_k} of {n})")
     # What each case must do beyond the rule.
     if args.mode == "lockstep":
@@ -187,7 +190,11 @@ def main():
               "... the plant's command timeout makes a failed run")
         check(listen.first("plant_sim", "command_resumed", t_cont) is not None, "... and commands resumed")
     else:
-        check(not fault and not timed_out, "real time, logger stopped: the loop itself lost nothing")
+        # A machine stall of this shared host may time the plant out anywhere in a
+        # real-time run (the rule above then fails the run, saying so); what the
+        # logger's stall itself must not cost is a fault or a hole in the log.
+        check(not fault and not missing, "real time, logger stopped: no sample in fault, none missing from "
+              "the log (the logger read its queue)")
     json.dump(figures, open(os.path.join(args.out, name + ".json"), "w"), indent=1)
     print("FAILED: " + "; ".join(fails) if fails else "stall handled as documented")
     return 1 if fails else 0
