@@ -194,11 +194,13 @@ def _count(n):
     return f"{n:,}"
 
 
-def judge(run, saturation_fail_share=SATURATION_FAIL_SHARE):
+def judge(run, saturation_fail_share=SATURATION_FAIL_SHARE, accept_loss=False):
     """What `run` (a Run) lost, counted from its samples, not from the nodes' own claims:
     failures (samples in fault, in command timeout, missing from the log, a fatal event, no
     run_complete, commands at one bound beyond saturation_fail_share of the samples) and
-    warnings (late samples, saturation above SATURATION_WARN_SHARE)."""
+    warnings (late samples, saturation above SATURATION_WARN_SHARE). accept_loss: messages
+    lost on the way (missing samples, the logger's counts) are warnings, for a run on a
+    network made lossy on purpose; lost control still fails."""
     v = Verdict()
     for e in run.events:
         if e.severity >= 3:
@@ -222,13 +224,14 @@ def judge(run, saturation_fail_share=SATURATION_FAIL_SHARE):
         last = max(run.y)
         missing = last + 1 - len(run.y)
         if missing:
-            v.failures.append(f"{_count(missing)} of {_count(last + 1)} sensor samples missing from the log")
+            (v.warnings if accept_loss else v.failures).append(
+                f"{_count(missing)} of {_count(last + 1)} sensor samples missing from the log")
     st = run.logger_status
     if st is not None:
         dropped = st.queue_dropped + st.too_large_dropped + st.write_lost
         gaps = sum(st.gaps)
         if dropped or gaps:
-            v.failures.append(f"the logger lost {_count(dropped)} messages and counted {_count(gaps)} missing "
+            (v.warnings if accept_loss else v.failures).append(f"the logger lost {_count(dropped)} messages and counted {_count(gaps)} missing "
                               f"on the network")
     for e in run.events:
         m = _SATURATION.search(e.text) if e.code == "saturation" else None

@@ -60,6 +60,9 @@ def main(argv=None):
     ap.add_argument("--saturation-fail-share", type=float, default=None, metavar="SHARE",
                     help="a run with more than this share of its samples clamped at one bound fails "
                          "(default 0.10; warned above 0.01)")
+    ap.add_argument("--accept-loss", action="store_true",
+                    help="messages lost on the way (missing samples, logger gaps) are warnings, not a "
+                         "failed run: for a network made lossy on purpose (lost control still fails)")
     ap.add_argument("--quiet", action="store_true")
     ap.add_argument("--wait-heartbeat", metavar="NODE", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -176,7 +179,7 @@ def judge_log(args):
         print(f"run_loop: FAILED: {err}", file=sys.stderr)
         return None
     share = loop_log.SATURATION_FAIL_SHARE if args.saturation_fail_share is None else args.saturation_fail_share
-    v = loop_log.judge(run, share)
+    v = loop_log.judge(run, share, accept_loss=args.accept_loss)
     print("run_loop: saturation: " + ("; ".join(v.saturation) or "no node reported it"), flush=True)
     for w in v.warnings:
         print(f"run_loop: warning: {w}", file=sys.stderr)

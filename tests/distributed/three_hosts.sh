@@ -44,7 +44,8 @@ log="$out/distributed-loss$loss.lcmlog"
 rt=""
 chrt -f 10 true 2>/dev/null && rt="--rt-priority 10"
 # Real time: plant_sim paces the loop at 1 kHz on its own clock, as on real hosts.
-PYTHONPATH="$build/python" "$py" "$root/tools/run_loop.py" --build "$build" --log "$log" --quiet \
+# Losses are judged by check_log.py below, to this test's bounds: run_loop only reports them.
+PYTHONPATH="$build/python" "$py" "$root/tools/run_loop.py" --build "$build" --log "$log" --quiet --accept-loss \
   --config "$here/realtime_1khz.ini" --lcm-url "udpm://239.255.76.67:$port?ttl=1" \
   --netns "$tag-plant" "$tag-ctrl" "$tag-log" $rt
 check=(--max-error-um "${PEA_DISTRIBUTED_MAX_ERROR_UM:-12}" --settle-s 1.0 --stall-window-s 0.15)
