@@ -28,7 +28,8 @@ options, their run and their verdict lines:
 A run that lost control or data is a failed run; judge(run) says so (tools/run_loop.py
 prints its lines and exits non-zero on a failure):
 
-    v = loop_log.judge(run)            # v.failures, v.warnings: one-line texts; v.saturation:
+    v = loop_log.judge(run)            # (read(path, channels=loop_log.JUDGED) is enough)
+                                       # v.failures, v.warnings: one-line texts; v.saturation:
                                        # the per-node summary of samples clamped at each bound
 
 A file that is empty or holds no LCM event raises LogError (its message names the file
@@ -145,9 +146,15 @@ class Run:
             self.logger_status = m
 
 
-def read(paths, prefix="PEA_", on_warning=warn, accept_torn=False):
+# The channels judge() reads: read(..., channels=JUDGED) decodes a third of a run's events.
+JUDGED = ("SENSOR", "CONTROLLER_STATUS", "EVENT", "LOGGER_STATUS")
+
+
+def read(paths, prefix="PEA_", on_warning=warn, accept_torn=False, channels=None):
+    """The Run of the logs `paths`; channels: only these (names after the prefix) decoded."""
     import pea
-    classes = {name: getattr(pea, type_name) for name, type_name in TYPES.items()}
+    classes = {name: getattr(pea, type_name) for name, type_name in TYPES.items()
+               if channels is None or name in channels}
     try:  # a log written before sensor_t, command_t and event_t gained their auth fields
         import pea_v1
         old = {name: getattr(pea_v1, type_name) for name, type_name in TYPES.items() if hasattr(pea_v1, type_name)}
@@ -207,8 +214,8 @@ def judge(run, saturation_fail_share=SATURATION_FAIL_SHARE, accept_loss=False):
             v.failures.append(f"{e.node}: {e.code}: {e.text}")
     if not any(e.node == "plant_sim" and e.code == "run_complete" for e in run.events):
         v.failures.append("plant_sim never reported run_complete")
-    answered = sorted(run.command)
-    fault = [k for k in answered if not run.command[k].enable or (k in run.status and run.status[k].fault)]
+    # The controller's status says what it sent: mode 0 (idle) is enable = 0, the safe voltage.
+    fault = sorted(k for k, st in run.status.items() if st.fault or st.mode == 0)
     if fault:
         v.failures.append(f"{_count(len(fault))} samples answered in fault (enable = 0, the safe voltage; "
                           f"first at sample {fault[0]})")

@@ -174,7 +174,7 @@ def judge_log(args):
     sys.path.append(os.path.join(args.build, "python"))  # the generated types, when not on PYTHONPATH
     import loop_log
     try:
-        run = loop_log.read(args.log, prefix=args.channel_prefix or "PEA_")
+        run = loop_log.read(args.log, prefix=args.channel_prefix or "PEA_", channels=loop_log.JUDGED)
     except loop_log.LogError as err:
         print(f"run_loop: FAILED: {err}", file=sys.stderr)
         return None
