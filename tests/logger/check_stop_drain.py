@@ -77,11 +77,20 @@ def case(args, check, lc, sig, after_s):
     final_drops = t.udp_drops(pid) if logger.proc.poll() is None else None
     rc = logger.wait(timeout_s=DRAIN_MAX_S + 10)
     ended_at = state["exited_at"] or time.monotonic()
-    drops = final_drops if final_drops is not None else (state["drops"][-1][1] if state["drops"] else None)
-    check(rc == 0 and drops == 0, f"{what}: logger exited {rc}; kernel drops on its sockets: {drops} "
+    cut_off = after_s > DRAIN_MAX_S
+    if cut_off:
+        # Past the drain limit the logger stops reading while the publisher goes on: what the
+        # kernel drops then was published after the stop, which the log must not hold anyway
+        # (a drop before it would be a hole in the seqs, checked below).
+        before_limit = [d for at, d in state["drops"] if at < signalled_at + DRAIN_MAX_S - 0.1]
+        drops = before_limit[-1] if before_limit else None
+        judged = "before the drain limit"
+    else:
+        drops = final_drops if final_drops is not None else (state["drops"][-1][1] if state["drops"] else None)
+        judged = "while it recorded"
+    check(rc == 0 and drops == 0, f"{what}: logger exited {rc}; kernel drops on its sockets {judged}: {drops} "
           f"(must be 0: the flood fits the socket buffer)")
 
-    cut_off = after_s > DRAIN_MAX_S
     took = ended_at - signalled_at
     if cut_off:
         check(state["exited_at"] is not None and DRAIN_MAX_S - 0.05 <= took <= DRAIN_MAX_S + 1.5,
