@@ -17,7 +17,7 @@ endfunction()
 
 
 # A command whose exit code and output (stdout and stderr together, a CMake regex) are
-# both checked, through pea_expect.cmake: ctest's PASS_REGULAR_EXPRESSION alone
+# both checked, through pea_expect.cmake: ctest's pass-regex property alone
 # ignores the exit code.
 #   pea_expect_test(name EXIT 2 OUTPUT "regex" COMMAND cmd args... [LABELS l] [TIMEOUT s])
 function(pea_expect_test name)

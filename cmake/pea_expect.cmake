@@ -1,6 +1,6 @@
 # Runs the command after "--"; passes only when its exit code is EXIT and its
 # output (stdout and stderr together) matches the CMake regex OUTPUT: ctest's
-# PASS_REGULAR_EXPRESSION alone ignores the exit code. Used through pea_expect_test
+# ctest's pass-regex property alone ignores the exit code. Used through pea_expect_test
 # (PeaTest.cmake):  cmake -DEXIT=2 -DOUTPUT=regex -P pea_expect.cmake -- cmd args...
 set(cmd "")
 set(seen_separator FALSE)
