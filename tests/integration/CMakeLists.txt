@@ -119,10 +119,10 @@ set_tests_properties(loop_waits_for_a_frozen_logger PROPERTIES LABELS integratio
 set_tests_properties(loop_log_replays_with_lcm_logplayer PROPERTIES RUN_SERIAL TRUE)
 
 # Inputs that gave a wrong result with exit 0 now fail the run in one line: a period
-# mismatch, a reference beyond reach, a feedforward amplification that disagrees
-# (check_failed_runs.py). Ports PEA_TEST_PORT_BASE + 195..197.
+# mismatch, a reference beyond reach or below the remanence, a feedforward amplification that disagrees
+# (check_failed_runs.py). Ports PEA_TEST_PORT_BASE + 195..198.
 set(failed_port 195)
-foreach(case period reach amplification)
+foreach(case period reach remanence amplification)
   math(EXPR port "${PEA_TEST_PORT_BASE} + ${failed_port}")
   math(EXPR failed_port "${failed_port} + 1")
   add_test(NAME failed_run_${case} COMMAND ${py} ${here}/check_failed_runs.py ${case} --build ${PROJECT_BINARY_DIR}

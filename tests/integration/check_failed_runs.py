@@ -6,6 +6,9 @@ run, saying why in one line (real processes over LCM, lockstep):
               period_mismatch ends the run (exit non-zero, the line names both periods)
   reach       a 20-400 um sine on the APA230L (it reaches ~250 um at 150 V): the
               commands sit at u_max_V for far more than a tenth of the run
+  remanence   a 0-60 um sine at 3 Hz: below what the APA230L keeps at 0 V after its first
+              loading, so the commands sit at u_min_V (0 V) with the position above
+              the reference for far more than a tenth of the run
   amplification  the inverse Bouc-Wen feedforward given amplification 1 where the
               plant's is 11.5: 11.5 times the voltage, clamped at 150 V most of the run
 
@@ -25,7 +28,7 @@ ROOT = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 import loop_log  # noqa: E402
 
-U_MAX_V = 150.0  # the embedded controller's u_max_V and the APA230L amplifier's max_V
+U_MIN_V, U_MAX_V = 0.0, 150.0  # the embedded controller's u_min_V/u_max_V and the APA230L amplifier's
 
 
 def preset_hysteresis_file(folder):
@@ -41,7 +44,7 @@ def preset_hysteresis_file(folder):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("case", choices=("period", "reach", "amplification"))
+    ap.add_argument("case", choices=("period", "reach", "remanence", "amplification"))
     ap.add_argument("--build", required=True)
     ap.add_argument("--log", required=True)
     ap.add_argument("--port", type=int, required=True)
@@ -54,6 +57,8 @@ def main():
         text = "[run]\nmode = lockstep\n"
     elif args.case == "reach":
         text = "[reference]\nkind = sine\nmin_m = 20e-6\nmax_m = 400e-6\nfrequency_Hz = 1.0\n"
+    elif args.case == "remanence":
+        text = "[reference]\nkind = sine\nmin_m = 0\nmax_m = 60e-6\nfrequency_Hz = 3.0\n"
     else:
         text = (f"[controller]\nmode = ff\n\n[feedforward]\nmodel = bouc-wen\n"
                 f"params_file = {preset_hysteresis_file(folder)}\namplification = 1\n")
@@ -80,16 +85,23 @@ def main():
     else:
         run = loop_log.read(args.log)
         ks = sorted(run.command)
-        at_max = sum(1 for k in ks if run.command[k].enable and run.command[k].voltage_V >= U_MAX_V)
-        share = at_max / len(ks) if ks else 0.0
-        print(f"     counted from the log: {at_max} of {len(ks)} commands at {U_MAX_V} V ({100 * share:.1f} %)")
+        low = args.case == "remanence"
+        bound_V, key = (U_MIN_V, "u_min_V") if low else (U_MAX_V, "u_max_V")
+        at = [k for k in ks if run.command[k].enable and
+              (run.command[k].voltage_V <= bound_V if low else run.command[k].voltage_V >= bound_V)]
+        share = len(at) / len(ks) if ks else 0.0
+        print(f"     counted from the log: {len(at)} of {len(ks)} commands at {bound_V} V ({100 * share:.1f} %)")
         check(share > loop_log.SATURATION_FAIL_SHARE, "the run really sat at the bound beyond the share")
-        m = re.search(r"controller: ([\d.]+) % of the samples clamped at one bound \(([\d,]+) at [^,]*, "
+        if low:
+            above = sum(1 for k in at if k in run.y and k in run.r and run.y[k] > run.r[k])
+            check(above >= 0.9 * len(at), f"... with the position above the reference there ({above} of {len(at)}): "
+                                          f"below the remanence, not a slow loop")
+        m = re.search(r"controller: ([\d.]+) % of the samples clamped at one bound \(([\d,]+) at u_min_V[^,]*, "
                       r"([\d,]+) at u_max_V", line)
         check(bool(m), "the FAILED line gives the controller's clamped share and counts")
         if m:
-            said = int(m[3].replace(",", ""))
-            check(abs(said - at_max) <= 1, f"... and its count at u_max_V ({said}) is the log's ({at_max})")
+            said = int(m[2 if low else 3].replace(",", ""))
+            check(abs(said - len(at)) <= 1, f"... and its count at {key} ({said}) is the log's ({len(at)})")
         summary = [s for s in p.stdout.splitlines() if s.startswith("run_loop: saturation:")]
         check(len(summary) == 1 and "controller" in summary[0] and "plant_sim" in summary[0],
               "the saturation summary names both nodes")
