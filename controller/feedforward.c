@@ -27,6 +27,7 @@ void feedforward_config_default(feedforward_config_t *cfg)
 typedef struct {
     int hysteresis_model; /* index in hysteresis_models */
     bouc_wen_params_t bw;
+    double amplification; /* the AF the fit assumed (pea_identify writes it); 0: not given */
     double offset_m;
     char play_threshold[2048], play_weight[2048], dz_threshold[1024], dz_weight[1024];
     char mpi_play_threshold[2048], mpi_play_weight[2048];
@@ -42,6 +43,7 @@ static const pea_ini_key_t params_keys[] = {
     PEA_INI_KEY("hysteresis", "beta_per_V", PEA_INI_DOUBLE, params_file_t, bw.beta_per_V),
     PEA_INI_KEY("hysteresis", "gamma_per_V", PEA_INI_DOUBLE, params_file_t, bw.gamma_per_V),
     PEA_INI_KEY("hysteresis", "n", PEA_INI_DOUBLE, params_file_t, bw.n),
+    PEA_INI_RANGE_KEY("hysteresis", "amplification", PEA_INI_DOUBLE, params_file_t, amplification, 1e-6, 1e6),
     PEA_INI_KEY("sensor", "offset_m", PEA_INI_DOUBLE, params_file_t, offset_m),
     PEA_INI_KEY("pi", "play_threshold_V", PEA_INI_STRING, params_file_t, play_threshold),
     PEA_INI_KEY("pi", "play_weight_m_per_V", PEA_INI_STRING, params_file_t, play_weight),
@@ -85,6 +87,20 @@ int feedforward_params_load(const char *path, feedforward_config_t *cfg, char *w
         }
         if (bouc_wen_params_why(&p->bw, bw_why, sizeof bw_why)) {
             rc = (snprintf(why, why_bytes, "%s: [hysteresis] %s", path, bw_why), -1);
+            goto done;
+        }
+        /* Only AF * d is identifiable: a d fitted for one AF and inverted with another
+         * gives voltages off by their ratio (a run clamped at a bound all along). */
+        if (p->amplification > 0.0 && fabs(p->amplification - cfg->amplification) > 1e-9 * p->amplification) {
+            double ratio = p->amplification / cfg->amplification;
+            rc = (snprintf(why, why_bytes,
+                           "%s:%d: the fit assumed amplification %.9g but [feedforward] amplification is %.9g: "
+                           "the inverse's voltages would be %.3g times too %s; set [feedforward] "
+                           "amplification = %.9g",
+                           path, pea_ini_line_of(path, "hysteresis", "amplification"), p->amplification,
+                           cfg->amplification, ratio > 1.0 ? ratio : 1.0 / ratio, ratio > 1.0 ? "large" : "small",
+                           p->amplification),
+                  -1);
             goto done;
         }
         cfg->bouc_wen = p->bw;

@@ -249,11 +249,12 @@ static int identify_and_write(const options_t *o, const double *u, const double 
         if (err)
             return err;
         write_header(out, o, n, r);
-        fprintf(out, "# Assumed amplification AF = %.12g (only AF*d is identifiable).\n", o->amplification);
         fprintf(out,
                 "[hysteresis]\nmodel = bouc-wen\nd_m_per_V = %.12g\nalpha = %.12g\nbeta_per_V = %.12g\n"
-                "gamma_per_V = %.12g\nn = %.12g\n",
-                p.d_m_per_V, p.alpha, p.beta_per_V, p.gamma_per_V, p.n);
+                "gamma_per_V = %.12g\nn = %.12g\n"
+                "; the AF assumed (only AF*d is identifiable): the controller's [feedforward]\n"
+                "; amplification must equal it\namplification = %.12g\n",
+                p.d_m_per_V, p.alpha, p.beta_per_V, p.gamma_per_V, p.n, o->amplification);
         if (o->fit_offset)
             fprintf(out, "\n[sensor]\noffset_m = %.12g\n", offset_m);
     } else if (strcmp(o->model, "pi") == 0 || strcmp(o->model, "mpi") == 0) {

@@ -82,6 +82,8 @@ def main():
         got = ini.getfloat("hysteresis", key, fallback=float("nan"))
         check(abs(got / true - 1.0) < 0.05, f"{key} = {got:.6g} within 5 % of {true:.6g}")
     check(abs(ini.getfloat("hysteresis", "n", fallback=0.0) - 1.0) < 1e-12, "n = 1 written")
+    check(ini.getfloat("hysteresis", "amplification", fallback=0.0) == AF,
+          f"the assumed amplification {AF} written (the controller checks its own against it)")
 
     # The PI path writes its lists.
     out_pi = os.path.join(work, "pi.ini")

@@ -52,6 +52,13 @@ cli_test(cli_plant_refuses_folding_bouc_wen 2
 cli_test(cli_feedforward_refuses_folding_bouc_wen 2
   "folding_params.ini: \\[hysteresis\\] beta_per_V \\+ gamma_per_V = -0.0155 must be > 0"
   ${ctl} --config ${input}/ff_folding.ini --print-config)
+# A Bouc-Wen fit made for one amplification, inverted with another: the voltages
+# would be 11.5 times too large (the run clamped at 150 V): refused at start.
+cli_test(cli_feedforward_refuses_amplification_mismatch 2
+  "ff_amplification_params.ini:10: the fit assumed amplification 11.5 but \\[feedforward\\] amplification is 1: the inverse's voltages would be 11.5 times too large"
+  ${ctl} --config ${input}/ff_amplification.ini --print-config)
+cli_test(cli_feedforward_takes_matching_amplification 0 "amplification = 11.5"
+  ${ctl} --config ${input}/ff_amplification.ini --config ${input}/ff_amplification_fit.ini --print-config)
 set(fold ${CMAKE_CURRENT_BINARY_DIR}/folding)
 cli_test(cli_identify_refuses_folding_fit 1
   "the fit gives beta_per_V \\+ gamma_per_V = -0.00[0-9]+ must be > 0.*folding.ini is not written" sh -c
