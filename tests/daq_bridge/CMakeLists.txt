@@ -125,3 +125,6 @@ foreach(c loop candump watchdog limits inject classic auth bridge_kill second)
   set_tests_properties(vcan_bridge_${c} PROPERTIES LABELS vcan SKIP_RETURN_CODE 77
     FIXTURES_REQUIRED vcan_bridge_run)
 endforeach()
+
+# CANopen CiA 401: the bridge as master, board_emulator as device.
+add_subdirectory(canopen)
