@@ -15,7 +15,7 @@
 #include <pea/pea_reference_t.h>
 #include <pea/pea_sensor_t.h>
 
-enum { FAULT_NONE = 0, FAULT_SENSOR_SILENCE = 1, FAULT_NON_FINITE = 2 };
+enum { FAULT_NONE = 0, FAULT_SENSOR_SILENCE = 1, FAULT_NON_FINITE = 2, FAULT_SECOND_SENDER = 3 };
 enum { MODE_IDLE = 0 };
 /* A sample index more than this far from the expected one is not adopted (a forged or
  * stray datagram) until SAMPLE_RESYNC consecutive ones confirm the jump. */
@@ -241,6 +241,17 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
         return;
     c->last_sensor_us = pea_monotonic_us();
     c->paced = (s.status & SENSOR_STATUS_PACED) != 0;
+    if (pea_guard_second_sender(&c->sensor_guard)) {
+        /* Two senders of samples (a second plant, a stray peer): neither can be trusted
+         * to be the plant. The sample is answered with the safe command (enable 0) and
+         * the main loop ends the run as failed (the guard told it: second_sender). */
+        c->fault = FAULT_SECOND_SENDER;
+        pea_node_set_state(c->node, PEA_STATE_FAULT);
+        c->last_command = (pea_command_t){.sample_index = s.sample_index, .voltage_V = control_law_safe_voltage(c->law),
+                                          .enable = 0, .run_nonce = s.run_nonce};
+        PEA_AUTH_PUBLISH(c->node, c->auth, PEA_CH_COMMAND, pea_command_t, &c->last_command, s.utime);
+        return;
+    }
     if (c->period_bad)
         return; /* the run has failed; the main loop ends this node */
     if (s.sample_index == c->last_index) {
@@ -452,7 +463,7 @@ int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *no
      * window alone; events and params carry the sender's wall clock. */
     const int64_t max_age_us = auth ? pea_auth_max_age_us(auth) : 0;
     pea_guard_init(&c.sensor_guard, &(pea_guard_config_t){.node = node, .auth = auth, .what = "sensor sample",
-                                                          .reject_code = "sensor_rejected"});
+                                                          .reject_code = "sensor_rejected", .single_sender = true});
     pea_guard_init(&c.event_guard, &(pea_guard_config_t){.node = node, .auth = auth, .what = "event",
                                                          .reject_code = "event_rejected", .max_age_us = max_age_us});
     pea_guard_init(&c.param_guard, &(pea_guard_config_t){
@@ -484,7 +495,7 @@ int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *no
         pea_node_heartbeat_tick(node, 1000000);
         if (c.run_ended && cfg->exit_after_run)
             break;
-        if (c.period_bad) {
+        if (c.period_bad || c.fault == FAULT_SECOND_SENDER) {
             rc = -1;
             break;
         }

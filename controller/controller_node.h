@@ -18,7 +18,10 @@
  * ends the run itself when the controller is silent (lockstep_timeout).
  *
  * A sample whose t_s is not k times this controller's sample_period_s: period_mismatch
- * fatal event, nothing more is sent, the node exits with a fault. At run_complete a
+ * fatal event, nothing more is sent, the node exits with a fault. Two senders of
+ * PEA_SENSOR alive at once (pea_guard's single_sender: a second plant, a stray peer):
+ * second_sender fatal event, the sample answered with enable 0 at the safe voltage,
+ * the node exits with a fault. At run_complete a
  * saturation event counts the commands clamped at each bound (a warning above 1 %). */
 #ifndef PEA_CONTROLLER_NODE_H
 #define PEA_CONTROLLER_NODE_H

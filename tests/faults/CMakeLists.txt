@@ -35,9 +35,10 @@ set_tests_properties(faults_log_refuses_bad_channel faults_logger_counter_trust 
   LABELS faults TIMEOUT 120 ENVIRONMENT "${logger_test_env}")
 
 # Control-plane trust (issue 17.3-17.5): forged samples, events and heartbeats;
-# recordings replayed into a fresh plant; a second controller (control_trust.py).
+# recordings replayed into a fresh plant; a second controller, a second sender of
+# samples (control_trust.py). Ports: PEA_TEST_PORT_BASE + 162..165.
 set(trust_port 162)
-foreach(case forged replay second)
+foreach(case forged replay second second_sensor)
   math(EXPR port_trust "${PEA_TEST_PORT_BASE} + ${trust_port}")
   math(EXPR trust_port "${trust_port} + 1")
   add_test(NAME faults_trust_${case} COMMAND ${PEA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/control_trust.py ${case}

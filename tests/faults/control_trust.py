@@ -17,6 +17,10 @@ LCM network (loopback), the attackers Python peers in this process:
            second started mid-run with the same key. plant_sim and the logger detect
            it within a few samples: second_sender event, the run fails (plant exit 3,
            logger exit 6). ./hil doctor --listen-s lists the two senders.
+  second_sensor  a second sender of PEA_SENSOR (a Python peer: unkeyed, then signed
+           with the rig's key), mid-run of a lockstep loop: the controller detects
+           it (second_sender), answers with enable 0 at the safe voltage and exits 3;
+           the plant's run fails (lockstep_timeout, exit 3), the logger exits 6.
 
 usage: control_trust.py CASE --build DIR --port N --out DIR"""
 import argparse
@@ -34,7 +38,7 @@ import pea
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, os.path.join(ROOT, "tools"))
-from pea_param import sign  # noqa: E402  (hashlib's BLAKE2b, independent of pea_auth.c)
+from pea_param import load_key, sign  # noqa: E402  (hashlib's BLAKE2b, independent of pea_auth.c)
 
 fails = []
 FORGED_INDEX = 2 ** 40
@@ -69,6 +73,17 @@ def make_key(out, name):
         os.remove(path)
     subprocess.run([os.path.join(ROOT, "tools", "keygen.sh"), path], check=True, stdout=subprocess.DEVNULL)
     return path
+
+
+def modes(args, name, order, title=None):
+    """(keyed, "keyed"/"unkeyed", a fresh key file or None, the log path) for each of
+    order's keyed flags, the case's title printed first."""
+    for keyed in order:
+        mode = "keyed" if keyed else "unkeyed"
+        if title:
+            print(f"-- {title}, {mode}", flush=True)
+        key = make_key(args.out, f"{name}.key") if keyed else None
+        yield keyed, mode, key, os.path.join(args.out, f"{name}_{mode}.lcmlog")
 
 
 def ini(out, name, text):
@@ -184,11 +199,7 @@ def first_line(err, word):
 
 def case_forged(args, url):
     measured = {}
-    for keyed in (True, False):
-        mode = "keyed" if keyed else "unkeyed"
-        print(f"-- forged sensor sample and run_complete, {mode}", flush=True)
-        key = make_key(args.out, "forged.key") if keyed else None
-        log = os.path.join(args.out, f"forged_{mode}.lcmlog")
+    for keyed, mode, key, log in modes(args, "forged", (True, False), "forged sensor sample and run_complete"):
         n = int(round(args.duration_s / 1e-4))
         rig = Rig(args, url, log, key, args.duration_s)
         net = rig.net
@@ -259,11 +270,8 @@ def case_replay(args, url):
     player = os.path.join(ROOT, ".venv", "bin", "lcm-logplayer")
     patience = ini(args.out, "replay_patience.ini",
                    "[run]\nstart_timeout_s = 3.0\nlockstep_timeout_s = 0.1\nlockstep_max_retries = 40\n")
-    for keyed in (True, False):
-        mode = "keyed" if keyed else "unkeyed"
-        key = make_key(args.out, "replay.key") if keyed else None
+    for keyed, mode, key, log in modes(args, "replay", (True, False)):
         auth = ["--key-file", key] if keyed else ["--insecure"]
-        log = os.path.join(args.out, f"replay_{mode}.lcmlog")
         print(f"-- record a {mode} run", flush=True)
         rig = Rig(args, url, log, key, args.duration_s)
         (prc, _), (crc, _), (lrc, _) = rig.end()
@@ -346,11 +354,7 @@ def second_commander(log):
 def case_second(args, url):
     measured = {}
     b = args.build
-    for keyed in (False, True):
-        mode = "keyed" if keyed else "unkeyed"
-        print(f"-- a second controller, {mode}", flush=True)
-        key = make_key(args.out, "second.key") if keyed else None
-        log = os.path.join(args.out, f"second_{mode}.lcmlog")
+    for keyed, mode, key, log in modes(args, "second", (False, True), "a second controller"):
         rig = Rig(args, url, log, key, 2.0)
         net = rig.net
         if keyed:  # the later one, mid-run, with the key
@@ -404,10 +408,67 @@ def case_second(args, url):
     measured["doctor"] = {"one": rc1, "two": rc2}
     return measured
 
+ROGUE_SEQ0 = 500000   # the rogue's seq series, far from the plant's (its lane is its own)
+
+
+def rogue_sample(k, seq, key, epoch):
+    """A sample k as a second plant would send it: paced, at the loop's period; signed
+    (key) in one session begun at epoch."""
+    s = pea.sensor_t()
+    s.utime, s.seq, s.source_id = int(k * 100), seq, 1
+    s.sample_index, s.t_s, s.position_m, s.status = k, k * 1e-4, 50e-6, 8
+    if key is None:
+        return s.encode()
+    s.auth_epoch = epoch
+    return sign(key, "PEA_SENSOR", s.encode())
+
+
+def case_second_sensor(args, url):
+    measured = {}
+    for keyed, mode, key_path, log in modes(args, "second_sensor", (False, True), "a second sender of PEA_SENSOR"):
+        key = load_key(key_path) if keyed else None
+        rig = Rig(args, url, log, key_path, 2.0)
+        net = rig.net
+        check(net.until(lambda: net.newest_k >= 2000, 60), f"the loop runs ({mode}; sample {net.newest_k})")
+        # The rogue sends the sample the plant is about to send, every 2 ms, until the
+        # controller has ended (or 5 s): the plant sends many between two of them.
+        sent, seq, end, epoch = 0, ROGUE_SEQ0, time.monotonic() + 5, int(time.time() * 1e6)
+        while rig.ctl.poll() is None and time.monotonic() < end:
+            net.lc.publish("PEA_SENSOR", rogue_sample(net.newest_k + 1, seq, key, epoch))
+            seq, sent = seq + 1, sent + 1
+            net.until(lambda: False, 0.002)
+        crc, cerr = finish(rig.ctl, 10)
+        (prc, perr), _, (lrc, lerr) = rig.end(plant_timeout_s=60, stop_others=True)
+        # In the log's order: the rogue's samples before the controller's event, and
+        # the controller's commands from that event on.
+        rogue_before, ev, after = 0, None, []
+        for c, m in read_log(log):
+            if c == "PEA_SENSOR" and m.seq >= ROGUE_SEQ0 and ev is None:
+                rogue_before += 1
+            elif c == "PEA_EVENT" and m.node == "controller" and m.code == "second_sender" and ev is None:
+                ev = m
+            elif c == "PEA_COMMAND" and ev is not None:
+                after.append(m)
+        check(ev is not None and ev.severity == 3 and "PEA_SENSOR" in ev.text,
+              f"controller: fatal second_sender event ({ev.text if ev else None})")
+        check(ev is not None and 2 <= rogue_before <= 3,
+              f"detected at the rogue's sample {rogue_before} of {sent} sent (sample {ev.sample_index if ev else None})")
+        check(len(after) >= 1 and all(not m.enable and m.voltage_V == 0.0 for m in after),
+              f"the controller's commands from the detection on: {len(after)}, all enable 0 at 0 V "
+              f"({[(m.sample_index, m.enable, m.voltage_V) for m in after][:4]})")
+        check(crc == 3, f"controller: exit {crc} (3: the run failed)")
+        check(prc == 3 and "lockstep_timeout" in perr, f"plant_sim: exit {prc}, the run failed: "
+              f"{first_line(perr, 'lockstep_timeout') or perr[-300:]}")
+        check(lrc == 6 and "two senders" in lerr, f"logger: exit {lrc} (6): {first_line(lerr, 'two senders')}")
+        measured[mode] = {"rogue_samples_sent": sent, "detected_at_rogue_sample": rogue_before,
+                          "detected_at_sample": ev.sample_index if ev else None, "safe_commands_after": len(after),
+                          "controller_exit": crc, "plant_exit": prc, "logger_exit": lrc}
+    return measured
+
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("case", choices=["forged", "replay", "second"])
+    ap.add_argument("case", choices=["forged", "replay", "second", "second_sensor"])
     ap.add_argument("--build", required=True)
     ap.add_argument("--port", type=int, required=True)
     ap.add_argument("--out", required=True)
@@ -415,7 +476,8 @@ def main():
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     url = f"udpm://239.255.76.67:{args.port}?ttl=0"
-    measured = {"forged": case_forged, "replay": case_replay, "second": case_second}[args.case](args, url)
+    measured = {"forged": case_forged, "replay": case_replay, "second": case_second,
+                "second_sensor": case_second_sensor}[args.case](args, url)
     json.dump(measured, open(os.path.join(args.out, f"control_trust_{args.case}.json"), "w"), indent=1)
     print(json.dumps(measured))
     print("FAILED: " + "; ".join(fails) if fails else "all as documented")
