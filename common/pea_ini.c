@@ -19,7 +19,7 @@ const char *const pea_ini_project_sections[] = {
     /* controller (controller_node.c, reference.c, feedforward.c, linear_model.c) */
     "controller", "feedforward", "mpc", "reference", "model", "pi", "memory_pi",
     /* daq_bridge and board_emulator (node_config.c, dbc_map.c, emulator_main.c) */
-    "can", "supervisor", "bridge", "emulator", "dbc",
+    "can", "supervisor", "bridge", "emulator", "dbc", "canopen",
     /* tools/report.py */
     "experiment", "excitation",
     NULL};
