@@ -89,15 +89,18 @@ def check_whole(path, on_warning=warn, accept_torn=False):
     return n
 
 
-def events(paths, on_warning=warn, accept_torn=False):
+def events(paths, on_warning=warn, accept_torn=False, on_part=None):
     """An iterator over the events of the logs `paths` (one path or a list, in order),
     each a lcm.Event. Every file is checked (check_whole) here, in the call: a bad one
-    raises before anything is read from the iterator."""
+    raises before anything is read from the iterator. on_part(index, path, counts), when
+    given, is called before each file is read (counts: the events of every file)."""
     paths = [paths] if isinstance(paths, (str, os.PathLike)) else list(paths)
     counts = [check_whole(path, on_warning, accept_torn) for path in paths]
 
     def each():
-        for path, n in zip(paths, counts):
+        for i, (path, n) in enumerate(zip(paths, counts)):
+            if on_part:
+                on_part(i, path, counts)
             log = _open(path)
             for ev, _ in zip(log, range(n)):
                 yield ev

@@ -21,7 +21,8 @@ debian_packages=(
   can-utils iproute2 qemu-system-x86 busybox-static nftables kmod cpio
 )
 # Python packages of the venv (lcm brings liblcm, lcm-gen, lcm-spy, lcm-logger).
-python_packages=(lcm==1.5.3 numpy matplotlib cantools==45.1.0 canopen==2.4.1)
+python_packages=(lcm==1.5.3 numpy matplotlib cantools==45.1.0 canopen==2.4.1
+  mcap==1.6.0 pyarrow==26.0.1 scipy==1.17.1)
 
 step() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 fail() { printf '\033[31m[setup] FAILED:\033[0m %s\n' "$*" >&2; exit 1; }

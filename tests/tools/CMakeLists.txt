@@ -1,0 +1,19 @@
+# The tools' own tests (tools/): exports of a log into MCAP, Parquet, MAT and CSV, read
+# back with each format's own reader. Ports PEA_TEST_PORT_BASE + 240..249 (this folder's).
+set(out ${CMAKE_CURRENT_BINARY_DIR}/out)
+file(MAKE_DIRECTORY ${out})
+set(py env PYTHONPATH=${PROJECT_BINARY_DIR}/python ${PEA_PYTHON})
+set(here ${CMAKE_CURRENT_SOURCE_DIR})
+math(EXPR export_port "${PEA_TEST_PORT_BASE} + 240")
+
+# A rotated log (the logger node, 0.25 MiB parts) of every pea type with edge values.
+pea_expect_test(tools_rotated_log_of_every_type EXIT 0 OUTPUT "all checks passed" LABELS "setup;integration"
+  TIMEOUT 120 COMMAND ${py} ${here}/make_rotated_log.py --build ${PROJECT_BINARY_DIR} --out ${out}/rotated
+  --port ${export_port})
+set_tests_properties(tools_rotated_log_of_every_type PROPERTIES FIXTURES_SETUP tools_rotated_log)
+foreach(format mcap parquet mat csv)
+  pea_expect_test(tools_export_${format}_round_trip EXIT 0 OUTPUT "all checks passed" LABELS integration
+    TIMEOUT 180 COMMAND ${py} ${here}/check_export_formats.py --python ${PEA_PYTHON}
+    --tool ${PROJECT_SOURCE_DIR}/tools/export_log.py --parts ${out}/rotated --format ${format} --out ${out})
+  set_tests_properties(tools_export_${format}_round_trip PROPERTIES FIXTURES_REQUIRED tools_rotated_log)
+endforeach()
