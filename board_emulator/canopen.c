@@ -309,10 +309,10 @@ int canopen_node_boot(canopen_node_t *n, int64_t now_us, struct canfd_frame *out
 canopen_node_t *canopen_node_create(const canopen_node_config_t *cfg, int *err)
 {
     canopen_node_t *n = NULL;
-    int rc = CANOPEN_E_CONFIG;
+    int rc = CANOPEN_NODE_E_CONFIG;
     if (cfg->node_id < 1 || cfg->node_id > 127 || (cfg->sync_cob_id & ~(uint32_t)CAN_SFF_MASK) != 0)
         goto fail;
-    rc = CANOPEN_E_NOMEM;
+    rc = CANOPEN_NODE_E_NOMEM;
     n = calloc(1, sizeof *n);
     if (!n)
         goto fail;
@@ -323,7 +323,7 @@ canopen_node_t *canopen_node_create(const canopen_node_config_t *cfg, int *err)
     n->rpdo = (pdo_t){.receive = true, .comm_index = 0x1400, .map_index = 0x1600};
     n->tpdo = (pdo_t){.receive = false, .comm_index = 0x1800, .map_index = 0x1A00};
     reset_values(n, false);
-    rc = CANOPEN_E_CONFIG;   /* the EDS's own defaults must be a mapping the node serves */
+    rc = CANOPEN_NODE_E_CONFIG;   /* the EDS's own defaults must be a mapping the node serves */
     if (map_compile(n, &n->rpdo, (int)get(n, 0x1600, 0), true) || map_compile(n, &n->tpdo, (int)get(n, 0x1A00, 0), true))
         goto fail;
     n->state = CANOPEN_BOOT_UP;

@@ -29,7 +29,7 @@
 
 #include "canopen_od.h"
 
-enum { CANOPEN_NODE_MAX_OUT = 2, CANOPEN_E_CONFIG = -1, CANOPEN_E_NOMEM = -2, CANOPEN_ERRORS_MAX = 4 };
+enum { CANOPEN_NODE_MAX_OUT = 2, CANOPEN_NODE_E_CONFIG = -1, CANOPEN_NODE_E_NOMEM = -2, CANOPEN_ERRORS_MAX = 4 };
 
 /* Heartbeat / NMT states (CiA 301 7.2.8.3.2.1). */
 typedef enum {

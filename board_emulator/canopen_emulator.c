@@ -44,7 +44,7 @@ canopen_emulator_t *canopen_emulator_create(const canopen_emulator_config_t *cfg
             goto fail;
         e->node[i] = canopen_node_create(&ncfg, &rc);
         if (!e->node[i]) {
-            rc = rc == CANOPEN_E_NOMEM ? CANOPEN_EMULATOR_E_NOMEM : CANOPEN_EMULATOR_E_CONFIG;
+            rc = rc == CANOPEN_NODE_E_NOMEM ? CANOPEN_EMULATOR_E_NOMEM : CANOPEN_EMULATOR_E_CONFIG;
             goto fail;
         }
     }

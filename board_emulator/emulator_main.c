@@ -311,8 +311,14 @@ int main(int argc, char **argv)
         return 2;
     if (interface)
         snprintf(ncfg.interface, sizeof ncfg.interface, "%s", interface);
-    if (node_config_resolve(&ncfg, why, sizeof why) != 0) {
+    /* CANopen: the module's frames come from its own dictionary, not from the bridge's
+     * frame table, so the bridge's resolver (EDS checks in Python) is not run. */
+    if (!canopen_file && node_config_resolve(&ncfg, why, sizeof why) != 0) {
         fprintf(stderr, "board_emulator: invalid configuration: %s\n", why);
+        return 2;
+    }
+    if (ncfg.interface[0] == '\0') {
+        fprintf(stderr, "board_emulator: invalid configuration: [can] interface is empty\n");
         return 2;
     }
     if (!(ecfg.setpoint_timeout_s > 0.0) || !(ecfg.watchdog_timeout_s >= 0.0) ||

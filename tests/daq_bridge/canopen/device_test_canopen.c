@@ -3,6 +3,7 @@
  * from CiA 301 (SDO 7.2.4.3, NMT 7.2.8.3, EMCY 7.2.7.3), not taken from the code. */
 #include "pea_test.h"
 
+#include <math.h>
 #include <string.h>
 
 #include "canopen.h"
@@ -276,11 +277,11 @@ static void test_emulator_setpoint_and_watchdog(void **state)
     canopen_emulator_destroy(e);
 }
 
-static void test_emulator_refuses(void **state)
+static void test_emulator_config_and_two_modules(void **state)
 {
     (void)state;
     canopen_emulator_config_t cfg = {.ao_node = 2, .ai_node = 3, .ao_channel = 2, .ai_channel = 1,
-                                     .setpoint_gain = 1.0, .sample_gain_m = 1.0};
+                                     .setpoint_gain = 1.0, .sample_gain_m = 1e-8};
     plant_config_default(&cfg.plant);
     int err = 0;
     assert_null(canopen_emulator_create(&cfg, &err));   /* 0x6411 has no sub 2 */
@@ -295,6 +296,28 @@ static void test_emulator_refuses(void **state)
     assert_int_equal(canopen_emulator_start(e, 0, out), 2);    /* two modules, two boot-ups */
     assert_int_equal(out[0].can_id, 0x702);
     assert_int_equal(out[1].can_id, 0x703);
+    /* The AO node's output drives the plant, the AI node's input carries the sensor:
+     * 100 V on 0x202 moves 0x183's position; node 2's own input reads 0; node 3's
+     * output (0x203) goes nowhere. */
+    emu_send(e, 0x000, 2, (const uint8_t[]){0x01, 0x00}, 0, out);
+    emu_send(e, 0x203, 2, (const uint8_t[]){0x64, 0x00}, 500, out);                /* 100 counts, unwired */
+    assert_int_equal(emu_send(e, 0x080, 0, NULL, 1000, out), 2);
+    assert_near(canopen_emulator_stats(e)->input_V, 0.0, 0.0);
+    emu_send(e, 0x202, 2, (const uint8_t[]){0x64, 0x00}, 1500, out);               /* 100 V at gain 1 */
+    int16_t pos[2] = {0, 0};
+    for (int k = 0; k < 20; k++) {
+        assert_int_equal(emu_send(e, 0x080, 0, NULL, 2000 + 1000 * k, out), 2);
+        for (int i = 0; i < 2; i++) {
+            assert_true(out[i].can_id == 0x182 || out[i].can_id == 0x183);
+            pos[out[i].can_id - 0x182] = (int16_t)(out[i].data[0] | out[i].data[1] << 8);
+        }
+    }
+    assert_near(canopen_emulator_stats(e)->input_V, 100.0, 0.0);
+    assert_int_equal(pos[0], 0);
+    /* 10 nm per count: the AI value is the measured position, rounded (tens of microns). */
+    const double measured_m = canopen_emulator_plant_state(e)->measured_m;
+    assert_int_equal(pos[1], (int16_t)lround(measured_m / 1e-8));
+    assert_true(pos[1] > 1000);
     canopen_emulator_destroy(e);
     canopen_emulator_destroy(NULL);
 }
@@ -307,7 +330,7 @@ int main(void)
         cmocka_unit_test(test_nmt_heartbeat_pdo),
         cmocka_unit_test(test_emcy),
         cmocka_unit_test(test_emulator_setpoint_and_watchdog),
-        cmocka_unit_test(test_emulator_refuses),
+        cmocka_unit_test(test_emulator_config_and_two_modules),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

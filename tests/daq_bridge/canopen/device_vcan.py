@@ -26,6 +26,7 @@ from canopen.sdo.exceptions import SdoAbortedError
 NODE = 2
 TPDO, RPDO, HB, EMCY_ID, SYNC = 0x180 + NODE, 0x200 + NODE, 0x700 + NODE, 0x80 + NODE, 0x80
 WAIT_S = 30.0   # any single frame; a TCG VM on a loaded host stalls for seconds at worst
+BOOT_WAIT_S = 300.0   # the first: the process starting in the VM
 
 # The plant of the test (apa230l.ini + vcan_stage.ini): Bouc-Wen and AF; [canopen] scaling.
 D, ALPHA, BETA, GAMMA, AF = 1.4310e-7, 0.2220, 0.0150, 0.0045, 11.5
@@ -105,7 +106,7 @@ def run_module(args, frames, network, node):
         return raws
 
     # Boot-up, then pre-operational heartbeats at the EDS default (1000 ms).
-    boot = frames.get(HB)
+    boot = frames.get(HB, BOOT_WAIT_S)
     check("bootup", boot is not None and boot[0] == b"\x00", f"boot-up frame {boot and boot[0].hex()}")
     hb = frames.get(HB)
     check("preoperational_heartbeat", hb is not None and hb[0] == b"\x7f", f"heartbeat {hb and hb[0].hex()}")
@@ -279,7 +280,7 @@ def run_injection(args, network, node):
     emu = start_emulator(args, ["--inject-emcy-after-syncs", "5", "--inject-emcy-code", "0x5000",
                                 "--inject-emcy-for-syncs", "5"], "inject")
     try:
-        frames.get(HB)
+        frames.get(HB, BOOT_WAIT_S)
         node.emcy.reset()
         node.nmt.state = "OPERATIONAL"
         seen_at, reset_at = None, None
