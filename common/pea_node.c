@@ -63,6 +63,7 @@ struct pea_node {
     int64_t hello_nonce, answers_nonce; /* heartbeat_t's: this process's, the peer's it answers */
     pea_auth_t *auth;             /* pea_node_set_auth: signs heartbeats and events */
     pea_guard_t heartbeat_guard;  /* ... and peers' heartbeats must be signed */
+    int64_t messages_malformed;   /* pea_node_count_malformed, published in heartbeats */
 };
 
 void pea_node_config_default(pea_node_config_t *cfg)
@@ -198,15 +199,22 @@ int pea_node_batch_end(pea_node_t *node)
     return flush(node);
 }
 
+void pea_node_count_malformed(pea_node_t *node) { node->messages_malformed++; }
+
 int pea_node_heartbeat(pea_node_t *node, int8_t state)
 {
     int64_t now_us = pea_monotonic_us();
+    pea_node_rx_stats_t rx;
+    pea_node_rx_stats(node, &rx);
     pea_heartbeat_t msg = {
         .node = node->name,
         .state = state,
         .uptime_us = now_us - node->start_us,
         .hello_nonce = node->hello_nonce,
         .answers_nonce = node->answers_nonce,
+        .rx_bad = rx.bad,
+        .rx_fragments_inconsistent = rx.fragments_inconsistent,
+        .messages_malformed = node->messages_malformed,
     };
     node->last_heartbeat_us = now_us;
     return PEA_AUTH_PUBLISH(node, node->auth, PEA_CH_HEARTBEAT, pea_heartbeat_t, &msg, pea_wall_us());
@@ -264,8 +272,10 @@ static void on_heartbeat(const lcm_recv_buf_t *rbuf, const char *channel, void *
 {
     pea_node_t *node = user;
     pea_heartbeat_t decoded;
-    if (PEA_WIRE_DECODE(pea_heartbeat_t, rbuf->data, (int)rbuf->data_size, &decoded) < 0)
-        return; /* malformed: never handed to the decoder's mallocs */
+    if (PEA_WIRE_DECODE(pea_heartbeat_t, rbuf->data, (int)rbuf->data_size, &decoded) < 0) {
+        node->messages_malformed++; /* never handed to the decoder's mallocs */
+        return;
+    }
     const bool own = strcmp(decoded.node, node->name) == 0 && decoded.source_id == node->source_id;
     if (!own && (!node->auth || pea_guard_check(&node->heartbeat_guard, channel, rbuf->data,
                                                 (int)rbuf->data_size, -1) == PEA_GUARD_ACCEPT))

@@ -193,8 +193,14 @@ void pea_node_rx_stats(const pea_node_t *node, pea_node_rx_stats_t *out);
 int64_t pea_wall_us(void);
 int64_t pea_monotonic_us(void);
 
-/* Heartbeat and event publishing (wall-clock utime). */
+/* Heartbeat and event publishing (wall-clock utime). A heartbeat carries the
+ * transport's malformed-datagram counters (pea_node_rx_stats: bad,
+ * fragments_inconsistent) and the messages counted by pea_node_count_malformed, so
+ * they are on the network and in the log. */
 int pea_node_heartbeat(pea_node_t *node, int8_t state);
+/* Counts one message on this node's channels that its handler could not decode
+ * (heartbeat_t.messages_malformed). Never allocates; callable in a handler. */
+void pea_node_count_malformed(pea_node_t *node);
 int pea_node_event(pea_node_t *node, int8_t severity, const char *code,
                    int64_t sample_index, const char *fmt, ...)
     __attribute__((format(printf, 5, 6)));

@@ -234,8 +234,11 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
 {
     controller_t *c = user;
     pea_sensor_t s;
-    if (pea_sensor_t_decode(rbuf->data, 0, (int)rbuf->data_size, &s) < 0 ||
-        pea_guard_check(&c->sensor_guard, channel, rbuf->data, (int)rbuf->data_size, c->last_index) !=
+    if (pea_sensor_t_decode(rbuf->data, 0, (int)rbuf->data_size, &s) < 0) {
+        pea_node_count_malformed(c->node); /* published in its heartbeats */
+        return;
+    }
+    if (pea_guard_check(&c->sensor_guard, channel, rbuf->data, (int)rbuf->data_size, c->last_index) !=
             PEA_GUARD_ACCEPT ||
         !sample_in_window(c, s.sample_index))
         return;

@@ -76,8 +76,10 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *us
 {
     app_t *app = user;
     pea_command_t cmd; /* fixed-size type: decoding does not allocate */
-    if (pea_command_t_decode(rbuf->data, 0, (int)rbuf->data_size, &cmd) < 0)
+    if (pea_command_t_decode(rbuf->data, 0, (int)rbuf->data_size, &cmd) < 0) {
+        pea_node_count_malformed(app->node); /* published in its heartbeats */
         return;
+    }
     const bool ok = pea_guard_check(&app->command_guard, channel, rbuf->data, (int)rbuf->data_size,
                                     cmd.sample_index) == PEA_GUARD_ACCEPT;
     if (pea_guard_second_sender(&app->command_guard)) {
@@ -98,8 +100,10 @@ static void on_param(const lcm_recv_buf_t *rbuf, const char *channel, void *user
     app_t *app = user;
     pea_param_t p;
     /* Strings: decoded only after pea_wire has checked their lengths. */
-    if (PEA_WIRE_DECODE(pea_param_t, rbuf->data, (int)rbuf->data_size, &p) < 0)
+    if (PEA_WIRE_DECODE(pea_param_t, rbuf->data, (int)rbuf->data_size, &p) < 0) {
+        pea_node_count_malformed(app->node);
         return;
+    }
     if (!p.is_ack && strcmp(p.target_node, pea_node_name(app->node)) == 0 && strcmp(p.name, "arm") == 0 &&
         pea_guard_check(&app->param_guard, channel, rbuf->data, (int)rbuf->data_size, -1) == PEA_GUARD_ACCEPT) {
         const bool arm = p.value > 0.5;

@@ -49,21 +49,28 @@ add_custom_command(
   DEPENDS ${lcm_files}
   COMMENT "lcm-gen: Python types")
 
-# The types as they were before run binding and signed samples, events and heartbeats
-# (package pea_v1, same fingerprints as the old pea ones): the Python readers fall
-# back to them, so logs written before stay readable (tools/loop_log.py).
-set(PEA_LEGACY_TYPES sensor_t command_t event_t heartbeat_t)
-set(legacy_files "")
+# Earlier definitions of changed types, one Python package per generation, with the
+# fingerprints the pea types had then: the Python readers fall back to them, so logs
+# written before stay readable (tools/loop_log.py). pea_v1 (legacy/v1): before run
+# binding and signed samples, events and heartbeats; pea_v2 (legacy/v2): before
+# heartbeats carried the malformed-datagram counters.
+set(PEA_LEGACY_v1 sensor_t command_t event_t heartbeat_t)
+set(PEA_LEGACY_v2 heartbeat_t)
 set(legacy_python "")
-foreach(type IN LISTS PEA_LEGACY_TYPES)
-  list(APPEND legacy_files ${CMAKE_CURRENT_SOURCE_DIR}/legacy/${type}.lcm)
-  list(APPEND legacy_python ${PROJECT_BINARY_DIR}/python/pea_v1/${type}.py)
+foreach(gen v1 v2)
+  set(legacy_files "")
+  set(gen_python "")
+  foreach(type IN LISTS PEA_LEGACY_${gen})
+    list(APPEND legacy_files ${CMAKE_CURRENT_SOURCE_DIR}/legacy/${gen}/${type}.lcm)
+    list(APPEND gen_python ${PROJECT_BINARY_DIR}/python/pea_${gen}/${type}.py)
+  endforeach()
+  add_custom_command(
+    OUTPUT ${gen_python}
+    COMMAND lcm-gen -p --ppath ${PROJECT_BINARY_DIR}/python ${legacy_files}
+    DEPENDS ${legacy_files}
+    COMMENT "lcm-gen: Python types of old logs (pea_${gen})")
+  list(APPEND legacy_python ${gen_python})
 endforeach()
-add_custom_command(
-  OUTPUT ${legacy_python}
-  COMMAND lcm-gen -p --ppath ${PROJECT_BINARY_DIR}/python ${legacy_files}
-  DEPENDS ${legacy_files}
-  COMMENT "lcm-gen: Python types of old logs (pea_v1)")
 
 find_package(Java 17 COMPONENTS Development)
 if(Java_FOUND)
@@ -88,7 +95,7 @@ add_custom_target(pea_lcmtypes_python ALL DEPENDS ${python_sources} ${legacy_pyt
 # Installed: headers <pea/pea_*_t.h>, the jar in share/java, the Python package in
 # the interpreter-neutral lib/python3/dist-packages/pea (add it to PYTHONPATH).
 install(FILES ${c_headers} pea_wire.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/pea)
-install(DIRECTORY ${PROJECT_BINARY_DIR}/python/pea ${PROJECT_BINARY_DIR}/python/pea_v1
+install(DIRECTORY ${PROJECT_BINARY_DIR}/python/pea ${PROJECT_BINARY_DIR}/python/pea_v1 ${PROJECT_BINARY_DIR}/python/pea_v2
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/python3/dist-packages)
 if(Java_FOUND)
   install(FILES ${PEA_TYPES_JAR} DESTINATION ${CMAKE_INSTALL_DATADIR}/java)

@@ -91,7 +91,7 @@ typedef struct {
     bool have_command;
     pea_command_t command;
     int64_t stale_commands;          /* commands for another sample (late duplicates) */
-    int64_t bad_commands;            /* undecodable */
+    pea_node_t *node;                /* counts undecodable commands (heartbeat_t.messages_malformed) */
     pea_auth_t *auth;                /* NULL: unsigned commands accepted */
     int64_t run_nonce;               /* this run's: commands must answer with it */
     pea_guard_t guard;               /* MAC, run and second-commander check (pea_guard.h) */
@@ -143,7 +143,7 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *us
     command_inbox_t *in = user;
     pea_command_t msg;
     if (pea_command_t_decode(rbuf->data, 0, (int)rbuf->data_size, &msg) < 0) {
-        in->bad_commands++;
+        pea_node_count_malformed(in->node);
         return;
     }
     if (pea_guard_check(&in->guard, channel, rbuf->data, (int)rbuf->data_size, in->awaited_index) !=
@@ -490,6 +490,7 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
     char why[160];
     loop_t L = {.cfg = cfg, .plant_cfg = plant_cfg, .node = node};
     L.inbox.auth = auth;
+    L.inbox.node = node;
     L.inbox.run_nonce = pea_guard_new_run_nonce();
     const pea_guard_config_t guard = {.node = node, .auth = auth, .what = "command",
                                       .reject_code = "command_rejected",

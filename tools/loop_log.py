@@ -158,19 +158,25 @@ def read(paths, prefix="PEA_", on_warning=warn, accept_torn=False, channels=None
     import pea
     classes = {name: getattr(pea, type_name) for name, type_name in TYPES.items()
                if channels is None or name in channels}
-    try:  # a log written before sensor_t, command_t and event_t gained their auth fields
-        import pea_v1
-        old = {name: getattr(pea_v1, type_name) for name, type_name in TYPES.items() if hasattr(pea_v1, type_name)}
-    except ImportError:
-        old = {}
+    # A log written before a type changed: its earlier definitions (lcmtypes/legacy),
+    # the newest generation first.
+    old = collections.defaultdict(list)
+    for package in ("pea_v2", "pea_v1"):
+        try:
+            module = __import__(package)
+        except ImportError:
+            continue
+        for name, type_name in TYPES.items():
+            if hasattr(module, type_name):
+                old[name].append(getattr(module, type_name))
     run = Run()
     for ev in events(paths, on_warning, accept_torn):
         name = ev.channel[len(prefix):] if ev.channel.startswith(prefix) else None
         if name in classes:
             m = None
-            for cls in (classes[name], old.get(name)):
+            for cls in (classes[name], *old[name]):
                 try:
-                    m = cls.decode(ev.data) if cls else None
+                    m = cls.decode(ev.data)
                 except Exception:  # noqa: BLE001  (a corrupt payload: counted, reported below)
                     continue
                 break

@@ -34,18 +34,30 @@ add_test(NAME faults_logger_counter_trust COMMAND ${PEA_PYTHON}
 set_tests_properties(faults_log_refuses_bad_channel faults_logger_counter_trust PROPERTIES
   LABELS faults TIMEOUT 120 ENVIRONMENT "${logger_test_env}")
 
+# A script of cases (CASE --build --port --out), one test faults_<prefix>_<case> each,
+# on ports PEA_TEST_PORT_BASE + first_port, + 1, ...
+function(faults_cases script prefix first_port)
+  set(offset ${first_port})
+  foreach(case IN LISTS ARGN)
+    math(EXPR port "${PEA_TEST_PORT_BASE} + ${offset}")
+    math(EXPR offset "${offset} + 1")
+    add_test(NAME faults_${prefix}_${case} COMMAND ${PEA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${script} ${case}
+      --build ${PROJECT_BINARY_DIR} --port ${port} --out ${CMAKE_CURRENT_BINARY_DIR}/out)
+    set_tests_properties(faults_${prefix}_${case} PROPERTIES LABELS faults TIMEOUT 300
+      ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python")
+  endforeach()
+endfunction()
+
 # Control-plane trust (issue 17.3-17.5): forged samples, events and heartbeats;
 # recordings replayed into a fresh plant; a second controller, a second sender of
 # samples (control_trust.py). Ports: PEA_TEST_PORT_BASE + 162..165.
-set(trust_port 162)
-foreach(case forged replay second second_sensor)
-  math(EXPR port_trust "${PEA_TEST_PORT_BASE} + ${trust_port}")
-  math(EXPR trust_port "${trust_port} + 1")
-  add_test(NAME faults_trust_${case} COMMAND ${PEA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/control_trust.py ${case}
-    --build ${PROJECT_BINARY_DIR} --port ${port_trust} --out ${CMAKE_CURRENT_BINARY_DIR}/out)
-  set_tests_properties(faults_trust_${case} PROPERTIES LABELS faults TIMEOUT 300
-    ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python")
-endforeach()
+faults_cases(control_trust.py trust 162 forged replay second second_sensor)
+
+# Malformed traffic from a raw socket on a running lockstep loop (garbage.py): every
+# node publishes what it refused (heartbeat rx_bad, messages_malformed); LC03
+# fragments that do not tile their message are dropped and counted, never delivered.
+# Ports: PEA_TEST_PORT_BASE + 166..167.
+faults_cases(garbage.py garbage 166 counters fragments)
 
 # A 3 s SIGSTOP of each node, lockstep and real time (stall.py): the loop goes on with
 # nothing lost, or the run ends failed saying what it lost.
@@ -61,3 +73,4 @@ foreach(mode lockstep realtime)
       ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python")
   endforeach()
 endforeach()
+

@@ -105,16 +105,24 @@ class Net:
         self.lc.subscribe("PEA_HEARTBEAT", self._heartbeat)
 
     def _event(self, channel, data):
-        e = pea.event_t.decode(data)
+        try:
+            e = pea.event_t.decode(data)
+        except ValueError:
+            return
         self.events.append((time.monotonic(), e.node, e.code, e.text, e.sample_index))
 
     def _sensor(self, channel, data):
+        if len(data) < 36:
+            return   # not a sample (garbage.py sends such)
         k = struct.unpack(">q", data[28:36])[0]  # sample_index, without decoding every sample
         if k < FORGED_INDEX:
             self.newest_k = max(self.newest_k, k)
 
     def _heartbeat(self, channel, data):
-        self.heartbeats.add(pea.heartbeat_t.decode(data).node)
+        try:
+            self.heartbeats.add(pea.heartbeat_t.decode(data).node)
+        except ValueError:
+            pass   # not a heartbeat (garbage.py sends such)
 
     def until(self, pred, seconds):
         end = time.monotonic() + seconds
@@ -466,22 +474,28 @@ def case_second_sensor(args, url):
     return measured
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("case", choices=["forged", "replay", "second", "second_sensor"])
+def run_cases(doc, name, cases, duration_s):
+    """The command line of a script of cases (CASE --build --port --out): runs one,
+    writes what it measured to OUT/<name>_<case>.json; the exit code."""
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("case", choices=list(cases))
     ap.add_argument("--build", required=True)
     ap.add_argument("--port", type=int, required=True)
     ap.add_argument("--out", required=True)
-    ap.add_argument("--duration-s", type=float, default=0.3, help="simulated time of the lockstep runs")
+    ap.add_argument("--duration-s", type=float, default=duration_s, help="simulated time of the lockstep runs")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     url = f"udpm://239.255.76.67:{args.port}?ttl=0"
-    measured = {"forged": case_forged, "replay": case_replay, "second": case_second,
-                "second_sensor": case_second_sensor}[args.case](args, url)
-    json.dump(measured, open(os.path.join(args.out, f"control_trust_{args.case}.json"), "w"), indent=1)
+    measured = cases[args.case](args, url)
+    json.dump(measured, open(os.path.join(args.out, f"{name}_{args.case}.json"), "w"), indent=1)
     print(json.dumps(measured))
     print("FAILED: " + "; ".join(fails) if fails else "all as documented")
     return 1 if fails else 0
+
+
+def main():
+    return run_cases(__doc__, "control_trust", {"forged": case_forged, "replay": case_replay, "second": case_second,
+                                                "second_sensor": case_second_sensor}, 0.3)
 
 
 if __name__ == "__main__":
