@@ -6,16 +6,18 @@
 CHECK is one of:
   loop       the loop through the bridge tracked the sine after the first period
              (PEA_SENSOR vs PEA_REFERENCE): rms |r - y| within --max-rms-um and max
-             within --max-error-um. The max is loose on purpose: in a TCG VM the
-             emulator's clock stalls for tens of ms, then catches up with a burst of
-             samples the controller cannot answer in time (measured: rms ~15 um, max
-             ~70 um on a 200 um sine; untracked, rms is ~130 um)
+             within --max-error-um, on the samples the emulator produced on time (at
+             least 30 % of those expected): in a TCG VM the emulator's clock stalls for
+             tens of ms, then catches up with a burst of samples (flagged late) the
+             controller cannot answer in time (measured idle: rms ~15 um, max ~70 um on
+             a 200 um sine; untracked, rms is ~130 um)
   candump    every SAMPLE frame candump captured decodes with cantools and the DBC to
              the position daq_bridge published for it (matched by counter), and the
              SETPOINT frames while this script commanded 10 V and 50 V decode to them
   watchdog   after the controller's last command, the setpoints ramp to the safe
-             voltage within N T + V / ramp (+ --slack-s), never faster than the ramp
-             rate, with command_timeout and safe_reached events logged
+             voltage within N T + V / ramp (+ --slack-s) of the time the VM let the
+             bridge run, and within N + V / (ramp T) (+ 2) setpoint frames, never faster
+             than the ramp rate, with command_timeout and safe_reached events logged
   limits     no SETPOINT frame outside [min_V, max_V] or steeper than the slew limit;
              1e6 V gives max_V, -20 V gives min_V, NaN faults and nothing after it
              reaches the bus but the ramp to safe
@@ -142,30 +144,38 @@ def main():
     ph = sc["phases"]
     events = [(t, e.node, e.code) for t, e in msgs["PEA_EVENT"]]
 
+    def hold_tail(v):
+        """The setpoints of the last third (at least 5 frames) of the scenario's hold of v
+        after arming: the hold lasts its time and at least 90 % of its setpoint periods in
+        frames, so a stalled VM stretches it rather than leaving it without frames."""
+        c = next(c for c in sc["commands"] if c["V"] == v and c["t"] > ph["armed"])
+        vals = [s["Voltage"] for t, s in setpoints if c["t"] <= t <= c["t_end"]]
+        return vals[-max(5, len(vals) // 3):] if len(vals) >= 5 else []
+
     if args.check == "loop":
         ref = {m.sample_index: m.position_m for _, m in msgs["PEA_REFERENCE"]}
         loop = [m for t, m in msgs["PEA_SENSOR"] if ph["loop_start"] <= t < ph["kill"]]
-        errs = [abs(ref[m.sample_index] - m.position_m) for m in loop
-                if m.sample_index in ref and m.t_s >= args.settle_s]
+        answered = [m for m in loop if m.sample_index in ref and m.t_s >= args.settle_s]
         expected = (ph["kill"] - ph["loop_start"] - args.settle_s) / T
-        print(f"loop: {len(errs)} samples answered after t = {args.settle_s} s, of about {expected:.0f} sampled")
-        if len(errs) < 0.3 * expected:
-            fail(f"only {len(errs)} answered samples after the settling time in the loop phase (need 30 %)")
-        e_max = 1e6 * max(errs)
-        e_rms = 1e6 * math.sqrt(sum(e * e for e in errs) / len(errs))
-        late = sum(1 for m in loop if m.status & 2)
-        print(f"loop: rms |e| {e_rms:.2f} um (bound {args.max_rms_um}), max {e_max:.2f} um (bound "
-              f"{args.max_error_um}) on a 200 um sine; {late} samples flagged late by the emulator")
-        if not e_rms <= args.max_rms_um:
-            fail(f"rms tracking error {e_rms:.2f} um above {args.max_rms_um} um")
-        # The worst error comes from the emulator catching up after a VM stall; the bound
-        # on it is judged on the samples the emulator produced on time.
-        on_time = [abs(ref[m.sample_index] - m.position_m) for m in loop
-                   if m.sample_index in ref and m.t_s >= args.settle_s and not m.status & 2]
-        print(f"loop: {len(on_time)} samples on time, max |e| {1e6 * max(on_time or [math.nan]):.2f} um on them")
+        print(f"loop: {len(answered)} samples answered after t = {args.settle_s} s, of about {expected:.0f} sampled")
+        if len(answered) < 0.3 * expected:
+            fail(f"only {len(answered)} answered samples after the settling time in the loop phase (need 30 %)")
+        # A VM the host stalls makes the emulator catch up with a burst of samples (flagged
+        # late) the controller cannot answer in time: the bounds are judged on the samples
+        # the emulator produced on time; their share is required, not excused.
+        on_time = [abs(ref[m.sample_index] - m.position_m) for m in answered if not m.status & 2]
+        late_k = [m for m in loop if m.status & 2]
+        errs = [abs(ref[m.sample_index] - m.position_m) for m in answered]
+        rms = lambda e: 1e6 * math.sqrt(sum(x * x for x in e) / len(e)) if e else math.nan
+        print(f"loop: all answered samples rms |e| {rms(errs):.2f} um, max {1e6 * max(errs):.2f} um; "
+              f"{len(late_k)} samples flagged late by the emulator; {len(on_time)} on time: rms |e| "
+              f"{rms(on_time):.2f} um (bound {args.max_rms_um}), "
+              f"max {1e6 * max(on_time or [math.nan]):.2f} um (bound {args.max_error_um}) on a 200 um sine")
         if len(on_time) < 0.3 * expected:
             fail(f"only {len(on_time)} of about {expected:.0f} samples on time: the emulated boards did not keep "
-                 f"real time, the max-error bound cannot be judged (need 30 %)")
+                 f"real time for the bounds to be judged (need 30 %)")
+        if not rms(on_time) <= args.max_rms_um:
+            fail(f"rms tracking error {rms(on_time):.2f} um on on-time samples above {args.max_rms_um} um")
         if not 1e6 * max(on_time) <= args.max_error_um:
             fail(f"max tracking error {1e6 * max(on_time):.2f} um on on-time samples above {args.max_error_um} um")
         if not any(c == "armed" for _, n, c in events if n == "daq_bridge"):
@@ -197,9 +207,7 @@ def main():
             fail(f"only {checked} of {len(samples)} SAMPLE frames have a PEA_SENSOR message")
         print(f"candump: {checked} SAMPLE frames decode (cantools) to the published positions")
         for v in (10.0, 50.0, 120.0, 30.0):
-            c = next(c for c in sc["commands"] if c["V"] == v and c["t"] > ph["armed"])
-            t_end = c["t"] + 0.4
-            vals = [s["Voltage"] for t, s in setpoints if t_end - 0.15 < t < t_end - 0.02]
+            vals = hold_tail(v)
             if not vals or any(abs(x - v) > 1e-4 for x in vals):
                 fail(f"SETPOINT frames at the end of the {v} V command decode to {sorted(set(vals))[:5]}")
             print(f"candump: {len(vals)} SETPOINT frames decode to {v} V as commanded")
@@ -216,11 +224,22 @@ def main():
             fail("the setpoint never reached the safe voltage with Enable 0 after the controller died")
         t_safe = safe[0] - t_last
         budget = n_timeout * T + abs(v0 - safe_V) / ramp
+        # The bridge's own pace: the setpoint frames it sent from the last command to the
+        # safe voltage (one a period; a stalled VM sends fewer, never more), and the time
+        # it did not run at all (frame intervals beyond two periods), which a loaded
+        # machine takes from the VM: the wall-clock bound is judged on the time it had.
+        span = [t for t, s in setpoints if t_last < t <= safe[0]]
+        budget_frames = n_timeout + math.ceil(abs(v0 - safe_V) / (ramp * T)) + 2
+        stalled_s = sum(max(0.0, b - a - 2 * T) for a, b in zip([t_last] + span, span))
         print(f"watchdog: last command at {v0:.2f} V; safe {safe_V} V reached {t_safe:.3f} s later "
               f"(configured {n_timeout} x {T * 1e3:.0f} ms + {abs(v0 - safe_V):.1f} V / {ramp} V/s = "
-              f"{budget:.3f} s, slack {args.slack_s} s)")
-        if t_safe > budget + args.slack_s:
-            fail(f"ramp to safe took {t_safe:.3f} s, configured {budget:.3f} s")
+              f"{budget:.3f} s, slack {args.slack_s} s), after {len(span)} setpoint frames (budget "
+              f"{budget_frames}); the VM stalled the bridge for {stalled_s:.3f} s of it")
+        if len(span) > budget_frames:
+            fail(f"ramp to safe took {len(span)} setpoint frames, configured {budget_frames}")
+        if t_safe - stalled_s > budget + args.slack_s:
+            fail(f"ramp to safe took {t_safe:.3f} s ({t_safe - stalled_s:.3f} s without the VM's stalls), "
+                 f"configured {budget:.3f} s")
         # The bridge trips no earlier than N T after the last command it received, and
         # until then holds the output. Under a stalled VM it may receive (and track)
         # that last command well after the logger did, so the ramp is taken to start
@@ -262,10 +281,7 @@ def main():
                 fail(f"SETPOINT step {a['Voltage']} -> {b['Voltage']} V in {1e3 * (t2 - t1):.1f} ms "
                      f"above the slew limit of {slew} V/s")
             steps += 1
-        def window(v):
-            c = next(c for c in sc["commands"] if c["V"] == v and c["t"] > ph["armed"])
-            return [s["Voltage"] for t, s in setpoints if c["t"] + 0.25 < t < c["t"] + 0.38]
-        hi, lo = window(1.0e6), window(-20.0)
+        hi, lo = hold_tail(1.0e6), hold_tail(-20.0)
         if not hi or any(abs(x - max_V) > 1e-9 for x in hi):
             fail(f"a 1e6 V command gave setpoints {sorted(set(hi))[:5]}, not {max_V} V")
         if not lo or any(abs(x - min_V) > 1e-9 for x in lo):

@@ -67,6 +67,12 @@ def main():
     result = {"mode": os.environ.get("PEA_VCAN_MODE", "unknown"), "phases": {}, "commands": [], "seen": {},
               "forged": {}}
     procs = {}
+    # The IDs and rate of config/can/bridge.ini and tests/daq_bridge/vcan_bridge.ini.
+    import configparser
+    cp = configparser.ConfigParser(inline_comment_prefixes=(";",), strict=False)
+    cp.read([f"{src}/config/can/bridge.ini", f"{src}/tests/daq_bridge/vcan_bridge.ini"])
+    SETPOINT_ID, SAMPLE_ID = int(cp["can"]["setpoint_id"], 0), int(cp["can"]["sample_id"], 0)
+    RATE_HZ = float(cp["can"]["setpoint_rate_Hz"])
     # The rig's command key, made here (mode 0600 in the VM's tmpfs), as tools/keygen.sh would.
     key = os.urandom(32)
     key_file = os.path.join(os.environ.get("TMPDIR", "/tmp"), f"pea-vcan-{os.getpid()}.key")
@@ -132,6 +138,50 @@ def main():
     def mark(name):
         result["phases"][name] = time.time()
 
+    # What the bus carried, from candump's file (no Python LCM reader during the loop:
+    # in a TCG VM it costs the loop its CPU): frames of each ID and SETPOINT frames with
+    # Enable 1, with their candump times, so every phase waits for the frames it needs
+    # rather than for a time a loaded host may not give the VM.
+    bus = {"t": [], "id": [], "enabled": []}
+    bus_lock = threading.Lock()
+
+    def tail_candump():
+        pending = ""
+        with open(os.path.join(out, "can.log")) as f:
+            while running[0]:
+                line = f.readline()
+                if not line.endswith("\n"):  # nothing new, or a line candump is still writing
+                    pending += line
+                    time.sleep(0.02)
+                    continue
+                line, pending = pending + line, ""
+                parts = line.split()
+                if len(parts) != 3:
+                    continue
+                ident, rest = parts[2].split("#", 1)
+                data = rest[2:] if rest.startswith("#") else rest
+                can_id = int(ident, 16)
+                enabled = can_id == SETPOINT_ID and len(data) >= 10 and int(data[8:10], 16) & 1
+                with bus_lock:
+                    bus["t"].append(float(parts[0].strip("()")))
+                    bus["id"].append(can_id)
+                    bus["enabled"].append(bool(enabled))
+
+    def frames_since(t0, can_id, enabled=False):
+        with bus_lock:
+            return sum(1 for t, i, e in zip(bus["t"], bus["id"], bus["enabled"])
+                       if t >= t0 and i == can_id and (e or not enabled))
+
+    def wait_frames(what, t0, can_id, n, timeout_s=60.0, enabled=False):
+        """Until candump holds n frames of can_id (with Enable 1) since wall time t0."""
+        t_end = time.monotonic() + timeout_s
+        while time.monotonic() < t_end:
+            if frames_since(t0, can_id, enabled) >= n:
+                return True
+            time.sleep(0.02)
+        result["seen"][what] = False
+        return False
+
     seq = [0]
     run_nonce = [0]  # the bridge's current run (its PEA_SENSOR): commands answer with it
     sent_log = []   # this script's signed commands, as sent (the replay burst reuses them)
@@ -148,12 +198,15 @@ def main():
         m.run_nonce = run_nonce[0]
         return m.encode()
 
+    publish_lock = threading.Lock()  # the commander thread and the forged burst both publish
+
     def publish_command(v, enable=True):
-        data = sign(key, "PEA_COMMAND", encode_command(v, seq[0], enable))
-        seq[0] += 1
-        lc.publish("PEA_COMMAND", data)
-        sent_log.append(data)
-        del sent_log[:-200]
+        with publish_lock:
+            data = sign(key, "PEA_COMMAND", encode_command(v, seq[0], enable))
+            seq[0] += 1
+            lc.publish("PEA_COMMAND", data)
+            sent_log.append(data)
+            del sent_log[:-200]
 
     param_seq = [0]
 
@@ -192,9 +245,14 @@ def main():
             time.sleep(0.004)
 
     def hold(v, seconds):
-        result["commands"].append({"t": time.time(), "V": v if math.isfinite(v) else str(v)})
+        """Commands v for `seconds` and for at least that many setpoint periods on the bus
+        (a loaded host stretches the phase instead of cutting it short)."""
+        c = {"t": time.time(), "V": v if math.isfinite(v) else str(v)}
+        result["commands"].append(c)
         current["V"] = v
         time.sleep(seconds)
+        wait_frames(f"hold_{v}_at_{c['t']:.3f}", c["t"], SETPOINT_ID, int(0.9 * seconds * RATE_HZ))
+        c["t_end"] = time.time()
 
     rc = 1
     running = [True]
@@ -207,6 +265,7 @@ def main():
         dump = open(os.path.join(out, "can.log"), "w")
         procs["candump"] = subprocess.Popen(["candump", "-L", "vcan0,0:0,#FFFFFFFF"], stdout=dump,
                                             stderr=subprocess.DEVNULL)
+        threading.Thread(target=tail_candump, daemon=True).start()
         # Unkeyed: libsodium's start-up waits for the entropy pool, which a VM just booted
         # has not filled yet (the log would miss the start). Unkeyed it follows every
         # sender, the forged ones too: its second_sender event in the auth stage is right.
@@ -224,6 +283,8 @@ def main():
                                  "--plant-config", f"{src}/config/actuators/apa230l.ini",
                                  "--plant-config", f"{src}/tests/daq_bridge/vcan_stage.ini"])
         time.sleep(args.classic_s)
+        wait_frames("classic_samples", result["phases"]["classic_start"], SAMPLE_ID,
+                    int(0.9 * args.classic_s * RATE_HZ))
         mark("classic_end")
         stop("board_emulator")
         stop("daq_bridge")
@@ -238,7 +299,10 @@ def main():
         start("board_emulator", [f"{b}/board_emulator/board_emulator", *bridge_cfg,
                                  "--plant-config", f"{src}/config/actuators/apa230l.ini",
                                  "--plant-config", f"{src}/tests/daq_bridge/vcan_stage.ini"])
-        time.sleep(args.loop_s)  # (not counting samples here: decoding every sample in Python loads the VM)
+        # The loop phase: loop_s of time and as many setpoints the controller drove (Enable 1).
+        time.sleep(args.loop_s)
+        wait_frames("loop_setpoints", result["phases"]["loop_start"], SETPOINT_ID, int(0.9 * args.loop_s * RATE_HZ),
+                    enabled=True)
 
         # No Python LCM reader during the loop: in a TCG VM it costs the loop its CPU.
         lc = lcm.LCM(url)
@@ -299,7 +363,7 @@ def main():
         mark("kill")
         stop("controller", signal.SIGKILL)
         result["seen"]["safe_reached"] = wait_for(
-            "safe", lambda s: ("daq_bridge", "safe_reached") in s["events"], 10)
+            "safe", lambda s: ("daq_bridge", "safe_reached") in s["events"], 30)
         mark("safe_reached")
 
         # commands: this script is the controller now; explicit re-arm.
@@ -323,8 +387,13 @@ def main():
             lc.publish("PEA_COMMAND", sign(other_key, "PEA_COMMAND",
                                            encode_command(100.0, fseq + 1, ep=2 ** 62)))  # another key
             forged["other_key"] += 1
-            lc.publish("PEA_COMMAND", sent_log[-min(60, len(sent_log))])                # a replay
+            with publish_lock:
+                replay = sent_log[-min(60, len(sent_log))]
+            lc.publish("PEA_COMMAND", replay)                                             # a replay
             forged["replayed"] += 1
+            # The signed 10 V go on from this loop too: a loaded VM may not schedule the
+            # commander thread within the bridge's command timeout while this one floods.
+            publish_command(10.0)
             fseq += 2
             time.sleep(0.003)
         hold(10.0, 0.3)
