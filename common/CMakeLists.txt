@@ -7,6 +7,14 @@ target_include_directories(pea_util PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOU
 target_link_libraries(pea_util PUBLIC ${MATH_LIBRARY})
 pea_warnings(pea_util)
 
+# pea_linalg: Eigen's matrix exponential and LU solve behind a C API, for create-time
+# set-up (the plant's exact discretisation).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+add_library(pea_linalg STATIC pea_linalg.cpp)
+target_include_directories(pea_linalg PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
+target_link_libraries(pea_linalg PRIVATE Eigen3::Eigen)
+pea_warnings(pea_linalg)
+
 # pea_node: what every process shares: clock, channel names, allocation-free
 # publishing with seq/source_id, heartbeats, events, peer discovery, common options,
 # authenticated messages (pea_auth: libsodium keyed BLAKE2b; pea_guard + pea_senders: the

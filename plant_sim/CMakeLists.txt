@@ -1,9 +1,10 @@
-# The CVODE actuator model (a library, reused by board emulation) and its LCM node.
-add_library(pea_plant STATIC plant.c plant_config.c)
+# The actuator model (a library, reused by board emulation) and its LCM node. Its two
+# integrators: plant_exact.c (the default; pea_linalg at create) and plant_cvode.c.
+add_library(pea_plant STATIC plant.c plant_config.c plant_model.c plant_exact.c plant_cvode.c)
 target_include_directories(pea_plant PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pea_plant PUBLIC pea_hysteresis pea_util
   SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
-  SUNDIALS::sunlinsoldense_shared SUNDIALS::sunmatrixdense_shared ${MATH_LIBRARY})
+  SUNDIALS::sunlinsoldense_shared SUNDIALS::sunmatrixdense_shared ${MATH_LIBRARY} PRIVATE pea_linalg)
 pea_warnings(pea_plant)
 
 add_executable(plant_sim plant_node.c plant_main.c)

@@ -15,3 +15,11 @@ target_compile_definitions(test_node_direct PRIVATE
 pea_expect_test(ini_project_sections_complete LABELS unit EXIT 0
   OUTPUT "sections in key tables, [0-9]+ listed, 0 missing"
   COMMAND ${PEA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_ini_sections.py ${PROJECT_SOURCE_DIR})
+
+# pea_linalg (Eigen behind C) against closed forms, rebuilt with EIGEN_RUNTIME_NO_MALLOC
+# and assertions on (-UNDEBUG: Eigen checks the flag through eigen_assert).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+pea_unit_test(test_linalg SOURCES test_linalg.cpp ${PROJECT_SOURCE_DIR}/common/pea_linalg.cpp LIBS Eigen3::Eigen)
+target_include_directories(test_linalg PRIVATE ${PROJECT_SOURCE_DIR}/common)
+target_compile_definitions(test_linalg PRIVATE EIGEN_RUNTIME_NO_MALLOC)
+target_compile_options(test_linalg PRIVATE -UNDEBUG)

@@ -17,6 +17,9 @@ plant_unit_test(test_plant_tolerance pea_control)
 # mechanics = exact against mechanics = cvode; reads the presets of config/actuators.
 plant_unit_test(test_plant_exact pea_control)
 target_compile_definitions(test_plant_exact PRIVATE PEA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The integrator chosen at create: CVodeCreate wrapped at link time and counted.
+plant_unit_test(test_plant_integrators)
+target_link_options(test_plant_integrators PRIVATE -Wl,--wrap=CVodeCreate)
 
 # The MPI plant (the P-611.1S preset) against docs/models.md's MPI evaluated in numpy, both
 # mechanics; and the preset's [mpi] weights re-derived (derive_p611_mpi.py).
