@@ -17,3 +17,13 @@ foreach(format mcap parquet mat csv)
     --tool ${PROJECT_SOURCE_DIR}/tools/export_log.py --parts ${out}/rotated --format ${format} --out ${out})
   set_tests_properties(tools_export_${format}_round_trip PROPERTIES FIXTURES_REQUIRED tools_rotated_log)
 endforeach()
+
+# ./hil live: a client of the protocol (websockets) against the bridge while a signed
+# lockstep loop runs; the committed layout is what tools/foxglove_layout.py writes.
+math(EXPR live_port "${PEA_TEST_PORT_BASE} + 241")
+pea_expect_test(tools_live_foxglove_bridge EXIT 0 OUTPUT "all checks passed" LABELS integration TIMEOUT 400
+  COMMAND ${py} ${here}/check_live.py --python ${PEA_PYTHON} --tool ${PROJECT_SOURCE_DIR}/tools/live.py
+  --run-loop ${PROJECT_SOURCE_DIR}/tools/run_loop.py --keygen ${PROJECT_SOURCE_DIR}/tools/keygen.sh
+  --build ${PROJECT_BINARY_DIR} --out ${out}/live --port ${live_port} --duration-s 2)
+pea_expect_test(tools_foxglove_layout_committed EXIT 0 OUTPUT "as tools/foxglove_layout.py writes it" LABELS unit
+  COMMAND ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/foxglove_layout.py --check)
