@@ -96,35 +96,39 @@ static void frame(struct canfd_frame *f, uint32_t id, int len)
     f->len = (uint8_t)len;
 }
 
-/* The mapping of p from its mapping object: 0, or the abort code that refuses it. */
-static uint32_t map_compile(canopen_node_t *n, pdo_t *p, int count, bool apply)
+/* The OD row a mapping entry of p names: >= 0, or -1 when the module cannot honour it
+ * (no such object, not PDO-mappable, the other direction, another bit length). */
+static int mapped_row(const pdo_t *p, uint32_t entry)
+{
+    const int row = find_row((uint16_t)(entry >> 16), (uint8_t)(entry >> 8), NULL);
+    if (row < 0)
+        return -1;
+    const canopen_od_entry_t *o = &canopen_od_table[row];
+    const bool direction_ok = p->receive ? (o->access == CANOPEN_RW || o->access == CANOPEN_RWW ||
+                                            o->access == CANOPEN_WO)
+                                         : (o->access != CANOPEN_WO && o->access != CANOPEN_RWW);
+    return o->pdo_mappable && direction_ok && (int)(entry & 0xFF) == 8 * canopen_type_size(o->type) ? row : -1;
+}
+
+/* The first count entries of p's mapping object as the mapping in force: 0, or the
+ * abort code that refuses them (then nothing changes). */
+static uint32_t map_compile(canopen_node_t *n, pdo_t *p, int count)
 {
     int rows[PDO_MAP_MAX], bits = 0;
-    uint32_t abort = 0;
-    if (count > PDO_MAP_MAX || find_row(p->map_index, (uint8_t)count, NULL) < 0)
-        return count == 0 ? 0 : CANOPEN_ABORT_PDO_LENGTH;
+    if (count > PDO_MAP_MAX || (count > 0 && find_row(p->map_index, (uint8_t)count, NULL) < 0))
+        return CANOPEN_ABORT_PDO_LENGTH;
     for (int i = 0; i < count; i++) {
         const uint32_t entry = get(n, p->map_index, (uint8_t)(i + 1));
-        const int row = find_row((uint16_t)(entry >> 16), (uint8_t)(entry >> 8), &abort);
-        if (row < 0)
+        if ((rows[i] = mapped_row(p, entry)) < 0)
             return CANOPEN_ABORT_NOT_MAPPABLE;
-        const canopen_od_entry_t *o = &canopen_od_table[row];
-        const bool direction_ok = p->receive ? (o->access == CANOPEN_RW || o->access == CANOPEN_RWW ||
-                                                o->access == CANOPEN_WO)
-                                             : (o->access != CANOPEN_WO && o->access != CANOPEN_RWW);
-        if (!o->pdo_mappable || !direction_ok || (int)(entry & 0xFF) != 8 * canopen_type_size(o->type))
-            return CANOPEN_ABORT_NOT_MAPPABLE;
-        rows[i] = row;
         bits += (int)(entry & 0xFF);
     }
     if (bits > PDO_MAP_BITS_MAX)
         return CANOPEN_ABORT_PDO_LENGTH;
-    if (apply) {
-        memcpy(p->map_rows, rows, sizeof rows);
-        p->map_n = count;
-        p->map_bytes = bits / 8;
-        p->have_pending = false;
-    }
+    memcpy(p->map_rows, rows, sizeof rows);
+    p->map_n = count;
+    p->map_bytes = bits / 8;
+    p->have_pending = false;
     return 0;
 }
 
@@ -185,22 +189,11 @@ static uint32_t check_write(canopen_node_t *n, int row, uint32_t v, int64_t now_
         if (o->sub == 0) {
             if (valid && v != old)
                 return CANOPEN_ABORT_STATE;
-            n->value[row] = v;            /* compiled against the entries as they stand */
-            const uint32_t abort = map_compile(n, p, (int)v, true);
-            if (abort)
-                n->value[row] = old;
-            return abort;
+            return map_compile(n, p, (int)v);   /* the entries as they stand */
         }
         if (get(n, p->map_index, 0) != 0)
             return CANOPEN_ABORT_STATE;
-        if (v == 0)
-            return 0;
-        /* The entry alone: its object must be mappable this way (the count is 0 now). */
-        const uint32_t saved = n->value[row];
-        n->value[row] = v;
-        const uint32_t abort = map_compile(n, p, o->sub, false);
-        n->value[row] = saved;
-        return abort;
+        return v == 0 || mapped_row(p, v) >= 0 ? 0 : CANOPEN_ABORT_NOT_MAPPABLE;
     }
     return 0;
 }
@@ -292,8 +285,8 @@ static int boot(canopen_node_t *n, bool communication_only, int64_t now_us, stru
     if (row >= 0)
         n->value[row] = 0;
     n->rpdo.sync_count = n->tpdo.sync_count = 0;
-    (void)map_compile(n, &n->rpdo, (int)get(n, n->rpdo.map_index, 0), true);
-    (void)map_compile(n, &n->tpdo, (int)get(n, n->tpdo.map_index, 0), true);
+    (void)map_compile(n, &n->rpdo, (int)get(n, n->rpdo.map_index, 0));
+    (void)map_compile(n, &n->tpdo, (int)get(n, n->tpdo.map_index, 0));
     n->state = CANOPEN_PRE_OPERATIONAL;
     n->next_heartbeat_us = now_us + 1000 * (int64_t)get(n, 0x1017, 0);
     frame(out, HEARTBEAT_BASE + (uint32_t)n->cfg.node_id, 1);
@@ -324,7 +317,7 @@ canopen_node_t *canopen_node_create(const canopen_node_config_t *cfg, int *err)
     n->tpdo = (pdo_t){.receive = false, .comm_index = 0x1800, .map_index = 0x1A00};
     reset_values(n, false);
     rc = CANOPEN_NODE_E_CONFIG;   /* the EDS's own defaults must be a mapping the node serves */
-    if (map_compile(n, &n->rpdo, (int)get(n, 0x1600, 0), true) || map_compile(n, &n->tpdo, (int)get(n, 0x1A00, 0), true))
+    if (map_compile(n, &n->rpdo, (int)get(n, 0x1600, 0)) || map_compile(n, &n->tpdo, (int)get(n, 0x1A00, 0)))
         goto fail;
     n->state = CANOPEN_BOOT_UP;
     if (err)

@@ -113,6 +113,42 @@ static void test_sdo_aborts(void **state)
     canopen_node_destroy(n);
 }
 
+/* CiA 301 7.5.2.36: a mapping changes only with the PDO invalid and sub 0 at 0. */
+static void test_mapping(void **state)
+{
+    (void)state;
+    struct canfd_frame out[2];
+    canopen_node_t *n = booted(out);
+    uint8_t a[8];
+    sdo(n, (const uint8_t[8]){0x2F, 0x00, 0x1A, 0x00, 0}, a);                    /* TPDO still valid */
+    assert_int_equal(abort_code(a), 0x08000022);
+    sdo(n, (const uint8_t[8]){0x23, 0x00, 0x18, 0x01, 0x85, 0x01, 0x00, 0x80}, a); /* invalidate */
+    sdo(n, (const uint8_t[8]){0x23, 0x00, 0x1A, 0x01, 0x10, 0x01, 0x01, 0x64}, a); /* sub 0 still 1 */
+    assert_int_equal(abort_code(a), 0x08000022);
+    sdo(n, (const uint8_t[8]){0x2F, 0x00, 0x1A, 0x00, 0}, a);
+    assert_int_equal(a[0], 0x60);
+    sdo(n, (const uint8_t[8]){0x23, 0x00, 0x1A, 0x01, 0x10, 0x01, 0x11, 0x64}, a); /* AO 0x6411 in a TPDO */
+    assert_int_equal(abort_code(a), 0x06040041);
+    sdo(n, (const uint8_t[8]){0x23, 0x00, 0x1A, 0x01, 0x10, 0x01, 0x00, 0x10}, a); /* 0x1000: not mappable */
+    assert_int_equal(abort_code(a), 0x06040041);
+    sdo(n, (const uint8_t[8]){0x23, 0x00, 0x1A, 0x01, 0x08, 0x00, 0x01, 0x10}, a); /* 0x1001 u8: mappable */
+    assert_int_equal(a[0], 0x60);
+    sdo(n, (const uint8_t[8]){0x2F, 0x00, 0x1A, 0x00, 2}, a);                    /* no entry 2 */
+    assert_int_equal(abort_code(a), 0x06040042);
+    sdo(n, (const uint8_t[8]){0x2F, 0x00, 0x1A, 0x00, 1}, a);
+    assert_int_equal(a[0], 0x60);
+    sdo(n, (const uint8_t[8]){0x23, 0x00, 0x18, 0x01, 0x85, 0x01, 0x00, 0x00}, a); /* valid again */
+    /* Honoured: the TPDO now carries 0x1001, one byte. */
+    unsigned ev;
+    const struct canfd_frame start = make(0x000, 2, (const uint8_t[]){0x01, NODE});
+    canopen_node_on_frame(n, &start, 0, out, &ev);
+    canopen_node_error(n, 0x5000, 0x80, true, out);
+    assert_int_equal(canopen_node_tpdo(n, out), 1);
+    assert_int_equal(out[0].len, 1);
+    assert_int_equal(out[0].data[0], 0x81);
+    canopen_node_destroy(n);
+}
+
 static void send(canopen_node_t *n, uint32_t id, int len, const uint8_t *data, unsigned *ev, int64_t now_us,
                  struct canfd_frame out[2], int expect_frames)
 {
@@ -327,6 +363,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_boot_and_sdo_upload),
         cmocka_unit_test(test_sdo_aborts),
+        cmocka_unit_test(test_mapping),
         cmocka_unit_test(test_nmt_heartbeat_pdo),
         cmocka_unit_test(test_emcy),
         cmocka_unit_test(test_emulator_setpoint_and_watchdog),
