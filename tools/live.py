@@ -30,7 +30,6 @@ import json
 import os
 import re
 import signal
-import struct
 import sys
 import threading
 import time
@@ -43,6 +42,7 @@ import pea_schema  # noqa: E402
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEFAULT_CONFIG = os.path.join(ROOT, "config", "foxglove", "live.ini")
 STATUS_TOPIC = "pea_live/status"
+QUEUE_CAPACITY = 100_000   # messages LCM queues for the bridge between two reads
 UNKNOWN = "unknown: no acknowledgement heard yet"
 COUNTERS = ("received", "forwarded", "decimated", "not_wanted", "lost", "unknown_type")
 STATUS_SCHEMA = {
@@ -99,7 +99,7 @@ class Stream:
     def __init__(self, keep_every):
         self.keep_every = keep_every
         self.counts = dict.fromkeys(COUNTERS, 0)
-        self.last_seq = {}      # source_id -> last seq heard
+        self.seqs = pea_schema.SeqGaps()
         self.channel = None     # foxglove.Channel
         self.type_name = None
 
@@ -146,7 +146,7 @@ class Bridge:
         a node's acknowledgement is heard even when the main socket overflows at 10 kHz."""
         import lcm
         lc = lcm.LCM(url) if url else lcm.LCM()
-        lc.subscribe(re.escape(self.param_channel), self.forward)
+        lc.subscribe(re.escape(self.param_channel), self.forward).set_queue_capacity(QUEUE_CAPACITY)
         self.param_ready.set()
         while not stop:
             lc.handle_timeout(100)
@@ -159,12 +159,8 @@ class Bridge:
         if cls is None:
             c["unknown_type"] += 1
             return
-        if len(data) >= 28:   # every pea type starts utime, seq, source_id
-            seq, source = struct.unpack_from(">qi", data, 16)
-            last = st.last_seq.get(source)
-            if last is not None and seq > last + 1:
-                c["lost"] += seq - last - 1
-            st.last_seq[source] = seq
+        st.seqs.add(data)
+        c["lost"] = st.seqs.lost
         if channel == self.param_channel:
             with self.lock:
                 self.on_param(cls.decode(data))
@@ -330,7 +326,9 @@ def main(argv=None):
     except (OSError, ValueError, RuntimeError) as err:
         print(f"live: {err}", file=sys.stderr)
         return 2
-    lc.subscribe(".*", bridge.on_lcm)
+    # LCM keeps 30 messages per subscription and drops the rest unseen (not a seq gap a
+    # sender made, but one the bridge counts as lost): room for bursts of a 10 kHz loop.
+    lc.subscribe(".*", bridge.on_lcm).set_queue_capacity(QUEUE_CAPACITY)
     stop = []
     param = threading.Thread(target=bridge.param_thread, args=(args.lcm_url, stop), daemon=True)
     param.start()

@@ -16,6 +16,7 @@ float)."""
 import math
 import os
 import re
+import struct
 
 LCMTYPES_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "lcmtypes")
 
@@ -115,3 +116,23 @@ def json_value(value):
 def to_json(msg):
     """The message as a dict of JSON-ready values, fields in .lcm order."""
     return {f: json_value(getattr(msg, f)) for f in msg.__slots__}
+
+
+class SeqGaps:
+    """Messages missing on one channel, counted from the seq of each sender (every pea
+    type starts utime, seq, source_id): a gap of n between two seqs of one sender is n lost."""
+
+    def __init__(self):
+        self.last = {}    # source_id -> last seq
+        self.lost = 0
+
+    def add(self, data):
+        """Counts one encoded message; its source_id (None when too short to have one)."""
+        if len(data) < 28:
+            return None
+        seq, source = struct.unpack_from(">qi", data, 16)
+        last = self.last.get(source)
+        if last is not None and seq > last + 1:
+            self.lost += seq - last - 1
+        self.last[source] = seq
+        return source

@@ -27,3 +27,8 @@ pea_expect_test(tools_live_foxglove_bridge EXIT 0 OUTPUT "all checks passed" LAB
   --build ${PROJECT_BINARY_DIR} --out ${out}/live --port ${live_port} --duration-s 2)
 pea_expect_test(tools_foxglove_layout_committed EXIT 0 OUTPUT "as tools/foxglove_layout.py writes it" LABELS unit
   COMMAND ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/foxglove_layout.py --check)
+
+# ./hil top hears a known traffic (two senders, seq gaps, a raw channel) over udpm.
+math(EXPR top_port "${PEA_TEST_PORT_BASE} + 242")
+pea_expect_test(tools_top_terminal_spy EXIT 0 OUTPUT "all checks passed" LABELS integration TIMEOUT 120
+  COMMAND ${py} ${here}/check_top.py --python ${PEA_PYTHON} --tool ${PROJECT_SOURCE_DIR}/tools/top.py --port ${top_port})
