@@ -22,6 +22,7 @@ import asyncio
 import contextlib
 import json
 import os
+import re
 import signal
 import struct
 import subprocess
@@ -55,7 +56,7 @@ class Client:
 
     def __init__(self, ws):
         self.ws, self.channels, self.subs, self.got, self.statuses, self.values = ws, {}, {}, {}, [], {}
-        self.server_info, self.bridge_status, self.next_sub = None, None, 1
+        self.server_info, self.bridge_status, self.next_sub, self.resubscribed = None, None, 1, 0
         self.events = asyncio.Queue()
 
     async def pump(self):
@@ -78,16 +79,22 @@ class Client:
                 for ch in m["channels"]:
                     self.channels[ch["topic"]] = ch
                     if ch["topic"] in SUBSCRIBE:
-                        self.subs[self.next_sub] = ch["topic"]
-                        await self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-                            {"id": self.next_sub, "channelId": ch["id"]}]}))
-                        self.next_sub += 1
+                        await self.subscribe(ch)
             elif m["op"] == "status":
                 self.statuses.append(m)
+                unknown = re.fullmatch(r"Unknown channel ID: (\d+)", m["message"])
+                if unknown:   # foxglove-sdk 0.30.3 can advertise a channel before it takes subscriptions to it
+                    self.resubscribed += 1
+                    await self.subscribe(next(ch for ch in self.channels.values() if ch["id"] == int(unknown[1])))
             elif m["op"] == "parameterValues":
                 for p in m["parameters"]:
                     self.values[p["name"]] = p.get("value")
             await self.events.put((m["op"], m))
+
+    async def subscribe(self, ch):
+        self.subs[self.next_sub] = ch["topic"]
+        await self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": self.next_sub, "channelId": ch["id"]}]}))
+        self.next_sub += 1
 
     async def until(self, cond, timeout_s, what):
         """Waits on the client's events (never on a fixed time) until cond(); the
@@ -232,6 +239,8 @@ async def main_async(args):
         check(await c.until(settled, 60, "a status after the run that accounts for every message received"),
               "a bridge status after the run: forwarded = received by the client, per subscribed channel")
         status = c.bridge_status
+        print(f"statuses from the bridge: {' | '.join(x['message'] for x in c.statuses)}; subscriptions the "
+              f"server did not take at once, sent again: {c.resubscribed}", flush=True)
         advertised = dict(c.channels)
     bridge.send_signal(signal.SIGTERM)
     summary = (await bridge.stdout.read()).decode()
