@@ -313,6 +313,7 @@ static int publish_status(logger_t *lg)
         .rx_fragments_inconsistent = rx.fragments_inconsistent,
         .parts_deleted = atomic_load(&lg->parts_deleted),
         .events_deleted = atomic_load(&lg->events_deleted),
+        .auth_epoch = lg->cfg->auth ? pea_auth_epoch(lg->cfg->auth) : 0,
         .n_streams = n,
         .channel = channels,
         .stream_source_id = sources,
@@ -323,7 +324,8 @@ static int publish_status(logger_t *lg)
     int capacity;
     void *buffer = pea_node_buffer(lg->node, PEA_CH_LOGGER_STATUS, &capacity);
     int bytes = pea_logger_status_t_encode(buffer, 0, capacity, &st);
-    if (bytes < 0)
+    /* Signed with a key: a lockstep plant paces itself by it, the tools judge a run by it. */
+    if (bytes < 0 || (lg->cfg->auth && pea_auth_sign(lg->cfg->auth, lg->status_channel, buffer, bytes) != 0))
         return PEA_NODE_E_ENCODE;
     write_queue_push(lg->queue, st.utime, lg->status_channel, buffer, (size_t)bytes);
     return pea_node_send(lg->node, PEA_CH_LOGGER_STATUS, bytes);

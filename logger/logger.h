@@ -78,7 +78,7 @@ typedef struct {
     const char *lcm_url;
     int recv_buffer_bytes;     /* requested socket receive buffer */
     int64_t rmem_max_bytes;    /* net.core.rmem_max, -1 unknown */
-    /* With a key (NULL: none) the logger signs its heartbeats and events, takes
+    /* With a key (NULL: none) the logger signs its heartbeats, events and status, takes
      * run_complete only when signed and fresh, and follows the senders of PEA_COMMAND
      * and PEA_SENSOR among the signed messages only. */
     struct pea_auth *auth;

@@ -107,16 +107,21 @@ typedef struct {
     int64_t published;               /* our PEA_SENSOR messages sent */
     bool unlisted;                   /* its last status lists no stream of ours: it does
                                         not record PEA_SENSOR (its channel regex) */
+    pea_guard_t guard;               /* with a key, only the logger's signed status paces us:
+                                        a forged "all received" would let the plant outrun it */
 } logger_pace_t;
 
 static void on_logger_status(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
 {
-    (void)channel;
     logger_pace_t *pace = user;
     pea_logger_status_t st; /* a few per thousand samples, lockstep only: the decode's
                                allocation is harmless here */
     if (PEA_WIRE_DECODE(pea_logger_status_t, rbuf->data, (int)rbuf->data_size, &st) < 0)
         return;
+    if (pea_guard_check(&pace->guard, channel, rbuf->data, (int)rbuf->data_size, -1) != PEA_GUARD_ACCEPT) {
+        pea_logger_status_t_decode_cleanup(&st);
+        return;
+    }
     pace->unlisted = true;
     for (int i = 0; i < st.n_streams; i++)
         if (st.stream_source_id[i] == pace->source_id && strcmp(st.channel[i], pace->sensor_channel) == 0) {
@@ -516,6 +521,9 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
     L.pace = (logger_pace_t){.active = cfg->mode == PLANT_MODE_LOCKSTEP && names_node(cfg->wait_for, "logger"),
                              .sensor_channel = pea_node_channel(node, PEA_CH_SENSOR),
                              .source_id = pea_node_source_id(node)};
+    pea_guard_init(&L.pace.guard, &(pea_guard_config_t){.node = node, .auth = auth, .what = "logger status",
+                                                        .reject_code = "logger_status_rejected",
+                                                        .max_age_us = auth ? pea_auth_max_age_us(auth) : 0});
     if (L.pace.active && !pea_node_subscribe(node, PEA_CH_LOGGER_STATUS, on_logger_status, &L.pace))
         goto done;
 

@@ -8,7 +8,7 @@
  * nothing for lockstep_max_retries re-sends ends the run with a fault. With "logger"
  * in wait_for, the loop also keeps within PLANT_LOGGER_WINDOW_SAMPLES sensor messages
  * of what the logger has counted (its PEA_LOGGER_STATUS, sent every few hundred
- * messages): a lockstep loop runs as fast as its slowest node, and without this the
+ * messages; with a key only a status the logger signed counts, pea_guard): a lockstep loop runs as fast as its slowest node, and without this the
  * logger's socket buffer overflows when the loop outruns it (messages lost). A logger
  * that counts nothing for lockstep_timeout_s * lockstep_max_retries is left behind
  * with a logger_lagging warning.

@@ -118,6 +118,7 @@ class Run:
     def __init__(self):
         self.y, self.t, self.r, self.u, self.command, self.status, self.truth = {}, {}, {}, {}, {}, {}, {}
         self.sensor_status, self.logger_status = {}, None  # sensor status bits by k; the logger's last status
+        self.logger_status_unsigned = 0   # read with a key: statuses not signed with it (forged), not used
         self.sensor_recv_us, self.events, self.acks = [], [], {}
         self.undecodable = collections.Counter()  # channel -> events that did not decode
 
@@ -153,8 +154,19 @@ class Run:
 JUDGED = ("SENSOR", "CONTROLLER_STATUS", "EVENT", "LOGGER_STATUS")
 
 
-def read(paths, prefix="PEA_", on_warning=warn, accept_torn=False, channels=None):
-    """The Run of the logs `paths`; channels: only these (names after the prefix) decoded."""
+def signed(key, channel, data):
+    """Whether an encoded message carries a valid MAC of key (common/pea_auth.h): keyed
+    BLAKE2b-128 over the channel, a NUL and every byte before the MAC, its last 16."""
+    import hashlib
+    import hmac
+    mac = hashlib.blake2b(channel.encode() + b"\0" + data[:-16], key=key, digest_size=16).digest()
+    return len(data) > 16 and hmac.compare_digest(mac, data[-16:])
+
+
+def read(paths, prefix="PEA_", on_warning=warn, accept_torn=False, channels=None, key=None):
+    """The Run of the logs `paths`; channels: only these (names after the prefix) decoded.
+    key (the rig's, 32 bytes): only a logger status signed with it is used (others are
+    counted in logger_status_unsigned), as the nodes take only signed messages."""
     import pea
     classes = {name: getattr(pea, type_name) for name, type_name in TYPES.items()
                if channels is None or name in channels}
@@ -172,6 +184,9 @@ def read(paths, prefix="PEA_", on_warning=warn, accept_torn=False, channels=None
     run = Run()
     for ev in events(paths, on_warning, accept_torn):
         name = ev.channel[len(prefix):] if ev.channel.startswith(prefix) else None
+        if name == "LOGGER_STATUS" and key is not None and name in classes and not signed(key, ev.channel, ev.data):
+            run.logger_status_unsigned += 1
+            continue
         if name in classes:
             m = None
             for cls in (classes[name], *old[name]):
@@ -242,6 +257,10 @@ def judge(run, saturation_fail_share=SATURATION_FAIL_SHARE, accept_loss=False):
         if missing:
             (v.warnings if accept_loss else v.failures).append(
                 f"{_count(missing)} of {_count(last + 1)} sensor samples missing from the log")
+    if run.logger_status_unsigned:
+        v.failures.append(f"{_count(run.logger_status_unsigned)} logger statuses in the log are not signed with the "
+                          f"rig's key (forged on the rig, or another logger): judged by the signed one only"
+                          + ("" if run.logger_status is not None else ", and there is none"))
     st = run.logger_status
     if st is not None:
         dropped = st.queue_dropped + st.too_large_dropped + st.write_lost

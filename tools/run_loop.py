@@ -174,7 +174,9 @@ def judge_log(args):
     sys.path.append(os.path.join(args.build, "python"))  # the generated types, when not on PYTHONPATH
     import loop_log
     try:
-        run = loop_log.read(args.log, prefix=args.channel_prefix or "PEA_", channels=loop_log.JUDGED)
+        from pea_param import load_key  # the logger's status is judged only when signed with the rig's key
+        key = load_key(args.key_file) if args.key_file else None
+        run = loop_log.read(args.log, prefix=args.channel_prefix or "PEA_", channels=loop_log.JUDGED, key=key)
     except loop_log.LogError as err:
         print(f"run_loop: FAILED: {err}", file=sys.stderr)
         return None

@@ -50,8 +50,9 @@ endfunction()
 
 # Control-plane trust (issue 17.3-17.5): forged samples, events and heartbeats;
 # recordings replayed into a fresh plant; a second controller, a second sender of
-# samples (control_trust.py). Ports: PEA_TEST_PORT_BASE + 162..165.
+# samples, a forged logger status (control_trust.py). Ports: PEA_TEST_PORT_BASE + 162..165, 168.
 faults_cases(control_trust.py trust 162 forged replay second second_sensor)
+faults_cases(control_trust.py trust 168 logger_status)
 
 # Malformed traffic from a raw socket on a running lockstep loop (garbage.py): every
 # node publishes what it refused (heartbeat rx_bad, messages_malformed); LC03

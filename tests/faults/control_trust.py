@@ -17,6 +17,10 @@ LCM network (loopback), the attackers Python peers in this process:
            second started mid-run with the same key. plant_sim and the logger detect
            it within a few samples: second_sender event, the run fails (plant exit 3,
            logger exit 6). ./hil doctor --listen-s lists the two senders.
+  logger_status  forged logger statuses (unsigned, another key) claiming every sample
+           recorded, then the logger stopped 2 s, in a keyed lockstep loop paced by
+           its logger: the plant rejects them and waits for the real logger; the
+           log's judge (tools/loop_log.py) uses only the signed status.
   second_sensor  a second sender of PEA_SENSOR (a Python peer: unkeyed, then signed
            with the rig's key), mid-run of a lockstep loop: the controller detects
            it (second_sender), answers with enable 0 at the safe voltage and exits 3;
@@ -473,6 +477,61 @@ def case_second_sensor(args, url):
                           "controller_exit": crc, "plant_exit": prc, "logger_exit": lrc}
     return measured
 
+def forged_logger_status(key=None):
+    """A logger status claiming plant_sim's PEA_SENSOR all received (10^12): a plant
+    paced by it would stop waiting for the logger. Unsigned, or signed with key."""
+    st = pea.logger_status_t()
+    st.utime, st.seq, st.source_id = int(time.time() * 1e6), 0, 6
+    st.n_streams, st.channel, st.stream_source_id, st.received, st.gaps = 1, ["PEA_SENSOR"], [1], [10 ** 12], [0]
+    if key is None:
+        return st.encode()
+    st.auth_epoch = int(time.time() * 1e6)
+    return sign(key, "PEA_LOGGER_STATUS", st.encode())
+
+
+def case_logger_status(args, url):
+    """A keyed lockstep loop paced by its logger: two forged logger statuses (unsigned,
+    another key), then the logger stopped. The plant must go on waiting for the real
+    logger; the log's judge (tools/loop_log.py, as run_loop) uses only the signed status."""
+    import loop_log
+    ((_, _, key_path, log),) = modes(args, "logger_status", (True,), "forged logger status, then the logger stopped")
+    key = load_key(key_path)
+    rig = Rig(args, url, log, key_path, 3.0)
+    net = rig.net
+    check(net.until(lambda: net.newest_k >= 2000, 60), f"the loop runs (sample {net.newest_k})")
+    net.lc.publish("PEA_LOGGER_STATUS", forged_logger_status())
+    net.lc.publish("PEA_LOGGER_STATUS", forged_logger_status(os.urandom(32)))
+    # The logger stopped at once: the plant may run at most its window ahead of what
+    # the logger counted (PLANT_LOGGER_WINDOW_SAMPLES 1,000, and a status period); a
+    # plant that believed the forgery runs on (stop looking once it is past twice that).
+    at_k = net.newest_k
+    rig.logger.send_signal(signal.SIGSTOP)
+    net.until(lambda: net.newest_k - at_k > 2000 or rig.plant.poll() is not None, 2.0)
+    ahead, running = net.newest_k - at_k, rig.plant.poll() is None
+    rig.logger.send_signal(signal.SIGCONT)
+    check(running and ahead <= 2000, f"with the logger stopped 2 s the plant ran {ahead} samples, from sample "
+          f"{at_k} (at most its window of 1,000 and a status period; plant still running: {running})")
+    net.until(lambda: net.event("plant_sim", "logger_status_rejected"), 10)
+    rej = net.event("plant_sim", "logger_status_rejected")
+    check(rej is not None, f"plant_sim: logger_status_rejected ({rej[3] if rej else None})")
+    (prc, _), (crc, _), (lrc, lerr) = rig.end()
+    check(prc == 0 and crc == 0 and lrc == 0, f"the run completed: exits plant {prc}, controller {crc}, logger {lrc} "
+          f"{first_line(lerr, 'FAILED')}")
+    statuses = [ev for ev in lcm.EventLog(log, "r") if ev.channel == "PEA_LOGGER_STATUS"]
+    own = [ev for ev in statuses if struct.unpack(">i", ev.data[24:28])[0] == 4]
+    check(own and all(loop_log.signed(key, ev.channel, ev.data) for ev in own),
+          f"the logger's {len(own)} statuses in the log are signed with the key (checked with hashlib)")
+    run = loop_log.read([log], channels=loop_log.JUDGED, key=key)
+    verdict = loop_log.judge(run)
+    n = int(round(3.0 / 1e-4))
+    check(sorted(run.y) == list(range(n + 1)), f"every sample 0..{n} in the log ({len(run.y)})")
+    check(run.logger_status_unsigned == 2 and run.logger_status is not None and run.logger_status.source_id == 4,
+          f"judged with the key: {run.logger_status_unsigned} forged statuses set aside, the logger's own used")
+    check(verdict.failures and "not signed with the rig's key" in verdict.failures[0] and len(verdict.failures) == 1,
+          f"the run is judged failed for the forgeries alone: {verdict.failures}")
+    return {"plant_ahead_while_logger_stopped": ahead, "forged_set_aside": run.logger_status_unsigned,
+            "logger_statuses_signed": len(own), "exits": [prc, crc, lrc]}
+
 
 def run_cases(doc, name, cases, duration_s):
     """The command line of a script of cases (CASE --build --port --out): runs one,
@@ -495,7 +554,8 @@ def run_cases(doc, name, cases, duration_s):
 
 def main():
     return run_cases(__doc__, "control_trust", {"forged": case_forged, "replay": case_replay, "second": case_second,
-                                                "second_sensor": case_second_sensor}, 0.3)
+                                                "second_sensor": case_second_sensor,
+                                                "logger_status": case_logger_status}, 0.3)
 
 
 if __name__ == "__main__":

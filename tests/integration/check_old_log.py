@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """A log written before sensor_t, command_t and event_t gained their authentication
-and run-binding fields (lcmtypes/legacy, package pea_v1) still reads: tools/loop_log.py
+and run-binding fields (lcmtypes/legacy/v1, package pea_v1), and before logger_status_t
+was signed (legacy/v2, pea_v2), still reads: tools/loop_log.py
 decodes it with the old types. The log is made here with lcm.EventLog from pea_v1
 messages (as the nodes of that time wrote them), beside one message of today's types;
 every sample, command and event must come back, none reported undecodable.
@@ -13,6 +14,7 @@ import sys
 import lcm
 import pea
 import pea_v1
+import pea_v2
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
 import loop_log  # noqa: E402
@@ -35,6 +37,9 @@ def main():
     e = pea_v1.event_t()
     e.node, e.code, e.text, e.sample_index = "plant_sim", "run_complete", "old", N
     log.write_event(100 * N, "PEA_EVENT", e.encode())
+    ls = pea_v2.logger_status_t()   # before it was signed (lcmtypes/legacy/v2)
+    ls.file_name, ls.events_written, ls.queue_dropped = "old.lcmlog", 2 * N + 1, 3
+    log.write_event(100 * N, "PEA_LOGGER_STATUS", ls.encode())
     e2 = pea.event_t()
     e2.node, e2.code, e2.text, e2.sample_index = "plant_sim", "run_start", "new", 0
     log.write_event(100 * N + 1, "PEA_EVENT", e2.encode())
@@ -47,6 +52,8 @@ def main():
                       f"{len(run.u)} of {N} old commands read, voltages as written"),
                      ([m.code for m in run.events] == ["run_complete", "run_start"],
                       f"the old and the new event read ({[m.code for m in run.events]})"),
+                     (run.logger_status is not None and run.logger_status.queue_dropped == 3,
+                      "the logger status of before it was signed read (pea_v2)"),
                      (not warnings and not run.undecodable, f"nothing undecodable ({warnings})")):
         print(("ok   " if ok else "FAIL ") + what)
         if not ok:
