@@ -32,3 +32,9 @@ pea_expect_test(tools_foxglove_layout_committed EXIT 0 OUTPUT "as tools/foxglove
 math(EXPR top_port "${PEA_TEST_PORT_BASE} + 242")
 pea_expect_test(tools_top_terminal_spy EXIT 0 OUTPUT "all checks passed" LABELS integration TIMEOUT 120
   COMMAND ${py} ${here}/check_top.py --python ${PEA_PYTHON} --tool ${PROJECT_SOURCE_DIR}/tools/top.py --port ${top_port})
+
+# ./hil frf against a resonator known in closed form, excited by tools/chirp.py's sweep.
+math(EXPR frf_port "${PEA_TEST_PORT_BASE} + 243")
+pea_expect_test(tools_frf_of_a_known_resonator EXIT 0 OUTPUT "all checks passed" LABELS integration TIMEOUT 180
+  COMMAND ${py} ${here}/check_frf.py --python ${PEA_PYTHON} --frf ${PROJECT_SOURCE_DIR}/tools/frf.py
+  --chirp ${PROJECT_SOURCE_DIR}/tools/chirp.py --build ${PROJECT_BINARY_DIR} --out ${out}/frf --port ${frf_port})
