@@ -41,6 +41,9 @@ struct bridge {
     int64_t amp_event_us;        /* last amplifier_faults event: at most one a second */
     int64_t board_seen_us[N_BOARDS];
     bool board_silent[N_BOARDS];
+    /* CANopen master (cfg.canopen.enabled): SYNC, NMT, heartbeats, EMCY */
+    canopen_master_t *canopen;
+    char failed_run[240];        /* the first fault that lost control ("" none): the run failed */
     /* bridge_drain's batch */
     struct canfd_frame rx_frame[BRIDGE_RX_BATCH];
     int64_t rx_utime_us[BRIDGE_RX_BATCH];
@@ -65,6 +68,8 @@ int bridge_config_check(const bridge_config_t *cfg, char *why, size_t why_bytes)
         return BRIDGE_E_CONFIG;
     if (!(cfg->board_timeout_s > 0.0))
         return snprintf(why, why_bytes, "[bridge] board_timeout_s must be > 0"), BRIDGE_E_CONFIG;
+    if (canopen_config_check(&cfg->canopen, why, why_bytes) != 0)
+        return BRIDGE_E_CONFIG;
     /* Every voltage the supervisor may send must fit the setpoint field. */
     can_protocol_config_t c = cfg->can;
     if (!c.mapped)
@@ -84,7 +89,8 @@ int bridge_config_check(const bridge_config_t *cfg, char *why, size_t why_bytes)
         return snprintf(why, why_bytes,
                         "%s%s %s (%u-bit %s, raw %.0f..%.0f: %g..%g V%s) cannot carry [supervisor] %s = %g V; "
                         "change setpoint_gain/setpoint_offset or the limits",
-                        v->where[0] ? v->where : "[can] voltage_scale_V:", v->where[0] ? ": [dbc] setpoint =" : "",
+                        v->where[0] ? v->where : "[can] voltage_scale_V:",
+                        !v->where[0] ? "" : cfg->canopen.enabled ? ": [canopen]" : ": [dbc] setpoint =",
                         v->name, v->length, v->is_signed ? "signed" : "unsigned", raw_lo, raw_hi, fmin(a, z),
                         fmax(a, z), range, limits[i].key, limits[i].V),
                BRIDGE_E_CONFIG;
@@ -101,6 +107,18 @@ static void event(bridge_t *b, int severity, const char *code, const char *text)
 static void on_supervisor_event(void *ctx, int severity, const char *code, const char *text)
 {
     event(ctx, severity, code, text);
+}
+
+static void on_canopen_fault(void *ctx, const char *code, const char *text)
+{
+    bridge_t *b = ctx;
+    if (!b->failed_run[0])
+        snprintf(b->failed_run, sizeof b->failed_run, "%s", text);
+    /* The supervisor says it on its way to FAULT; already there, it would not. */
+    if (supervisor_status(b->sup)->state == SUP_FAULT)
+        event(b, SEV_ERROR, code, text);
+    else
+        supervisor_fault(b->sup, code, text);
 }
 
 bridge_t *bridge_create(const bridge_config_t *cfg, const bridge_io_t *io, const bridge_output_t *out, int *err)
@@ -138,6 +156,13 @@ bridge_t *bridge_create(const bridge_config_t *cfg, const bridge_io_t *io, const
     b->amp_event_us = now_us - 1000000;
     for (int i = 0; i < N_BOARDS; i++)
         b->board_seen_us[i] = now_us;
+    if (cfg->canopen.enabled) {
+        const canopen_master_output_t co_out = {.ctx = b, .event = on_supervisor_event, .fault = on_canopen_fault};
+        if (!(b->canopen = canopen_master_create(&cfg->canopen, &co_out, now_us, &rc))) {
+            rc = rc == CANOPEN_E_NOMEM ? BRIDGE_E_NOMEM : BRIDGE_E_CONFIG;
+            goto fail;
+        }
+    }
     if (err)
         *err = BRIDGE_OK;
     return b;
@@ -153,6 +178,7 @@ void bridge_destroy(bridge_t *b)
     if (!b)
         return;
     supervisor_destroy(b->sup);
+    canopen_master_destroy(b->canopen);
     free(b);
 }
 
@@ -183,6 +209,34 @@ static void send_setpoint(bridge_t *b, int64_t now_us)
     b->tx_full_reported = b->tx_error_reported = false;
     b->tx_frames++;
     b->sent_V = sp.voltage_V;
+}
+
+/* A frame that is not a setpoint (SYNC, NMT): counted as the setpoints are. */
+static void send_frame(bridge_t *b, const struct canfd_frame *f)
+{
+    const int rc = b->io.send(b->io.ctx, f);
+    if (rc == BRIDGE_TX_FULL)
+        b->tx_enobufs++;
+    else if (rc == BRIDGE_OK)
+        b->tx_frames++;
+}
+
+int bridge_canopen_nmt(bridge_t *b, bool start)
+{
+    if (!b->canopen)
+        return BRIDGE_E_CONFIG;
+    struct canfd_frame f[CANOPEN_ROLES];
+    const int n = canopen_master_nmt(b->canopen, start, b->io.now_us(b->io.ctx), f);
+    for (int i = 0; i < n; i++)
+        send_frame(b, &f[i]);
+    return BRIDGE_OK;
+}
+
+const char *bridge_failed_run(const bridge_t *b) { return b->failed_run[0] ? b->failed_run : NULL; }
+
+const canopen_master_status_t *bridge_canopen_status(const bridge_t *b)
+{
+    return b->canopen ? canopen_master_status(b->canopen) : NULL;
 }
 
 int bridge_on_command(bridge_t *b, double voltage_V, bool enable)
@@ -318,6 +372,8 @@ static void on_frame(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime_
         return;
     }
     b->rx_frames++;
+    if (b->canopen && canopen_master_on_frame(b->canopen, f, now_us))
+        return;
     switch (can_protocol_kind(&b->cfg.can, f)) {
     case CAN_MSG_SAMPLE:
         on_sample(b, f, rx_utime_us, now_us);
@@ -369,6 +425,13 @@ int bridge_tick(bridge_t *b)
     const int state = supervisor_tick(b->sup, now_us);
     if (now_us - b->last_send_us >= b->period_us - b->period_us / 10)
         send_setpoint(b, now_us);
+    if (b->canopen) {
+        /* After the period's RPDO: the AO applies it at this SYNC, the AI samples. */
+        struct canfd_frame sync;
+        canopen_pack_sync(&b->cfg.canopen, &sync);
+        send_frame(b, &sync);
+        canopen_master_tick(b->canopen, now_us);
+    }
     static const char *const board_name[N_BOARDS] = {"amplifier", "sensor"};
     const int64_t timeout_us = llround(b->cfg.board_timeout_s * 1e6);
     for (int i = 0; i < N_BOARDS; i++) {
@@ -413,7 +476,8 @@ void bridge_status(const bridge_t *b, pea_bridge_status_t *st)
     st->clamps = s->limited;
     st->sample_gaps = b->sample_gaps;
     st->amplifier_faults = (int8_t)b->amp_faults_now;
-    st->boards_silent = (int8_t)((b->board_silent[BOARD_AMP] ? 1 : 0) | (b->board_silent[BOARD_SENSOR] ? 2 : 0));
+    st->boards_silent = (int8_t)((b->board_silent[BOARD_AMP] ? 1 : 0) | (b->board_silent[BOARD_SENSOR] ? 2 : 0) |
+                                 (b->canopen ? canopen_master_status(b->canopen)->lost : 0));
     st->last_sample_utime = b->last_sample_utime;
 }
 

@@ -32,6 +32,7 @@
 #include <pea/pea_sensor_t.h>
 
 #include "can_protocol.h"
+#include "canopen_master.h"
 #include "supervisor.h"
 
 typedef enum {
@@ -71,6 +72,7 @@ typedef struct {
     can_protocol_config_t can;
     supervisor_config_t supervisor;   /* period_s is set from can.rate_Hz[SETPOINT]; on_event by the bridge */
     double board_timeout_s;           /* a board's heartbeat older than this: event */
+    canopen_config_t canopen;         /* enabled: a CANopen master (SYNC, NMT, heartbeats, EMCY) */
 } bridge_config_t;
 
 void bridge_config_default(bridge_config_t *cfg);
@@ -102,7 +104,18 @@ int bridge_tick(bridge_t *b);
 /* The arming handshake (supervisor_arm); also refused while the bus is off. */
 int bridge_arm(bridge_t *b, bool arm);
 
-/* Fills every field except utime, seq and source_id. */
+/* CANopen (cfg.canopen.enabled; else BRIDGE_E_CONFIG): NMT start of the nodes (start
+ * true: their heartbeat supervision begins) or pre-operational (false). The SYNC goes
+ * out at every bridge_tick, after the period's RPDO. */
+int bridge_canopen_nmt(bridge_t *b, bool start);
+/* NULL, or the first CANopen fault (node lost, not operational, EMCY): the run lost
+ * control and failed. */
+const char *bridge_failed_run(const bridge_t *b);
+/* NULL without CANopen. */
+const canopen_master_status_t *bridge_canopen_status(const bridge_t *b);
+
+/* Fills every field except utime, seq and source_id. boards_silent also has bit 1 for
+ * a lost CANopen AO node and bit 2 for a lost AI node. */
 void bridge_status(const bridge_t *b, pea_bridge_status_t *st);
 const supervisor_status_t *bridge_supervisor(const bridge_t *b);
 int64_t bridge_sample_gaps(const bridge_t *b);

@@ -32,11 +32,14 @@ static const char usage[] =
     "bridge refuses to arm an interface backed by a device (real hardware; virtual\n"
     "ones such as vcan are allowed, with a warning) unless --insecure is given.\n"
     "\n"
-    "  --config FILE          INI file (sections can, supervisor, bridge, dbc); repeatable;\n"
+    "  --config FILE          INI file (sections can, supervisor, bridge, dbc, canopen);\n"
+    "                         repeatable;\n"
     "                         [can] fd = true: CAN FD frames at data_bitrate_bps;\n"
     "                         [dbc] file = BOARD.dbc maps the setpoint, sample and the\n"
     "                         optional signals to any DBC's MESSAGE.SIGNAL names\n"
-    "                         (daq_bridge/README.md, \"My board has a DBC\")\n"
+    "                         (README: \"My board has a DBC\"); [canopen]: the bridge\n"
+    "                         is the CANopen master of CiA 401 modules (\"My board is\n"
+    "                         CANopen\")\n"
     "  --interface IF         CAN interface (default: [can] interface, can0)\n"
     "  --print-dbc            write the DBC of the configuration to stdout and exit\n"
     "                         (the built-in layout; a [dbc] mapping's DBC is the board's)\n"
@@ -56,8 +59,9 @@ static const char usage[] =
     "  -h, --help             this text\n"
     "\n"
     "Exit status: 0 stopped by a signal, 2 bad usage or config (e.g. bus load above\n"
-    "max_bus_load), 3 CAN or LCM failure, 4 the run failed: two senders of PEA_COMMAND\n"
-    "were heard (the amplifier went to safe, arming was refused from then on).\n";
+    "max_bus_load, a CANopen set-up refused), 3 CAN or LCM failure, 4 the run failed: two senders of PEA_COMMAND\n"
+    "were heard (safe, arming refused from then on), 5 the run failed: a CANopen\n"
+    "node was lost, left operational or sent an EMCY (safe).\n";
 
 enum { CAN_RX_BUFFER_DEFAULT_BYTES = 8 << 20 };
 
@@ -168,6 +172,8 @@ int main(int argc, char **argv)
         return can_protocol_write_dbc(&cfg.bridge.can, stdout) == 0 ? 0 : 3;
     if (print_config) {
         can_protocol_print_layout(&cfg.bridge.can, stdout);
+        if (cfg.bridge.canopen.enabled)
+            canopen_print(&cfg.bridge.canopen, &cfg.bridge.can, stdout);
         return 0;
     }
     if (check_only) {

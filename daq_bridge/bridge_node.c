@@ -162,9 +162,23 @@ static int run(const node_config_t *cfg, app_t *app, volatile sig_atomic_t *stop
     int64_t next_heartbeat_check_us = now_us;
     int8_t last_can_state = -1, last_safety = -1;
     int rc = 0;
+    const bool canopen = cfg->bridge.canopen.enabled;
+    if (canopen)
+        bridge_canopen_nmt(app->bridge, true);
+    /* CANopen at a stop: the AO is driven to the safe voltage (the supervisor's ramp,
+     * RPDO and SYNC every period) before the nodes leave operational. */
+    bool stopping = false;
+    int64_t stop_deadline_us = 0;
+    const supervisor_config_t *sup = &cfg->bridge.supervisor;
     /* One clock read per wake-up: frames first (drained in batches, bridge_drain), then
      * LCM, then the tick and the status when due. Nothing here waits but the poll. */
-    while (!*stop_requested) {
+    while (!*stop_requested || stopping) {
+        if (*stop_requested && canopen && !stopping) {
+            stopping = true;
+            bridge_arm(app->bridge, false);
+            const double from_V = fabs(bridge_supervisor(app->bridge)->setpoint_V - sup->safe_V);
+            stop_deadline_us = now_us + llround(1e6 * (from_V / sup->ramp_V_per_s + 0.5)) + 2 * period_us;
+        }
         struct pollfd pfd[2] = {{.fd = can_socket_fd(app->can), .events = POLLIN},
                                 {.fd = pea_node_fileno(app->node), .events = POLLIN}};
         /* a ppoll; with --busy-poll-us, zero-timeout ones first */
@@ -189,6 +203,10 @@ static int run(const node_config_t *cfg, app_t *app, volatile sig_atomic_t *stop
         }
         if (now_us >= next_tick_us) {
             bridge_tick(app->bridge);
+            const supervisor_status_t *ss = bridge_supervisor(app->bridge);
+            if (stopping && ((ss->state != SUP_RAMPING && fabs(ss->setpoint_V - sup->safe_V) < 1e-9) ||
+                             now_us > stop_deadline_us))
+                stopping = false;   /* this tick's RPDO and SYNC applied the safe voltage */
             next_tick_us += period_us;
             if (now_us - next_tick_us > 10 * period_us)
                 next_tick_us = now_us + period_us; /* stalled: re-anchor rather than burst */
@@ -206,6 +224,8 @@ static int run(const node_config_t *cfg, app_t *app, volatile sig_atomic_t *stop
             next_heartbeat_check_us = now_us + heartbeat_period_us / 20;
         }
     }
+    if (canopen)
+        bridge_canopen_nmt(app->bridge, false);
     publish_status(app);
     pea_node_heartbeat(app->node, PEA_STATE_STOPPING);
     pea_node_unsubscribe(app->node, cmd_sub);
@@ -221,11 +241,31 @@ int bridge_node_run(const node_config_t *cfg, const pea_node_config_t *node_cfg,
     char why[512];
     int rc = 3, err = 0;
     const can_protocol_config_t *pc = &cfg->bridge.can;
-    uint32_t rx_ids[CAN_MSG_COUNT];
+    const canopen_config_t *co = &cfg->bridge.canopen;
+    char canopen_summary[1024] = "";
+    if (co->enabled) {
+        /* Before the bridge's socket opens: the SDO traffic is the set-up's own. */
+        const char *files[NODE_CONFIG_FILES_MAX];
+        for (int i = 0; i < cfg->n_files; i++)
+            files[i] = cfg->files[i];
+        if (canopen_master_configure(files, cfg->n_files, cfg->interface, &bcfg.can, canopen_summary,
+                                     sizeof canopen_summary, why, sizeof why) != 0) {
+            fprintf(stderr, "daq_bridge: CANopen set-up refused: %s\n", why);
+            rc = 2;
+            goto done;
+        }
+        canopen_add_bus_load(co, &bcfg.can);
+    }
+    uint32_t rx_ids[CAN_MSG_COUNT + 2 * CANOPEN_ROLES];
     int n_ids = 0;
     for (int k = CAN_MSG_SAMPLE; k < CAN_MSG_COUNT; k++)   /* what the boards send */
         if (pc->msg[k].present)
             rx_ids[n_ids++] = can_protocol_wire_id(pc, (can_msg_kind_t)k);
+    for (int r = 0; co->enabled && r < CANOPEN_ROLES; r++)  /* heartbeats and EMCY */
+        if (r == 0 || co->node[1] != co->node[0]) {
+            rx_ids[n_ids++] = 0x700u + (uint32_t)co->node[r];
+            rx_ids[n_ids++] = 0x080u + (uint32_t)co->node[r];
+        }
     app.can = can_socket_open(cfg->interface, rx_ids, n_ids, false, can_protocol_uses_fd(pc), why, sizeof why);
     if (!app.can) {
         fprintf(stderr, "daq_bridge: cannot open CAN: %s (set it up: daq_bridge/README.md)\n", why);
@@ -263,14 +303,20 @@ int bridge_node_run(const node_config_t *cfg, const pea_node_config_t *node_cfg,
         fprintf(stderr, "daq_bridge: bridge_create failed (%d)\n", err);
         goto done;
     }
+    if (co->enabled)
+        pea_node_event(app.node, PEA_SEV_INFO, "canopen_configured", -1, "%s", canopen_summary);
     if (!app.auth)
         pea_node_event(app.node, PEA_SEV_WARNING, "commands_unsigned", -1,
                        "no key: PEA_COMMAND and PEA_PARAM are accepted unsigned from anyone on the network%s",
                        app.arm_refusal ? "; arming refused (real hardware)" : "");
-    rc = run(cfg, &app, stop_requested) < 0 ? 3 : pea_guard_second_sender(&app.command_guard) ? 4 : 0;
+    rc = run(cfg, &app, stop_requested) < 0 ? 3 : pea_guard_second_sender(&app.command_guard) ? 4
+         : bridge_failed_run(app.bridge) ? 5 : 0;
     if (rc == 4)
         fprintf(stderr, "daq_bridge: the run failed: two senders of PEA_COMMAND (the second_sender event); "
                         "the amplifier was sent to safe and arming refused\n");
+    if (rc == 5)
+        fprintf(stderr, "daq_bridge: the run failed: %s (%lld CANopen faults; the amplifier was sent to safe)\n",
+                bridge_failed_run(app.bridge), (long long)bridge_canopen_status(app.bridge)->faults);
 done:
     bridge_destroy(app.bridge);
     pea_node_destroy(app.node);

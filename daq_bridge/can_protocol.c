@@ -164,7 +164,7 @@ static double frames_per_s(const can_protocol_config_t *cfg)
     double n = 0.0;
     for (int k = 1; k < CAN_MSG_COUNT; k++)
         n += cfg->msg[k].present ? cfg->rate_Hz[k] : 0.0;
-    return n;
+    return n + cfg->other_frames_per_s;
 }
 
 double can_protocol_bus_load(const can_protocol_config_t *cfg)
@@ -173,7 +173,7 @@ double can_protocol_bus_load(const can_protocol_config_t *cfg)
     for (int k = 1; k < CAN_MSG_COUNT; k++)
         if (cfg->msg[k].present)
             load += cfg->rate_Hz[k] * can_message_frame_time_s(cfg, (can_msg_kind_t)k);
-    return load;
+    return load + cfg->other_bits_per_s / cfg->bitrate_bps;
 }
 
 static bool fd_length(int len)

@@ -107,6 +107,9 @@ typedef struct {
     bool fd;                         /* CAN FD frames (FDF) instead of classic ones */
     double data_bitrate_bps;         /* fd: data-phase bit rate (>= bitrate_bps; > : BRS) */
     double max_bus_load;             /* [-] refuse configurations above this fraction */
+    /* Frames on the bus outside msg[] that the load counts (CANopen's SYNC and
+     * heartbeats, canopen_master.h): frames per second and worst-case bits per second. */
+    double other_frames_per_s, other_bits_per_s;
     /* The frames: what pack and unpack use. id, extended_ids, fd and the scales above
      * only feed the built-in layout; a DBC mapping (mapped) sets msg[] itself. */
     bool mapped;
@@ -166,7 +169,7 @@ int can_fd_frame_worst_case_bits(int len, bool extended_id, int *nominal_bits, i
 /* Worst-case time on the wire of the setpoint frame, in s. */
 double can_protocol_frame_time_s(const can_protocol_config_t *cfg);
 /* Worst-case fraction of the bus the configured rates occupy (every present message
- * at its rate, each frame with its own length, ID width and kind). */
+ * at its rate, each frame with its own length, ID width and kind, plus other_bits_per_s). */
 double can_protocol_bus_load(const can_protocol_config_t *cfg);
 
 /* Which message a received frame is (CAN_MSG_UNKNOWN for other IDs, RTR, error frames,

@@ -84,7 +84,7 @@ int dbc_map_parse(const char *text, can_protocol_config_t *cfg, double cycle_ms[
                                 .is_signed = sgn != 0, .scale = scale, .offset = offset, .min = lo, .max = hi};
             snprintf(s->name, sizeof s->name, "%s", name);
             snprintf(s->where, sizeof s->where, "%s", rest_of(buf, at));
-        } else if (buf[0] != '\0') {
+        } else if (buf[0] != '\0' && buf[0] != '#') {   /* '#': a resolver's comment */
             return snprintf(why, why_bytes, "dbc_map: line %d not understood: '%s'", line_no, buf), -1;
         }
     }
@@ -118,28 +118,26 @@ static const char *python(void)
     return p && p[0] ? p : PEA_DBC_MAP_PYTHON;
 }
 
-int dbc_map_resolve(const char *const *configs, int n_configs, can_protocol_config_t *cfg,
-                    double cycle_ms[CAN_MSG_COUNT], char *why, size_t why_bytes)
+int dbc_map_run(const char *const *script_argv, can_protocol_config_t *cfg, double cycle_ms[CAN_MSG_COUNT],
+                char *comments, size_t comments_bytes, char *why, size_t why_bytes)
 {
-    enum { MAX_ARGS = 3 + 2 * 16 + 1, OUT_MAX = 64 * 1024 };
+    enum { MAX_ARGS = 48, OUT_MAX = 64 * 1024 };
     int rc = -1, pipe_fd[2] = {-1, -1};
     char *out = NULL;
     posix_spawn_file_actions_t actions;
     bool have_actions = false;
-    if (n_configs > 16)
-        return snprintf(why, why_bytes, "[dbc] at most 16 --config files"), -1;
     const char *argv[MAX_ARGS];
     int argc = 0;
     argv[argc++] = python();
-    argv[argc++] = PEA_DBC_MAP_SCRIPT;
-    for (int i = 0; i < n_configs; i++) {
-        argv[argc++] = "--config";
-        argv[argc++] = configs[i];
+    for (int i = 0; script_argv[i]; i++) {
+        if (argc >= MAX_ARGS - 1)
+            return snprintf(why, why_bytes, "%s: too many arguments", script_argv[0]), -1;
+        argv[argc++] = script_argv[i];
     }
     argv[argc] = NULL;
     out = malloc(OUT_MAX);
     if (!out || pipe(pipe_fd) != 0 || posix_spawn_file_actions_init(&actions) != 0) {
-        snprintf(why, why_bytes, "[dbc] cannot start the DBC resolver: %s", strerror(errno));
+        snprintf(why, why_bytes, "cannot start %s: %s", script_argv[0], strerror(errno));
         goto fail;
     }
     have_actions = true;
@@ -150,7 +148,7 @@ int dbc_map_resolve(const char *const *configs, int n_configs, can_protocol_conf
     pid_t pid;
     const int e = posix_spawnp(&pid, argv[0], &actions, NULL, (char *const *)argv, environ);
     if (e != 0) {
-        snprintf(why, why_bytes, "[dbc] cannot run %s %s: %s (set PEA_PYTHON to the project's Python, "
+        snprintf(why, why_bytes, "cannot run %s %s: %s (set PEA_PYTHON to the project's Python, "
                  "tools/setup.sh)", argv[0], argv[1], strerror(e));
         goto fail;
     }
@@ -165,9 +163,27 @@ int dbc_map_resolve(const char *const *configs, int n_configs, can_protocol_conf
     while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
     }
     if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-        out[strcspn(out, "\n")] = '\0';   /* the refusal is its first line */
-        snprintf(why, why_bytes, "%s", out[0] ? out : "the DBC resolver failed (daq_bridge/dbc_map.py)");
+        /* The refusal is its last line (anything the interpreter printed before it
+         * comes first). */
+        while (used > 0 && out[used - 1] == '\n')
+            out[--used] = '\0';
+        const char *last = strrchr(out, '\n');
+        last = last ? last + 1 : out;
+        snprintf(why, why_bytes, "%s", last[0] ? last : "the resolver failed");
         goto fail;
+    }
+    if (comments && comments_bytes > 0) {
+        size_t at = 0;
+        comments[0] = '\0';
+        for (const char *line = out; *line;) {
+            const size_t len = strcspn(line, "\n");
+            if (len >= 2 && line[0] == '#' && at < comments_bytes) {   /* "# text" */
+                const int n = snprintf(comments + at, comments_bytes - at, "%s%.*s", at ? "; " : "",
+                                       (int)(len - 2), line + 2);
+                at += n > 0 ? (size_t)n : 0;
+            }
+            line += len + (line[len] ? 1 : 0);
+        }
     }
     rc = dbc_map_parse(out, cfg, cycle_ms, why, why_bytes);
 fail:
@@ -179,4 +195,20 @@ fail:
         close(pipe_fd[1]);
     free(out);
     return rc;
+}
+
+int dbc_map_resolve(const char *const *configs, int n_configs, can_protocol_config_t *cfg,
+                    double cycle_ms[CAN_MSG_COUNT], char *why, size_t why_bytes)
+{
+    if (n_configs > 16)
+        return snprintf(why, why_bytes, "[dbc] at most 16 --config files"), -1;
+    const char *argv[2 + 2 * 16];
+    int argc = 0;
+    argv[argc++] = PEA_DBC_MAP_SCRIPT;
+    for (int i = 0; i < n_configs; i++) {
+        argv[argc++] = "--config";
+        argv[argc++] = configs[i];
+    }
+    argv[argc] = NULL;
+    return dbc_map_run(argv, cfg, cycle_ms, NULL, 0, why, why_bytes);
 }

@@ -22,12 +22,21 @@
 int dbc_map_resolve(const char *const *configs, int n_configs, can_protocol_config_t *cfg,
                     double cycle_ms[CAN_MSG_COUNT], char *why, size_t why_bytes);
 
+/* Runs a resolver (script_argv: the script and its arguments, NULL-terminated; the
+ * interpreter is PEA_PYTHON or the project's) and loads the table it prints; its
+ * comment lines ('#') go to comments (may be NULL), joined by "; ". daq_bridge's
+ * CANopen set-up (canopen_master.h) prints its table through this too. 0; -1 with
+ * the resolver's refusal (its last line) in why. */
+int dbc_map_run(const char *const *script_argv, can_protocol_config_t *cfg, double cycle_ms[CAN_MSG_COUNT],
+                char *comments, size_t comments_bytes, char *why, size_t why_bytes);
+
 /* Loads a table resolved beforehand, written by `dbc_map.py --config ... > FILE`
  * (daq_bridge and board_emulator --dbc-table FILE: a host without Python). 0; -1. */
 int dbc_map_load(const char *path, can_protocol_config_t *cfg, double cycle_ms[CAN_MSG_COUNT], char *why,
                  size_t why_bytes);
 
-/* Loads the resolver's output (dbc_map.py's docstring gives the format). 0 ok; -1. */
+/* Loads the resolver's output (dbc_map.py's docstring gives the format; lines that
+ * start with '#' are comments). 0 ok; -1. */
 int dbc_map_parse(const char *text, can_protocol_config_t *cfg, double cycle_ms[CAN_MSG_COUNT], char *why,
                   size_t why_bytes);
 

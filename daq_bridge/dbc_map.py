@@ -60,11 +60,14 @@ class Refused(Exception):
     pass
 
 
-def read_dbc_sections(paths):
-    """The [dbc] keys of the files in order (the last one wins): key -> (value, file, line)."""
-    keys = {}
+def read_section(paths, section, allowed):
+    """The [section] keys of the files in order (the last one wins): key -> (value,
+    file, line), and where the section first starts ((file, line), or None). A key
+    not in allowed is refused with its file:line (daq_bridge/canopen_setup.py reads
+    [canopen] through this too)."""
+    keys, header = {}, None
     for path in paths:
-        section = None
+        current = None
         with open(path, encoding="utf-8") as f:
             for n, raw in enumerate(f, 1):
                 line = re.sub(r"(^|\s)[;#].*$", "", raw).strip()
@@ -72,17 +75,34 @@ def read_dbc_sections(paths):
                     continue
                 m = re.fullmatch(r"\[([^\]]+)\]", line)
                 if m:
-                    section = m.group(1).strip()
+                    current = m.group(1).strip()
+                    if current == section and header is None:
+                        header = (path, n)
                     continue
-                if section != "dbc":
+                if current != section:
                     continue
                 k, sep, v = line.partition("=")
                 k, v = k.strip(), v.strip()
-                if not sep or (k not in ROLES and k not in NUMBERS and k != "file"):
-                    raise Refused(f"{path}:{n}: [dbc] unknown key '{k}' (keys: file, "
-                                  f"{', '.join(list(ROLES) + list(NUMBERS))})")
+                if not sep or k not in allowed:
+                    raise Refused(f"{path}:{n}: [{section}] unknown key '{k}' (keys: {', '.join(allowed)})")
                 keys[k] = (v, path, n)
-    return keys
+    return keys, header
+
+
+def read_dbc_sections(paths):
+    """The [dbc] keys of the files in order (the last one wins): key -> (value, file, line)."""
+    return read_section(paths, "dbc", ["file"] + list(ROLES) + list(NUMBERS))[0]
+
+
+def message_line(kind, frame_id, extended, fd, length, cycle_ms, name, where, mux_txt="0 0 0 0 -"):
+    """One 'message' line of the resolved table (the format in this file's docstring)."""
+    return f"message {kind} {frame_id} {int(extended)} {int(fd)} {length} {cycle_ms} {name} {mux_txt} {where}"
+
+
+def field_line(kind, slot, start, length, big_endian, signed, scale, offset, lo, hi, name, where):
+    """One 'field' line of the resolved table; lo, hi None when there is no range."""
+    return (f"field {kind} {slot} {start} {length} {int(big_endian)} {int(signed)} {scale!r} {offset!r} "
+            f"{'nan' if lo is None else repr(float(lo))} {'nan' if hi is None else repr(float(hi))} {name} {where}")
 
 
 def dbc_lines(path):
@@ -233,12 +253,11 @@ def resolve(paths):
         else:
             mux_txt = "0 0 0 0 -"
         cycle = msg.cycle_time if msg.cycle_time else 0
-        out.append(f"message {kind} {msg.frame_id} {int(msg.is_extended_frame)} {int(msg.is_fd)} {msg.length} "
-                   f"{cycle} {msg.name} {mux_txt} {dbc_ref}:{msg_line.get(msg.name, '?')}")
+        out.append(message_line(kind, msg.frame_id, msg.is_extended_frame, msg.is_fd, msg.length, cycle, msg.name,
+                                f"{dbc_ref}:{msg_line.get(msg.name, '?')}", mux_txt))
     for kind, slot, sig, scale, offset, lo, hi, name, where in fields:
-        out.append(f"field {kind} {slot} {sig.start} {sig.length} {int(sig.byte_order == 'big_endian')} "
-                   f"{int(sig.is_signed)} {scale!r} {offset!r} {'nan' if lo is None else repr(float(lo))} "
-                   f"{'nan' if hi is None else repr(float(hi))} {name} {where}")
+        out.append(field_line(kind, slot, sig.start, sig.length, sig.byte_order == "big_endian", sig.is_signed,
+                              scale, offset, lo, hi, name, where))
     return out
 
 

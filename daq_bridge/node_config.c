@@ -1,10 +1,12 @@
 #include "node_config.h"
 
 #include <errno.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "canopen_master.h"
 #include "dbc_map.h"
 #include "pea_ini.h"
 
@@ -17,6 +19,7 @@ void node_config_default(node_config_t *cfg)
         snprintf(cfg->id_text[k], sizeof cfg->id_text[k], "0x%X", cfg->bridge.can.id[k]);
     cfg->heartbeat_rate_Hz = cfg->bridge.can.rate_Hz[CAN_MSG_AMP_HEARTBEAT];
     cfg->status_rate_Hz = 10.0;
+    snprintf(cfg->canopen_sync_id, sizeof cfg->canopen_sync_id, "0x%X", cfg->bridge.canopen.sync_id);
 }
 
 #define CAN_KEY(name, type, field) PEA_INI_KEY("can", name, type, node_config_t, field)
@@ -62,6 +65,17 @@ static const pea_ini_key_t keys[] = {
     DBC_KEY(12, "amplifier_counter"), DBC_KEY(13, "amplifier_faults"), DBC_KEY(14, "amplifier_heartbeat"),
     DBC_KEY(15, "amplifier_heartbeat_state"), DBC_KEY(16, "amplifier_heartbeat_uptime"),
     DBC_KEY(17, "sensor_heartbeat"), DBC_KEY(18, "sensor_heartbeat_state"), DBC_KEY(19, "sensor_heartbeat_uptime"),
+#define CO_KEY(name, type, field) PEA_INI_KEY("canopen", name, type, node_config_t, field)
+    CO_KEY("ao_node", PEA_INI_INT, bridge.canopen.node[CANOPEN_ROLE_AO]),
+    CO_KEY("ai_node", PEA_INI_INT, bridge.canopen.node[CANOPEN_ROLE_AI]),
+    CO_KEY("ao_channel", PEA_INI_INT, bridge.canopen.channel[CANOPEN_ROLE_AO]),
+    CO_KEY("ai_channel", PEA_INI_INT, bridge.canopen.channel[CANOPEN_ROLE_AI]),
+    CO_KEY("ao_eds", PEA_INI_STRING, canopen_eds[0]), CO_KEY("ai_eds", PEA_INI_STRING, canopen_eds[1]),
+    CO_KEY("setpoint_gain", PEA_INI_DOUBLE, canopen_gain[0]), CO_KEY("setpoint_offset", PEA_INI_DOUBLE, canopen_gain[1]),
+    CO_KEY("sample_gain_m", PEA_INI_DOUBLE, canopen_gain[2]), CO_KEY("sample_offset_m", PEA_INI_DOUBLE, canopen_gain[3]),
+    CO_KEY("heartbeat_producer_ms", PEA_INI_INT, bridge.canopen.heartbeat_producer_ms),
+    CO_KEY("heartbeat_timeout_ms", PEA_INI_INT, bridge.canopen.heartbeat_timeout_ms),
+    CO_KEY("sync_id", PEA_INI_STRING, canopen_sync_id),
 };
 
 int node_config_load(const char *path, node_config_t *cfg, char *why, size_t why_bytes)
@@ -92,7 +106,41 @@ int node_config_resolve(node_config_t *cfg, char *why, size_t why_bytes)
     }
     cfg->bridge.can.rate_Hz[CAN_MSG_AMP_HEARTBEAT] = cfg->heartbeat_rate_Hz;
     cfg->bridge.can.rate_Hz[CAN_MSG_SENSOR_HEARTBEAT] = cfg->heartbeat_rate_Hz;
-    if (cfg->dbc[0][0]) {
+    canopen_config_t *co = &cfg->bridge.canopen;
+    co->enabled = co->node[CANOPEN_ROLE_AO] != 0 || co->node[CANOPEN_ROLE_AI] != 0;
+    if (co->enabled) {
+        char *end = NULL;
+        errno = 0;
+        const unsigned long sync = strtoul(cfg->canopen_sync_id, &end, 0);
+        if (errno != 0 || end == cfg->canopen_sync_id || *end != '\0' || sync > CAN_SFF_MASK)
+            return snprintf(why, why_bytes, "[canopen] sync_id: expected an 11-bit COB-ID like 0x80, got '%s'",
+                            cfg->canopen_sync_id), -1;
+        co->sync_id = (uint32_t)sync;
+        if (canopen_config_check(co, why, why_bytes) != 0)
+            return -1;
+        /* The SYNC is the sample clock: one TPDO answers each, one RPDO per period. */
+        const double *rate_Hz = cfg->bridge.can.rate_Hz;
+        if (fabs(rate_Hz[CAN_MSG_SAMPLE] - rate_Hz[CAN_MSG_SETPOINT]) > 1e-9 * rate_Hz[CAN_MSG_SETPOINT])
+            return snprintf(why, why_bytes, "[canopen]: the SYNC is the sample clock: [can] sample_rate_Hz (%g) "
+                            "must equal setpoint_rate_Hz (%g), the SYNC rate", cfg->bridge.can.rate_Hz[CAN_MSG_SAMPLE],
+                            cfg->bridge.can.rate_Hz[CAN_MSG_SETPOINT]), -1;
+        const char *files[NODE_CONFIG_FILES_MAX];
+        for (int i = 0; i < cfg->n_files; i++)
+            files[i] = cfg->files[i];
+        /* The EDS files only (no bus): the nodes are configured when the run starts. */
+        if (canopen_master_configure(files, cfg->n_files, NULL, &cfg->bridge.can, NULL, 0, why, why_bytes) != 0)
+            return -1;
+        canopen_add_bus_load(co, &cfg->bridge.can);
+        canopen_budget_t b;
+        canopen_budget(co, &cfg->bridge.can, &b);
+        if (b.bus_load > cfg->bridge.can.max_bus_load)
+            return snprintf(why, why_bytes, "[canopen] the SYNC loop at %g Hz loads the bus %.1f %% (per period SYNC "
+                            "%d + TPDO %d + RPDO %d worst-case bits, heartbeats %.0f bit/s), above max_bus_load "
+                            "%.0f %%: at %.0f bit/s it runs at most %.0f Hz; lower [can] setpoint_rate_Hz and "
+                            "sample_rate_Hz or raise the bit rate", b.loop_Hz, 100.0 * b.bus_load, b.sync_bits,
+                            b.tpdo_bits, b.rpdo_bits, b.heartbeat_bits_per_s, 100.0 * cfg->bridge.can.max_bus_load,
+                            cfg->bridge.can.bitrate_bps, b.max_loop_Hz), -1;
+    } else if (cfg->dbc[0][0]) {
         const char *files[NODE_CONFIG_FILES_MAX];
         for (int i = 0; i < cfg->n_files; i++)
             files[i] = cfg->files[i];

@@ -7,6 +7,9 @@
  *                carry the setpoint, the sample and the optional counters, status and
  *                heartbeats, with gains and offsets (dbc_map.h, daq_bridge/README.md);
  *                without it, the built-in layout of the [can] IDs and scales (pea.dbc)
+ *   [canopen]    CiA 401 modules: node ids, EDS files, channels, gains, heartbeat
+ *                times, SYNC id (canopen_master.h; the frames come from the EDS
+ *                through daq_bridge/canopen_setup.py; excludes [dbc])
  * ([emulator] is board_emulator's own, board_emulator/emulator_main.c.)
  * Keys not in a file keep their value, so files apply in order. IDs are written in
  * hex or decimal ("0x100", "256"). */
@@ -39,6 +42,10 @@ typedef struct {
     /* A [dbc] table resolved beforehand (dbc_map.py's output, --dbc-table): loaded
      * instead of running the resolver, for a host without the project's Python. */
     char dbc_table[NODE_CONFIG_PATH_MAX];
+    /* [canopen] keys canopen_setup.py reads again (their values are only checked here). */
+    char canopen_eds[2][NODE_CONFIG_PATH_MAX];
+    double canopen_gain[4];
+    char canopen_sync_id[24];
 } node_config_t;
 
 void node_config_default(node_config_t *cfg);
@@ -46,8 +53,9 @@ void node_config_default(node_config_t *cfg);
 int node_config_load(const char *path, node_config_t *cfg, char *why, size_t why_bytes);
 /* Parses the IDs and copies the rates into cfg->bridge, builds the frame table (the
  * built-in layout, or the [dbc] mapping: its amplifier status and heartbeats at the
- * DBC's cycle times where it gives them), then checks everything (bridge_config_check:
- * IDs, signals, value ranges, bus load, supervisor). 0 ok; -1 with why. */
+ * DBC's cycle times where it gives them, or the [canopen] PDOs from the EDS files, no
+ * bus yet), then checks everything (bridge_config_check: IDs, signals, value ranges,
+ * bus load with CANopen's SYNCs and heartbeats, supervisor). 0 ok; -1 with why. */
 int node_config_resolve(node_config_t *cfg, char *why, size_t why_bytes);
 
 #endif
