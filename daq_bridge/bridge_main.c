@@ -159,6 +159,7 @@ int main(int argc, char **argv)
         }
         snprintf(cfg.interface, sizeof cfg.interface, "%s", interface);
     }
+    cfg.canopen_bus = !print_dbc && !print_config && !check_only;   /* running: configure the nodes */
     if (node_config_resolve(&cfg, why, sizeof why) != 0) {
         pea_cli_config_error("daq_bridge", "invalid configuration", why, &sources);
         return 2;

@@ -242,20 +242,6 @@ int bridge_node_run(const node_config_t *cfg, const pea_node_config_t *node_cfg,
     int rc = 3, err = 0;
     const can_protocol_config_t *pc = &cfg->bridge.can;
     const canopen_config_t *co = &cfg->bridge.canopen;
-    char canopen_summary[1024] = "";
-    if (co->enabled) {
-        /* Before the bridge's socket opens: the SDO traffic is the set-up's own. */
-        const char *files[NODE_CONFIG_FILES_MAX];
-        for (int i = 0; i < cfg->n_files; i++)
-            files[i] = cfg->files[i];
-        if (canopen_master_configure(files, cfg->n_files, cfg->interface, &bcfg.can, canopen_summary,
-                                     sizeof canopen_summary, why, sizeof why) != 0) {
-            fprintf(stderr, "daq_bridge: CANopen set-up refused: %s\n", why);
-            rc = 2;
-            goto done;
-        }
-        canopen_add_bus_load(co, &bcfg.can);
-    }
     uint32_t rx_ids[CAN_MSG_COUNT + 2 * CANOPEN_ROLES];
     int n_ids = 0;
     for (int k = CAN_MSG_SAMPLE; k < CAN_MSG_COUNT; k++)   /* what the boards send */
@@ -304,7 +290,7 @@ int bridge_node_run(const node_config_t *cfg, const pea_node_config_t *node_cfg,
         goto done;
     }
     if (co->enabled)
-        pea_node_event(app.node, PEA_SEV_INFO, "canopen_configured", -1, "%s", canopen_summary);
+        pea_node_event(app.node, PEA_SEV_INFO, "canopen_configured", -1, "%s", cfg->canopen_summary);
     if (!app.auth)
         pea_node_event(app.node, PEA_SEV_WARNING, "commands_unsigned", -1,
                        "no key: PEA_COMMAND and PEA_PARAM are accepted unsigned from anyone on the network%s",

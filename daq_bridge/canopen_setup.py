@@ -7,7 +7,7 @@ module's EDS/DCF and, with --interface, speaks SDO to the nodes; the periodic pa
 (SYNC, PDOs, heartbeats, EMCY) stays in C. The contract of the objects is
 daq_bridge/README.md ("My board is CANopen").
 
-Usage: canopen_setup.py --config FILE [--config FILE ...] [--interface IF]
+Usage: canopen_setup.py --config FILE [--config FILE ...] [--interface IF [--probe]]
 
 Without --interface: checks the EDS/DCF files and prints the resolved frame table (no
 bus). With it, for each node (the AO node, then the AI node when it is another one):
@@ -274,7 +274,25 @@ def configure(bus, roles, od, cfg):
     return [f"0x{i:04X}:{s:02X}=0x{v:X}" for (i, s), (v, _) in final.items()]
 
 
-def resolve(paths, interface):
+def probe(bus, roles, od):
+    """Read-only: the node answers SDO and says CiA 401 with the I/O its roles need."""
+    from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
+    node = bus.node(roles[0], od)
+    label = f"node {roles[0].node} ({'+'.join(r.name for r in roles)})"
+    try:
+        device = int.from_bytes(node.sdo.upload(0x1000, 0), "little")
+        vendor = int.from_bytes(node.sdo.upload(0x1018, 1), "little") if 0x1018 in od else None
+    except SdoCommunicationError as e:
+        raise Refused(f"{label} does not answer: SDO read of 0x1000:00 timed out ({e}; {SDO_TIMEOUT_S:g} s)")
+    except SdoAbortedError as e:
+        raise Refused(f"{label}: SDO read aborted by the node: {e}")
+    if device & 0xFFFF != CIA401 or any(not device & r.device_bit for r in roles):
+        raise Refused(f"{label}: 0x1000:00 device type 0x{device:08X} is not CiA 401 with the analog I/O asked for")
+    return f"# {label} answers SDO: device type 0x{device:08X}" + (
+        f", vendor id 0x{vendor:08X}" if vendor is not None else "")
+
+
+def resolve(paths, interface, probe_only=False):
     cfg = read_config(paths)
     if cfg is None:
         return []
@@ -294,7 +312,11 @@ def resolve(paths, interface):
             for key in ("ao", "ai"):
                 by_node.setdefault(cfg[key].node, []).append(cfg[key])
             for n, roles in by_node.items():
-                done = configure(bus, roles, ods[(roles[0].node, roles[0].eds)], cfg)
+                od = ods[(roles[0].node, roles[0].eds)]
+                if probe_only:
+                    out.append(probe(bus, roles, od))
+                    continue
+                done = configure(bus, roles, od, cfg)
                 out.append(f"# configured node {n}: {' '.join(done)}")
         finally:
             bus.close()
@@ -305,19 +327,20 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", action="append", required=True, help="daq_bridge INI file (repeatable, in order)")
     ap.add_argument("--interface", help="configure the nodes over this SocketCAN interface (else: EDS only)")
+    ap.add_argument("--probe", action="store_true", help="with --interface: only read 0x1000 and 0x1018:01")
     args = ap.parse_args()
     t0 = time.monotonic()
     # python-canopen logs through logging; its warnings must not land in the table.
     logging.getLogger().addHandler(logging.NullHandler())
     try:
-        lines = resolve(args.config, args.interface)
+        lines = resolve(args.config, args.interface, args.probe)
     except (Refused, OSError) as e:
         print(f"canopen_setup: {e}", file=sys.stderr)
         return 2
     for line in lines:
         print(line)
     if args.interface:
-        print(f"# configured in {time.monotonic() - t0:.2f} s")
+        print(f"# {'probed' if args.probe else 'configured'} in {time.monotonic() - t0:.2f} s")
     return 0
 
 

@@ -127,9 +127,13 @@ int node_config_resolve(node_config_t *cfg, char *why, size_t why_bytes)
         const char *files[NODE_CONFIG_FILES_MAX];
         for (int i = 0; i < cfg->n_files; i++)
             files[i] = cfg->files[i];
-        /* The EDS files only (no bus): the nodes are configured when the run starts. */
-        if (canopen_master_configure(files, cfg->n_files, NULL, &cfg->bridge.can, NULL, 0, why, why_bytes) != 0)
-            return -1;
+        /* The EDS files, and the nodes by SDO when the bridge is about to run (before
+         * its socket opens: the SDO traffic is the set-up's own). */
+        char refusal[768];
+        if (canopen_master_configure(files, cfg->n_files, cfg->canopen_bus ? cfg->interface : NULL, &cfg->bridge.can,
+                                     cfg->canopen_summary, sizeof cfg->canopen_summary, refusal,
+                                     sizeof refusal) != 0)
+            return snprintf(why, why_bytes, "%s%s", cfg->canopen_bus ? "CANopen set-up refused: " : "", refusal), -1;
         canopen_add_bus_load(co, &cfg->bridge.can);
         canopen_budget_t b;
         canopen_budget(co, &cfg->bridge.can, &b);

@@ -1,12 +1,17 @@
 #!/usr/bin/env python3
 """./hil doctor: checks what pea-hil needs from this machine and says what to fix.
 
-  ./hil doctor [--listen-s S [--lcm-url URL] [--channel-prefix P]]
+  ./hil doctor [--listen-s S [--lcm-url URL] [--channel-prefix P]] [--bridge-config FILE ...]
 
 --listen-s S: instead, listen to the LCM network for S seconds and list the senders
 heard on every channel (source_id, signing session, messages, seq range); two
 senders at once on <prefix>COMMAND or <prefix>SENSOR fail (a second controller or
 plant on the rig, or something replaying a recording).
+
+--bridge-config FILE (repeatable, daq_bridge's --config files in order): instead, check
+that rig: its [can] interface exists and is up, its frame mapping resolves (built-in,
+[dbc] or [canopen]: daq_bridge --check-config, bus load included) and, for CANopen,
+that each node answers SDO with a CiA 401 device type (read only: nothing is written).
 
 Exit status: 0 when nothing fails (warnings allowed), 1 when a check fails."""
 import argparse
@@ -231,12 +236,58 @@ def listen(args):
     return 1 if fails else 0
 
 
+def check_bridge(files):
+    """The rig of daq_bridge's INI files: interface, mapping, CANopen nodes."""
+    import configparser
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    bridge = os.path.join(os.environ.get("PEA_BUILD", os.path.join(root, "build")), "daq_bridge", "daq_bridge")
+    cp = configparser.ConfigParser(inline_comment_prefixes=(";", "#"), strict=False)
+    for f in files:
+        cp.read(f)
+    interface = cp.get("can", "interface", fallback="can0")
+    flags = read(f"/sys/class/net/{interface}/flags")
+    if flags is None:
+        report("FAIL", f"interface {interface}", "does not exist",
+               f"ip link set {interface} type can bitrate 1000000 && ip link set {interface} up "
+               "(daq_bridge/README.md); or set [can] interface")
+    elif not int(flags, 16) & 1:
+        report("FAIL", f"interface {interface}", "is down", f"ip link set {interface} up")
+    else:
+        report("OK", f"interface {interface}", "exists and is up")
+    args = [a for f in files for a in ("--config", f)]
+    p = subprocess.run([bridge, *args, "--check-config"], capture_output=True, text=True)
+    kind = "CANopen" if cp.has_section("canopen") else "DBC" if cp.has_section("dbc") else "built-in"
+    detail = (p.stdout + p.stderr).strip().splitlines()
+    if p.returncode != 0:
+        report("FAIL", f"mapping ({kind})", detail[-1] if detail else f"daq_bridge exit {p.returncode}")
+        return
+    report("OK", f"mapping ({kind})", detail[-1] if detail else "resolves")
+    if kind == "CANopen" and flags is not None:
+        script = os.path.join(root, "daq_bridge", "canopen_setup.py")
+        p = subprocess.run([sys.executable, script, *args, "--interface", interface, "--probe"],
+                           capture_output=True, text=True)
+        lines = (p.stdout + p.stderr).strip().splitlines()
+        if p.returncode != 0:
+            report("FAIL", "CANopen nodes", lines[-1] if lines else f"exit {p.returncode}",
+                   "power, wiring, node ids and bit rate of the modules")
+        for line in lines:
+            if line.startswith("# node "):
+                report("OK", "CANopen " + line[2:].split(" answers")[0], "answers SDO:" + line.split(":", 1)[1])
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--listen-s", type=float, help="listen for S seconds and list the senders per channel")
     ap.add_argument("--lcm-url", default=os.environ.get("LCM_DEFAULT_URL"))
     ap.add_argument("--channel-prefix", default="PEA_")
+    ap.add_argument("--bridge-config", action="append", metavar="FILE", help="daq_bridge INI (repeatable): check the rig")
     args = ap.parse_args()
+    if args.bridge_config:
+        print("pea-hil doctor: the rig of " + ", ".join(args.bridge_config) + "\n")
+        check_bridge(args.bridge_config)
+        fails, warns = results.count("FAIL"), results.count("WARN")
+        print(f"\n{len(results) - fails - warns} ok, {warns} warnings, {fails} failures")
+        return 1 if fails else 0
     if args.listen_s is not None:
         if not args.listen_s > 0:
             ap.error("--listen-s: want seconds > 0")

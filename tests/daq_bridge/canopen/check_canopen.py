@@ -135,7 +135,7 @@ def check_nmt(r):
         fail(f"run1's NMT frames {[(hex(c), n) for c, n in seq]}, want {[(hex(c), n) for c, n in want]}")
     if r.peer("peer_run1.json")["state"] != {str(AO): "OPERATIONAL", str(AI): "OPERATIONAL"}:
         fail(f"the peer's states during the loop: {r.peer('peer_run1.json')['state']}")
-    end = [(t, c, n) for t, c, n in nmt_frames(r, t_stop, r.phases["t_run2"]) if c == 0x80]
+    end = [(t, c, n) for t, c, n in nmt_frames(r, t_stop, r.phases["t_refuse_mapping"]) if c == 0x80]
     if [n for _, _, n in end] != [AO, AI]:
         fail(f"at run1's stop: NMT pre-operational frames for {[n for _, _, n in end]}, want [{AO}, {AI}]")
     t_end = end[0][0]

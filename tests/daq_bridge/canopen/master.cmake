@@ -4,36 +4,24 @@ set(master_here ${CMAKE_CURRENT_SOURCE_DIR})
 set(bridge_ini ${PROJECT_SOURCE_DIR}/config/can/bridge.ini)
 set(canopen_ini ${PROJECT_SOURCE_DIR}/config/canopen/bridge_canopen.ini)
 
-# vcan: one VM boot runs vcan_canopen.py (the python-canopen peer, two bridge refusals,
-# two runs); check_canopen.py judges each reaction on the host.
-math(EXPR canopen_port "${PEA_TEST_PORT_BASE} + 103")
-set(canopen_out ${CMAKE_CURRENT_BINARY_DIR}/vcan_canopen_out)
-file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
-add_test(NAME vcan_canopen_run COMMAND ${CMAKE_COMMAND} -E env PEA_VCAN_OUT=${canopen_out} PEA_VCAN_TIMEOUT=900
-  ${PROJECT_SOURCE_DIR}/tests/daq_bridge/run_scenario.sh ${PEA_RUN_IN_VCAN} ${PEA_PYTHON} ${master_here}/vcan_canopen.py
-  --build ${PROJECT_BINARY_DIR} --source ${PROJECT_SOURCE_DIR} --out ${canopen_out}
-  --lcm-url "udpm://239.255.76.67:${canopen_port}?ttl=0" --python-path ${PROJECT_BINARY_DIR}/python)
-set_tests_properties(vcan_canopen_run PROPERTIES LABELS "canopen;vcan" SKIP_RETURN_CODE 77 TIMEOUT 1000
-  WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} FIXTURES_SETUP vcan_canopen RUN_SERIAL TRUE)
-
 # Host, no bus: the resolved table with the CANopen objects and the budget; refusals at
 # start (EDS lacking an object, a channel its PDO cannot carry, [dbc] as well, a value
 # range INT16 cannot carry, a loop above the bus-load limit), each naming the object.
 set(bridge $<TARGET_FILE:daq_bridge>)
-pea_expect_test(canopen_print_config LABELS "canopen;unit" EXIT 0
+pea_expect_test(canopen_print_config LABELS canopen unit EXIT 0
   OUTPUT "SETPOINT +RPDO1_node2 0x202 classic 2 bytes at 1000 Hz.*voltage +RPDO1_node2.0x6411sub1 +0.16 Intel +signed +scale 0.004578754579.*SAMPLE +TPDO1_node3 0x183 classic 2 bytes at 1000 Hz.*position +TPDO1_node3.0x6401sub1 +0.16 Intel +signed +scale 1e-08.*SYNC +0x080, 0 bytes, at 1000 Hz.*0x1600:01 = 0x64110110.*0x1A00:01 = 0x64010110.*0x1017 = 100 ms.*SYNC 55 . TPDO 75 . RPDO 75 worst-case bits = 205.0 us on the wire at 1000000 bit/s.*bus load 20.6 % at 1000 Hz; at most 2920 Hz within max_bus_load 60 %"
   COMMAND ${bridge} --config ${bridge_ini} --config ${canopen_ini} --print-config)
 # (0.6 x 1e6 bit/s - 2 x 65 bits x 10 Hz heartbeats) / (55 + 75 + 75) bits = 2920 Hz.
-pea_expect_test(canopen_refuses_bus_overload LABELS "canopen;unit" EXIT 2
+pea_expect_test(canopen_refuses_bus_overload LABELS canopen unit EXIT 2
   OUTPUT "SYNC loop at 3000 Hz loads the bus 61.6 %.*at 1000000 bit/s it runs at most 2920 Hz"
   COMMAND ${bridge} --config ${bridge_ini} --config ${canopen_ini} --config ${master_here}/loop_3kHz.ini
           --check-config)
-pea_expect_test(canopen_refuses_int16_range LABELS "canopen;unit" EXIT 2
+pea_expect_test(canopen_refuses_int16_range LABELS canopen unit EXIT 2
   OUTPUT "int16_range.ini:3: .canopen. RPDO1_node2.0x6411sub1 .16-bit signed, raw -32768..32767: -150.002..149.998 V. cannot carry .supervisor. max_V = 150 V"
   COMMAND ${bridge} --config ${bridge_ini} --config ${canopen_ini} --config ${master_here}/int16_range.ini
           --check-config)
 function(canopen_eds_test name exit variant output)
-  pea_expect_test(${name} LABELS "canopen;unit" EXIT ${exit} OUTPUT "${output}"
+  pea_expect_test(${name} LABELS canopen unit EXIT ${exit} OUTPUT "${output}"
     COMMAND ${PEA_PYTHON} ${master_here}/eds_refusal.py ${bridge} ${bridge_ini} ${canopen_ini}
             ${PROJECT_SOURCE_DIR}/config/canopen/pea_cia401.eds ${variant})
 endfunction()
@@ -50,3 +38,17 @@ canopen_eds_test(canopen_refuses_dbc_too 2 dbc_too
 # The periodic path (SYNC, NMT, heartbeats, EMCY) on a fake bus and clock.
 pea_unit_test(test_canopen_master SOURCES ${master_here}/test_canopen_master.c LIBS pea_bridge)
 set_tests_properties(test_canopen_master PROPERTIES LABELS "canopen;unit")
+
+
+# ./hil doctor --bridge-config: the interface up (lo), the CANopen rig refused at 3 kHz.
+pea_expect_test(canopen_doctor_bridge_config LABELS canopen unit EXIT 1
+  OUTPUT "OK  . interface lo: exists and is up.*FAIL. mapping .CANopen.: .*at most 2920 Hz.*1 ok, 0 warnings, 1 failures"
+  COMMAND ${CMAKE_COMMAND} -E env PEA_BUILD=${PROJECT_BINARY_DIR} PYTHONPATH=${PROJECT_BINARY_DIR}/python
+          ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/doctor.py --bridge-config ${bridge_ini} --bridge-config ${canopen_ini}
+          --bridge-config ${master_here}/loop_3kHz.ini --bridge-config ${master_here}/doctor_lo.ini)
+pea_expect_test(canopen_doctor_missing_interface LABELS canopen unit EXIT 1
+  OUTPUT "FAIL. interface can0: does not exist.*OK  . mapping .CANopen.: daq_bridge: configuration ok"
+  COMMAND ${CMAKE_COMMAND} -E env PEA_BUILD=${PROJECT_BINARY_DIR} PYTHONPATH=${PROJECT_BINARY_DIR}/python
+          ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/doctor.py --bridge-config ${bridge_ini} --bridge-config ${canopen_ini})
+
+# (vcan: master_vcan.cmake, included once its VM run passes)

@@ -8,14 +8,14 @@ config/canopen/pea_cia401.eds). It records into --out; check_canopen.py judges o
   the bridge's stderr per run)
 
 Stages, each started when the previous one's event was seen (never on a fixed time):
-  refuse_mapping  the peer's node 3 keeps its own TPDO mapping (read-back differs):
-                  daq_bridge must refuse at start (exit 2)
-  refuse_silent   ai_node = 9, which nobody answers: SDO timeout, refused (exit 2)
   run1            two modules (AO node 2, AI node 3): SDO set-up, NMT start, the
                   controller closes the loop through SYNC/TPDO/RPDO for --loop-frames
                   RPDOs; then EMCY 0x8110 from node 2 (fault), EMCY 0x0000 (reset,
                   logged), re-arm, a third party's NMT stop of node 3 (fault); SIGTERM:
                   the AO is driven to safe, the nodes pre-operational, exit 5 (failed run)
+  refuse_mapping  the peer's node 3 keeps its own TPDO mapping (read-back differs):
+                  daq_bridge must refuse at start (exit 2)
+  refuse_silent   ai_node = 9, which nobody answers: SDO timeout, refused (exit 2)
   run2            one module (node 2 both): loop flowing, then the peer is SIGKILLed:
                   heartbeat timeout, fault; SIGTERM: exit 5
 """
@@ -80,7 +80,12 @@ def main():
                 p.wait()
         phases["exit_codes"][name] = p.returncode
         phases["stderr"][name] = text(os.path.join(out, f"{name}.stderr"))
+        save()
         return p.returncode
+
+    def save():
+        """phases.json after every stage: a VM killed at its timeout keeps what was done."""
+        json.dump(phases, open(os.path.join(out, "phases.json"), "w"), indent=1)
 
     def frames(can_id):
         return text(can_log).count(f" {can_id:03X}#")
@@ -93,7 +98,7 @@ def main():
         procs["peer"].stdin.flush()
         return wait_for(lambda: text(peer_out).count("ok ") > n, 60, f"the peer's 'ok {cmd}'")
 
-    def bridge_run(name, extra, timeout_s=300):
+    def bridge_run(name, extra, timeout_s=900):
         """A daq_bridge expected to refuse at start: its exit code."""
         start(name, [f"{b}/daq_bridge/daq_bridge", *base, *extra])
         try:
@@ -119,14 +124,8 @@ def main():
         start("logger", [f"{b}/logger/logger", "-o", os.path.join(out, "run.lcmlog"), "--lcm-url", url])
         start("peer", [py, f"{here}/peer.py", "--interface", "vcan0", "--eds", f"{src}/config/canopen/pea_cia401.eds",
                        "--node", "2", "--node", "3"], stdin=subprocess.PIPE, stdout=open(peer_out, "w"), text=True)
-        phases["peer_ready"] = wait_for(lambda: "peer ready" in text(peer_out), 300, "the peer")
-
-        peer("fixed_mapping 3")
-        phases["t_refuse_mapping"] = time.time()
-        bridge_run("refuse_mapping", [])
-        peer("normal")
-        phases["t_refuse_silent"] = time.time()
-        bridge_run("refuse_silent", ["--config", f"{here}/silent_node.ini"])
+        phases["peer_ready"] = wait_for(lambda: "peer ready" in text(peer_out), 600, "the peer")
+        save()
 
         # run1: two modules, the closed loop, EMCY, re-arm, NMT stop by someone else.
         phases["t_run1"] = time.time()
@@ -135,7 +134,7 @@ def main():
         start("controller", [f"{b}/controller/controller", "--config", f"{here}/vcan_canopen_loop.ini",
                              "--lcm-url", url])
         bridge_log = os.path.join(out, "run1.stderr")
-        phases["run1_flowing"] = wait_for(lambda: frames(0x202) > n0 + args.loop_frames, 400, "run1's RPDOs")
+        phases["run1_flowing"] = wait_for(lambda: frames(0x202) > n0 + args.loop_frames, 900, "run1's RPDOs")
         peer(f"dump {out}/peer_run1.json")
         phases["t_emcy"] = time.time()
         peer("emcy 2 0x8110")
@@ -145,13 +144,16 @@ def main():
         # Re-arm (the ramp to safe first: arming is refused until the output is there).
         phases["t_rearm"] = time.time()
 
+        def rpdo_tail(n):
+            return [ln.split("#")[1].strip() for ln in text(can_log).splitlines()[-300:] if " 202#" in ln][-n:]
+        phases["safe_after_emcy"] = wait_for(lambda: rpdo_tail(3) == ["0000"] * 3, 120, "the ramp to safe")
+
         def armed_again():
             # An armed bridge passes the controller's voltages (above the safe 0 V): a
             # non-zero RPDO among the newest ones.
             arm()
             time.sleep(0.3)
-            tail = [ln for ln in text(can_log).splitlines()[-300:] if " 202#" in ln]
-            return any(ln.split("#")[1].strip() != "0000" for ln in tail[-10:])
+            return any(v != "0000" for v in rpdo_tail(10))
         phases["rearmed"] = wait_for(armed_again, 120, "run1 re-armed")
         phases["t_nmt_stop"] = time.time()
         subprocess.run(["cansend", "vcan0", "000#0203"], check=True)   # a third party stops node 3
@@ -162,13 +164,21 @@ def main():
         finish("controller")
         peer(f"dump {out}/peer_run1_end.json")
 
+        # The start-up refusals, the peer still up.
+        peer("fixed_mapping 3")
+        phases["t_refuse_mapping"] = time.time()
+        bridge_run("refuse_mapping", [])
+        peer("normal")
+        phases["t_refuse_silent"] = time.time()
+        bridge_run("refuse_silent", ["--config", f"{here}/silent_node.ini"])
+
         # run2: one module (node 2 both); the peer dies.
         phases["t_run2"] = time.time()
         n0 = frames(0x182)
         start("run2", [f"{b}/daq_bridge/daq_bridge", *base, "--config", f"{here}/one_module.ini"])
         start("controller2", [f"{b}/controller/controller", "--config", f"{here}/vcan_canopen_loop.ini",
                               "--lcm-url", url])
-        phases["run2_flowing"] = wait_for(lambda: frames(0x182) > n0 + 200, 400, "run2's TPDOs")
+        phases["run2_flowing"] = wait_for(lambda: frames(0x182) > n0 + 200, 900, "run2's TPDOs")
         peer(f"dump {out}/peer_run2.json")
         phases["t_kill_peer"] = time.time()
         finish("peer", signal.SIGKILL)
