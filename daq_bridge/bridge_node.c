@@ -172,8 +172,10 @@ static int run(const node_config_t *cfg, app_t *app, volatile sig_atomic_t *stop
     const supervisor_config_t *sup = &cfg->bridge.supervisor;
     /* One clock read per wake-up: frames first (drained in batches, bridge_drain), then
      * LCM, then the tick and the status when due. Nothing here waits but the poll. */
-    while (!*stop_requested || stopping) {
-        if (*stop_requested && canopen && !stopping) {
+    for (;;) {
+        if (*stop_requested && !stopping) {
+            if (!canopen || stop_deadline_us)
+                break;
             stopping = true;
             bridge_arm(app->bridge, false);
             const double from_V = fabs(bridge_supervisor(app->bridge)->setpoint_V - sup->safe_V);
@@ -208,8 +210,10 @@ static int run(const node_config_t *cfg, app_t *app, volatile sig_atomic_t *stop
                              now_us > stop_deadline_us))
                 stopping = false;   /* this tick's RPDO and SYNC applied the safe voltage */
             next_tick_us += period_us;
-            if (now_us - next_tick_us > 10 * period_us)
-                next_tick_us = now_us + period_us; /* stalled: re-anchor rather than burst */
+            /* Stalled: re-anchor rather than burst. A SYNC is a sample instant: CANopen
+             * skips the missed ones at once (a burst would sample back to back). */
+            if (now_us - next_tick_us > (canopen ? 0 : 10 * period_us))
+                next_tick_us = now_us + period_us;
         }
         pea_bridge_status_t st;
         bridge_status(app->bridge, &st);

@@ -151,6 +151,7 @@ struct canopen_master {
     node_t node[CANOPEN_ROLES];
     int n_nodes;
     int64_t timeout_us;
+    int64_t last_tick_us;         /* 0: no tick yet */
     canopen_master_status_t st;
 };
 
@@ -312,6 +313,17 @@ bool canopen_master_on_frame(canopen_master_t *m, const struct canfd_frame *f, i
 void canopen_master_tick(canopen_master_t *m, int64_t now_us)
 {
     char text[200];
+    /* A gap between ticks of half the timeout is the bridge not running (a stalled host
+     * or VM), not the nodes being silent: that time is not held against them. */
+    const int64_t gap_us = m->last_tick_us ? now_us - m->last_tick_us : 0;
+    m->last_tick_us = now_us;
+    if (gap_us > m->timeout_us / 2) {
+        m->st.stalls++;
+        for (int i = 0; i < m->n_nodes; i++) {
+            m->node[i].seen_us += gap_us;
+            m->node[i].start_us += gap_us;
+        }
+    }
     for (int i = 0; i < m->n_nodes; i++) {
         node_t *n = &m->node[i];
         if (!n->started)

@@ -90,6 +90,7 @@ typedef struct {
     uint8_t state[CANOPEN_ROLES];     /* the newest heartbeat state of each role's node */
     uint8_t lost;                     /* bit per role: node silent beyond the timeout */
     int64_t faults;
+    int64_t stalls;                   /* ticks late by half the timeout: that time was not held against the nodes */
 } canopen_master_status_t;
 
 typedef struct canopen_master canopen_master_t;
@@ -102,7 +103,8 @@ void canopen_master_destroy(canopen_master_t *m);
 int canopen_master_nmt(canopen_master_t *m, bool start, int64_t now_us, struct canfd_frame f[CANOPEN_ROLES]);
 /* true when the frame was a heartbeat or EMCY of a configured node (handled here). */
 bool canopen_master_on_frame(canopen_master_t *m, const struct canfd_frame *f, int64_t now_us);
-/* Heartbeat timeouts; call once per tick. */
+/* Heartbeat timeouts; call once per tick. A gap between ticks longer than half the
+ * timeout (the bridge itself stalled) is not counted as the nodes' silence. */
 void canopen_master_tick(canopen_master_t *m, int64_t now_us);
 const canopen_master_status_t *canopen_master_status(const canopen_master_t *m);
 

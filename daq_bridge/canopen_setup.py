@@ -39,11 +39,12 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from dbc_map import Refused, field_line, message_line, read_section  # noqa: E402
 
 KEYS = ("ao_node", "ai_node", "ao_eds", "ai_eds", "ao_channel", "ai_channel", "setpoint_gain", "setpoint_offset",
-        "sample_gain_m", "sample_offset_m", "heartbeat_producer_ms", "heartbeat_timeout_ms", "sync_id")
+        "sample_gain_m", "sample_offset_m", "heartbeat_producer_ms", "heartbeat_timeout_ms", "sync_id",
+        "sdo_timeout_ms")
 CIA401 = 401
 DEVICE_AI, DEVICE_AO = 1 << 18, 1 << 19   # 0x1000 bits 16-23 (CiA 401): analog inputs, analog outputs
 INT16 = 0x0003
-SDO_TIMEOUT_S = 1.0        # a module answers in ms; a python peer in a loaded VM in tens of ms
+SDO_TIMEOUT_MS = 1000     # [canopen] sdo_timeout_ms: a module answers in ms; a TCG VM stalls for seconds
 BOOT_WAIT_S = 1.0          # boot-up after reset communication (CiA 301: the node sends it at once)
 TRANSMISSION_SYNC = 1      # every SYNC (TPDO) / applied at the next SYNC (RPDO)
 
@@ -110,6 +111,7 @@ def read_config(paths):
         "sample_gain_m": number(keys, "sample_gain_m", float, 1.0),
         "sample_offset_m": number(keys, "sample_offset_m", float, 0.0),
         "heartbeat_producer_ms": number(keys, "heartbeat_producer_ms", int, 100, 1, 65535),
+        "sdo_timeout_s": number(keys, "sdo_timeout_ms", int, SDO_TIMEOUT_MS, 1, 600000) / 1000.0,
         "header": header,
         # Where a value that does not fit the field points: the gain that scales it.
         "setpoint_where": where(keys, "setpoint_gain") if "setpoint_gain" in keys else eds["ao"][1],
@@ -185,7 +187,8 @@ def table(cfg):
 class Bus:
     """SDO and NMT to the nodes, through python-canopen's RemoteNode."""
 
-    def __init__(self, interface):
+    def __init__(self, interface, sdo_timeout_s):
+        self.sdo_timeout_s = sdo_timeout_s
         import canopen
         self.canopen = canopen
         self.network = canopen.Network()
@@ -198,7 +201,7 @@ class Bus:
     def node(self, role, od):
         if role.node not in self.nodes:
             n = self.canopen.RemoteNode(role.node, od)
-            n.sdo.RESPONSE_TIMEOUT = SDO_TIMEOUT_S
+            n.sdo.RESPONSE_TIMEOUT = self.sdo_timeout_s
             self.network.add_node(n)
             self.nodes[role.node] = n
         return self.nodes[role.node]
@@ -222,7 +225,7 @@ def configure(bus, roles, od, cfg):
             node.sdo.download(index, sub, value.to_bytes(size, "little"))
         except SdoCommunicationError as e:
             raise Refused(f"{label} does not answer: SDO {what} of {obj} timed out ({e}; "
-                          f"{SDO_TIMEOUT_S:g} s): is the node on the bus, at this id and bit rate?")
+                          f"{bus.sdo_timeout_s:g} s): is the node on the bus, at this id and bit rate?")
         except SdoAbortedError as e:
             raise Refused(f"{label}: SDO {what} of {obj}" + (f" = 0x{value:X}" if value is not None else "") +
                           f" aborted by the node: {e}")
@@ -283,7 +286,7 @@ def probe(bus, roles, od):
         device = int.from_bytes(node.sdo.upload(0x1000, 0), "little")
         vendor = int.from_bytes(node.sdo.upload(0x1018, 1), "little") if 0x1018 in od else None
     except SdoCommunicationError as e:
-        raise Refused(f"{label} does not answer: SDO read of 0x1000:00 timed out ({e}; {SDO_TIMEOUT_S:g} s)")
+        raise Refused(f"{label} does not answer: SDO read of 0x1000:00 timed out ({e}; {bus.sdo_timeout_s:g} s)")
     except SdoAbortedError as e:
         raise Refused(f"{label}: SDO read aborted by the node: {e}")
     if device & 0xFFFF != CIA401 or any(not device & r.device_bit for r in roles):
@@ -306,7 +309,7 @@ def resolve(paths, interface, probe_only=False):
         raise Refused(f"{cfg['ai'].ini_where}: node {cfg['ai'].node} is both AO and AI but ao_eds and ai_eds differ")
     out = table(cfg)
     if interface:
-        bus = Bus(interface)
+        bus = Bus(interface, cfg["sdo_timeout_s"])
         try:
             by_node = {}
             for key in ("ao", "ai"):

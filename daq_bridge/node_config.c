@@ -76,6 +76,8 @@ static const pea_ini_key_t keys[] = {
     CO_KEY("heartbeat_producer_ms", PEA_INI_INT, bridge.canopen.heartbeat_producer_ms),
     CO_KEY("heartbeat_timeout_ms", PEA_INI_INT, bridge.canopen.heartbeat_timeout_ms),
     CO_KEY("sync_id", PEA_INI_STRING, canopen_sync_id),
+    /* canopen_setup.py's SDO response timeout (1000 ms; the vcan tests widen it for a TCG VM). */
+    PEA_INI_RANGE_KEY("canopen", "sdo_timeout_ms", PEA_INI_INT, node_config_t, canopen_sdo_timeout_ms, 1, 600000),
 };
 
 int node_config_load(const char *path, node_config_t *cfg, char *why, size_t why_bytes)

@@ -46,6 +46,7 @@ typedef struct {
     char canopen_eds[2][NODE_CONFIG_PATH_MAX];
     double canopen_gain[4];
     char canopen_sync_id[24];
+    int canopen_sdo_timeout_ms;
     /* Set before node_config_resolve when the bridge is going to run: the resolve then
      * configures the nodes over the interface (SDO, read back) in the same single run
      * of canopen_setup.py, and keeps its '# configured' lines here. */

@@ -33,8 +33,10 @@ class Run:
         self.out = out
         self.phases = json.load(open(os.path.join(out, "phases.json")))
         import can
-        self.frames = [(m.timestamp, m.arbitration_id, bytes(m.data)) for m in
-                       can.io.CanutilsLogReader(os.path.join(out, "can.log")) if not m.is_error_frame]
+        # By kernel timestamp: candump under a loaded VM writes some frames out of order.
+        self.frames = sorted(((m.timestamp, m.arbitration_id, bytes(m.data)) for m in
+                              can.io.CanutilsLogReader(os.path.join(out, "can.log")) if not m.is_error_frame),
+                             key=lambda f: f[0])
         self._lcm = None
 
     def between(self, t0, t1, can_id=None):

@@ -51,4 +51,4 @@ pea_expect_test(canopen_doctor_missing_interface LABELS canopen unit EXIT 1
   COMMAND ${CMAKE_COMMAND} -E env PEA_BUILD=${PROJECT_BINARY_DIR} PYTHONPATH=${PROJECT_BINARY_DIR}/python
           ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/doctor.py --bridge-config ${bridge_ini} --bridge-config ${canopen_ini})
 
-# (vcan: master_vcan.cmake, included once its VM run passes)
+include(${master_here}/master_vcan.cmake)

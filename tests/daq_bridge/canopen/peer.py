@@ -4,7 +4,7 @@ CANopen master (nobody here wrote its SDO server, NMT slave or heartbeat produce
 canopen.LocalNode does them, from the EDS). This script adds what LocalNode leaves to
 the application: the boot-up after a reset, the synchronous PDOs (on each SYNC: apply
 the RPDO received since the last one, then send the TPDO), and a plant behind them
-(AI raw = AO raw x --plant-gain, a static actuator).
+(AI raw = the AO raw applied last, on whichever node, x --plant-gain: a static actuator).
 
   peer.py --interface vcan0 --eds FILE --node 2 [--node 3] [--plant-gain 0.7555]
 
@@ -40,10 +40,16 @@ def main():
     args = ap.parse_args()
     logging.getLogger().addHandler(logging.NullHandler())
     network = canopen.Network()
-    network.connect(interface="socketcan", channel=args.interface)
+    # Kernel filters: only NMT, SYNC, the RPDOs and SDO requests reach Python (in a TCG VM
+    # every frame read costs ~1 ms; the bridge's heartbeat traffic and the TPDOs of the
+    # other node would crowd out the SYNCs).
+    ids = [0x000, 0x080] + [base + n for n in args.node for base in (0x200, 0x600)]
+    network.connect(interface="socketcan", channel=args.interface,
+                    can_filters=[{"can_id": i, "can_mask": 0x7FF} for i in ids])
     lock = threading.Lock()
     seen = {"nmt": [], "rpdo": {}, "tpdo": {}, "syncs": 0}
     nodes, pending, fixed = {}, {}, set()
+    plant = {"ao_raw": 0}   # the AO applied last (on whichever node has it): the plant's input
 
     def u32(node, index, sub):
         return int.from_bytes(node.get_data(index, sub), "little")
@@ -72,13 +78,13 @@ def main():
                     raw = pending.pop(n)
                     node.data_store.setdefault(0x6411, {})[1] = struct.pack("<h", raw)
                     seen["rpdo"].setdefault(n, []).append(raw)
+                    plant["ao_raw"] = raw
                 cob, kind = u32(node, 0x1800, 1), u32(node, 0x1800, 2)
                 if cob & 0x80000000 or kind != 1 or u32(node, 0x1A00, 0) != 1:
                     continue
                 entry = u32(node, 0x1A00, 1)
                 index, sub = entry >> 16, (entry >> 8) & 0xFF
-                ao = struct.unpack("<h", node.get_data(0x6411, 1))[0]
-                ai = max(-32768, min(32767, round(ao * args.plant_gain)))
+                ai = max(-32768, min(32767, round(plant["ao_raw"] * args.plant_gain)))
                 node.data_store.setdefault(index, {})[sub] = struct.pack("<h", ai)
                 network.send_message(cob & 0x7FF, node.get_data(index, sub))
                 seen["tpdo"].setdefault(n, []).append(ai)

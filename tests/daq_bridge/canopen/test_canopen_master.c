@@ -169,6 +169,19 @@ static void silent_node_is_lost(void **state)
     assert_int_equal(st.boards_silent & 2, 2);   /* the AI role's bit */
 }
 
+static void a_stall_of_the_bridge_is_not_the_nodes_silence(void **state)
+{
+    fx_t *x = *state;
+    start_operational(x);
+    tick(x, 1000);
+    tick(x, 2000000);   /* the bridge itself did not run for 2 s */
+    assert_int_equal(find_event(&x->fake, "canopen_node_lost"), -1);
+    assert_int_equal(bridge_canopen_status(x->b)->stalls, 1);
+    for (int k = 0; k < 360; k++)   /* but 360 ms of ticks without a heartbeat are */
+        tick(x, 1000);
+    assert_true(find_event(&x->fake, "canopen_node_lost") >= 0);
+}
+
 static void stopped_by_someone_else_is_a_fault(void **state)
 {
     fx_t *x = *state;
@@ -247,6 +260,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(nmt_start_and_stop_frames, setup, teardown),
         cmocka_unit_test_setup_teardown(each_tick_sends_the_rpdo_then_sync, setup, teardown),
         cmocka_unit_test_setup_teardown(silent_node_is_lost, setup, teardown),
+        cmocka_unit_test_setup_teardown(a_stall_of_the_bridge_is_not_the_nodes_silence, setup, teardown),
         cmocka_unit_test_setup_teardown(stopped_by_someone_else_is_a_fault, setup, teardown),
         cmocka_unit_test_setup_teardown(never_operational_is_a_fault, setup, teardown),
         cmocka_unit_test_setup_teardown(emcy_faults_with_its_code_and_reset_is_logged, setup, teardown),
