@@ -167,19 +167,19 @@ static int run(const node_config_t *cfg, app_t *app, volatile sig_atomic_t *stop
         bridge_canopen_nmt(app->bridge, true);
     /* CANopen at a stop: the AO is driven to the safe voltage (the supervisor's ramp,
      * RPDO and SYNC every period) before the nodes leave operational. */
-    bool stopping = false;
-    int64_t stop_deadline_us = 0;
+    bool stopping = false, stop_begun = false;
+    int64_t stop_ticks_left = 0;   /* the ramp's ticks and a margin: a bound that a slow host cannot shorten */
     const supervisor_config_t *sup = &cfg->bridge.supervisor;
     /* One clock read per wake-up: frames first (drained in batches, bridge_drain), then
      * LCM, then the tick and the status when due. Nothing here waits but the poll. */
     for (;;) {
         if (*stop_requested && !stopping) {
-            if (!canopen || stop_deadline_us)
+            if (!canopen || stop_begun)
                 break;
-            stopping = true;
+            stopping = stop_begun = true;
             bridge_arm(app->bridge, false);
             const double from_V = fabs(bridge_supervisor(app->bridge)->setpoint_V - sup->safe_V);
-            stop_deadline_us = now_us + llround(1e6 * (from_V / sup->ramp_V_per_s + 0.5)) + 2 * period_us;
+            stop_ticks_left = (int64_t)ceil(from_V / (sup->ramp_V_per_s * 1e-6 * (double)period_us)) + 10;
         }
         struct pollfd pfd[2] = {{.fd = can_socket_fd(app->can), .events = POLLIN},
                                 {.fd = pea_node_fileno(app->node), .events = POLLIN}};
@@ -207,13 +207,11 @@ static int run(const node_config_t *cfg, app_t *app, volatile sig_atomic_t *stop
             bridge_tick(app->bridge);
             const supervisor_status_t *ss = bridge_supervisor(app->bridge);
             if (stopping && ((ss->state != SUP_RAMPING && fabs(ss->setpoint_V - sup->safe_V) < 1e-9) ||
-                             now_us > stop_deadline_us))
+                             --stop_ticks_left <= 0))
                 stopping = false;   /* this tick's RPDO and SYNC applied the safe voltage */
             next_tick_us += period_us;
-            /* Stalled: re-anchor rather than burst. A SYNC is a sample instant: CANopen
-             * skips the missed ones at once (a burst would sample back to back). */
-            if (now_us - next_tick_us > (canopen ? 0 : 10 * period_us))
-                next_tick_us = now_us + period_us;
+            if (now_us - next_tick_us > 10 * period_us)
+                next_tick_us = now_us + period_us; /* stalled: re-anchor rather than burst */
         }
         pea_bridge_status_t st;
         bridge_status(app->bridge, &st);

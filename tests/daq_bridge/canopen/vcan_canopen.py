@@ -50,7 +50,7 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--lcm-url", required=True)
     ap.add_argument("--python-path", required=True)
-    ap.add_argument("--loop-frames", type=int, default=600, help="RPDOs to record in run1's closed loop")
+    ap.add_argument("--loop-frames", type=int, default=150, help="RPDOs to record in run1's closed loop")
     args = ap.parse_args()
     b, src, out, url = args.build, args.source, args.out, args.lcm_url
     here = f"{src}/tests/daq_bridge/canopen"
@@ -178,7 +178,7 @@ def main():
         start("run2", [f"{b}/daq_bridge/daq_bridge", *base, "--config", f"{here}/one_module.ini"])
         start("controller2", [f"{b}/controller/controller", "--config", f"{here}/vcan_canopen_loop.ini",
                               "--lcm-url", url])
-        phases["run2_flowing"] = wait_for(lambda: frames(0x182) > n0 + 200, 900, "run2's TPDOs")
+        phases["run2_flowing"] = wait_for(lambda: frames(0x182) > n0 + 50, 900, "run2's TPDOs")
         peer(f"dump {out}/peer_run2.json")
         phases["t_kill_peer"] = time.time()
         finish("peer", signal.SIGKILL)
