@@ -44,8 +44,8 @@ int main(int argc, char **argv)
     pea_auth_config_t cfg;
     pea_auth_config_default(&cfg);
     cfg.key = key;
-    pea_auth_t *signer = pea_auth_create(&cfg, NULL);
-    pea_auth_t *rx = pea_auth_create(&cfg, NULL);
+    pea_auth_t *signer = pea_auth_create(&cfg, NULL, 0);
+    pea_auth_t *rx = pea_auth_create(&cfg, NULL, 0);
     double *per_msg[N_CASES];
     for (int c = 0; c < N_CASES; c++)
         per_msg[c] = malloc(sizeof(double) * (size_t)batches);

@@ -58,7 +58,7 @@ static double mpc_bench(int np, int nc, bool soft, double *t, long long *admm, l
         m.output_min = 0.0;
         m.output_max = 200e-6;
     }
-    mpc_t *mpc = mpc_create(&m, NULL);
+    mpc_t *mpc = mpc_create(&m, NULL, 0);
     if (!mpc)
         return -1.0;
     double r[MPC_MAX_PREDICTION], u = 0.0, y = 0.0, x = 0.0;

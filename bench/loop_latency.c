@@ -204,8 +204,7 @@ static int lcm_round_trip(const char *controller, const char *url, double *rtt_u
     cfg.source_id = PEA_SOURCE_PLANT;
     cfg.lcm_url = url;
     cfg.busy_poll_us = p->busy_poll ? BUSY_POLL_US : 0;
-    int err;
-    pea_node_t *node = pea_node_create(&cfg, &err);
+    pea_node_t *node = pea_node_create(&cfg, NULL, 0);
     if (!node)
         return -1;
     inbox_t in = {0};

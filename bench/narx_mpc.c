@@ -59,8 +59,7 @@ static int run(const options_t *o, int variant)
         fprintf(stderr, "%s\n", why);
         return -1;
     }
-    int err = 0;
-    plant_t *plant = plant_create(&pc, &err);
+    plant_t *plant = plant_create(&pc, why, sizeof why);
     reference_t *ref = reference_create(&o->ref, why, sizeof why);
     narx_t *net = NULL;
     mpc_narx_t *nm = NULL;

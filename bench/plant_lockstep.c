@@ -175,8 +175,7 @@ static double in_process_s(double duration_s)
 {
     plant_config_t cfg;
     plant_config_default(&cfg);
-    int err;
-    plant_t *plant = plant_create(&cfg, &err);
+    plant_t *plant = plant_create(&cfg, NULL, 0);
     pid_config_t pc;
     pid_config_default(&pc);
     pc.kp_V_per_m = 3.3e4;

@@ -39,10 +39,10 @@ typedef struct {
 /* closed_loop: the demo's PI on the sensor; otherwise 100 V held. out: position. */
 static int run(const plant_config_t *cfg, bool closed_loop, int n, double *out_m, timing_t *t)
 {
-    int err;
-    plant_t *plant = plant_create(cfg, &err);
+    char why[160];
+    plant_t *plant = plant_create(cfg, why, sizeof why);
     if (!plant)
-        return fprintf(stderr, "plant_create failed: %d\n", err), -1;
+        return fprintf(stderr, "plant_create failed: %s\n", why), -1;
     pid_config_t pc;
     pid_config_default(&pc);
     pc.kp_V_per_m = 3.3e4;            /* the demo's gains (controller_node.c) */
@@ -90,8 +90,7 @@ static double closed_form_error(plant_config_t cfg, double *u)
     cfg.hysteresis_enabled = false;
     closed_form_t f = closed_form(cfg.mass_kg, cfg.damping_N_s_per_m, cfg.stiffness_N_per_m,
                                   2.0 * M_PI * cfg.amplifier_bandwidth_Hz);
-    int err;
-    plant_t *p = plant_create(&cfg, &err);
+    plant_t *p = plant_create(&cfg, NULL, 0);
     if (!p)
         return NAN;
     double worst = 0.0, scale = cfg.bouc_wen.d_m_per_V * cfg.amplifier_gain * cfg.amplification;

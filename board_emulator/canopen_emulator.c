@@ -56,11 +56,9 @@ canopen_emulator_t *canopen_emulator_create(const canopen_emulator_config_t *cfg
         canopen_node_get(e->node[0], 0x6411, (uint8_t)cfg->ao_channel, &raw) != 0 ||
         canopen_node_get(e->node[1], 0x6401, (uint8_t)cfg->ai_channel, &raw) != 0)
         goto fail;
-    e->plant = plant_create(&cfg->plant, &rc);
-    if (!e->plant) {
-        rc = rc == PLANT_E_NOMEM ? CANOPEN_EMULATOR_E_NOMEM : CANOPEN_EMULATOR_E_CONFIG;
+    e->plant = plant_create(&cfg->plant, NULL, 0); /* rc: E_CONFIG, the plant refused it (or had no memory) */
+    if (!e->plant)
         goto fail;
-    }
     e->min_input_V = cfg->plant.amplifier_min_V / cfg->plant.amplifier_gain;
     e->max_input_V = cfg->plant.amplifier_max_V / cfg->plant.amplifier_gain;
     e->setpoint_V = e->min_input_V;

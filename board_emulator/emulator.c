@@ -38,11 +38,10 @@ emulator_t *emulator_create(const emulator_config_t *cfg, int *err)
     e->cfg = *cfg;
     if (!e->cfg.can.mapped)
         can_protocol_builtin_layout(&e->cfg.can);
-    e->plant = plant_create(&cfg->plant, &rc);
-    if (!e->plant) {
-        rc = rc == PLANT_E_NOMEM ? EMULATOR_E_NOMEM : EMULATOR_E_CONFIG;
+    rc = EMULATOR_E_CONFIG;          /* the plant refused its configuration (or had no memory) */
+    e->plant = plant_create(&cfg->plant, NULL, 0);
+    if (!e->plant)
         goto fail;
-    }
     e->setpoint_V = cfg->plant.amplifier_min_V;
     e->counter_mask = can_protocol_counter_mask(&e->cfg.can, CAN_MSG_SETPOINT);
     e->amp_every = llround(cfg->can.rate_Hz[CAN_MSG_SAMPLE] / cfg->can.rate_Hz[CAN_MSG_AMP_STATUS]);

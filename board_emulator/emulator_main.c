@@ -329,7 +329,7 @@ int main(int argc, char **argv)
     }
     ecfg.can = ncfg.bridge.can;
     ecfg.plant.sample_period_s = 1.0 / ecfg.can.rate_Hz[CAN_MSG_SAMPLE];
-    if (plant_config_check(&ecfg.plant, why, (int)sizeof why) != 0) {
+    if (plant_config_check(&ecfg.plant, why, sizeof why) != 0) {
         fprintf(stderr, "board_emulator: invalid plant configuration: %s\n", why);
         return 2;
     }

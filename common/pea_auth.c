@@ -117,29 +117,27 @@ void pea_auth_config_default(pea_auth_config_t *cfg)
     memset(cfg, 0, sizeof *cfg);
 }
 
-pea_auth_t *pea_auth_create(const pea_auth_config_t *cfg, int *err)
+pea_auth_t *pea_auth_create(const pea_auth_config_t *cfg, char *why, size_t why_bytes)
 {
     pea_auth_t *a = NULL;
-    int rc = PEA_AUTH_E_ARG;
+    const char *problem = "a key, epoch_us >= 0 and max_age_us >= 0 are needed";
     if (!cfg || !cfg->key || cfg->epoch_us < 0 || cfg->max_age_us < 0)
         goto fail;
-    rc = PEA_AUTH_E_CRYPTO;
+    problem = "libsodium could not be initialised";
     if (sodium_init() < 0)
         goto fail;
-    rc = PEA_AUTH_E_NOMEM;
+    problem = "out of memory";
     a = calloc(1, sizeof *a);
     if (!a)
         goto fail;
     memcpy(a->key, cfg->key, PEA_AUTH_KEY_BYTES);
     a->epoch_us = cfg->epoch_us ? cfg->epoch_us : pea_wall_us();
     a->max_age_us = cfg->max_age_us;
-    if (err)
-        *err = PEA_AUTH_OK;
     return a;
 fail:
     pea_auth_destroy(a);
-    if (err)
-        *err = rc;
+    if (why && why_bytes > 0)
+        snprintf(why, why_bytes, "pea_auth: %s", problem);
     return NULL;
 }
 

@@ -92,8 +92,9 @@ typedef struct pea_auth pea_auth_t;
 int pea_auth_key_load(const char *path, uint8_t key[PEA_AUTH_KEY_BYTES], char *why, size_t why_bytes);
 
 void pea_auth_config_default(pea_auth_config_t *cfg);
-/* NULL on failure with *err (may be NULL) a pea_auth_result_t. */
-pea_auth_t *pea_auth_create(const pea_auth_config_t *cfg, int *err);
+/* NULL on failure (no key, a negative time, libsodium, memory), with a one-line reason in
+ * why (may be NULL). */
+pea_auth_t *pea_auth_create(const pea_auth_config_t *cfg, char *why, size_t why_bytes);
 void pea_auth_destroy(pea_auth_t *auth);
 
 /* The epoch a sender puts in auth_epoch. */

@@ -131,12 +131,11 @@ pea_node_t *pea_cli_create_node(const char *prog, const pea_node_config_t *cfg)
         fprintf(stderr, "%s: bad LCM URL '%s'%s: %s\n", prog, url, cfg->lcm_url ? "" : " (LCM_DEFAULT_URL)", why);
         return NULL;
     }
-    int err = 0;
-    pea_node_t *node = pea_node_create(cfg, &err);
+    pea_node_t *node = pea_node_create(cfg, why, sizeof why);
     if (!node)
-        fprintf(stderr, "%s: cannot start LCM (%s): error %d; is there a multicast route? "
+        fprintf(stderr, "%s: cannot start LCM: %s; is there a multicast route? "
                         "(ip route add 224.0.0.0/4 dev lo; ./hil doctor checks)\n",
-                prog, cfg->lcm_url ? cfg->lcm_url : "default URL", err);
+                prog, why);
     return node;
 }
 
@@ -152,11 +151,10 @@ pea_auth_t *pea_cli_auth_from_key_file(const char *prog, const char *key_file, i
     pea_auth_config_default(&cfg);
     cfg.key = key;
     cfg.max_age_us = max_age_us;
-    int err = 0;
-    pea_auth_t *auth = pea_auth_create(&cfg, &err);
+    pea_auth_t *auth = pea_auth_create(&cfg, why, sizeof why);
     memset(key, 0, sizeof key); /* the handle holds its own copy */
     if (!auth)
-        fprintf(stderr, "%s: cannot set up command authentication (%s)\n", prog, pea_auth_result_name(err));
+        fprintf(stderr, "%s: cannot set up command authentication: %s\n", prog, why);
     return auth;
 }
 

@@ -93,19 +93,22 @@ static void deliver(pea_subscription_t *sub, const lcm_recv_buf_t *rbuf, const c
         sub->handler(rbuf, channel, sub->user);
 }
 
-pea_node_t *pea_node_create(const pea_node_config_t *cfg, int *err)
+pea_node_t *pea_node_create(const pea_node_config_t *cfg, char *why, size_t why_bytes)
 {
-    int rc = PEA_NODE_E_ARG;
     pea_node_t *node = NULL;
     const char *prefix = cfg->channel_prefix ? cfg->channel_prefix : "PEA_";
+    const char *url = cfg->lcm_url ? cfg->lcm_url : "the default URL";
     if (!cfg->node_name || strlen(cfg->node_name) >= PEA_NODE_NAME_MAX ||
         strlen(prefix) + 20 >= PEA_CHANNEL_NAME_MAX || cfg->publish_buffer_bytes < 0 ||
-        cfg->busy_poll_us < 0)
+        cfg->busy_poll_us < 0) {
+        if (why && why_bytes > 0)
+            snprintf(why, why_bytes, "pea_node: node_name must be under %d characters, channel_prefix under %d, "
+                     "publish_buffer_bytes and busy_poll_us >= 0", PEA_NODE_NAME_MAX, PEA_CHANNEL_NAME_MAX - 20);
         goto fail;
-    rc = PEA_NODE_E_NOMEM;
+    }
     node = calloc(1, sizeof *node);
     if (!node)
-        goto fail;
+        goto no_memory;
     snprintf(node->name, sizeof node->name, "%s", cfg->node_name);
     node->source_id = cfg->source_id;
     node->busy_poll_us = cfg->busy_poll_us;
@@ -114,21 +117,25 @@ pea_node_t *pea_node_create(const pea_node_config_t *cfg, int *err)
         snprintf(node->channel[ch], PEA_CHANNEL_NAME_MAX, "%s%s", prefix, channel_suffix[ch]);
         node->buffer[ch] = malloc((size_t)node->buffer_bytes);
         if (!node->buffer[ch])
-            goto fail;
+            goto no_memory;
     }
-    rc = pea_transport_open(cfg, deliver, &node->transport);
-    if (rc != PEA_NODE_OK)
+    int rc = pea_transport_open(cfg, deliver, &node->transport);
+    if (rc != PEA_NODE_OK) {
+        if (why && why_bytes > 0)
+            snprintf(why, why_bytes, rc == PEA_NODE_E_ARG ? "pea_node: LCM URL %s: a malformed option"
+                     : rc == PEA_NODE_E_NOMEM ? "pea_node: LCM URL %s: out of memory"
+                     : "pea_node: LCM URL %s: lcm_create or a socket call failed", url);
         goto fail;
+    }
     node->start_us = pea_monotonic_us();
     node->last_heartbeat_us = INT64_MIN / 2;
     node->last_hello_reply_us = INT64_MIN / 2;
-    if (err)
-        *err = PEA_NODE_OK;
     return node;
+no_memory:
+    if (why && why_bytes > 0)
+        snprintf(why, why_bytes, "pea_node: out of memory");
 fail:
     pea_node_destroy(node);
-    if (err)
-        *err = rc;
     return NULL;
 }
 

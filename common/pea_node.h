@@ -100,8 +100,9 @@ typedef struct pea_node pea_node_t;
 #define PEA_NODE_DRAIN_MAX 64
 
 void pea_node_config_default(pea_node_config_t *cfg);
-/* Creates the LCM handle. Returns NULL and prints nothing on failure; *err says why. */
-pea_node_t *pea_node_create(const pea_node_config_t *cfg, int *err);
+/* Creates the LCM handle. Returns NULL and prints nothing on failure, with a one-line
+ * reason in why (may be NULL). */
+pea_node_t *pea_node_create(const pea_node_config_t *cfg, char *why, size_t why_bytes);
 void pea_node_destroy(pea_node_t *node);
 
 /* The node's LCM handle (the udpm transport publishes its fragmented messages through

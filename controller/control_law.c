@@ -215,12 +215,9 @@ control_law_t *control_law_create(const control_law_config_t *cfg, char *why, si
         mc.output_min = bounded ? m->output_min_m : -HUGE_VAL;
         mc.output_max = bounded ? m->output_max_m : HUGE_VAL;
         mc.max_iterations = m->max_iterations;
-        int err = 0;
-        if (!(law->mpc = mpc_create(&mc, &err))) {
-            snprintf(why, why_bytes,
-                     "[mpc]: invalid (horizons 1 <= control_horizon <= prediction_horizon <= %d, "
-                     "control_horizon <= %d, weights > 0, input_min < input_max): error %d",
-                     MPC_MAX_PREDICTION, MPC_MAX_CONTROL, err);
+        char mpc_why[200];
+        if (!(law->mpc = mpc_create(&mc, mpc_why, sizeof mpc_why))) {
+            snprintf(why, why_bytes, "[mpc]: %s", mpc_why);
             goto fail;
         }
     }

@@ -12,7 +12,11 @@
 #include <Eigen/Dense>
 
 #include <cmath>
+#include <cstdio>
 #include <new>
+
+#define PEA_MPC_STR_(x) #x
+#define PEA_MPC_STR(x) PEA_MPC_STR_(x)
 
 namespace
 {
@@ -138,44 +142,45 @@ int mpc_static_gain(int n_state, const double *A, const double *B, const double 
     return std::isfinite(*gain) ? 0 : -1;
 }
 
-static bool config_ok(const mpc_config_t *c)
+// What is wrong with the configuration, or nullptr.
+static const char *config_problem(const mpc_config_t *c)
 {
     if (!c || c->n_state < 1 || c->n_state > MPC_MAX_STATES || !c->A || !c->B || !c->C)
-        return false;
+        return "n_state must be 1.." PEA_MPC_STR(MPC_MAX_STATES) " with A, B and C given";
     int nx = c->n_state;
     if (!all_finite(c->A, nx * nx) || !all_finite(c->B, nx) || !all_finite(c->C, nx))
-        return false;
+        return "A, B and C must be finite";
     if (c->prediction_horizon < 1 || c->prediction_horizon > MPC_MAX_PREDICTION || c->control_horizon < 1 ||
         c->control_horizon > MPC_MAX_CONTROL || c->control_horizon > c->prediction_horizon)
-        return false;
+        return "horizons must be 1 <= control_horizon <= prediction_horizon <= " PEA_MPC_STR(
+            MPC_MAX_PREDICTION) ", control_horizon <= " PEA_MPC_STR(MPC_MAX_CONTROL);
     if (c->output_weights && !all_finite(c->output_weights, c->prediction_horizon))
-        return false;
+        return "output_weights must be finite";
     if (!(std::isfinite(c->output_weight) && c->move_weight >= 0.0 && std::isfinite(c->move_weight) &&
           c->slack_weight > 0.0 && std::isfinite(c->slack_weight) && c->output_reference > 0.0 &&
           std::isfinite(c->output_reference) && c->input_reference > 0.0 &&
           std::isfinite(c->input_reference)))
-        return false;
+        return "weights must be finite, move_weight >= 0, slack_weight, output_reference and input_reference > 0";
     if (!(std::isfinite(c->input_min) && std::isfinite(c->input_max) && c->input_min < c->input_max))
-        return false;
+        return "input_min must be below input_max, both finite";
     if (std::isnan(c->output_min) || std::isnan(c->output_max) || !(c->output_min < c->output_max))
-        return false;
+        return "output_min must be below output_max";
     if (c->max_iterations < 1 || !(c->tolerance > 0.0) || !(c->admm_rho > 0.0) || !(c->admm_sigma > 0.0) ||
         !(c->admm_alpha > 0.0 && c->admm_alpha < 2.0))
-        return false;
-    return true;
+        return "max_iterations must be >= 1, tolerance, admm_rho and admm_sigma > 0, admm_alpha in (0, 2)";
+    return nullptr;
 }
 
-mpc_t *mpc_create(const mpc_config_t *cfg, int *err)
+mpc_t *mpc_create(const mpc_config_t *cfg, char *why, size_t why_bytes)
 {
-    int e = MPC_E_CONFIG;
+    const char *problem = config_problem(cfg);
     mpc_t *p = nullptr;
-    if (!config_ok(cfg))
+    if (problem)
         goto fail;
+    problem = "out of memory";
     p = new (std::nothrow) mpc;
-    if (!p) {
-        e = MPC_E_NOMEM;
+    if (!p)
         goto fail;
-    }
     {
         const int nx = cfg->n_state, np = cfg->prediction_horizon, nc = cfg->control_horizon;
         p->nx = nx;
@@ -240,8 +245,9 @@ mpc_t *mpc_create(const mpc_config_t *cfg, int *err)
             Dm(j, j - 1) = -1.0;
         MatC M = p->GtW * p->G + p->lambda * (Dm.transpose() * Dm);
         Eigen::LLT<MatC> llt(M);
+        problem = "the cost does not determine the inputs (all weights zero?)";
         if (llt.info() != Eigen::Success)
-            goto fail; // e.g. all weights zero: the cost does not determine U
+            goto fail;
         p->K_E = llt.solve(p->GtW);
         VecC e1 = VecC::Zero(nc);
         e1(0) = p->lambda;
@@ -281,6 +287,7 @@ mpc_t *mpc_create(const mpc_config_t *cfg, int *err)
         p->AtA = p->Acon.transpose() * p->Acon;
         p->KKT = p->P + p->sigma * MatZ::Identity(p->nz, p->nz) + p->rho * p->AtA;
         p->kkt.compute(p->KKT);
+        problem = "the QP's KKT matrix is not positive definite";
         if (p->kkt.info() != Eigen::Success)
             goto fail;
 
@@ -300,13 +307,11 @@ mpc_t *mpc_create(const mpc_config_t *cfg, int *err)
         p->warm = false;
         p->info = mpc_info_t{};
     }
-    if (err)
-        *err = MPC_OK;
     return p;
 fail:
     delete p;
-    if (err)
-        *err = e;
+    if (why && why_bytes > 0)
+        std::snprintf(why, why_bytes, "mpc: %s", problem);
     return nullptr;
 }
 

@@ -35,6 +35,8 @@
 #ifndef PEA_MPC_H
 #define PEA_MPC_H
 
+#include <stddef.h>
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -45,8 +47,6 @@ extern "C" {
 
 typedef enum {
     MPC_OK = 0,
-    MPC_E_CONFIG = -1, /* invalid configuration */
-    MPC_E_NOMEM = -2,
     MPC_E_INPUT = -3, /* non-finite state, reference or measurement: refused */
 } mpc_error_t;
 
@@ -90,8 +90,9 @@ typedef struct {
 typedef struct mpc mpc_t;
 
 void mpc_config_default(mpc_config_t *cfg);
-/* NULL on error with *err (may be NULL) set to an mpc_error_t. */
-mpc_t *mpc_create(const mpc_config_t *cfg, int *err);
+/* NULL on failure (invalid configuration, no memory, a cost that does not determine the
+ * inputs), with a one-line reason in why (may be NULL). */
+mpc_t *mpc_create(const mpc_config_t *cfg, char *why, size_t why_bytes);
 void mpc_destroy(mpc_t *mpc);
 
 int mpc_prediction_horizon(const mpc_t *mpc);

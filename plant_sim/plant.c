@@ -71,14 +71,14 @@ void plant_config_default(plant_config_t *cfg)
     cfg->initial_step_from_previous = false;   /* measured: more steps than CVODE's own estimate */
 }
 
-static int fail_why(char *why, int why_bytes, const char *text)
+static int fail_why(char *why, size_t why_bytes, const char *text)
 {
     if (why && why_bytes > 0)
-        snprintf(why, (size_t)why_bytes, "%s", text);
+        snprintf(why, why_bytes, "%s", text);
     return PLANT_E_CONFIG;
 }
 
-int plant_config_check(const plant_config_t *c, char *why, int why_bytes)
+int plant_config_check(const plant_config_t *c, char *why, size_t why_bytes)
 {
     if (!(c->sample_period_s > 0.0 && isfinite(c->sample_period_s)))
         return fail_why(why, why_bytes, "[plant] sample_period_s must be > 0");
@@ -95,7 +95,7 @@ int plant_config_check(const plant_config_t *c, char *why, int why_bytes)
     char bw_why[200];
     if (bouc_wen_params_why(&c->bouc_wen, bw_why, sizeof bw_why)) {
         if (why && why_bytes > 0)
-            snprintf(why, (size_t)why_bytes, "[hysteresis] Bouc-Wen: %s", bw_why);
+            snprintf(why, why_bytes, "[hysteresis] Bouc-Wen: %s", bw_why);
         return PLANT_E_CONFIG;
     }
     if ((int)c->hysteresis_model < 0 || (int)c->hysteresis_model > PLANT_HYSTERESIS_MPI)
@@ -104,7 +104,7 @@ int plant_config_check(const plant_config_t *c, char *why, int why_bytes)
         char mpi_why[96];
         if (pi_config_check(&c->mpi, mpi_why, sizeof mpi_why) != PI_OK) {
             if (why && why_bytes > 0)
-                snprintf(why, (size_t)why_bytes, "[mpi]: %s", mpi_why);
+                snprintf(why, why_bytes, "[mpi]: %s", mpi_why);
             return PLANT_E_CONFIG;
         }
         if (c->mpi.dead_zone_first)
@@ -193,16 +193,16 @@ static void update_state(plant_t *p, int64_t k)
     st->measured_m = sense(p, st->sensor_filtered_m);
 }
 
-plant_t *plant_create(const plant_config_t *cfg, int *err)
+plant_t *plant_create(const plant_config_t *cfg, char *why, size_t why_bytes)
 {
-    int rc = plant_config_check(cfg, NULL, 0);
     plant_t *p = NULL;
-    if (rc != PLANT_OK)
+    if (plant_config_check(cfg, why, why_bytes) != PLANT_OK)
         goto fail;
-    rc = PLANT_E_NOMEM;
     p = calloc(1, sizeof *p);
-    if (!p)
+    if (!p) {
+        fail_why(why, why_bytes, "plant: out of memory");
         goto fail;
+    }
     plant_model_t *m = &p->model;
     m->cfg = *cfg;
     m->creep_base = cfg->sensor_bandwidth_Hz > 0.0 ? N_STATES_MAX : S_YS;
@@ -229,20 +229,15 @@ plant_t *plant_create(const plant_config_t *cfg, int *err)
     if (m->creep_base > S_YS)
         s[S_YS] = cfg->amplification * s[S_X];
     m->target_V = v0;
-    rc = PLANT_E_SOLVER;
     p->integrator = integrators[cfg->mechanics];
-    p->integrator_state = p->integrator->create(m, NULL, 0);
+    p->integrator_state = p->integrator->create(m, why, why_bytes);
     if (!p->integrator_state)
         goto fail;
     update_state(p, 0);
     p->state.command_V = v0 / cfg->amplifier_gain;
-    if (err)
-        *err = PLANT_OK;
     return p;
 fail:
     plant_destroy(p);
-    if (err)
-        *err = rc;
     return NULL;
 }
 

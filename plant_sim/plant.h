@@ -25,6 +25,7 @@
 #define PEA_PLANT_H
 
 #include <stdbool.h>
+#include <stddef.h>
 #include <stdint.h>
 
 #include "bouc_wen.h"
@@ -33,7 +34,6 @@
 typedef enum {
     PLANT_OK = 0,
     PLANT_E_CONFIG = -1,   /* invalid configuration (see plant_config_check) */
-    PLANT_E_NOMEM = -2,
     PLANT_E_SOLVER = -3,   /* CVODE failed */
     PLANT_E_INPUT = -4,    /* non-finite command: refused, not integrated */
 } plant_error_t;
@@ -183,12 +183,14 @@ typedef struct {
 /* Defaults: the APA230L of seed 000 with its LA75 amplifier, sampled at 10 kHz. */
 void plant_config_default(plant_config_t *cfg);
 
-/* 0 when usable; otherwise negative, with a one-line reason in why (may be NULL). */
-int plant_config_check(const plant_config_t *cfg, char *why, int why_bytes);
+/* 0 when usable; otherwise PLANT_E_CONFIG, with a one-line reason in why (may be NULL). */
+int plant_config_check(const plant_config_t *cfg, char *why, size_t why_bytes);
 
 typedef struct plant plant_t;
 
-plant_t *plant_create(const plant_config_t *cfg, int *err);
+/* NULL on failure (an invalid configuration: plant_config_check's reason; no memory; an
+ * integrator that could not be set up), with a one-line reason in why (may be NULL). */
+plant_t *plant_create(const plant_config_t *cfg, char *why, size_t why_bytes);
 void plant_destroy(plant_t *plant);
 
 /* Integrates one sample period with the command u_V held; g u_V is clamped to the

@@ -491,7 +491,6 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
 {
     int rc = -1;
     pea_subscription_t *sub = NULL;
-    int err = 0;
     char why[160];
     loop_t L = {.cfg = cfg, .plant_cfg = plant_cfg, .node = node};
     L.inbox.auth = auth;
@@ -508,9 +507,9 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
         pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
         return -1;
     }
-    L.plant = plant_create(plant_cfg, &err);
+    L.plant = plant_create(plant_cfg, why, sizeof why);
     if (!L.plant) {
-        pea_node_event(node, PEA_SEV_FATAL, "plant_create_failed", -1, "plant_create failed (%d)", err);
+        pea_node_event(node, PEA_SEV_FATAL, "plant_create_failed", -1, "plant_create failed: %s", why);
         return -1;
     }
     L.safe_V = fmin(fmax(0.0, plant_cfg->amplifier_min_V), plant_cfg->amplifier_max_V) / plant_cfg->amplifier_gain;

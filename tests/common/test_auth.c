@@ -29,10 +29,8 @@ static pea_auth_t *make_auth(const uint8_t *key, int64_t epoch_us)
     pea_auth_config_default(&cfg);
     cfg.key = key;
     cfg.epoch_us = epoch_us;
-    int err = 1;
-    pea_auth_t *a = pea_auth_create(&cfg, &err);
+    pea_auth_t *a = pea_auth_create(&cfg, NULL, 0);
     assert_non_null(a);
-    assert_int_equal(err, PEA_AUTH_OK);
     return a;
 }
 
@@ -180,7 +178,7 @@ static void test_freshness_against_the_receiver_clock(void **state)
     pea_auth_config_default(&cfg);
     cfg.key = test_key;
     cfg.max_age_us = 2000000;
-    pea_auth_t *rx = pea_auth_create(&cfg, NULL);
+    pea_auth_t *rx = pea_auth_create(&cfg, NULL, 0);
     assert_non_null(rx);
     uint8_t m[128];
     const int64_t utime = 1234567; /* vector_command's */
@@ -273,7 +271,7 @@ static void test_signed_publish_over_memq(void **state)
     nc.lcm_url = "memq://";
     nc.source_id = 2;
     nc.channel_prefix = "T_";
-    pea_node_t *node = pea_node_create(&nc, NULL);
+    pea_node_t *node = pea_node_create(&nc, NULL, 0);
     assert_non_null(node);
     pea_auth_t *signer = make_auth(test_key, 5000);
     inbox_t in = {.rx = make_auth(test_key, 1)};

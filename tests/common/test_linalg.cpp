@@ -1,35 +1,11 @@
 // pea_linalg against closed forms, with Eigen's heap forbidden around every call:
 // pea_linalg.cpp is built into this test with EIGEN_RUNTIME_NO_MALLOC (and assertions
 // on), and the first test shows that a forbidden allocation really aborts.
-#include <Eigen/Dense>
+#include "pea_eigen_test.h"
 
 #include <cmath>
-#include <csetjmp>
-#include <cstdarg>
-#include <cstddef>
-#include <sys/wait.h>
-#include <unistd.h>
-
-extern "C" {
-#include <cmocka.h>
-}
 
 #include "pea_linalg.h"
-
-static void forbidden_allocation_aborts(void **)
-{
-    pid_t child = fork();
-    assert_true(child >= 0);
-    if (child == 0) {
-        Eigen::internal::set_is_malloc_allowed(false);
-        Eigen::MatrixXd m(30, 30); // must abort here
-        m.setOnes();
-        _exit(m.sum() > 0.0 ? 0 : 1);
-    }
-    int status = 0;
-    assert_int_equal(waitpid(child, &status, 0), child);
-    assert_true(WIFSIGNALED(status));
-}
 
 static int expm_no_malloc(size_t n, const double *a, double *e)
 {

@@ -33,8 +33,7 @@ static void publishes_with_seq_and_source(void **state)
     cfg.source_id = 42;
     cfg.lcm_url = "memq://";
     cfg.channel_prefix = "RIG2_";
-    int err;
-    pea_node_t *node = pea_node_create(&cfg, &err);
+    pea_node_t *node = pea_node_create(&cfg, NULL, 0);
     assert_non_null(node);
     assert_string_equal(pea_node_channel(node, PEA_CH_SENSOR), "RIG2_SENSOR");
     received_t r = {0};
@@ -59,13 +58,14 @@ static void rejects_bad_config(void **state)
     pea_node_config_t cfg;
     pea_node_config_default(&cfg);
     cfg.node_name = "a-name-that-is-far-too-long-for-a-heartbeat-field";
-    int err = 0;
-    assert_null(pea_node_create(&cfg, &err));
-    assert_int_equal(err, PEA_NODE_E_ARG);
+    char why[200];
+    assert_null(pea_node_create(&cfg, why, sizeof why));
+    assert_string_equal(why, "pea_node: node_name must be under 32 characters, channel_prefix under 76, "
+                             "publish_buffer_bytes and busy_poll_us >= 0");
     pea_node_config_default(&cfg);
     cfg.lcm_url = "nosuchprovider://";
-    assert_null(pea_node_create(&cfg, &err));
-    assert_int_equal(err, PEA_NODE_E_LCM);
+    assert_null(pea_node_create(&cfg, why, sizeof why));
+    assert_string_equal(why, "pea_node: LCM URL nosuchprovider://: lcm_create or a socket call failed");
     pea_node_destroy(NULL);
 }
 

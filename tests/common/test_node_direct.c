@@ -54,10 +54,8 @@ static pea_node_config_t test_config(void)
 
 static pea_node_t *create_node(const pea_node_config_t *cfg)
 {
-    int err = 0;
-    pea_node_t *node = pea_node_create(cfg, &err);
+    pea_node_t *node = pea_node_create(cfg, NULL, 0);
     assert_non_null(node);
-    assert_int_equal(err, PEA_NODE_OK);
     return node;
 }
 
@@ -339,9 +337,9 @@ static void busy_poll_spins_then_sleeps(void **state)
     pea_node_destroy(spinning);
     pea_node_destroy(sleeping);
     cfg.busy_poll_us = -1;
-    int err = 0;
-    assert_null(pea_node_create(&cfg, &err));
-    assert_int_equal(err, PEA_NODE_E_ARG);
+    char why[200];
+    assert_null(pea_node_create(&cfg, why, sizeof why));
+    assert_non_null(strstr(why, "busy_poll_us >= 0"));
 }
 
 /* receive_batch: one call takes what is queued, up to the batch, in order. */
@@ -582,8 +580,7 @@ static void kernel_filter_matches_whole_names(void **state)
         cfg.node_name = "direct_filter_test";
         cfg.lcm_url = PEA_TEST_URL;
         cfg.channel_prefix = prefixes[pi];
-        int err = 0;
-        pea_node_t *node = pea_node_create(&cfg, &err);
+        pea_node_t *node = pea_node_create(&cfg, NULL, 0);
         assert_non_null(node);
         static inbox_t in;
         memset(&in, 0, sizeof in);
@@ -725,9 +722,9 @@ static void falls_back_to_liblcm(void **state)
     /* A malformed switch is a configuration error. */
     pea_node_config_default(&cfg);
     cfg.lcm_url = PEA_TEST_URL "&pea_direct=yes";
-    int err = 0;
-    assert_null(pea_node_create(&cfg, &err));
-    assert_int_equal(err, PEA_NODE_E_ARG);
+    char why[200];
+    assert_null(pea_node_create(&cfg, why, sizeof why));
+    assert_string_equal(why, "pea_node: LCM URL " PEA_TEST_URL "&pea_direct=yes: a malformed option");
     /* memq: nothing to read directly; liblcm as before. */
     node = make_node("memq://", 0);
     memset(&in, 0, sizeof in);

@@ -20,7 +20,7 @@ int main(void)
     cfg.node_name = "consumer";
     cfg.source_id = 77;
     cfg.lcm_url = "memq://";
-    pea_node_t *node = pea_node_create(&cfg, NULL);
+    pea_node_t *node = pea_node_create(&cfg, NULL, 0);
     if (!node)
         return 1;
     pea_sensor_t_subscribe(pea_node_lcm(node), pea_node_channel(node, PEA_CH_SENSOR), on_sensor, NULL);

@@ -171,10 +171,8 @@ static void unconstrained_equals_normal_equations(void **state)
         m.input_max = 1e3;
         m.move_weight = t == 0 ? 0.0 : 0.3;
         m.output_weights = t == 2 ? weights : NULL;
-        int err = 1;
-        mpc_t *mpc = mpc_create(&m, &err);
+        mpc_t *mpc = mpc_create(&m, NULL, 0);
         assert_non_null(mpc);
-        assert_int_equal(err, MPC_OK);
         const double x[2] = {1.5, -0.7}, d = 0.4e-6, u_prev = 2.0;
         double r[64], U[16], Uref[16] = {0};
         references(m.prediction_horizon, r);
@@ -199,7 +197,7 @@ static void horizon_one_is_one_step_ahead(void **state)
     mpc_config_t m = model_config(1, 1);
     m.input_min = -1e3;
     m.input_max = 1e3;
-    mpc_t *mpc = mpc_create(&m, NULL);
+    mpc_t *mpc = mpc_create(&m, NULL, 0);
     assert_non_null(mpc);
     /* y(k+1) = C A x + C B u + d = r  =>  u = (r - C A x - d) / (C B). */
     const double x[2] = {2.0, 1.0}, d = -0.3e-6, r = 7e-6;
@@ -218,7 +216,7 @@ static void input_bounds_bind(void **state)
     mpc_config_t m = model_config(6, 1);
     m.input_min = 0.0;
     m.input_max = 10.0;
-    mpc_t *mpc = mpc_create(&m, NULL);
+    mpc_t *mpc = mpc_create(&m, NULL, 0);
     const double x[2] = {0.0, 0.0};
     double r[6], u;
     for (int i = 0; i < 6; i++)
@@ -237,7 +235,7 @@ static void input_bounds_bind(void **state)
     m.move_weight = 2.0;
     m.input_min = 0.0;
     m.input_max = 10.0;
-    mpc = mpc_create(&m, NULL); /* default tolerance: ADMM finds the face, polish solves it */
+    mpc = mpc_create(&m, NULL, 0); /* default tolerance: ADMM finds the face, polish solves it */
     double r10[10];
     for (int i = 0; i < 10; i++)
         r10[i] = i < 4 ? 30e-6 : 1e-6; /* up into the upper bound, then down to the lower */
@@ -290,7 +288,7 @@ static void soft_output_bound(void **state)
     m.slack_weight = 3.0;
     m.tolerance = 1e-10;
     m.max_iterations = 20000;
-    mpc_t *mpc = mpc_create(&m, NULL);
+    mpc_t *mpc = mpc_create(&m, NULL, 0);
     assert_non_null(mpc);
     const double x[2] = {0.0, 0.0};
     double r[6], u;
@@ -320,7 +318,7 @@ static void soft_output_bound(void **state)
     mpc_destroy(mpc);
     /* Without the bound the same problem asks for more voltage. */
     m.output_max = HUGE_VAL;
-    mpc = mpc_create(&m, NULL);
+    mpc = mpc_create(&m, NULL, 0);
     double u_free;
     assert_int_equal(mpc_solve(mpc, x, 0.0, 0.0, r, &u_free), MPC_OK);
     assert_true(u_free > u + 0.1);
@@ -336,7 +334,7 @@ static void offset_free_with_wrong_gain(void **state)
     m.input_min = 0.0;
     m.input_max = 20.0;
     m.move_weight = 0.05;
-    mpc_t *mpc = mpc_create(&m, NULL);
+    mpc_t *mpc = mpc_create(&m, NULL, 0);
     double xp[2] = {0.0, 0.0}, r[6], u = 0.0, y = 0.0;
     for (int i = 0; i < 6; i++)
         r[i] = 12e-6;
@@ -356,22 +354,26 @@ static void offset_free_with_wrong_gain(void **state)
 static void rejects_bad_config_and_input(void **state)
 {
     (void)state;
-    int err = 0;
+    char why[200];
     mpc_config_t m = model_config(6, 7); /* Nc > Np */
-    assert_null(mpc_create(&m, &err));
-    assert_int_equal(err, MPC_E_CONFIG);
+    assert_null(mpc_create(&m, why, sizeof why));
+    assert_string_equal(why, "mpc: horizons must be 1 <= control_horizon <= prediction_horizon <= 64, "
+                             "control_horizon <= 16");
     m = model_config(6, 1);
     m.input_min = 10.0;
     m.input_max = 0.0;
-    assert_null(mpc_create(&m, &err));
+    assert_null(mpc_create(&m, why, sizeof why));
+    assert_string_equal(why, "mpc: input_min must be below input_max, both finite");
     m = model_config(6, 1);
     m.n_state = 0;
-    assert_null(mpc_create(&m, &err));
+    assert_null(mpc_create(&m, why, sizeof why));
+    assert_string_equal(why, "mpc: n_state must be 1..8 with A, B and C given");
     m = model_config(6, 1);
     m.output_weight = 0.0; /* the cost no longer determines u */
-    assert_null(mpc_create(&m, &err));
+    assert_null(mpc_create(&m, why, sizeof why));
+    assert_string_equal(why, "mpc: the cost does not determine the inputs (all weights zero?)");
     m = model_config(6, 1);
-    mpc_t *mpc = mpc_create(&m, &err);
+    mpc_t *mpc = mpc_create(&m, NULL, 0);
     assert_non_null(mpc);
     double r[6] = {0, 0, 0, NAN, 0, 0}, x[2] = {0, 0}, u;
     assert_int_equal(mpc_solve(mpc, x, 0.0, 0.0, r, &u), MPC_E_INPUT);

@@ -1,35 +1,11 @@
 // The MPC step does not allocate: mpc.cpp is built into this test with
 // EIGEN_RUNTIME_NO_MALLOC (and assertions on), and every step runs with Eigen's heap
 // forbidden. A forbidden allocation aborts, which the first test shows really happens.
-#include <Eigen/Dense>
+#include "pea_eigen_test.h"
 
 #include <cmath>
-#include <csetjmp>
-#include <cstdarg>
-#include <cstddef>
-#include <sys/wait.h>
-#include <unistd.h>
-
-extern "C" {
-#include <cmocka.h>
-}
 
 #include "mpc.h"
-
-static void forbidden_allocation_aborts(void **)
-{
-    pid_t child = fork();
-    assert_true(child >= 0);
-    if (child == 0) {
-        Eigen::internal::set_is_malloc_allowed(false);
-        Eigen::VectorXd v(100); // must abort here
-        v.setOnes();
-        _exit(v.sum() > 0.0 ? 0 : 1);
-    }
-    int status = 0;
-    assert_int_equal(waitpid(child, &status, 0), child);
-    assert_true(WIFSIGNALED(status));
-}
 
 static void steps_do_not_allocate(void **)
 {
@@ -47,7 +23,7 @@ static void steps_do_not_allocate(void **)
         m.move_weight = 0.1;
         m.output_min = 1e-6; // soft bounds: the ADMM path with every row
         m.output_max = 20e-6;
-        mpc_t *mpc = mpc_create(&m, nullptr);
+        mpc_t *mpc = mpc_create(&m, nullptr, 0);
         assert_non_null(mpc);
         double r[64], u = 0.0, y = 0.0, x[2] = {0.0, 0.0};
         long long admm_before = 0;

@@ -26,7 +26,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     cfg.key = key;
     cfg.epoch_us = 1;
     cfg.max_age_us = 2000000;
-    pea_auth_t *auth = pea_auth_create(&cfg, NULL);
+    pea_auth_t *auth = pea_auth_create(&cfg, NULL, 0);
     if (!auth)
         __builtin_trap();
     int64_t now_us = 1700000000000000; /* make_corpus.py stamps its seeds at this time */

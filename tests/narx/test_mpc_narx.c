@@ -354,8 +354,7 @@ static loop_result_t closed_loop_on_plant(int disturbance)
         fail_msg("%s", why);
     pc.sensor_noise_rms_m = 0.0;
     pc.sensor_resolution_m = 0.0;
-    int err = 0;
-    plant_t *p = plant_create(&pc, &err);
+    plant_t *p = plant_create(&pc, NULL, 0);
     assert_non_null(p);
     narx_t *n = load(weights_np6);
     mpc_narx_config_t cfg;

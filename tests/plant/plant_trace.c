@@ -19,10 +19,9 @@ int main(int argc, char **argv)
     if (plant_config_load(argv[1], &c, why, sizeof why) != 0)
         return fprintf(stderr, "%s\n", why), 2;
     c.mechanics = strcmp(argv[2], "cvode") == 0 ? PLANT_MECHANICS_CVODE : PLANT_MECHANICS_EXACT;
-    int err;
-    plant_t *p = plant_create(&c, &err);
+    plant_t *p = plant_create(&c, why, sizeof why);
     if (!p)
-        return fprintf(stderr, "plant_create: %d\n", err), 1;
+        return fprintf(stderr, "plant_create: %s\n", why), 1;
     printf("t_s,va_V,h_m,stack_m\n");
     const int n = (int)(2.0 / c.sample_period_s);
     const double scale = c.amplifier_max_V / 100.0;

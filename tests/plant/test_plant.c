@@ -15,8 +15,7 @@ static void step_response_matches_second_order_solution(void **state)
     c.amplifier_bandwidth_Hz = 0.0;   /* ideal: the stack sees the step itself */
     c.sample_period_s = 5e-6;         /* several samples per 55 us resonance period */
     c.relative_tolerance = 1e-10;
-    int err;
-    plant_t *p = plant_create(&c, &err);
+    plant_t *p = plant_create(&c, NULL, 0);
     assert_non_null(p);
     const double u0 = 100.0, d = c.bouc_wen.d_m_per_V;
     const double w = sqrt(c.stiffness_N_per_m / c.mass_kg);
@@ -42,8 +41,7 @@ static void amplifier_reaches_dc_gain(void **state)
     plant_config_t c;
     plant_config_default(&c);
     c.hysteresis_enabled = false;
-    int err;
-    plant_t *p = plant_create(&c, &err);
+    plant_t *p = plant_create(&c, NULL, 0);
     assert_non_null(p);
     for (int k = 0; k < 200; k++)     /* 20 ms >> 1 / (2 pi 5 kHz) and the ringing */
         assert_int_equal(plant_step(p, 75.0), PLANT_OK);
@@ -58,8 +56,7 @@ static void open_loop_sine_shows_seed000_loop(void **state)
     (void)state;
     plant_config_t c;
     plant_config_default(&c);
-    int err;
-    plant_t *p = plant_create(&c, &err);
+    plant_t *p = plant_create(&c, NULL, 0);
     assert_non_null(p);
     /* 0-150 V, 1 Hz, two periods; compare rising and falling branch at 75 V in the
      * second period: the loop width there, relative to the full output range. */
@@ -89,8 +86,7 @@ static void refuses_non_finite_and_clamps(void **state)
     (void)state;
     plant_config_t c;
     plant_config_default(&c);
-    int err;
-    plant_t *p = plant_create(&c, &err);
+    plant_t *p = plant_create(&c, NULL, 0);
     assert_int_equal(plant_step(p, NAN), PLANT_E_INPUT);
     assert_int_equal(plant_state(p)->sample_index, 0);  /* nothing integrated */
     assert_int_equal(plant_step(p, 1000.0), PLANT_OK);
@@ -101,8 +97,8 @@ static void refuses_non_finite_and_clamps(void **state)
     c.amplifier_bandwidth_Hz = 0.0; /* hysteresis needs a continuous amplifier output */
     char why[200];
     assert_int_equal(plant_config_check(&c, why, sizeof why), PLANT_E_CONFIG);
-    assert_null(plant_create(&c, &err));
-    assert_int_equal(err, PLANT_E_CONFIG);
+    assert_null(plant_create(&c, why, sizeof why));
+    assert_string_equal(why, "[hysteresis] needs a continuous amplifier output: [amplifier] bandwidth_Hz > 0");
 }
 
 /* Creep, two first-order elements, on a held step with the mechanics settled: the
@@ -127,8 +123,7 @@ static void creep_follows_first_order_elements(void **state)
     c.creep_time_constant_s[1] = 0.5;
     char why[200];
     assert_int_equal(plant_config_check(&c, why, sizeof why), PLANT_OK);
-    int err;
-    plant_t *p = plant_create(&c, &err);
+    plant_t *p = plant_create(&c, NULL, 0);
     assert_non_null(p);
     double worst = 0.0;
     for (int k = 1; k <= 1000; k++) {        /* 1 s */

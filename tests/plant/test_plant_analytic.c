@@ -29,8 +29,7 @@ static closed_form_t form_of(const plant_config_t *c, double pole_Hz)
 static double worst_relative_error_of(const plant_config_t *c, const closed_form_t *f, const double *u, int n,
                                       double scale_m, bool sensor)
 {
-    int err;
-    plant_t *p = plant_create(c, &err);
+    plant_t *p = plant_create(c, NULL, 0);
     assert_non_null(p);
     double worst = 0.0;
     const double dg = c->bouc_wen.d_m_per_V * c->amplifier_gain;

@@ -16,8 +16,7 @@ static void seed000_loop_of(plant_mechanics_t mechanics)
     plant_config_t c;
     plant_config_default(&c);
     c.mechanics = mechanics;
-    int err;
-    plant_t *p = plant_create(&c, &err);
+    plant_t *p = plant_create(&c, NULL, 0);
     assert_non_null(p);
     const int n = (int)(2.0 / c.sample_period_s);
     double up[BINS], down[BINS];

@@ -34,8 +34,7 @@ typedef enum { DRIVE_PI, DRIVE_STEPS } drive_t;
  * the demo's loop gain. */
 static void run(const plant_config_t *c, drive_t drive, double stroke_ratio, int n, double *out)
 {
-    int err;
-    plant_t *p = plant_create(c, &err);
+    plant_t *p = plant_create(c, NULL, 0);
     assert_non_null(p);
     const double gain_ratio = stroke_ratio * c->amplifier_max_V / 150.0; /* (m/V) APA230L / this */
     pid_config_t pc;
@@ -203,8 +202,7 @@ static void exact_stats(void **state)
     (void)state;
     plant_config_t c;
     plant_config_default(&c);
-    int err;
-    plant_t *p = plant_create(&c, &err);
+    plant_t *p = plant_create(&c, NULL, 0);
     assert_non_null(p);
     for (int k = 0; k < 10; k++)
         assert_int_equal(plant_step(p, 10.0 * k), PLANT_OK);

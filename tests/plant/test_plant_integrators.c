@@ -20,10 +20,8 @@ static plant_t *create_and_run(plant_mechanics_t mechanics, double *position_m)
     plant_config_t c;
     plant_config_default(&c);
     c.mechanics = mechanics;
-    int err = 1;
-    plant_t *p = plant_create(&c, &err);
+    plant_t *p = plant_create(&c, NULL, 0);
     assert_non_null(p);
-    assert_int_equal(err, PLANT_OK);
     for (int k = 0; k < 100; k++)
         assert_int_equal(plant_step(p, 100.0), PLANT_OK);
     *position_m = plant_state(p)->position_m;

@@ -11,8 +11,7 @@ static void amplifier_gain_and_saturation(void **state)
     plant_config_default(&c);
     c.hysteresis_enabled = false;
     c.amplifier_gain = 20.0;          /* LA75 (seed 000, docs/papers.md) */
-    int err;
-    plant_t *p = plant_create(&c, &err);
+    plant_t *p = plant_create(&c, NULL, 0);
     assert_non_null(p);
     const double a = 2.0 * M_PI * c.amplifier_bandwidth_Hz;
     for (int k = 1; k <= 20; k++) {
@@ -35,8 +34,7 @@ static void refuses_non_finite(void **state)
     (void)state;
     plant_config_t c;
     plant_config_default(&c);
-    int err;
-    plant_t *p = plant_create(&c, &err);
+    plant_t *p = plant_create(&c, NULL, 0);
     assert_non_null(p);
     assert_int_equal(plant_step(p, NAN), PLANT_E_INPUT);
     assert_int_equal(plant_step(p, INFINITY), PLANT_E_INPUT);
@@ -59,8 +57,7 @@ static void restart_policy_and_stats(void **state)
     c.mechanics = PLANT_MECHANICS_CVODE; /* the policy of the CVODE reference */
     plant_config_t every = c;
     every.solver_restart = PLANT_RESTART_EVERY_SAMPLE;
-    int err;
-    plant_t *p = plant_create(&c, &err), *q = plant_create(&every, &err);
+    plant_t *p = plant_create(&c, NULL, 0), *q = plant_create(&every, NULL, 0);
     assert_non_null(p);
     assert_non_null(q);
     for (int k = 0; k < 2000; k++) {
@@ -112,9 +109,9 @@ static void config_checks(void **state)
     plant_config_default(&c);
     c.sensor_bandwidth_Hz = NAN;
     assert_int_equal(plant_config_check(&c, why, sizeof why), PLANT_E_CONFIG);
-    int err = 0;
-    assert_null(plant_create(&c, &err));
-    assert_int_equal(err, PLANT_E_CONFIG);
+    why[0] = '\0';
+    assert_null(plant_create(&c, why, sizeof why));
+    assert_string_equal(why, "[sensor] bandwidth_Hz must be finite");
     plant_destroy(NULL);
 }
 

@@ -16,8 +16,7 @@ enum { N = 10000 };                   /* 1 s at 10 kHz */
 
 static void run(const plant_config_t *c, bool closed_loop, double *sensed_m, double *measured_m)
 {
-    int err;
-    plant_t *p = plant_create(c, &err);
+    plant_t *p = plant_create(c, NULL, 0);
     assert_non_null(p);
     pid_config_t pc;
     pid_config_default(&pc);
