@@ -58,31 +58,6 @@ static const char usage[] =
 enum { OPT_CONFIG = 0x100, OPT_PLANT_CONFIG, OPT_INTERFACE, OPT_DURATION, OPT_DBC_TABLE, OPT_EMCY_AFTER,
        OPT_EMCY_CODE, OPT_EMCY_FOR };
 
-/* [canopen] as the bridge reads it (board_emulator/README.md); the emulator uses the node
- * ids, channels, gains and sync_id; the EDS names and the bridge's heartbeat keys are
- * the master's. */
-typedef struct {
-    int ao_node, ai_node, ao_channel, ai_channel;
-    double setpoint_gain, setpoint_offset, sample_gain_m, sample_offset_m;
-    int heartbeat_producer_ms, heartbeat_timeout_ms;
-    uint64_t sync_id;
-    char ao_eds[512], ai_eds[512];
-} canopen_ini_t;
-
-#define CO_KEY(name, type, field) PEA_INI_KEY("canopen", name, type, canopen_ini_t, field)
-#define CO_NODE(name, field) PEA_INI_RANGE_KEY("canopen", name, PEA_INI_INT, canopen_ini_t, field, 1, 127)
-static const pea_ini_key_t canopen_keys[] = {
-    CO_NODE("ao_node", ao_node), CO_NODE("ai_node", ai_node),
-    PEA_INI_RANGE_KEY("canopen", "ao_channel", PEA_INI_INT, canopen_ini_t, ao_channel, 1, 254),
-    PEA_INI_RANGE_KEY("canopen", "ai_channel", PEA_INI_INT, canopen_ini_t, ai_channel, 1, 254),
-    CO_KEY("ao_eds", PEA_INI_STRING, ao_eds), CO_KEY("ai_eds", PEA_INI_STRING, ai_eds),
-    CO_KEY("setpoint_gain", PEA_INI_DOUBLE, setpoint_gain), CO_KEY("setpoint_offset", PEA_INI_DOUBLE, setpoint_offset),
-    CO_KEY("sample_gain_m", PEA_INI_DOUBLE, sample_gain_m), CO_KEY("sample_offset_m", PEA_INI_DOUBLE, sample_offset_m),
-    PEA_INI_RANGE_KEY("canopen", "heartbeat_producer_ms", PEA_INI_INT, canopen_ini_t, heartbeat_producer_ms, 0, 65535),
-    PEA_INI_RANGE_KEY("canopen", "heartbeat_timeout_ms", PEA_INI_INT, canopen_ini_t, heartbeat_timeout_ms, 0, 65535),
-    CO_KEY("sync_id", PEA_INI_UINT64, sync_id),
-};
-
 /* [emulator]: the emulated amplifier's behaviour (config/can/bridge.ini). */
 static const pea_ini_key_t emulator_keys[] = {
     PEA_INI_RANGE_KEY("emulator", "setpoint_timeout_s", PEA_INI_DOUBLE, emulator_config_t, setpoint_timeout_s,
@@ -172,30 +147,42 @@ static int run_canopen(can_socket_t *can, canopen_emulator_t *emu, int64_t max_s
 }
 
 /* The CiA 401 module(s) of [canopen] (file: the INI that has it). */
-static int main_canopen(const node_config_t *ncfg, const emulator_config_t *ecfg, const canopen_ini_t *co,
-                        const char *file, const char *dbc_file, double duration_s, double emcy_after,
-                        double emcy_code, double emcy_for)
+/* The CiA 401 module(s) of [canopen], as node_config.c read it for the bridge (file:
+ * the INI that names the nodes). The bridge's resolver (its EDS checks) is not run:
+ * the module's frames come from its own dictionary. */
+static int main_canopen(const node_config_t *ncfg, const emulator_config_t *ecfg, const char *file,
+                        const char *dbc_file, double duration_s, double emcy_after, double emcy_code,
+                        double emcy_for)
 {
+    canopen_config_t co = ncfg->bridge.canopen;
+    co.enabled = true;
+    char why[256];
+    char *end = NULL;
+    const unsigned long sync_id = strtoul(ncfg->canopen_sync_id, &end, 0);
+    if (end == ncfg->canopen_sync_id || *end != '\0' || sync_id < 1 || sync_id > CAN_SFF_MASK) {
+        fprintf(stderr, "board_emulator: %s:%d: [canopen] sync_id: expected an 11-bit COB-ID like 0x80, got '%s'\n",
+                file, pea_ini_line_of(file, "canopen", "sync_id"), ncfg->canopen_sync_id);
+        return 2;
+    }
+    co.sync_id = (uint32_t)sync_id;
+    if (canopen_config_check(&co, why, sizeof why) != 0) {
+        fprintf(stderr, "board_emulator: %s: %s\n", file, why);
+        return 2;
+    }
     if (dbc_file) {
         fprintf(stderr, "board_emulator: %s:%d: [canopen] and [dbc] (%s:%d) together: a board speaks one or the "
                         "other\n", file, pea_ini_line_of(file, "canopen", "ao_node"), dbc_file,
                 pea_ini_line_of(dbc_file, "dbc", "file"));
         return 2;
     }
-    if (co->sync_id < 1 || co->sync_id > 0x7FF) {
-        fprintf(stderr, "board_emulator: %s:%d: [canopen] sync_id: expected an 11-bit COB-ID like 0x80, got 0x%llX\n",
-                file, pea_ini_line_of(file, "canopen", "sync_id"), (unsigned long long)co->sync_id);
-        return 2;
-    }
     canopen_emulator_config_t cfg = {
-        .plant = ecfg->plant, .ao_node = co->ao_node, .ai_node = co->ai_node ? co->ai_node : co->ao_node,
-        .ao_channel = co->ao_channel, .ai_channel = co->ai_channel, .setpoint_gain = co->setpoint_gain,
-        .setpoint_offset = co->setpoint_offset, .sample_gain_m = co->sample_gain_m,
-        .sample_offset_m = co->sample_offset_m, .sync_cob_id = (uint32_t)co->sync_id,
+        .plant = ecfg->plant, .ao_node = co.node[CANOPEN_ROLE_AO], .ai_node = co.node[CANOPEN_ROLE_AI],
+        .ao_channel = co.channel[CANOPEN_ROLE_AO], .ai_channel = co.channel[CANOPEN_ROLE_AI],
+        .setpoint_gain = ncfg->canopen_gain[0], .setpoint_offset = ncfg->canopen_gain[1],
+        .sample_gain_m = ncfg->canopen_gain[2], .sample_offset_m = ncfg->canopen_gain[3], .sync_cob_id = co.sync_id,
         .watchdog_timeout_s = ecfg->watchdog_timeout_s, .watchdog_ramp_V_per_s = ecfg->watchdog_ramp_V_per_s,
         .inject_emcy_after_syncs = llround(emcy_after), .inject_emcy_code = (uint16_t)emcy_code,
         .inject_emcy_for_syncs = llround(emcy_for)};
-    char why[256];
     int rc = 3, err = 0;
     canopen_emulator_t *emu = NULL;
     can_socket_t *can = can_socket_open(ncfg->interface, NULL, 0, false, false, why, sizeof why);
@@ -243,8 +230,6 @@ int main(int argc, char **argv)
     ecfg.setpoint_timeout_s = 0.1;
     ecfg.watchdog_timeout_s = 0.5;      /* design choice: 500 missed 1 kHz setpoints */
     ecfg.watchdog_ramp_V_per_s = 1500.0; /* as [supervisor] ramp_V_per_s */
-    canopen_ini_t co = {.ao_channel = 1, .ai_channel = 1, .setpoint_gain = 218.45, .sample_gain_m = 1e-8,
-                        .heartbeat_producer_ms = 100, .heartbeat_timeout_ms = 350, .sync_id = 0x80};
     const char *canopen_file = NULL, *dbc_file = NULL;
     double emcy_after = 0.0, emcy_code = 0xFF00, emcy_for = 0.0;
     const char *interface = NULL;
@@ -256,8 +241,6 @@ int main(int argc, char **argv)
         case OPT_CONFIG:
             if (node_config_load(optarg, &ncfg, why, sizeof why) != 0 ||
                 pea_ini_load(optarg, emulator_keys, sizeof emulator_keys / sizeof emulator_keys[0], &ecfg, why,
-                             sizeof why) != 0 ||
-                pea_ini_load(optarg, canopen_keys, sizeof canopen_keys / sizeof canopen_keys[0], &co, why,
                              sizeof why) != 0) {
                 fprintf(stderr, "board_emulator: %s\n", why);
                 return 2;
@@ -311,8 +294,6 @@ int main(int argc, char **argv)
         return 2;
     if (interface)
         snprintf(ncfg.interface, sizeof ncfg.interface, "%s", interface);
-    /* CANopen: the module's frames come from its own dictionary, not from the bridge's
-     * frame table, so the bridge's resolver (EDS checks in Python) is not run. */
     if (!canopen_file && node_config_resolve(&ncfg, why, sizeof why) != 0) {
         fprintf(stderr, "board_emulator: invalid configuration: %s\n", why);
         return 2;
@@ -335,7 +316,7 @@ int main(int argc, char **argv)
     }
 
     if (canopen_file)
-        return main_canopen(&ncfg, &ecfg, &co, canopen_file, dbc_file, duration_s, emcy_after, emcy_code, emcy_for);
+        return main_canopen(&ncfg, &ecfg, canopen_file, dbc_file, duration_s, emcy_after, emcy_code, emcy_for);
 
     int rc = 3, err = 0;
     emulator_t *emu = NULL;

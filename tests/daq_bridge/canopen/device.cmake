@@ -28,3 +28,11 @@ pea_expect_test(canopen_device_refuses_dbc_too LABELS "canopen;unit" EXIT 2
 # The node and its plant coupling through frames, with an injected clock (cmocka).
 pea_unit_test(canopen_device_node SOURCES ${device_here}/device_test_canopen.c LIBS pea_emulator)
 set_tests_properties(canopen_device_node PROPERTIES LABELS "canopen;unit")
+
+# board_emulator takes the bridge's own CANopen INIs, keys of the master's included
+# (sdo_timeout_ms): the configuration loads, then the CAN interface is what is missing.
+pea_expect_test(canopen_device_takes_bridge_ini LABELS "canopen;unit" EXIT 3
+  OUTPUT "board_emulator: cannot open CAN: .*no_such_can"
+  COMMAND $<TARGET_FILE:board_emulator> --config ${PROJECT_SOURCE_DIR}/config/can/bridge.ini
+          --config ${PROJECT_SOURCE_DIR}/config/canopen/bridge_canopen.ini --config ${device_here}/vcan_canopen.ini
+          --interface no_such_can --duration-s 1)
