@@ -7,7 +7,7 @@ set(here ${CMAKE_CURRENT_SOURCE_DIR})
 math(EXPR export_port "${PEA_TEST_PORT_BASE} + 240")
 
 # A rotated log (the logger node, 0.25 MiB parts) of every pea type with edge values.
-pea_expect_test(tools_rotated_log_of_every_type EXIT 0 OUTPUT "all checks passed" LABELS "setup;integration"
+pea_expect_test(tools_rotated_log_of_every_type EXIT 0 OUTPUT "all checks passed" LABELS setup integration
   TIMEOUT 120 COMMAND ${py} ${here}/make_rotated_log.py --build ${PROJECT_BINARY_DIR} --out ${out}/rotated
   --port ${export_port})
 set_tests_properties(tools_rotated_log_of_every_type PROPERTIES FIXTURES_SETUP tools_rotated_log)
