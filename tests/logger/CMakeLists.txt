@@ -56,11 +56,13 @@ add_test(NAME logger_disk_full_keeps_file_valid COMMAND ${py} ${here}/check_disk
 set_tests_properties(logger_disk_full_keeps_file_valid PROPERTIES LABELS integration TIMEOUT 60
   SKIP_RETURN_CODE 77)
 
-# The rmem_max warning: ask for more than any default cap (1 GiB), stop after 0.5 s. As
-# a user without CAP_NET_ADMIN (root gets the buffer past the cap: no warning there).
+# The rmem_max warning: ask for more than any default cap (1 GiB), stop after 1 s.
+# Without CAP_NET_ADMIN (root gets the buffer past the cap: no warning there): root
+# drops it from its bounding set rather than becoming another user, who may not be
+# able to reach a build in a private folder (a clone under mktemp -d).
 pea_expect_test(logger_warns_when_rmem_max_is_small LABELS integration TIMEOUT 30 EXIT 0
-  OUTPUT "WARNING: socket receive buffer of 1073741824 bytes requested, but net.core.rmem_max is [0-9]+"
-  COMMAND sh -c "d=$(mktemp -d) && chmod 777 $d && if [ $(id -u) -eq 0 ]; then as='setpriv --reuid=65534 --regid=65534 --clear-groups'; else as=''; fi && timeout --preserve-status -s INT 1 $as $<TARGET_FILE:logger> -o $d/rmem.lcmlog --recv-buffer-bytes 1073741824 --lcm-url udpm://239.255.76.67:${port_rmem}?ttl=0; r=$?; rm -rf $d; exit $r")
+  OUTPUT "recv_buffer_capped: socket receive buffer 1073741824 bytes requested, the kernel granted [0-9]+ bytes \\(net.core.rmem_max\\)"
+  COMMAND sh -c "d=$(mktemp -d) && if [ $(id -u) -eq 0 ]; then as='setpriv --bounding-set=-net_admin --inh-caps=-net_admin'; else as=''; fi && timeout --preserve-status -s INT 1 $as $<TARGET_FILE:logger> -o $d/rmem.lcmlog --recv-buffer-bytes 1073741824 --lcm-url udpm://239.255.76.67:${port_rmem}?ttl=0; r=$?; rm -rf $d; exit $r")
 pea_expect_test(logger_help_lists_options LABELS integration EXIT 0
   OUTPUT "--flush-interval-s.*--max-file-mb.*--on-disk-full.*--queue-mb.*--recv-buffer-bytes.*--git-revision"
   COMMAND $<TARGET_FILE:logger> --help)
