@@ -113,6 +113,7 @@ class Bridge:
         self.param_channel = self.prefix + "PARAM"
         self.values = {}        # "node/name" -> last acknowledged value
         self.pending = {}       # request_id -> (parameter name, value, deadline)
+        self.answered = {}      # request_id -> Event, set when its acknowledgement is heard
         self.lock = threading.Lock()   # pending and values: the LCM, PEA_PARAM and server threads
         self.param_ready = threading.Event()
         self.requests = self.acks = 0
@@ -192,6 +193,9 @@ class Bridge:
         if m.result == 0:
             self.values[name] = m.value
         ask = self.pending.pop(m.request_id, None)
+        answered = self.answered.pop(m.request_id, None)
+        if answered is not None:
+            answered.set()   # before publishing: set() returns the acknowledged value
         if ask is None:
             if m.result == 0:
                 self.publish_values([name])
@@ -230,6 +234,7 @@ class Bridge:
             self.server.publish_status(f"read-only: not set {', '.join(names)} (start ./hil live --allow-set to "
                                        f"tune)", StatusLevel.Warning)
             return self.parameters(names)
+        waits = []
         for p in params:
             node, _, name = p.name.partition("/")
             value = p.get_value()
@@ -242,13 +247,22 @@ class Bridge:
                 while rid in self.pending:
                     rid += 1
                 self.pending[rid] = (p.name, float(value), time.monotonic() + self.args.ack_timeout_s)
+                self.answered[rid] = threading.Event()
+                waits.append(self.answered[rid])
                 self.seq += 1
             self.lc.publish(self.param_channel, pea_param.request(
                 __import__("pea"), self.param_channel, node, name, value, rid, self.key, self.epoch_us, self.seq))
             self.requests += 1
             self.server.publish_status(f"{p.name} = {float(value):.9g}: sent ({'signed' if self.key else 'unsigned'}"
                                        f" request {rid}), waiting for {node}", StatusLevel.Info)
-        return self.parameters(names)
+        # The server sends what this returns after it returns, to the client and to every
+        # subscriber: the values as of now would overwrite an acknowledgement published in
+        # between. So the answer waits for the acknowledgements (at most --ack-timeout-s).
+        deadline = time.monotonic() + self.args.ack_timeout_s
+        for ev in waits:
+            ev.wait(max(0.0, deadline - time.monotonic()))
+        with self.lock:
+            return self.parameters(names)
 
     # ---- the loop ---------------------------------------------------------------
     def expire(self):
@@ -256,6 +270,8 @@ class Bridge:
         now = time.monotonic()
         with self.lock:
             late = [(rid, self.pending.pop(rid)) for rid, (_, _, deadline) in list(self.pending.items()) if now > deadline]
+            for rid, _ in late:
+                self.answered.pop(rid, None)
         for rid, (name, value, _) in late:
             self.server.publish_status(f"{name} = {value:.9g}: no acknowledgement within "
                                        f"{self.args.ack_timeout_s:g} s (request {rid}): is the node running, "

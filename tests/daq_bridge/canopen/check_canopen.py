@@ -20,7 +20,7 @@ SKIP = 77
 GAIN = 218.4          # bridge_canopen.ini setpoint_gain: counts per volt
 GAIN_M = 1e-8         # sample_gain_m
 RATE_HZ = 10.0        # vcan_canopen.ini
-MIN_FRAMES = 100      # vcan_canopen.py records 150 RPDOs of the loop
+MIN_FRAMES = 100      # vcan_canopen.py waits for 150 armed RPDOs and 112 TPDOs
 SLEW_STEP_V = 1.5e4 / RATE_HZ   # [supervisor] slew_V_per_s (the default) over one period
 AO, AI = 2, 3
 

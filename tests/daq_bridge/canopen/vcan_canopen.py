@@ -129,12 +129,23 @@ def main():
 
         # run1: two modules, the closed loop, EMCY, re-arm, NMT stop by someone else.
         phases["t_run1"] = time.time()
-        n0 = frames(0x202)
+        n0 = len(text(can_log).splitlines())
         start("run1", [f"{b}/daq_bridge/daq_bridge", *base])
         start("controller", [f"{b}/controller/controller", "--config", f"{here}/vcan_canopen_loop.ini",
                              "--lcm-url", url])
         bridge_log = os.path.join(out, "run1.stderr")
-        phases["run1_flowing"] = wait_for(lambda: frames(0x202) > n0 + args.loop_frames, 900, "run1's RPDOs")
+        def armed_loop():
+            """The RPDOs and TPDOs since run1 armed (its first RPDO above the safe 0 V): the
+            checks judge the armed window, so the wait counts that window, not the start-up."""
+            lines = text(can_log).splitlines()[n0:]
+            first = next((i for i, ln in enumerate(lines) if " 202#" in ln and not ln.endswith("#0000")), None)
+            if first is None:
+                return 0, 0
+            armed = lines[first:]
+            return sum(" 202#" in ln for ln in armed), sum(" 183#" in ln for ln in armed)
+        # The checks want 100 of each; the peer (Python in the VM) answers most SYNCs, not all.
+        phases["run1_flowing"] = wait_for(lambda: armed_loop()[0] > args.loop_frames and
+                                          armed_loop()[1] > args.loop_frames * 3 // 4, 900, "run1's armed PDOs")
         peer(f"dump {out}/peer_run1.json")
         phases["t_emcy"] = time.time()
         peer("emcy 2 0x8110")
