@@ -113,8 +113,8 @@ def main():
     ap.add_argument("--dbc", required=True)
     ap.add_argument("--fd-dbc", help="the CAN FD DBC (config/can/pea_fd.dbc) for the FD stages")
     ap.add_argument("--bridge-ini", action="append", default=[])
-    ap.add_argument("--max-error-um", type=float, default=100.0)
-    ap.add_argument("--max-rms-um", type=float, default=25.0)
+    ap.add_argument("--max-error-um", type=float, default=80.0)
+    ap.add_argument("--max-rms-um", type=float, default=20.0)
     ap.add_argument("--slack-s", type=float, default=0.3)
     ap.add_argument("--settle-s", type=float, default=2.0, help="loop: skip the first reference period")
     args = ap.parse_args()
@@ -213,10 +213,10 @@ def main():
             print(f"candump: {len(vals)} SETPOINT frames decode to {v} V as commanded")
 
     elif args.check == "watchdog":
-        cmds = [t for t, m in msgs["PEA_COMMAND"] if m.source_id == 2 and t < ph["kill"] + 1.0]
+        cmds = [(t, m) for t, m in msgs["PEA_COMMAND"] if m.source_id == 2 and t < ph["kill"] + 1.0]
         if not cmds:
             fail("no controller command in the log")
-        t_last = cmds[-1]
+        t_last, sampled_last = cmds[-1][0], 1e-6 * cmds[-1][1].utime   # the sample it answered: before it was sent
         after = [(t, s) for t, s in setpoints if t_last <= t <= ph["safe_reached"] + 0.5]
         v0 = after[0][1]["Voltage"]
         safe = [t for t, s in after if abs(s["Voltage"] - safe_V) < 1e-9 and s["Enable"] == 0]
@@ -240,18 +240,20 @@ def main():
         if t_safe - stalled_s > budget + args.slack_s:
             fail(f"ramp to safe took {t_safe:.3f} s ({t_safe - stalled_s:.3f} s without the VM's stalls), "
                  f"configured {budget:.3f} s")
-        # The bridge trips no earlier than N T after the last command it received, and
-        # until then holds the output. Under a stalled VM it may receive (and track)
-        # that last command well after the logger did, so the ramp is taken to start
-        # no earlier than the logger's copy of the bridge's own command_timeout event:
-        # every frame after it belongs to the ramp.
-        trips = [t for t, n, c in events if n == "daq_bridge" and c == "command_timeout" and t >= t_last]
-        if not trips:
-            fail("no command_timeout event from daq_bridge after the controller died")
-        ramp_start = max(t_last + n_timeout * T - 0.01, trips[0])
-        ramp_frames = [(t, s) for t, s in after if ramp_start <= t <= safe[0]]
-        if len(ramp_frames) < 2 and abs(v0 - safe_V) > ramp * T:
-            fail(f"no ramp frames between the trip and the safe voltage ({len(ramp_frames)})")
+        # The bridge holds the last command it tracked until it trips, then ramps: the
+        # ramp is read from the bus, from the last frame at the held voltage to the first
+        # at safe (the logger's times of the events come late when the VM stalls it).
+        # Each step is within the ramp rate over the time the bridge had, so a jump
+        # straight to safe passes only across a stall long enough to have ramped it.
+        held = [i for i, (t, s) in enumerate(after) if t < safe[0] and abs(s["Voltage"] - v0) < 1e-6]
+        if not held:
+            fail(f"the setpoint did not hold the last command's {v0:.2f} V before the ramp")
+        ramp_frames = [(t, s) for t, s in after[held[-1]:] if t <= safe[0]]
+        # No trip before the timeout: the bridge got the last command after its sample.
+        t_ramp = ramp_frames[1][0]
+        if t_ramp < sampled_last + (n_timeout - 1) * T:
+            fail(f"the ramp began {t_ramp - sampled_last:.3f} s after the last command's sample, before the "
+                 f"{n_timeout} x {T * 1e3:.0f} ms timeout")
         # The safety property is a bounded dV/dt: a frame's step may use the time since
         # the supervisor's previous update (at most one period before the previous frame)
         # when the VM stalled the loop, so the bound is ramp x max(frames x T, dt + T).

@@ -16,7 +16,7 @@ Phases:
   classic  daq_bridge and board_emulator in classic CAN for --classic-s seconds: frames
            flow, samples reach PEA_SENSOR; then both stop
   loop     logger, daq_bridge (auto-arm), controller, board_emulator: the controller
-           tracks a 1 Hz sine through the bridge for --loop-s seconds
+           tracks vcan_loop.ini's sine through the bridge for --loop-s seconds
   kill     the controller is SIGKILLed; wait for daq_bridge's safe_reached event
   commands this script is the controller: arm through PEA_PARAM, then known
            voltages, out-of-range ones, then NaN (must fault) and more after it
@@ -52,7 +52,7 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--lcm-url", required=True)
     ap.add_argument("--python-path", required=True, help="folder of the generated pea Python package")
-    ap.add_argument("--loop-s", type=float, default=6.0)
+    ap.add_argument("--loop-s", type=float, default=10.0)
     ap.add_argument("--classic-s", type=float, default=2.0)
     args = ap.parse_args()
     sys.path.insert(0, args.python_path)
@@ -234,7 +234,8 @@ def main():
         result["seen"][what] = ack
         return ack
 
-    # A steady 250 Hz command stream (as a controller would send), value set by hold().
+    # A steady command stream at twice the setpoint rate (a controller sends one a
+    # sample), value set by hold().
     current = {"V": None}
 
     def commander():
@@ -242,7 +243,7 @@ def main():
             v = current["V"]
             if v is not None:
                 publish_command(v)
-            time.sleep(0.004)
+            time.sleep(0.5 / RATE_HZ)
 
     def hold(v, seconds):
         """Commands v for `seconds` and for at least that many setpoint periods on the bus
@@ -449,6 +450,8 @@ def main():
         # armed bridge at 60 V while this one goes on: the bridge tells it (second_sender),
         # goes to safe and refuses arming from then on (docs/faults.md, 17.5).
         mark("second_start")
+        with lock:
+            n_safe = state["events"].count(("daq_bridge", "safe_reached"))
 
         def second_commander():
             for s2 in range(100):
@@ -459,7 +462,11 @@ def main():
         result["seen"]["second_sender"] = wait_for(
             "second_sender", lambda s: ("daq_bridge", "second_sender") in s["events"], 3)
         th2.join()
-        hold(60.0, 0.5)    # the first commander goes on: no longer obeyed
+        # The bridge goes to safe (its ramp's pace is the VM's): the stage waits for that,
+        # then holds, the first commander going on, no longer obeyed.
+        result["seen"]["safe_after_second"] = wait_for(
+            "safe_after_second", lambda s: s["events"].count(("daq_bridge", "safe_reached")) > n_safe, 30)
+        hold(60.0, 0.5)
         mark("second_arm")
         arm(90, "arm_after_second")
         current["V"] = None
