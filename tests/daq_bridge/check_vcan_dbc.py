@@ -122,13 +122,16 @@ def main():
     # step); or, when commands jump after a VM stall, a slew-limited step from the
     # previous frame toward one (at most slew_V_per_s x T + a step, never past it); or
     # the previous frame's value held (a keep-alive while no command came).
-    slew_step = float(sup["slew_V_per_s"]) / float(cp["can"]["setpoint_rate_Hz"]) + step_V
+    T_sp = 1.0 / float(cp["can"]["setpoint_rate_Hz"])
+    slew_step = float(sup["slew_V_per_s"]) * T_sp + step_V
     checked, slewed, held, bad, prev = 0, 0, 0, [], safe_V
     for t, s in sp_frames:
         if not (t_armed < t < t_kill) or (en and not s[en.split(".")[1]]):
             continue
         v = (s[sp_sig] - o_v) / g_v
-        recent = [c for tc, c in commands if t - 0.5 <= tc <= t + 0.05]
+        # The logger's receive time of a command may come after the frame (a stalled VM
+        # delivers to the logger late), as before it.
+        recent = [c for tc, c in commands if t - 0.5 <= tc <= t + 0.5]
         checked += 1
         if any(abs(v - c) <= step_V / 2 + 1e-9 for c in recent):
             pass
@@ -172,7 +175,9 @@ def main():
     for (t0, v0), (t1, v1) in zip(after, after[1:]):
         if abs(v1 - safe_V) > abs(v0 - safe_V) + step_V:
             fail(f"the ramp moved away from safe: {v0:.3f} V -> {v1:.3f} V at t = {t1:.3f}")
-        if abs(v1 - v0) > ramp * max(t1 - t0, 0.0) + 2 * ramp / 200 + step_V:
+        # Within the ramp rate over the time between the frames plus two periods (a
+        # frame sent late, after a stall, carries the step of the period it was due in).
+        if abs(v1 - v0) > ramp * (max(t1 - t0, 0.0) + 2 * T_sp) + step_V:
             fail(f"the ramp stepped {v0:.3f} -> {v1:.3f} V in {t1 - t0:.4f} s, faster than {ramp:g} V/s")
     t_safe = min(t for t, n, c in events if t > t_trip and n == "daq_bridge" and c == "safe_reached")
     at_safe = [v for t, v in after if t > t_safe]
