@@ -27,6 +27,8 @@ import subprocess
 import sys
 import time
 
+from procs import stop
+
 
 def wait_for(pred, timeout_s, what):
     """Polls pred() until it holds; False after timeout_s (the check says what was missing)."""
@@ -71,14 +73,7 @@ def main():
         p = procs.get(name)
         if p is None:
             return None
-        if p.poll() is None:
-            p.send_signal(sig)
-            try:
-                p.wait(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
-        phases["exit_codes"][name] = p.returncode
+        phases["exit_codes"][name] = stop(p, sig, timeout_s)
         phases["stderr"][name] = text(os.path.join(out, f"{name}.stderr"))
         save()
         return p.returncode
