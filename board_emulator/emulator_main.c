@@ -146,13 +146,11 @@ static int run_canopen(can_socket_t *can, canopen_emulator_t *emu, int64_t max_s
     return rc;
 }
 
-/* The CiA 401 module(s) of [canopen] (file: the INI that has it). */
 /* The CiA 401 module(s) of [canopen], as node_config.c read it for the bridge (file:
  * the INI that names the nodes). The bridge's resolver (its EDS checks) is not run:
  * the module's frames come from its own dictionary. */
 static int main_canopen(const node_config_t *ncfg, const emulator_config_t *ecfg, const char *file,
-                        const char *dbc_file, double duration_s, double emcy_after, double emcy_code,
-                        double emcy_for)
+                        double duration_s, double emcy_after, double emcy_code, double emcy_for)
 {
     canopen_config_t co = ncfg->bridge.canopen;
     co.enabled = true;
@@ -167,12 +165,6 @@ static int main_canopen(const node_config_t *ncfg, const emulator_config_t *ecfg
     co.sync_id = (uint32_t)sync_id;
     if (canopen_config_check(&co, why, sizeof why) != 0) {
         fprintf(stderr, "board_emulator: %s: %s\n", file, why);
-        return 2;
-    }
-    if (dbc_file) {
-        fprintf(stderr, "board_emulator: %s:%d: [canopen] and [dbc] (%s:%d) together: a board speaks one or the "
-                        "other\n", file, pea_ini_line_of(file, "canopen", "ao_node"), dbc_file,
-                pea_ini_line_of(dbc_file, "dbc", "file"));
         return 2;
     }
     canopen_emulator_config_t cfg = {
@@ -230,7 +222,7 @@ int main(int argc, char **argv)
     ecfg.setpoint_timeout_s = 0.1;
     ecfg.watchdog_timeout_s = 0.5;      /* design choice: 500 missed 1 kHz setpoints */
     ecfg.watchdog_ramp_V_per_s = 1500.0; /* as [supervisor] ramp_V_per_s */
-    const char *canopen_file = NULL, *dbc_file = NULL;
+    const char *canopen_file = NULL;
     double emcy_after = 0.0, emcy_code = 0xFF00, emcy_for = 0.0;
     const char *interface = NULL;
     double duration_s = 0.0;
@@ -247,8 +239,6 @@ int main(int argc, char **argv)
             }
             if (pea_ini_line_of(optarg, "canopen", "ao_node") > 0)
                 canopen_file = optarg;
-            if (pea_ini_line_of(optarg, "dbc", "file") > 0)
-                dbc_file = optarg;
             break;
         case OPT_PLANT_CONFIG:
             if (plant_config_load(optarg, &ecfg.plant, why, sizeof why) != 0) {
@@ -294,6 +284,10 @@ int main(int argc, char **argv)
         return 2;
     if (interface)
         snprintf(ncfg.interface, sizeof ncfg.interface, "%s", interface);
+    if (node_config_check_layout(&ncfg, why, sizeof why) != 0) {
+        fprintf(stderr, "board_emulator: %s\n", why);
+        return 2;
+    }
     if (!canopen_file && node_config_resolve(&ncfg, why, sizeof why) != 0) {
         fprintf(stderr, "board_emulator: invalid configuration: %s\n", why);
         return 2;
@@ -316,7 +310,7 @@ int main(int argc, char **argv)
     }
 
     if (canopen_file)
-        return main_canopen(&ncfg, &ecfg, canopen_file, dbc_file, duration_s, emcy_after, emcy_code, emcy_for);
+        return main_canopen(&ncfg, &ecfg, canopen_file, duration_s, emcy_after, emcy_code, emcy_for);
 
     int rc = 3, err = 0;
     emulator_t *emu = NULL;

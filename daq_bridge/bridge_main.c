@@ -172,7 +172,8 @@ int main(int argc, char **argv)
     if (print_dbc)
         return can_protocol_write_dbc(&cfg.bridge.can, stdout) == 0 ? 0 : 3;
     if (print_config) {
-        can_protocol_print_layout(&cfg.bridge.can, stdout);
+        can_protocol_print_layout(&cfg.bridge.can, cfg.bridge.canopen.enabled ? "CANopen CiA 401 PDOs of [canopen]"
+                                                                                : NULL, stdout);
         if (cfg.bridge.canopen.enabled)
             canopen_print(&cfg.bridge.canopen, &cfg.bridge.can, stdout);
         return 0;

@@ -478,7 +478,7 @@ static void print_signal(FILE *out, const char *role, const can_signal_t *s)
     fprintf(out, "%s%s\n", s->where[0] ? "  from " : "", s->where);
 }
 
-void can_protocol_print_layout(const can_protocol_config_t *cfg, FILE *out)
+void can_protocol_print_layout(const can_protocol_config_t *cfg, const char *source, FILE *out)
 {
     static const char *const roles[CAN_MSG_COUNT][CAN_FIELDS] = {
         [CAN_MSG_SETPOINT] = {"voltage", "counter", "enable"}, [CAN_MSG_SAMPLE] = {"position", "counter", "status"},
@@ -486,7 +486,8 @@ void can_protocol_print_layout(const can_protocol_config_t *cfg, FILE *out)
         [CAN_MSG_AMP_HEARTBEAT] = {"state", "counter", "uptime"},
         [CAN_MSG_SENSOR_HEARTBEAT] = {"state", "counter", "uptime"}};
     fprintf(out, "frames (%s), bus load %.1f %% of %.0f bit/s:\n",
-            cfg->mapped ? "DBC mapping" : "built-in layout, config/can/pea.dbc", 100.0 * can_protocol_bus_load(cfg),
+            source ? source : cfg->mapped ? "DBC mapping" : "built-in layout, config/can/pea.dbc",
+            100.0 * can_protocol_bus_load(cfg),
             cfg->bitrate_bps);
     for (int k = 1; k < CAN_MSG_COUNT; k++) {
         const can_message_t *m = &cfg->msg[k];

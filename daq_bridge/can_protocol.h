@@ -143,8 +143,9 @@ bool can_protocol_uses_fd(const can_protocol_config_t *cfg);
 double can_message_frame_time_s(const can_protocol_config_t *cfg, can_msg_kind_t kind);
 /* Whether value (V, m) fits the field: its raw range and the DBC's [min|max]. */
 bool can_signal_fits(const can_signal_t *s, double value);
-/* The resolved table, one line a message and a signal (daq_bridge --print-config). */
-void can_protocol_print_layout(const can_protocol_config_t *cfg, FILE *out);
+/* The resolved table, one line a message and a signal (daq_bridge --print-config),
+ * headed by where it comes from: source, or NULL for "DBC mapping" / the built-in layout. */
+void can_protocol_print_layout(const can_protocol_config_t *cfg, const char *source, FILE *out);
 
 /* 0 when usable; else CAN_PROTO_E_CONFIG with one line in why: IDs in range and
  * distinct, lengths and signals within their frames, scales and rates positive, and

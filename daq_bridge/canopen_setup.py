@@ -19,10 +19,10 @@ outputs (AO node) / inputs (AI node); RPDO1 (AO node: COB-ID 0x200+n, transmissi
 bridge starts them (NMT) when its run starts.
 
 Refused, one line naming the node, the object and the values (exit 2): a [canopen]
-key missing or bad (INI file:line), [canopen] and [dbc] together, an EDS lacking an
-object or whose PDO mapping cannot carry the channel (not INT16, not PDO-mappable, no
-mapping entry), a node that does not answer (SDO timeout), an SDO abort, a read-back
+key missing or bad (INI file:line), an EDS lacking an object or whose PDO mapping
+cannot carry the channel (not INT16, not PDO-mappable, no mapping entry), a node that does not answer (SDO timeout), an SDO abort, a read-back
 that differs from what was written, a device type that is not CiA 401 with the I/O.
+([canopen] with [dbc] is refused before this runs, by daq_bridge/node_config.c.)
 
 Output (stdout): the frame table in dbc_map.py's format (the RPDO is the SETPOINT
 message, the TPDO the SAMPLE message), then with --interface one comment line
@@ -88,10 +88,6 @@ def read_config(paths):
     keys, header = read_section(paths, "canopen", KEYS)
     if header is None:
         return None
-    dbc, dbc_header = read_section(paths, "dbc", _dbc_keys())
-    if dbc_header is not None:
-        raise Refused(f"{header[0]}:{header[1]}: [canopen] and [dbc] ({dbc_header[0]}:{dbc_header[1]}) exclude "
-                      f"each other: a CANopen module's frames come from its EDS")
     ao_node = number(keys, "ao_node", int, lo=1, hi=127)
     ai_node = number(keys, "ai_node", int, lo=1, hi=127)
     eds = {}
@@ -121,11 +117,6 @@ def read_config(paths):
         if cfg[k] == 0:
             raise Refused(f"{where(keys, k)}: [canopen] {k} must be non-zero")
     return cfg
-
-
-def _dbc_keys():
-    from dbc_map import NUMBERS, ROLES
-    return ["file"] + list(ROLES) + list(NUMBERS)
 
 
 def load_od(role):

@@ -91,8 +91,30 @@ int node_config_load(const char *path, node_config_t *cfg, char *why, size_t why
     return 0;
 }
 
+int node_config_check_layout(const node_config_t *cfg, char *why, size_t why_bytes)
+{
+    const char *co = NULL, *dbc = NULL;
+    const char *co_key = "ao_node";
+    for (int i = 0; i < cfg->n_files; i++) {
+        const char *f = cfg->files[i];
+        if (!co && (pea_ini_line_of(f, "canopen", "ao_node") > 0 || pea_ini_line_of(f, "canopen", "ai_node") > 0)) {
+            co = f;
+            co_key = pea_ini_line_of(f, "canopen", "ao_node") > 0 ? "ao_node" : "ai_node";
+        }
+        if (!dbc && pea_ini_line_of(f, "dbc", "file") > 0)
+            dbc = f;
+    }
+    if (!co || !dbc)
+        return 0;
+    return snprintf(why, why_bytes, "%s:%d: [canopen] and [dbc] (%s:%d) exclude each other: a board speaks one or "
+                    "the other (a CANopen module's frames come from its EDS)", co, pea_ini_line_of(co, "canopen", co_key),
+                    dbc, pea_ini_line_of(dbc, "dbc", "file")), -1;
+}
+
 int node_config_resolve(node_config_t *cfg, char *why, size_t why_bytes)
 {
+    if (node_config_check_layout(cfg, why, why_bytes) != 0)
+        return -1;
     static const char *const key_of[CAN_MSG_COUNT] = {
         [CAN_MSG_SETPOINT] = "setpoint_id", [CAN_MSG_SAMPLE] = "sample_id",
         [CAN_MSG_AMP_STATUS] = "amplifier_status_id", [CAN_MSG_AMP_HEARTBEAT] = "amplifier_heartbeat_id",

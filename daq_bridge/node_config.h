@@ -57,6 +57,10 @@ typedef struct {
 void node_config_default(node_config_t *cfg);
 /* 0 ok; -1 with "file:line: why". */
 int node_config_load(const char *path, node_config_t *cfg, char *why, size_t why_bytes);
+/* [canopen] and [dbc] in the files loaded: -1 with "FILE:LINE: [canopen] and [dbc]
+ * (FILE:LINE) exclude each other: ..." in why; 0 when at most one is there. The first
+ * check of node_config_resolve; board_emulator calls it alone. */
+int node_config_check_layout(const node_config_t *cfg, char *why, size_t why_bytes);
 /* Parses the IDs and copies the rates into cfg->bridge, builds the frame table (the
  * built-in layout, or the [dbc] mapping: its amplifier status and heartbeats at the
  * DBC's cycle times where it gives them, or the [canopen] PDOs from the EDS files, no

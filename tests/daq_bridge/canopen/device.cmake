@@ -21,7 +21,7 @@ set_tests_properties(canopen_device_vcan PROPERTIES WORKING_DIRECTORY ${device_o
 
 # [canopen] refusals of board_emulator, with file:line.
 pea_expect_test(canopen_device_refuses_dbc_too LABELS canopen unit EXIT 2
-  OUTPUT "device_vcan.ini:[0-9]+: .canopen. and .dbc. .[^ ]*motorola_12bit.ini:[0-9]+. together"
+  OUTPUT "device_vcan.ini:[0-9]+: .canopen. and .dbc. .[^ ]*motorola_12bit.ini:[0-9]+. exclude each other"
   COMMAND $<TARGET_FILE:board_emulator> --config ${PROJECT_SOURCE_DIR}/config/can/bridge.ini
           --config ${device_here}/device_vcan.ini --config ${device_here}/../dbc/motorola_12bit.ini --duration-s 1)
 

@@ -9,7 +9,7 @@ set(canopen_ini ${PROJECT_SOURCE_DIR}/config/canopen/bridge_canopen.ini)
 # range INT16 cannot carry, a loop above the bus-load limit), each naming the object.
 set(bridge $<TARGET_FILE:daq_bridge>)
 pea_expect_test(canopen_print_config LABELS canopen unit EXIT 0
-  OUTPUT "SETPOINT +RPDO1_node2 0x202 classic 2 bytes at 1000 Hz.*voltage +RPDO1_node2.0x6411sub1 +0.16 Intel +signed +scale 0.004578754579.*SAMPLE +TPDO1_node3 0x183 classic 2 bytes at 1000 Hz.*position +TPDO1_node3.0x6401sub1 +0.16 Intel +signed +scale 1e-08.*SYNC +0x080, 0 bytes, at 1000 Hz.*0x1600:01 = 0x64110110.*0x1A00:01 = 0x64010110.*0x1017 = 100 ms.*SYNC 55 . TPDO 75 . RPDO 75 worst-case bits = 205.0 us on the wire at 1000000 bit/s.*bus load 20.6 % at 1000 Hz; at most 2920 Hz within max_bus_load 60 %"
+  OUTPUT "^frames .CANopen CiA 401 PDOs of .canopen.., bus load 20.6 % of 1000000 bit/s:.SETPOINT +RPDO1_node2 0x202 classic 2 bytes at 1000 Hz.*voltage +RPDO1_node2.0x6411sub1 +0.16 Intel +signed +scale 0.004578754579.*SAMPLE +TPDO1_node3 0x183 classic 2 bytes at 1000 Hz.*position +TPDO1_node3.0x6401sub1 +0.16 Intel +signed +scale 1e-08.*SYNC +0x080, 0 bytes, at 1000 Hz.*0x1600:01 = 0x64110110.*0x1A00:01 = 0x64010110.*0x1017 = 100 ms.*SYNC 55 . TPDO 75 . RPDO 75 worst-case bits = 205.0 us on the wire at 1000000 bit/s.*bus load 20.6 % at 1000 Hz; at most 2920 Hz within max_bus_load 60 %"
   COMMAND ${bridge} --config ${bridge_ini} --config ${canopen_ini} --print-config)
 # (0.6 x 1e6 bit/s - 2 x 65 bits x 10 Hz heartbeats) / (55 + 75 + 75) bits = 2920 Hz.
 pea_expect_test(canopen_refuses_bus_overload LABELS canopen unit EXIT 2
@@ -33,7 +33,7 @@ canopen_eds_test(canopen_refuses_ao_not_int16 2 ao_int8
 canopen_eds_test(canopen_refuses_ai_not_mappable 2 ai_not_mappable
   "TMP/module.eds: node 3 .AI.: 0x6401:01 'Analog input 1' is not PDO-mappable .PDOMapping=0.: TPDO1 cannot carry the channel")
 canopen_eds_test(canopen_refuses_dbc_too 2 dbc_too
-  "bridge_canopen.ini:11: .canopen. and .dbc. .TMP/dbc.ini:2. exclude each other")
+  "bridge_canopen.ini:12: .canopen. and .dbc. .TMP/dbc.ini:3. exclude each other: a board speaks one or the other")
 
 # The periodic path (SYNC, NMT, heartbeats, EMCY) on a fake bus and clock.
 pea_unit_test(test_canopen_master SOURCES ${master_here}/test_canopen_master.c LIBS pea_bridge)
