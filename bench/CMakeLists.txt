@@ -29,8 +29,9 @@ if(TARGET pea_emulator)
 endif()
 
 # daq_bridge frames/s and CAN -> LCM latency against candump on vcan, one VM boot, the
-# same injected frames (bench/bridge_vcan.py; needs daq_bridge and these two: a bare
-# CAN -> datagram relay, the floor, and a sink that timestamps what arrives):
+# same injected frames, for pea.dbc, a mapped DBC and CANopen (bench/bridge_vcan.py; needs
+# daq_bridge, board_emulator and these two: a bare CAN -> datagram relay, the floor, and
+# a sink that timestamps what arrives):
 #   .venv/bin/python bench/bridge_vcan.py --build BUILD
 foreach(b relay sink)
   add_executable(bench_bridge_${b} bridge_${b}.c)
