@@ -150,6 +150,9 @@ def main():
         ([f"{build}/bench/bench_auth_overhead"], parse_auth),
         ([f"{build}/bench/bench_bridge_emulator_speed"], None),
         # The CAN bridge against candump on vcan: boots the qemu VM where the kernel has no CAN.
+        # Many rigs on one network, one logger and two (issue 24.3): ports 27260-27261.
+        ([sys.executable, f"{here}/many_rigs.py", "--build", build, "--lcm-url",
+          "udpm://239.255.76.67:27260?ttl=0", "--plot", "out/bench/many_rigs.png"], None),
         ([sys.executable, f"{here}/bridge_vcan.py", "--build", build, "--lcm-url",
           "udpm://239.255.76.67:27250?ttl=0"], None),
     ]

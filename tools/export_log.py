@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Exports LCM event logs of pea-hil (one run, or the parts of a rotated run, put in
-part order) into the formats other tools read (tools/export_formats.py: CSV, MCAP
+"""Exports LCM event logs of pea-hil (one run, the parts of a rotated run put in part
+order, or with --merge the logs of several loggers merged in time order) into the formats other tools read (tools/export_formats.py: CSV, MCAP
 with JSON schemas for Foxglove and PlotJuggler, Parquet for pandas and polars, MAT
 for MATLAB) and into plots (tracking, tracking error, hysteresis loop, loop timing:
 tools/export_plots.py), printing each file it writes. The logs are read by
@@ -17,9 +17,12 @@ Examples:
   ./hil export out/run.lcmlog out/export          (CSV and PNG into one directory)
   ./hil export out/run.lcmlog --format mcap       (out/run.mcap: open it in Foxglove)
   ./hil export out/logs/pea-20260509-101500*.lcmlog --format parquet -o out/parquet
+  ./hil export host1.lcmlog host2.lcmlog --merge --format mcap -o rigs.mcap
+                                                  (one logger per channel group)
   PYTHONPATH=build/python tools/export_log.py out/run.lcmlog --format mat --format csv"""
 import argparse
 import collections
+import heapq
 import os
 import re
 import sys
@@ -76,6 +79,10 @@ def main(argv=None):
                     "for csv and parquet, a file for mcap and mat")
     ap.add_argument("--csv", metavar="DIR", help="write one CSV per channel into DIR")
     ap.add_argument("--plots", metavar="DIR", help="write tracking, error, hysteresis and timing PNGs into DIR")
+    ap.add_argument("--merge", action="store_true",
+                    help="the logs were recorded at the same time by several loggers (one per channel "
+                         "group, e.g. --channels REGEX on hosts of their own): merge their events in time "
+                         "order (each event's receive time) instead of one after the other")
     ap.add_argument("--prefix", default="PEA_", help="channel prefix of the run (default PEA_)")
     ap.add_argument("--title", default="", help="title of the tracking plot")
     ap.add_argument("--progress-min-events", type=int, default=100_000, metavar="N",
@@ -86,14 +93,19 @@ def main(argv=None):
         ap.error("nothing to do: give --format FORMAT, --csv DIR and/or --plots DIR")
     if args.out and len(args.format) != 1:
         ap.error("--out goes with exactly one --format")
-    logs = in_rotation_order(args.logs)
+    logs = list(args.logs) if args.merge else in_rotation_order(args.logs)
     stem = os.path.splitext(logs[0])[0]
     outputs = [(fmt, args.out or export_formats.DEFAULT_OUT[fmt].format(stem=stem)) for fmt in args.format]
     if args.csv:
         outputs.append(("csv", args.csv))
     types = export_formats.pea_schema.pea_types()
     progress = Progress(args.progress_min_events)
-    log_events = loop_log.events(logs, accept_torn=args.accept_torn, on_part=progress.part)  # a bad log: nothing written
+    if args.merge:
+        # Every log is checked before anything is read (loop_log.events): a bad one, nothing written.
+        each = [loop_log.events(path, accept_torn=args.accept_torn) for path in logs]
+        log_events = heapq.merge(*each, key=lambda ev: ev.timestamp)
+    else:
+        log_events = loop_log.events(logs, accept_torn=args.accept_torn, on_part=progress.part)  # a bad log: nothing written
     writers = [export_formats.WRITERS[fmt](out) for fmt, out in outputs]
     run = loop_log.Run()
     unknown, undecodable = collections.Counter(), collections.Counter()
