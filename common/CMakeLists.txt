@@ -25,11 +25,11 @@ find_library(SODIUM_LIBRARY sodium REQUIRED)
 # The transport behind pea_node (pea_transport.h): LCM's udpm protocol on the node's own
 # sockets (with fragment reassembly and the kernel channel filter), or liblcm.
 add_library(pea_node STATIC pea_node.c pea_transport.c pea_transport_udpm.c pea_transport_lcm.c
-  pea_udpm_reassembly.c pea_udpm_filter.c pea_cli.c pea_auth.c pea_guard.c pea_senders.c)
+  pea_udpm_reassembly.c pea_udpm_filter.c pea_cli.c pea_auth.c pea_guard.c pea_senders.c pea_registry.c)
 target_include_directories(pea_node PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/pea>)
 target_include_directories(pea_node SYSTEM PRIVATE ${SODIUM_INCLUDE_DIR})
 target_link_libraries(pea_node PUBLIC pea_util pea_lcmtypes lcm ${SODIUM_LIBRARY})
 pea_warnings(pea_node)
 
-install(FILES pea_node.h pea_auth.h pea_guard.h pea_senders.h pea_cli.h pea_parse.h pea_ini.h pea_wait.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/pea)
+install(FILES pea_node.h pea_registry.h pea_auth.h pea_guard.h pea_senders.h pea_cli.h pea_parse.h pea_ini.h pea_wait.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/pea)

@@ -42,25 +42,69 @@ typedef struct {
     int found_line;
 } load_ctx_t;
 
-/* The unit a key's name ends with ("sample_period_s": "s"), for range messages. */
-static const char *unit_of(const char *key)
+static bool is_unit_token(const char *t, size_t len)
 {
-    const char *u = strrchr(key, '_');
-    return u && strlen(u + 1) <= 8 ? u + 1 : "";
+    static const char *const units[] = {"s", "ms", "us", "ns", "s2", "m", "mm", "um", "nm", "m2", "V", "A",
+                                        "Hz", "N", "kg", "bps", "K", "rad", "Pa", "W", "J", "F", NULL};
+    for (int i = 0; units[i]; i++)
+        if (strlen(units[i]) == len && strncmp(units[i], t, len) == 0)
+            return true;
+    return false;
 }
+
+void pea_ini_unit(const char *key, char *out, size_t out_bytes)
+{
+    /* The longest run of unit tokens (and "per") ending the name, after its first token. */
+    const char *tok[16];
+    size_t len[16];
+    int n = 0;
+    for (const char *p = key; *p && n < 16;) {
+        size_t l = strcspn(p, "_");
+        tok[n] = p;
+        len[n++] = l;
+        p += l + (p[l] == '_');
+    }
+    int first = n;
+    while (first > 1 && (is_unit_token(tok[first - 1], len[first - 1]) ||
+                         (len[first - 1] == 3 && strncmp(tok[first - 1], "per", 3) == 0)))
+        first--;
+    size_t off = 0;
+    out[0] = '\0';
+    int per = -1;
+    for (int i = first; i < n; i++)
+        if (len[i] == 3 && strncmp(tok[i], "per", 3) == 0)
+            per = i;
+    if (per == n - 1)
+        per = -1, n--; /* a trailing "per" is no unit */
+#define PUT(...) (off += (size_t)snprintf(out + off, off < out_bytes ? out_bytes - off : 0, __VA_ARGS__))
+    for (int i = first; i < (per >= 0 ? per : n); i++)
+        PUT("%s%.*s", i > first ? " " : "", (int)len[i], tok[i]);
+    if (per >= 0) {
+        const bool group = n - per - 1 > 1;
+        PUT("%s/%s", per == first ? "1" : "", group ? "(" : "");
+        for (int i = per + 1; i < n; i++)
+            PUT("%s%.*s", i > per + 1 ? " " : "", (int)len[i], tok[i]);
+        PUT("%s", group ? ")" : "");
+    }
+#undef PUT
+}
+
 
 /* 0 when v is in k's range, else -1 with the range in why. */
 static int check_range(load_ctx_t *ctx, const pea_ini_key_t *k, double v)
 {
     if (v >= k->min && v <= k->max)
         return 0;
-    const char *unit = unit_of(k->key);
+    char unit[40] = "";
+    pea_ini_unit(k->key, unit + 1, sizeof unit - 1);
+    if (unit[1])
+        unit[0] = ' ';
     if (k->max >= HUGE_VAL)
-        snprintf(ctx->why, ctx->why_bytes, "%.6g is out of range: must be >= %.6g %s", v, k->min, unit);
+        snprintf(ctx->why, ctx->why_bytes, "%.6g is out of range: must be >= %.6g%s", v, k->min, unit);
     else if (k->min <= -HUGE_VAL)
-        snprintf(ctx->why, ctx->why_bytes, "%.6g is out of range: must be <= %.6g %s", v, k->max, unit);
+        snprintf(ctx->why, ctx->why_bytes, "%.6g is out of range: must be <= %.6g%s", v, k->max, unit);
     else
-        snprintf(ctx->why, ctx->why_bytes, "%.6g is out of range: must be in [%.6g, %.6g] %s", v, k->min,
+        snprintf(ctx->why, ctx->why_bytes, "%.6g is out of range: must be in [%.6g, %.6g]%s", v, k->min,
                  k->max, unit);
     return -1;
 }

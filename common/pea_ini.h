@@ -73,6 +73,9 @@ int pea_ini_load_string(const char *text, const char *name, const pea_ini_key_t 
  * 0 ok; -1 with "[section] key: why" in why (also when the table has no such key). */
 int pea_ini_set(const pea_ini_key_t *keys, size_t n_keys, const char *section, const char *key,
                 const char *value, void *base, char *why, size_t why_bytes);
+/* The unit a key's name ends with, for people: "V/(m s)" from "ki_V_per_m_s", "1/V"
+ * from "beta_per_V"; "" when it ends with none. */
+void pea_ini_unit(const char *key, char *out, size_t out_bytes);
 /* The line of path that sets [section] key: >0, or 0 when none does (or path is unreadable). */
 int pea_ini_line_of(const char *path, const char *section, const char *key);
 

@@ -27,6 +27,7 @@ static const char *const channel_suffix[PEA_CH_COUNT] = {
     [PEA_CH_PARAM] = "PARAM",
     [PEA_CH_EVENT] = "EVENT",
     [PEA_CH_LOGGER_STATUS] = "LOGGER_STATUS",
+    [PEA_CH_PARAM_LIST] = "PARAM_LIST",
 };
 
 typedef struct {

@@ -44,6 +44,7 @@ struct control_law {
     bool narx_fresh;      /* history filled from the first measurement of a run */
     double u_fb_held_V;
     int saturated_held;
+    reference_point_t last_r; /* the last sample's reference: a feedforward change is judged at it */
     double preview_m[MPC_MAX_PREDICTION];
     mpc_info_t mpc_info;
 };
@@ -259,6 +260,7 @@ int control_law_step(control_law_t *law, int64_t k, double t_s, double y_m, cont
 {
     const control_law_config_t *c = &law->cfg;
     reference_point_t r = reference_sample(law->reference, t_s);
+    law->last_r = r;
     memset(out, 0, sizeof *out);
     out->r_m = r.r_m;
     out->dr_m_per_s = r.dr_m_per_s;
@@ -328,7 +330,32 @@ int control_law_step(control_law_t *law, int64_t k, double t_s, double y_m, cont
 
 int control_law_set_parameter(control_law_t *law, const char *name, double value)
 {
-    return pid_set_parameter(&law->pid, name, value);
+    control_law_config_t *c = &law->cfg;
+    if (strcmp(name, "gain_m_per_V") == 0 || strcmp(name, "acceleration_gain_V_s2_per_m") == 0) {
+        double delta_u_V = 0.0;
+        if (!law->ff || c->mode == CONTROL_MODE_MPC)
+            return PID_E_UNKNOWN; /* this mode has no feedforward term */
+        if (feedforward_set_parameter(law->ff, name, value, &law->last_r, &delta_u_V) != FEEDFORWARD_OK)
+            return PID_E_VALUE;
+        if (c->mode == CONTROL_MODE_FF_FB) {
+            /* Bumpless: the feedback takes over the step of u_ff at the last reference,
+             * so u = u_ff + u_fb is unchanged there; the integrator then works it off. */
+            law->pid.integral_V -= delta_u_V;
+            law->u_fb_held_V -= delta_u_V;
+        }
+        return PID_OK;
+    }
+    if (strcmp(name, "min_m") == 0 || strcmp(name, "max_m") == 0)
+        return reference_set_parameter(law->reference, name, value) == 0 ? PID_OK : PID_E_VALUE;
+    const int rc = pid_set_parameter(&law->pid, name, value);
+    if (rc == PID_OK) {
+        /* The limits clamp every mode's command (control_law_step reads them from cfg). */
+        c->pid.u_min_V = law->pid.cfg.u_min_V;
+        c->pid.u_max_V = law->pid.cfg.u_max_V;
+        if (law->ff)
+            feedforward_set_limits(law->ff, c->pid.u_min_V, c->pid.u_max_V);
+    }
+    return rc;
 }
 
 int8_t control_law_status_mode(const control_law_t *law)

@@ -90,7 +90,11 @@ int control_law_reset(control_law_t *law);
 
 int control_law_step(control_law_t *law, int64_t sample_index, double t_s, double y_m, control_output_t *out);
 
-/* Run-time parameter change (the PID's, bumpless; see pid.h). 0 or a pid_error_t. */
+/* Run-time parameter change: the PID's (bumpless, see pid.h; u_min_V and u_max_V limit
+ * every mode's command), the feedforward's gain_m_per_V (linear model) and
+ * acceleration_gain_V_s2_per_m (in ff+fb bumpless: the PID's integrator takes over the
+ * step of u_ff), the reference's min_m and max_m (it moves at once). 0, PID_E_UNKNOWN
+ * (no such parameter in this mode) or PID_E_VALUE. No allocation. */
 int control_law_set_parameter(control_law_t *law, const char *name, double value);
 
 /* controller_status_t.mode: 1 feedback, 2 feedforward, 3 both, 4 MPC. */

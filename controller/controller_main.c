@@ -55,9 +55,12 @@ static const char usage[] =
     "  -h, --help             this text\n"
     "\n"
     "\n"
-    "Run-time gains: a PEA_PARAM message with target_node = controller and name one of\n"
-    "kp_V_per_m, ki_V_per_m_s, kd_V_s_per_m, derivative_filter_s, u_min_V, u_max_V is\n"
-    "applied bumplessly and acknowledged (is_ack = true, result 0 or negative).\n"
+    "Run-time parameters: ./hil param list controller shows every key with its unit,\n"
+    "value, range and whether it is tunable (PEA_PARAM_LIST); a PEA_PARAM message with\n"
+    "target_node = controller and a tunable name (the PID's gains and filter, the\n"
+    "feedforward's gain_m_per_V and acceleration_gain_V_s2_per_m, the reference's min_m\n"
+    "and max_m; u_min_V, u_max_V only tightened during a run) is applied bumplessly and\n"
+    "acknowledged (is_ack = true, result 0, or negative with a param_refused event).\n"
     "\n"
     "Exit status: 0 stopped (signal or end of run), 2 bad usage or config, 3 fault.\n";
 

@@ -2,6 +2,7 @@
 
 #include "pea_auth.h"
 #include "pea_guard.h"
+#include "pea_registry.h"
 #include "pea_wire.h"
 
 #include <math.h>
@@ -55,9 +56,11 @@ static const pea_ini_key_t controller_keys[] = {
     C_RANGE("controller", "sample_period_s", PEA_INI_DOUBLE, law.sample_period_s, PEA_SAMPLE_PERIOD_MIN_S,
             PEA_SAMPLE_PERIOD_MAX_S),
     C_RANGE("controller", "feedback_decimation", PEA_INI_INT, law.feedback_decimation, 1, 1e6),
-    C_KEY("controller", "kp_V_per_m", PEA_INI_DOUBLE, law.pid.kp_V_per_m),
-    C_KEY("controller", "ki_V_per_m_s", PEA_INI_DOUBLE, law.pid.ki_V_per_m_s),
-    C_KEY("controller", "kd_V_s_per_m", PEA_INI_DOUBLE, law.pid.kd_V_s_per_m),
+    /* Gains: negative ones would be positive feedback; the bounds are orders of magnitude
+     * above any design here (kp G ~ 0.05, ki T G ~ 0.15 with G ~ 1.65e-6 m/V). */
+    C_RANGE("controller", "kp_V_per_m", PEA_INI_DOUBLE, law.pid.kp_V_per_m, 0.0, 1e10),
+    C_RANGE("controller", "ki_V_per_m_s", PEA_INI_DOUBLE, law.pid.ki_V_per_m_s, 0.0, 1e14),
+    C_RANGE("controller", "kd_V_s_per_m", PEA_INI_DOUBLE, law.pid.kd_V_s_per_m, 0.0, 1e6),
     C_RANGE("controller", "derivative_filter_s", PEA_INI_DOUBLE, law.pid.derivative_filter_s, 0.0,
             PEA_TIMEOUT_MAX_S),
     C_KEY("controller", "u_min_V", PEA_INI_DOUBLE, law.pid.u_min_V),
@@ -67,7 +70,7 @@ static const pea_ini_key_t controller_keys[] = {
     PEA_INI_CHOICE_KEY("feedforward", "model", controller_node_config_t, law.feedforward.model,
                        feedforward_model_names),
     C_KEY("feedforward", "params_file", PEA_INI_STRING, law.feedforward.params_file),
-    C_KEY("feedforward", "gain_m_per_V", PEA_INI_DOUBLE, law.feedforward.gain_m_per_V),
+    C_RANGE("feedforward", "gain_m_per_V", PEA_INI_DOUBLE, law.feedforward.gain_m_per_V, 1e-12, 1.0),
     C_KEY("feedforward", "amplification", PEA_INI_DOUBLE, law.feedforward.amplification),
     C_KEY("feedforward", "acceleration_gain_V_s2_per_m", PEA_INI_DOUBLE,
           law.feedforward.acceleration_gain_V_s2_per_m),
@@ -88,6 +91,39 @@ static const pea_ini_key_t controller_keys[] = {
     C_KEY("mpc", "max_move", PEA_INI_DOUBLE, law.mpc.max_move),
     PEA_INI_CHOICE_KEY("mpc", "disturbance", controller_node_config_t, law.mpc.disturbance,
                        mpc_narx_disturbance_names),
+};
+
+/* What can change while the controller runs, and why the rest cannot (the registry
+ * lists every key of the tables above and of [reference]). */
+#define MPC_FIXED "the MPC's prediction matrices are condensed and factored at start (mpc_create)"
+static const pea_tunable_t controller_tunables[] = {
+    {"controller", "kp_V_per_m", PEA_TUNE_RUN, "bumpless: the integrator absorbs kp e, u does not jump"},
+    {"controller", "ki_V_per_m_s", PEA_TUNE_RUN, "bumpless: the integrator keeps its value, the gain acts on the next errors"},
+    {"controller", "kd_V_s_per_m", PEA_TUNE_RUN, "bumpless: the derivative state is rescaled and absorbed"},
+    {"controller", "derivative_filter_s", PEA_TUNE_RUN, "the filter's next step uses it"},
+    {"controller", "u_min_V", PEA_TUNE_TIGHTEN_MIN, "limits every mode's command; during a run only raised"},
+    {"controller", "u_max_V", PEA_TUNE_TIGHTEN_MAX, "limits every mode's command; during a run only lowered"},
+    {"controller", "mode", PEA_TUNE_FIXED, "the law's parts (PID, feedforward, MPC) are built at start"},
+    {"controller", "sample_period_s", PEA_TUNE_FIXED, "every node of the loop runs at one period: restart them all"},
+    {"controller", "feedback_decimation", PEA_TUNE_FIXED, "the PID is discretised with N T at start"},
+    {"feedforward", "gain_m_per_V", PEA_TUNE_RUN,
+     "model linear; in ff+fb bumpless (the PID's integrator takes over the step of u_ff), in ff u moves with it"},
+    {"feedforward", "acceleration_gain_V_s2_per_m", PEA_TUNE_RUN,
+     "in ff+fb bumpless (the PID's integrator takes over the step of u_ff), in ff u moves with it"},
+    {"feedforward", "model", PEA_TUNE_FIXED, "the hysteresis inverse is loaded and allocated at start"},
+    {"feedforward", "params_file", PEA_TUNE_FIXED, "the hysteresis inverse is loaded and allocated at start"},
+    {"feedforward", "amplification", PEA_TUNE_FIXED, "the Bouc-Wen inverse is built with it at start"},
+    {"mpc", "prediction_horizon", PEA_TUNE_FIXED, MPC_FIXED}, {"mpc", "control_horizon", PEA_TUNE_FIXED, MPC_FIXED},
+    {"mpc", "output_weight", PEA_TUNE_FIXED, MPC_FIXED}, {"mpc", "move_weight", PEA_TUNE_FIXED, MPC_FIXED},
+    {"mpc", "slack_weight", PEA_TUNE_FIXED, MPC_FIXED}, {"mpc", "input_min", PEA_TUNE_FIXED, MPC_FIXED},
+    {"mpc", "input_max", PEA_TUNE_FIXED, MPC_FIXED}, {"mpc", "output_min_m", PEA_TUNE_FIXED, MPC_FIXED},
+    {"mpc", "output_max_m", PEA_TUNE_FIXED, MPC_FIXED},
+    {"reference", "min_m", PEA_TUNE_RUN, "the reference moves at once (a sine's offset and amplitude), the law follows"},
+    {"reference", "max_m", PEA_TUNE_RUN, "the reference moves at once (a sine's offset and amplitude), the law follows"},
+    {"reference", "frequency_Hz", PEA_TUNE_FIXED, "r is a function of t: a new frequency would jump its phase"},
+    {"reference", "kind", PEA_TUNE_FIXED, "the reference's table (CSV, levels) is built at start"},
+    {"reference", "csv_path", PEA_TUNE_FIXED, "the CSV is loaded at start"},
+    {"reference", "levels_m", PEA_TUNE_FIXED, "the levels are parsed at start"},
 };
 
 /* A path this file set, relative to the file's folder. */
@@ -177,6 +213,7 @@ typedef struct {
     pea_node_t *node;
     pea_auth_t *auth; /* signs PEA_COMMAND, verifies what it acts on; NULL: neither */
     pea_guard_t sensor_guard, event_guard, param_guard;
+    pea_registry_t *registry;
     int64_t resync_next, resync_count; /* out-of-window samples in a row, and the next such */
     control_law_t *law;
     int64_t last_index; /* -1: no sample of this run yet */
@@ -405,31 +442,30 @@ static void on_event(const lcm_recv_buf_t *rbuf, const char *channel, const pea_
 /* With a key, a request must be signed and fresh (pea_guard.h): a forged or replayed
  * one is neither applied nor answered, only counted, with an event at most every
  * second. Without a key (a simulation) every request is taken. */
+static int apply_param(void *user, const pea_ini_key_t *key, double value, char *why, size_t why_bytes)
+{
+    controller_t *c = user;
+    const int rc = control_law_set_parameter(c->law, key->key, value);
+    if (rc == PID_E_UNKNOWN)
+        snprintf(why, why_bytes, "[%s] %s is not used in mode %s", key->section, key->key,
+                 control_mode_names[c->cfg->law.mode]);
+    else if (rc != 0)
+        snprintf(why, why_bytes, "[%s] %s = %.9g: the law refused it (u_min_V < u_max_V, finite gains, "
+                 "derivative_filter_s >= 0, gain_m_per_V > 0 with model linear)", key->section, key->key, value);
+    return rc;
+}
+
 static void on_param(const lcm_recv_buf_t *rbuf, const char *channel, const pea_param_t *p, void *user)
 {
     controller_t *c = user;
-    if (p->is_ack || strcmp(p->target_node, pea_node_name(c->node)) != 0)
+    if (pea_registry_list_request(c->registry, p) || p->is_ack || strcmp(p->target_node, pea_node_name(c->node)) != 0)
         return;
     if (pea_guard_check(&c->param_guard, channel, rbuf->data, (int)rbuf->data_size, c->last_index) !=
         PEA_GUARD_ACCEPT)
         return;
-    int result = control_law_set_parameter(c->law, p->name, p->value);
-    pea_param_t ack = {.target_node = p->target_node,
-                       .name = p->name,
-                       .value = p->value,
-                       .request_id = p->request_id,
-                       .is_ack = 1,
-                       .result = result};
-    PEA_NODE_PUBLISH(c->node, PEA_CH_PARAM, pea_param_t, &ack, pea_wall_us());
-    if (result == 0)
-        pea_node_event(c->node, PEA_SEV_INFO, "param_applied", c->last_index,
-                       "%s = %.9g applied bumplessly (request %lld)", p->name, p->value,
-                       (long long)p->request_id);
-    else
-        pea_node_event(c->node, PEA_SEV_WARNING, "param_refused", c->last_index,
-                       "%s = %.9g refused: %s (request %lld)", p->name, p->value,
-                       result == PID_E_UNKNOWN ? "unknown parameter" : "invalid value",
-                       (long long)p->request_id);
+    /* In a run the limits only tighten: a looser one could let the command out of what
+     * the run was started with. */
+    pea_registry_apply(c->registry, c->node, p, c->last_index >= 0, apply_param, c, c->last_index);
 }
 
 /* Events and parameter changes carry strings: decoded only after pea_wire has
@@ -477,6 +513,20 @@ int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *no
         pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
         return -1;
     }
+    size_t n_reference_keys = 0;
+    const pea_ini_key_t *reference_keys = reference_config_keys(&n_reference_keys);
+    const pea_registry_block_t blocks[] = {
+        {controller_keys, sizeof controller_keys / sizeof controller_keys[0], cfg, sizeof *cfg},
+        {reference_keys, n_reference_keys, &cfg->law.reference, sizeof cfg->law.reference}};
+    if (!(c.registry = pea_registry_create(
+              &(pea_registry_config_t){.node = pea_node_name(node), .blocks = blocks, .n_blocks = 2,
+                                       .tunables = controller_tunables,
+                                       .n_tunables = sizeof controller_tunables / sizeof controller_tunables[0]},
+              why, sizeof why))) {
+        pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
+        control_law_destroy(c.law);
+        return -1;
+    }
     pea_subscription_t *sensor_sub = pea_node_subscribe(node, PEA_CH_SENSOR, on_sensor, &c);
     pea_subscription_t *event_sub = pea_node_subscribe(node, PEA_CH_EVENT, on_event_raw, &c);
     pea_subscription_t *param_sub = pea_node_subscribe(node, PEA_CH_PARAM, on_param_raw, &c);
@@ -496,6 +546,7 @@ int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *no
             break;
         }
         pea_node_heartbeat_tick(node, 1000000);
+        pea_registry_tick(c.registry, node, auth);
         if (c.run_ended && cfg->exit_after_run)
             break;
         if (c.period_bad || c.fault == FAULT_SECOND_SENDER) {
@@ -528,5 +579,6 @@ done:
     if (param_sub)
         pea_node_unsubscribe(node, param_sub);
     control_law_destroy(c.law);
+    pea_registry_destroy(c.registry);
     return rc;
 }

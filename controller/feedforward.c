@@ -303,3 +303,31 @@ void feedforward_counters(const feedforward_t *ff, feedforward_counters_t *out)
 {
     *out = ff->counters;
 }
+
+int feedforward_set_parameter(feedforward_t *ff, const char *name, double value, const reference_point_t *at,
+                              double *delta_u_V)
+{
+    feedforward_config_t *c = &ff->cfg;
+    *delta_u_V = 0.0;
+    if (!isfinite(value))
+        return FEEDFORWARD_E_CONFIG;
+    if (strcmp(name, "gain_m_per_V") == 0) {
+        if (c->model != FEEDFORWARD_LINEAR || !(value > 0.0))
+            return FEEDFORWARD_E_CONFIG;
+        *delta_u_V = (at->r_m - c->offset_m) * (1.0 / value - 1.0 / c->gain_m_per_V);
+        c->gain_m_per_V = value;
+        return FEEDFORWARD_OK;
+    }
+    if (strcmp(name, "acceleration_gain_V_s2_per_m") == 0) {
+        *delta_u_V = (value - c->acceleration_gain_V_s2_per_m) * at->ddr_m_per_s2;
+        c->acceleration_gain_V_s2_per_m = value;
+        return FEEDFORWARD_OK;
+    }
+    return FEEDFORWARD_E_CONFIG;
+}
+
+void feedforward_set_limits(feedforward_t *ff, double u_min_V, double u_max_V)
+{
+    ff->cfg.u_min_V = u_min_V;
+    ff->cfg.u_max_V = u_max_V;
+}

@@ -78,6 +78,15 @@ int feedforward_step(feedforward_t *ff, const reference_point_t *r, double *u_ff
  * no acceleration term, clamped). For an MPC whose decision is that output. */
 int feedforward_invert(feedforward_t *ff, double y_m, double *u_V);
 
+/* The limits of u_ff (the controller's u_min_V, u_max_V). */
+void feedforward_set_limits(feedforward_t *ff, double u_min_V, double u_max_V);
+/* Changes gain_m_per_V (model linear only) or acceleration_gain_V_s2_per_m at run
+ * time. *delta_u_V: how much u_ff changes at the reference point at (before the
+ * limits), for a caller that makes the change bumpless. 0 ok, FEEDFORWARD_E_CONFIG
+ * (unknown name, not the linear model, gain <= 0 or not finite). No allocation. */
+int feedforward_set_parameter(feedforward_t *ff, const char *name, double value, const reference_point_t *at,
+                              double *delta_u_V);
+
 typedef struct {
     int64_t steps;
     int64_t clamped; /* steps whose u_ff hit a limit */

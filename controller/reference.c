@@ -306,6 +306,27 @@ static const pea_ini_key_t reference_keys[] = {
     PEA_INI_KEY("reference", "csv_path", PEA_INI_STRING, reference_config_t, csv_path),
 };
 
+const pea_ini_key_t *reference_config_keys(size_t *n_keys)
+{
+    *n_keys = sizeof reference_keys / sizeof reference_keys[0];
+    return reference_keys;
+}
+
+int reference_set_parameter(reference_t *ref, const char *name, double value)
+{
+    reference_config_t next = ref->cfg;
+    if (strcmp(name, "min_m") == 0)
+        next.min_m = value;
+    else if (strcmp(name, "max_m") == 0)
+        next.max_m = value;
+    else
+        return -1;
+    if (reference_config_check(&next) != 0)
+        return -1;
+    ref->cfg = next;
+    return 0;
+}
+
 int reference_config_load(const char *path, reference_config_t *cfg, char *why, size_t why_bytes)
 {
     return pea_ini_load(path, reference_keys, sizeof reference_keys / sizeof reference_keys[0], cfg, why,

@@ -20,6 +20,8 @@
 
 #include <stddef.h>
 
+#include "pea_ini.h"
+
 typedef enum {
     REFERENCE_SINE,
     REFERENCE_TRIANGLE,
@@ -75,6 +77,12 @@ int reference_level_index(const reference_t *ref, double t_s);
 int reference_staircase_at(const reference_t *ref, double t_s, int *high, double *in_plateau_s);
 /* Amplitude A_j of level j [m] (0 outside). */
 double reference_level_amplitude_m(const reference_t *ref, int level);
+
+/* Changes min_m or max_m of a running reference (the kinds that use them move at
+ * once). 0 ok, -1 unknown name or an invalid result (min_m, max_m finite). No allocation. */
+int reference_set_parameter(reference_t *ref, const char *name, double value);
+/* The [reference] key table (pea_ini.h), for the parameter registry. */
+const pea_ini_key_t *reference_config_keys(size_t *n_keys);
 
 /* Reads the [reference] section of an INI file into cfg (other sections skipped,
  * unknown keys in [reference] refused). 0 ok, -1 with "file:line: why". */

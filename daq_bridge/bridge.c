@@ -482,4 +482,9 @@ void bridge_status(const bridge_t *b, pea_bridge_status_t *st)
 }
 
 const supervisor_status_t *bridge_supervisor(const bridge_t *b) { return supervisor_status(b->sup); }
+
+int bridge_set_supervisor(bridge_t *b, const char *name, double value, char *why, size_t why_bytes)
+{
+    return supervisor_set_parameter(b->sup, name, value, why, why_bytes);
+}
 int64_t bridge_sample_gaps(const bridge_t *b) { return b->sample_gaps; }

@@ -101,6 +101,8 @@ int bridge_drain(bridge_t *b, int max_frames, int64_t now_us);
 void bridge_on_rx_overflow(bridge_t *b, uint32_t dropped_total);
 /* Once per setpoint period: supervisor watchdogs and ramp, keep-alive frame, boards. */
 int bridge_tick(bridge_t *b);
+/* supervisor_set_parameter on the bridge's supervisor. */
+int bridge_set_supervisor(bridge_t *b, const char *name, double value, char *why, size_t why_bytes);
 /* The arming handshake (supervisor_arm); also refused while the bus is off. */
 int bridge_arm(bridge_t *b, bool arm);
 

@@ -16,6 +16,7 @@
 #include "can_socket.h"
 #include "pea_cli.h"
 #include "pea_guard.h"
+#include "pea_registry.h"
 #include "pea_wire.h"
 
 /* Frames handled per wake-up before LCM and the tick get their turn (a flood cannot
@@ -31,7 +32,23 @@ typedef struct {
     int64_t run_nonce;            /* this run's: published with every sample, commands answer with it */
     pea_guard_t command_guard, param_guard; /* MAC, run and second-commander checks (pea_guard.h) */
     int rx_buffer_asked_bytes, rx_buffer_granted_bytes;
+    pea_registry_t *registry;     /* its parameters: the supervisor's limits tunable (tighten-only armed) */
 } app_t;
+
+/* Safer is lower for all four: the limits only tighten while armed. */
+static const pea_tunable_t bridge_tunables[] = {
+    {"supervisor", "min_V", PEA_TUNE_TIGHTEN_MIN, "clamps the next command; while armed only raised"},
+    {"supervisor", "max_V", PEA_TUNE_TIGHTEN_MAX, "clamps the next command; while armed only lowered"},
+    {"supervisor", "slew_V_per_s", PEA_TUNE_TIGHTEN_MAX, "limits the next setpoint step; while armed only lowered"},
+    {"supervisor", "ramp_V_per_s", PEA_TUNE_TIGHTEN_MAX, "the ramp to safe_V; while armed only lowered"},
+    {"supervisor", "safe_V", PEA_TUNE_FIXED, "where every trip ramps to: a change mid-run would move the safe state"},
+};
+
+static int apply_param(void *ctx, const pea_ini_key_t *key, double value, char *why, size_t why_bytes)
+{
+    app_t *app = ctx;
+    return bridge_set_supervisor(app->bridge, key->key, value, why, why_bytes);
+}
 
 /* A CAN interface backed by a device (/sys/class/net/IF/device) is real hardware;
  * vcan, vxcan and slcan-less virtual ones have none. */
@@ -104,8 +121,14 @@ static void on_param(const lcm_recv_buf_t *rbuf, const char *channel, void *user
         pea_node_count_malformed(app->node);
         return;
     }
-    if (!p.is_ack && strcmp(p.target_node, pea_node_name(app->node)) == 0 && strcmp(p.name, "arm") == 0 &&
-        pea_guard_check(&app->param_guard, channel, rbuf->data, (int)rbuf->data_size, -1) == PEA_GUARD_ACCEPT) {
+    const bool mine = !pea_registry_list_request(app->registry, &p) && !p.is_ack &&
+                      strcmp(p.target_node, pea_node_name(app->node)) == 0;
+    const bool accepted =
+        mine && pea_guard_check(&app->param_guard, channel, rbuf->data, (int)rbuf->data_size, -1) == PEA_GUARD_ACCEPT;
+    if (accepted && strcmp(p.name, "arm") != 0)
+        pea_registry_apply(app->registry, app->node, &p, bridge_supervisor(app->bridge)->state != SUP_DISARMED,
+                           apply_param, app, -1);
+    else if (accepted) {
         const bool arm = p.value > 0.5;
         int rc;
         if (arm && app->arm_refusal) {
@@ -223,6 +246,7 @@ static int run(const node_config_t *cfg, app_t *app, volatile sig_atomic_t *stop
         }
         if (now_us >= next_heartbeat_check_us) {   /* it reads the clock itself: not every wake-up */
             pea_node_heartbeat_tick(app->node, heartbeat_period_us);
+            pea_registry_tick(app->registry, app->node, app->auth);
             next_heartbeat_check_us = now_us + heartbeat_period_us / 20;
         }
     }
@@ -291,6 +315,17 @@ int bridge_node_run(const node_config_t *cfg, const pea_node_config_t *node_cfg,
         fprintf(stderr, "daq_bridge: bridge_create failed (%d)\n", err);
         goto done;
     }
+    size_t n_keys = 0;
+    const pea_ini_key_t *keys = node_config_keys(&n_keys);
+    const pea_registry_block_t block = {keys, n_keys, cfg, sizeof *cfg};
+    if (!(app.registry = pea_registry_create(
+              &(pea_registry_config_t){.node = pea_node_name(app.node), .blocks = &block, .n_blocks = 1,
+                                       .tunables = bridge_tunables,
+                                       .n_tunables = sizeof bridge_tunables / sizeof bridge_tunables[0]},
+              why, sizeof why))) {
+        fprintf(stderr, "daq_bridge: %s\n", why);
+        goto done;
+    }
     if (co->enabled)
         pea_node_event(app.node, PEA_SEV_INFO, "canopen_configured", -1, "%s", cfg->canopen_summary);
     if (!app.auth)
@@ -306,6 +341,7 @@ int bridge_node_run(const node_config_t *cfg, const pea_node_config_t *node_cfg,
         fprintf(stderr, "daq_bridge: the run failed: %s (%lld CANopen faults; the amplifier was sent to safe)\n",
                 bridge_failed_run(app.bridge), (long long)bridge_canopen_status(app.bridge)->faults);
 done:
+    pea_registry_destroy(app.registry);
     bridge_destroy(app.bridge);
     pea_node_destroy(app.node);
     can_socket_close(app.can);

@@ -80,6 +80,12 @@ static const pea_ini_key_t keys[] = {
     PEA_INI_RANGE_KEY("canopen", "sdo_timeout_ms", PEA_INI_INT, node_config_t, canopen_sdo_timeout_ms, 1, 600000),
 };
 
+const pea_ini_key_t *node_config_keys(size_t *n_keys)
+{
+    *n_keys = sizeof keys / sizeof keys[0];
+    return keys;
+}
+
 int node_config_load(const char *path, node_config_t *cfg, char *why, size_t why_bytes)
 {
     if (cfg->n_files >= NODE_CONFIG_FILES_MAX || strlen(path) >= NODE_CONFIG_PATH_MAX)

@@ -20,6 +20,7 @@
 #include <stddef.h>
 
 #include "bridge.h"
+#include "pea_ini.h"
 
 #define NODE_CONFIG_IFNAME_MAX 16
 #define NODE_CONFIG_PATH_MAX 512
@@ -55,6 +56,8 @@ typedef struct {
 } node_config_t;
 
 void node_config_default(node_config_t *cfg);
+/* The key table over node_config_t (the parameter registry lists it). */
+const pea_ini_key_t *node_config_keys(size_t *n_keys);
 /* 0 ok; -1 with "file:line: why". */
 int node_config_load(const char *path, node_config_t *cfg, char *why, size_t why_bytes);
 /* [canopen] and [dbc] in the files loaded: -1 with "FILE:LINE: [canopen] and [dbc]

@@ -284,3 +284,22 @@ int supervisor_tick(supervisor_t *s, int64_t now_us)
     }
     return s->st.state;
 }
+
+int supervisor_set_parameter(supervisor_t *sup, const char *name, double value, char *why, size_t why_bytes)
+{
+    supervisor_config_t next = sup->cfg;
+    if (strcmp(name, "min_V") == 0)
+        next.min_V = value;
+    else if (strcmp(name, "max_V") == 0)
+        next.max_V = value;
+    else if (strcmp(name, "slew_V_per_s") == 0)
+        next.slew_V_per_s = value;
+    else if (strcmp(name, "ramp_V_per_s") == 0)
+        next.ramp_V_per_s = value;
+    else
+        return snprintf(why, why_bytes, "[supervisor] %s cannot change at run time", name), SUP_E_CONFIG;
+    if (supervisor_config_check(&next, why, why_bytes) != 0)
+        return SUP_E_CONFIG;
+    sup->cfg = next;
+    return SUP_OK;
+}

@@ -92,6 +92,11 @@ void supervisor_sensor(supervisor_t *sup, int64_t now_us);
 int supervisor_tick(supervisor_t *sup, int64_t now_us);
 /* Arming handshake (arm = true) or a disarm request (false). 0 done, negative: refused. */
 int supervisor_arm(supervisor_t *sup, int64_t now_us, bool arm);
+/* Changes min_V, max_V, slew_V_per_s or ramp_V_per_s at run time (the next command is
+ * limited by them; a setpoint outside new limits moves inside at the slew rate).
+ * Whether a change may loosen them is the caller's rule. 0 ok, SUP_E_CONFIG (unknown
+ * name, or the result fails supervisor_config_check) with why. No allocation. */
+int supervisor_set_parameter(supervisor_t *sup, const char *name, double value, char *why, size_t why_bytes);
 /* An external fault (code e.g. "bus_off"): -> FAULT with an event. */
 void supervisor_fault(supervisor_t *sup, const char *code, const char *text);
 

@@ -2,7 +2,7 @@
 # lcm-spy loads: pea_types.jar) and Python (package pea under build/python).
 set(PEA_LCM_TYPES
   sensor_t command_t reference_t plant_truth_t controller_status_t
-  bridge_status_t heartbeat_t param_t event_t logger_status_t)
+  bridge_status_t heartbeat_t param_t event_t logger_status_t param_list_t)
 
 set(gen_dir ${CMAKE_CURRENT_BINARY_DIR})
 set(lcm_files "")

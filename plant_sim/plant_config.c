@@ -6,15 +6,7 @@
 
 static const char *const hysteresis_models[] = {"none", "bouc-wen", "mpi", NULL};
 
-typedef struct {
-    plant_config_t plant;
-    int hysteresis_model;            /* index into hysteresis_models */
-    int mechanics;                   /* index into plant_mechanics_names */
-    int n_play_weights;              /* must equal plant.mpi.n_play */
-    int n_dead_zone_weights;         /* must equal plant.mpi.n_dead_zone */
-    int solver_method;               /* index into plant_method_names */
-    int solver_restart;              /* index into plant_restart_names */
-} plant_ini_t;
+typedef plant_config_ini_t plant_ini_t;
 
 #define K(sec, name, type, field) PEA_INI_KEY(sec, name, type, plant_ini_t, plant.field)
 static const pea_ini_key_t plant_keys[] = {
@@ -60,9 +52,9 @@ static const pea_ini_key_t plant_keys[] = {
 };
 #undef K
 
-int plant_config_load(const char *path, plant_config_t *cfg, char *why, size_t why_bytes)
+void plant_config_to_ini(const plant_config_t *cfg, plant_config_ini_t *ini)
 {
-    plant_ini_t ini = {
+    *ini = (plant_ini_t){
         .plant = *cfg,
         .hysteresis_model = !cfg->hysteresis_enabled ? 0 : cfg->hysteresis_model == PLANT_HYSTERESIS_MPI ? 2 : 1,
         .mechanics = (int)cfg->mechanics,
@@ -71,6 +63,18 @@ int plant_config_load(const char *path, plant_config_t *cfg, char *why, size_t w
         .solver_method = (int)cfg->solver_method,
         .solver_restart = (int)cfg->solver_restart,
     };
+}
+
+const pea_ini_key_t *plant_config_keys(size_t *n_keys)
+{
+    *n_keys = sizeof plant_keys / sizeof plant_keys[0];
+    return plant_keys;
+}
+
+int plant_config_load(const char *path, plant_config_t *cfg, char *why, size_t why_bytes)
+{
+    plant_ini_t ini;
+    plant_config_to_ini(cfg, &ini);
     if (pea_ini_load(path, plant_keys, sizeof plant_keys / sizeof plant_keys[0], &ini, why, why_bytes) != 0)
         return PLANT_E_CONFIG;
     if (ini.n_play_weights != ini.plant.mpi.n_play || ini.n_dead_zone_weights != ini.plant.mpi.n_dead_zone) {

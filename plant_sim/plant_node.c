@@ -16,7 +16,9 @@
 #include "pea_auth.h"
 #include "pea_guard.h"
 #include "pea_ini.h"
+#include "pea_registry.h"
 #include "pea_wait.h"
+#include "plant_config.h"
 #include "pea_wire.h"
 
 const char *const plant_mode_names[] = {"lockstep", "realtime", NULL};
@@ -219,7 +221,25 @@ typedef struct {
     double last_valid_V;             /* last finite command, before clamping */
     double safe_V;                   /* the command that drives the amplifier to 0 V */
     logger_pace_t pace;
+    pea_registry_t *registry;        /* its parameters: listed, none tunable */
 } loop_t;
+
+/* PEA_PARAM: the list on request; a set is answered with the reason it is refused
+ * (nothing of a running simulation changes), so no key is needed for it. */
+static void on_param(const lcm_recv_buf_t *rbuf, const char *channel, void *user)
+{
+    (void)channel;
+    loop_t *L = user;
+    pea_param_t p;
+    if (PEA_WIRE_DECODE(pea_param_t, rbuf->data, (int)rbuf->data_size, &p) < 0) {
+        pea_node_count_malformed(L->node);
+        return;
+    }
+    if (!pea_registry_list_request(L->registry, &p) && !p.is_ack &&
+        strcmp(p.target_node, pea_node_name(L->node)) == 0)
+        pea_registry_apply(L->registry, L->node, &p, true, NULL, NULL, plant_state(L->plant)->sample_index);
+    pea_param_t_decode_cleanup(&p);
+}
 
 /* Lockstep: waits while the logger is more than PLANT_LOGGER_WINDOW_SAMPLES sensor
  * messages behind (its socket buffer would overflow: lost messages). A logger that
@@ -341,6 +361,7 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         if (commander_lost(L) || step_plant(L, take_command(L, k, &valid), k) != 0)
             return -1;
         pea_node_heartbeat_tick(L->node, 1000000);
+        pea_registry_tick(L->registry, L->node, L->inbox.auth);
     }
     return 0;
 }
@@ -473,6 +494,7 @@ static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
             last_late_event_us = now_us;
         }
         pea_node_heartbeat_tick(L->node, 1000000);
+        pea_registry_tick(L->registry, L->node, L->inbox.auth);
         deadline = next;
     }
     pea_wait_until(&deadline, 0);
@@ -490,7 +512,7 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
                         pea_auth_stats_t *auth_stats)
 {
     int rc = -1;
-    pea_subscription_t *sub = NULL;
+    pea_subscription_t *sub = NULL, *param_sub = NULL;
     char why[160];
     loop_t L = {.cfg = cfg, .plant_cfg = plant_cfg, .node = node};
     L.inbox.auth = auth;
@@ -514,8 +536,24 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
     }
     L.safe_V = fmin(fmax(0.0, plant_cfg->amplifier_min_V), plant_cfg->amplifier_max_V) / plant_cfg->amplifier_gain;
     L.last_valid_V = plant_state(L.plant)->command_V;
+    size_t n_run_keys = 0, n_plant_keys = 0;
+    const pea_ini_key_t *run_keys_table = plant_node_config_keys(&n_run_keys);
+    const pea_ini_key_t *plant_keys_table = plant_config_keys(&n_plant_keys);
+    plant_config_ini_t plant_ini;
+    plant_config_to_ini(plant_cfg, &plant_ini);
+    const pea_registry_block_t blocks[] = {{run_keys_table, n_run_keys, cfg, sizeof *cfg},
+                                           {plant_keys_table, n_plant_keys, &plant_ini, sizeof plant_ini}};
+    L.registry = pea_registry_create(
+        &(pea_registry_config_t){.node = pea_node_name(node), .blocks = blocks, .n_blocks = 2,
+                                 .fixed_note = "the simulated actuator is built at start: restart plant_sim"},
+        why, sizeof why);
+    if (!L.registry) {
+        pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
+        goto done;
+    }
     sub = pea_node_subscribe(node, PEA_CH_COMMAND, on_command, &L.inbox);
-    if (!sub || pea_node_track_peers(node) != 0)
+    param_sub = pea_node_subscribe(node, PEA_CH_PARAM, on_param, &L);
+    if (!sub || !param_sub || pea_node_track_peers(node) != 0)
         goto done;
     L.pace = (logger_pace_t){.active = cfg->mode == PLANT_MODE_LOCKSTEP && names_node(cfg->wait_for, "logger"),
                              .sensor_channel = pea_node_channel(node, PEA_CH_SENSOR),
@@ -538,6 +576,7 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
             goto done;
         }
         pea_node_heartbeat_tick(node, 200000);
+        pea_registry_tick(L.registry, node, auth);
         if (pea_node_handle_timeout(node, 50000) < 0)
             goto done;
     }
@@ -600,6 +639,9 @@ done:
     pea_node_heartbeat(node, rc < 0 ? PEA_STATE_FAULT : PEA_STATE_STOPPING);
     if (sub)
         pea_node_unsubscribe(node, sub);
+    if (param_sub)
+        pea_node_unsubscribe(node, param_sub);
+    pea_registry_destroy(L.registry);
     L.stats.stale_commands = L.inbox.stale_commands;
     if (stats_out)
         *stats_out = L.stats;

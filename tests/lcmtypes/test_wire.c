@@ -1,12 +1,14 @@
 /* pea_wire against messages encoded by the generated C encoders: every well-formed
  * message accepted and typed right, every truncation and every forged length
  * rejected, and what it accepts the decoder decodes. */
+#include <math.h>
 #include <stdint.h>
 #include <string.h>
 #include "pea_test.h"
 
 #include <pea/pea_event_t.h>
 #include <pea/pea_logger_status_t.h>
+#include <pea/pea_param_list_t.h>
 #include <pea/pea_sensor_t.h>
 
 #include "pea_wire.h"
@@ -90,7 +92,33 @@ static void every_type_round_trips(void **state)
     assert_int_equal(pea_wire_check(buf, n - 1), -1);
     buf[0] ^= 1; /* not a pea type any more */
     assert_int_equal(pea_wire_check(buf, n), -1);
-    assert_int_equal(pea_wire_n_types, 10);
+    assert_int_equal(pea_wire_n_types, 11);
+}
+
+/* param_list_t: parallel arrays of strings and numbers, counted by n. */
+static void param_list_round_trips(void **state)
+{
+    (void)state;
+    char *section[] = {"controller", "reference"}, *name[] = {"kp_V_per_m", "min_m"}, *unit[] = {"V/m", "m"};
+    char *text[] = {"33000", "2e-05"}, *note[] = {"bumpless", "moves at once"};
+    double value[] = {3.3e4, 2e-5}, lo[] = {0.0, -1.0}, hi[] = {1e10, 1.0};
+    int8_t tunable[] = {1, 1};
+    pea_param_list_t m = {.node = "controller", .n = 2, .section = section, .name = name, .unit = unit,
+                          .text = text, .value = value, .min = lo, .max = hi, .tunable = tunable, .note = note};
+    uint8_t buf[1024];
+    int n = pea_param_list_t_encode(buf, 0, sizeof buf, &m);
+    assert_true(n > 0);
+    assert_string_equal(pea_wire_types[pea_wire_check(buf, n)].name, "param_list_t");
+    for (int cut = 0; cut < n; cut++)
+        if (pea_wire_check(buf, cut) >= 0)
+            fail_msg("accepted a message cut to %d of %d bytes", cut, n);
+    pea_param_list_t d;
+    assert_int_equal(PEA_WIRE_DECODE(pea_param_list_t, buf, n, &d), n);
+    assert_int_equal(d.n, 2);
+    assert_string_equal(d.name[1], "min_m");
+    assert_string_equal(d.note[0], "bumpless");
+    assert_true(fabs(d.value[1] - 2e-5) < 1e-21);
+    pea_param_list_t_decode_cleanup(&d);
 }
 
 int main(void)
@@ -100,6 +128,7 @@ int main(void)
         cmocka_unit_test(rejects_forged_lengths),
         cmocka_unit_test(checks_array_counts),
         cmocka_unit_test(every_type_round_trips),
+        cmocka_unit_test(param_list_round_trips),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -38,3 +38,10 @@ math(EXPR frf_port "${PEA_TEST_PORT_BASE} + 243")
 pea_expect_test(tools_frf_of_a_known_resonator EXIT 0 OUTPUT "all checks passed" LABELS integration TIMEOUT 180
   COMMAND ${py} ${here}/check_frf.py --python ${PEA_PYTHON} --frf ${PROJECT_SOURCE_DIR}/tools/frf.py
   --chirp ${PROJECT_SOURCE_DIR}/tools/chirp.py --build ${PROJECT_BINARY_DIR} --out ${out}/frf --port ${frf_port})
+
+# ./hil param: list, get, set (applied, refused with the node's reason), save and load
+# against a keyed controller and plant_sim in a run (real processes, real multicast).
+math(EXPR param_port "${PEA_TEST_PORT_BASE} + 244")
+pea_expect_test(tools_param_registry EXIT 0 OUTPUT "all checks passed" LABELS integration TIMEOUT 300
+  COMMAND ${py} ${here}/check_param_registry.py --python ${PEA_PYTHON} --tool ${PROJECT_SOURCE_DIR}/tools/param_registry.py
+  --keygen ${PROJECT_SOURCE_DIR}/tools/keygen.sh --build ${PROJECT_BINARY_DIR} --out ${out}/param --port ${param_port})
