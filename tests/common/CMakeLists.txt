@@ -3,6 +3,7 @@ pea_unit_test(test_ini SOURCES test_ini.c LIBS pea_plant)
 pea_unit_test(test_node SOURCES test_node.c LIBS pea_node)
 pea_unit_test(test_auth SOURCES test_auth.c LIBS pea_node)
 pea_unit_test(test_senders SOURCES test_senders.c LIBS pea_node)
+pea_unit_test(test_registry SOURCES test_registry.c LIBS pea_node)
 # pea_node's direct receive against stock liblcm on a real udpm group (loopback,
 # ttl=0; needs the multicast route, as the integration tests do): PEA_TEST_PORT_BASE + 210.
 math(EXPR node_direct_port "${PEA_TEST_PORT_BASE} + 210")

@@ -111,6 +111,57 @@ static void multirate_holds_feedback(void **state)
     control_law_destroy(law);
 }
 
+static void feedforward_and_reference_change_at_run_time(void **state)
+{
+    (void)state;
+    /* ff+fb, N = 1, T = 0.1 s (ki T = 1), kp = 2, r = 1, y = 0.5 so e = 0.5, linear gain 0.5:
+     * k0: u_ff = 2, i = 0.5, u_fb = 1 + 0.5 = 1.5, u = 3.5.
+     * gain 0.5 -> 0.25: u_ff at r = 1 steps by 2; bumpless, i = 0.5 - 2 = -1.5.
+     * k1: u_ff = 4, i = -1.5 + 0.5 = -1, u_fb = 1 - 1 = 0, u = 4: what the old gain gave
+     * (u_ff 2, i 1, u_fb 2), not 4 + 2 = 6. */
+    control_law_config_t c = pi_law();
+    c.mode = CONTROL_MODE_FF_FB;
+    c.feedforward.model = FEEDFORWARD_LINEAR;
+    c.feedforward.gain_m_per_V = 0.5;
+    char why[256];
+    control_law_t *law = control_law_create(&c, why, sizeof why);
+    if (!law)
+        fail_msg("%s", why);
+    control_output_t o;
+    assert_int_equal(control_law_step(law, 0, 0.0, 0.5, &o), 0);
+    assert_near(o.u_V, 3.5, 1e-12);
+    assert_int_equal(control_law_set_parameter(law, "gain_m_per_V", 0.25), 0);
+    assert_int_equal(control_law_set_parameter(law, "gain_m_per_V", -1.0), PID_E_VALUE);
+    assert_int_equal(control_law_step(law, 1, 0.1, 0.5, &o), 0);
+    assert_near(o.u_ff_V, 4.0, 1e-12);
+    assert_near(o.u_V, 4.0, 1e-12);
+    /* The reference's level: r = 2 from the next sample (u_ff = 8); a tighter u_max_V
+     * clamps the command of every mode. */
+    assert_int_equal(control_law_set_parameter(law, "max_m", 2.0), 0);
+    assert_int_equal(control_law_set_parameter(law, "max_m", NAN), PID_E_VALUE);
+    assert_int_equal(control_law_set_parameter(law, "u_max_V", 5.0), 0);
+    assert_int_equal(control_law_step(law, 2, 0.2, 0.5, &o), 0);
+    assert_near(o.r_m, 2.0, 1e-12);
+    assert_near(o.u_V, 5.0, 1e-12);
+    control_law_destroy(law);
+    /* Feedforward alone: u moves with the gain; a law without feedforward has no gain. */
+    c.mode = CONTROL_MODE_FF;
+    law = control_law_create(&c, why, sizeof why);
+    assert_non_null(law);
+    assert_int_equal(control_law_step(law, 0, 0.0, 0.5, &o), 0);
+    assert_near(o.u_V, 2.0, 1e-12);
+    assert_int_equal(control_law_set_parameter(law, "gain_m_per_V", 0.25), 0);
+    assert_int_equal(control_law_set_parameter(law, "u_max_V", 3.0), 0);
+    assert_int_equal(control_law_step(law, 1, 0.1, 0.5, &o), 0);
+    assert_near(o.u_V, 3.0, 1e-12);
+    control_law_destroy(law);
+    c.mode = CONTROL_MODE_FB;
+    law = control_law_create(&c, why, sizeof why);
+    assert_non_null(law);
+    assert_int_equal(control_law_set_parameter(law, "gain_m_per_V", 0.25), PID_E_UNKNOWN);
+    control_law_destroy(law);
+}
+
 static void mpc_mode_one_step_ahead(void **state)
 {
     (void)state;
@@ -150,6 +201,7 @@ int main(void)
         cmocka_unit_test(arx_is_the_difference_equation),
         cmocka_unit_test(model_file),
         cmocka_unit_test(multirate_holds_feedback),
+        cmocka_unit_test(feedforward_and_reference_change_at_run_time),
         cmocka_unit_test(mpc_mode_one_step_ahead),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -136,6 +136,30 @@ static void clamp_and_slew(void **state)
     assert_near(st(f)->setpoint_V, 14.75, 1e-9);
 }
 
+static void limits_change_while_armed(void **state)
+{
+    fixture_t *f = *state;
+    arm(f);
+    for (int k = 0; k < 12; k++)
+        period(f, true, 100.0); /* 15 V per period up to 100 V */
+    assert_near(st(f)->setpoint_V, 100.0, 1e-9);
+    char why[200];
+    /* max_V 90: the next commands are clamped to it (the setpoint moves down at the slew). */
+    assert_int_equal(supervisor_set_parameter(f->sup, "max_V", 90.0, why, sizeof why), SUP_OK);
+    period(f, true, 100.0);
+    assert_near(st(f)->setpoint_V, 90.0, 1e-9);
+    /* slew 5e3 V/s: 5 V per period. */
+    assert_int_equal(supervisor_set_parameter(f->sup, "slew_V_per_s", 5e3, why, sizeof why), SUP_OK);
+    period(f, true, 0.0);
+    assert_near(st(f)->setpoint_V, 85.0, 1e-9);
+    /* What supervisor_config_check refuses is refused, nothing changed. */
+    assert_int_equal(supervisor_set_parameter(f->sup, "min_V", 95.0, why, sizeof why), SUP_E_CONFIG);
+    assert_non_null(strstr(why, "min_V < max_V"));
+    assert_int_equal(supervisor_set_parameter(f->sup, "safe_V", 1.0, why, sizeof why), SUP_E_CONFIG);
+    period(f, true, 200.0);
+    assert_near(st(f)->setpoint_V, 90.0, 1e-9);
+}
+
 static void non_finite_faults(void **state)
 {
     fixture_t *f = *state;
@@ -289,6 +313,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(starts_disarmed_and_ignores_commands, setup, teardown),
         cmocka_unit_test_setup_teardown(arming_handshake, setup, teardown),
         cmocka_unit_test_setup_teardown(clamp_and_slew, setup, teardown),
+        cmocka_unit_test_setup_teardown(limits_change_while_armed, setup, teardown),
         cmocka_unit_test_setup_teardown(non_finite_faults, setup, teardown),
         cmocka_unit_test_setup_teardown(watchdog_ramp_timing, setup, teardown),
         cmocka_unit_test_setup_teardown(late_ticks_never_step_more_than_a_period, setup, teardown),
