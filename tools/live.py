@@ -16,8 +16,9 @@ messages received, forwarded, decimated, not wanted (no client subscribed), lost
 before the bridge (seq gaps per sender: the bridge fell behind or the network lost
 them) and of no pea type.
 
-Parameters (Foxglove's Parameters panel): node/name for each [parameters] entry;
-a value shows once a node's acknowledgement of it is heard on PEA_PARAM. Read-only by
+Parameters (Foxglove's Parameters panel): node/name for each [parameters] entry and
+each tunable parameter a node lists on PEA_PARAM_LIST (./hil param list), with the
+listed value; an acknowledgement heard on PEA_PARAM updates it. Read-only by
 default: a set is refused with a status message. With --allow-set, a set becomes a
 PEA_PARAM request signed with the rig's key (tools/pea_param.py), and the node's
 acknowledgement is shown (status message, parameter value); no acknowledgement within
@@ -111,7 +112,9 @@ class Bridge:
         self.streams = {}
         self.prefix = args.channel_prefix
         self.param_channel = self.prefix + "PARAM"
-        self.values = {}        # "node/name" -> last acknowledged value
+        self.list_channel = self.prefix + "PARAM_LIST"
+        self.values = {}        # "node/name" -> last acknowledged or listed value
+        self.listed = {}        # "node/name" -> True: a tunable the node listed (PEA_PARAM_LIST)
         self.pending = {}       # request_id -> (parameter name, value, deadline)
         self.answered = {}      # request_id -> Event, set when its acknowledgement is heard
         self.lock = threading.Lock()   # pending and values: the LCM, PEA_PARAM and server threads
@@ -165,6 +168,9 @@ class Bridge:
         if channel == self.param_channel:
             with self.lock:
                 self.on_param(cls.decode(data))
+        elif channel == self.list_channel:
+            with self.lock:
+                self.on_list(cls.decode(data))
         if (c["received"] - 1) % st.keep_every:
             c["decimated"] += 1
             return
@@ -210,14 +216,30 @@ class Bridge:
                                        f"(request {m.request_id}; its PEA_EVENT says why)", StatusLevel.Error)
         self.publish_values([name])
 
+    def on_list(self, m):
+        """A node's parameter list: its tunable ones join [parameters], with their values
+        (named by key, or section.key where the node has the key in several sections)."""
+        keys = [m.name[i] for i in range(m.n)]
+        names = []
+        for i in range(m.n):
+            if m.tunable[i]:
+                key = m.name[i] if keys.count(m.name[i]) == 1 else f"{m.section[i]}.{m.name[i]}"
+                name = f"{m.node}/{key}"
+                self.listed[name] = True
+                self.values[name] = m.value[i]
+                names.append(name)
+        if names:
+            self.publish_values(names)
+
     # ---- Foxglove side (called on the server's threads) ----------------------------
     def names(self):
-        return [f"{node}/{p}" for node, params in self.cfg["parameters"].items() for p in params]
+        configured = [f"{node}/{p}" for node, params in self.cfg["parameters"].items() for p in params]
+        return configured + [n for n in self.listed if n not in configured]
 
     def parameters(self, names):
         from foxglove import Parameter, ParameterType
-        # A value never acknowledged is unknown to the bridge (the nodes do not publish
-        # their parameters yet): said as a string, so the panel still lists the name.
+        # A value neither listed nor acknowledged is unknown to the bridge (a node not
+        # heard yet): said as a string, so the panel still lists the name.
         return [Parameter(n, value=float(self.values[n]), type=ParameterType.Float64) if n in self.values
                 else Parameter(n, value=UNKNOWN) for n in names]
 

@@ -192,8 +192,11 @@ async def main_async(args):
               f"serverInfo capabilities {c.server_info.get('capabilities')} include parameters")
         await ws.send(json.dumps({"op": "getParameters", "parameterNames": [], "id": "all"}))
         await c.until(lambda: "controller/kp_V_per_m" in c.values or len(c.values) >= 3, 30, "parameterValues")
-        check(set(c.values) == {"controller/kp_V_per_m", "controller/ki_V_per_m_s", "daq_bridge/arm"},
-              f"getParameters lists the config's parameters: {sorted(c.values)}")
+        listed = set(c.values) - {"controller/kp_V_per_m", "controller/ki_V_per_m_s", "daq_bridge/arm"}
+        check({"controller/kp_V_per_m", "controller/ki_V_per_m_s", "daq_bridge/arm"} <= set(c.values) and
+              all(n.split("/")[0] in ("controller", "plant_sim", "daq_bridge") for n in listed),
+              f"getParameters lists the config's parameters, and the nodes' listed tunables once heard: "
+              f"{sorted(c.values)}")
         await ws.send(json.dumps({"op": "setParameters", "parameters": [{"name": "controller/kp_V_per_m", "value": KP}],
                                   "id": "ro"}))
         await c.until(lambda: any("read-only" in s["message"] for s in c.statuses), 30, "read-only status")
@@ -215,6 +218,14 @@ async def main_async(args):
         await ws.send(json.dumps({"op": "subscribeParameterUpdates", "parameterNames": ["controller/kp_V_per_m"]}))
         loop = await asyncio.create_subprocess_exec(*loop_cmd)
         await c.until(lambda: len(c.got.get("PEA_CONTROLLER_STATUS", [])) >= 10, 120, "controller status messages")
+        # The controller's tunables from its PEA_PARAM_LIST, at the values it runs with
+        # (run_loop's embedded default: a 20-220 um sine); fixed ones are not offered.
+        await ws.send(json.dumps({"op": "getParameters", "parameterNames": [], "id": "listed"}))
+        await c.until(lambda: "controller/min_m" in c.values, 30, "the listed parameters")
+        check(c.values.get("controller/min_m") == 2e-5 and c.values.get("controller/max_m") == 2.2e-4 and
+              "controller/gain_m_per_V" in c.values and "controller/mode" not in c.values,
+              f"the controller's listed tunables are parameters, at its values: "
+              f"{ {k: v for k, v in c.values.items() if k.startswith('controller/')} }")
         await ws.send(json.dumps({"op": "setParameters", "parameters": [{"name": "controller/kp_V_per_m", "value": KP}],
                                   "id": "set"}))
         applied = await c.until(lambda: any("applied" in s["message"] for s in c.statuses), 60, "the ack")
