@@ -43,6 +43,7 @@ static const pea_ini_key_t params_keys[] = {
     PEA_INI_KEY("hysteresis", "beta_per_V", PEA_INI_DOUBLE, params_file_t, bw.beta_per_V),
     PEA_INI_KEY("hysteresis", "gamma_per_V", PEA_INI_DOUBLE, params_file_t, bw.gamma_per_V),
     PEA_INI_KEY("hysteresis", "n", PEA_INI_DOUBLE, params_file_t, bw.n),
+    PEA_INI_KEY("hysteresis", "h_scale_m", PEA_INI_DOUBLE, params_file_t, bw.h_scale_m),
     PEA_INI_RANGE_KEY("hysteresis", "amplification", PEA_INI_DOUBLE, params_file_t, amplification, 1e-6, 1e6),
     PEA_INI_KEY("sensor", "offset_m", PEA_INI_DOUBLE, params_file_t, offset_m),
     PEA_INI_KEY("pi", "play_threshold_V", PEA_INI_STRING, params_file_t, play_threshold),
@@ -71,6 +72,7 @@ int feedforward_params_load(const char *path, feedforward_config_t *cfg, char *w
         return snprintf(why, why_bytes, "out of memory"), -1;
     p->hysteresis_model = -1;
     p->bw.n = 1.0;
+    p->bw.h_scale_m = BOUC_WEN_H_SCALE_DEFAULT_M;
     int rc = pea_ini_load(path, params_keys, sizeof params_keys / sizeof params_keys[0], p, why, why_bytes);
     int n;
     if (rc != 0)

@@ -12,6 +12,7 @@ void bouc_wen_params_apa230l(bouc_wen_params_t *p)
     p->beta_per_V = 0.0150;
     p->gamma_per_V = 0.0045;
     p->n = 1.0;
+    p->h_scale_m = BOUC_WEN_H_SCALE_DEFAULT_M;
 }
 
 const char *bouc_wen_params_why(const bouc_wen_params_t *p, char *buf, int buf_bytes)
@@ -21,6 +22,9 @@ const char *bouc_wen_params_why(const bouc_wen_params_t *p, char *buf, int buf_b
           isfinite(p->beta_per_V) && isfinite(p->gamma_per_V) && isfinite(p->n) && p->n >= 1.0))
         return snprintf(buf, bytes, "d_m_per_V, alpha, beta_per_V, gamma_per_V, n: need finite values, "
                         "d_m_per_V > 0, n >= 1"), buf;
+    if (p->n > 1.0 && !(isfinite(p->h_scale_m) && p->h_scale_m > 0.0))
+        return snprintf(buf, bytes, "h_scale_m = %g must be > 0 for n = %g (h is scaled by it in the |h|^(n-1) "
+                        "terms)", p->h_scale_m, p->n), buf;
     if (!(p->alpha >= 0.0))
         return snprintf(buf, bytes, "alpha = %g must be >= 0 (alpha < 0 turns the loop inside out)", p->alpha),
                buf;
@@ -38,15 +42,15 @@ int bouc_wen_params_check(const bouc_wen_params_t *p)
     return bouc_wen_params_why(p, why, sizeof why) ? -1 : 0;
 }
 
-/* |h|^(n-1), written so n = 1 costs nothing and 0^0 = 1. */
-static double abs_pow_n_minus_1(double h_m, double n)
+/* |h/h_s|^(n-1), written so n = 1 costs nothing and 0^0 = 1. */
+static double abs_pow_n_minus_1(const bouc_wen_params_t *p, double h_m)
 {
-    return n > 1.0 ? pow(fabs(h_m), n - 1.0) : 1.0; /* n >= 1 is checked at create */
+    return p->n > 1.0 ? pow(fabs(h_m) / p->h_scale_m, p->n - 1.0) : 1.0; /* checked at create */
 }
 
 double bouc_wen_rate(const bouc_wen_params_t *p, double du_V_per_s, double h_m)
 {
-    double hn1 = abs_pow_n_minus_1(h_m, p->n);
+    double hn1 = abs_pow_n_minus_1(p, h_m);
     return p->alpha * p->d_m_per_V * du_V_per_s
          - p->beta_per_V * fabs(du_V_per_s) * hn1 * h_m
          - p->gamma_per_V * du_V_per_s * hn1 * fabs(h_m);
@@ -55,18 +59,22 @@ double bouc_wen_rate(const bouc_wen_params_t *p, double du_V_per_s, double h_m)
 void bouc_wen_partials(const bouc_wen_params_t *p, double du_V_per_s, double h_m,
                        double *dhdot_ddu, double *dhdot_dh)
 {
-    double hn1 = abs_pow_n_minus_1(h_m, p->n);
+    double hn1 = abs_pow_n_minus_1(p, h_m);
     double sgn_du = (du_V_per_s > 0.0) - (du_V_per_s < 0.0);
     double sgn_h = (h_m > 0.0) - (h_m < 0.0);
     *dhdot_ddu = p->alpha * p->d_m_per_V - p->beta_per_V * sgn_du * hn1 * h_m
                - p->gamma_per_V * hn1 * fabs(h_m);
-    /* d/dh of |h|^(n-1) h is n |h|^(n-1); of |h|^n it is n |h|^(n-1) sgn(h). */
+    /* d/dh of |h/h_s|^(n-1) h is n |h/h_s|^(n-1); of |h/h_s|^(n-1) |h| it is that times sgn(h). */
     *dhdot_dh = -p->n * hn1 * (p->beta_per_V * fabs(du_V_per_s) + p->gamma_per_V * du_V_per_s * sgn_h);
 }
 
 double bouc_wen_h_bound_m(const bouc_wen_params_t *p)
 {
-    return p->alpha * p->d_m_per_V / (p->beta_per_V + p->gamma_per_V);
+    double n1_bound_m = p->alpha * p->d_m_per_V / (p->beta_per_V + p->gamma_per_V);
+    if (!(p->n > 1.0))
+        return n1_bound_m;
+    /* alpha d = (beta + gamma) |h/h_s|^(n-1) |h| where dh/du = 0. */
+    return pow(fabs(n1_bound_m) * pow(p->h_scale_m, p->n - 1.0), 1.0 / p->n);
 }
 
 /* (1 - exp(-k s)) / k, continuous at k = 0 (where it is s). */
@@ -110,12 +118,12 @@ static double observe_increasing_n1(double a_m_per_V, double beta_per_V, double 
  * bouc_wen_rate with u' = du (the rate form is homogeneous of degree 1 in u'). */
 static double observe_substeps(const bouc_wen_params_t *p, double h_m, double du_V)
 {
-    /* Local decay rate of the |h|^n terms, at the larger of |h| and the bound
-     * (alpha d / (beta + gamma))^(1/n) that |h| approaches. */
-    double bound_m = pow(fabs(p->alpha * p->d_m_per_V) / fmax(p->beta_per_V + p->gamma_per_V, 1e-300),
-                         1.0 / p->n);
+    /* Local decay rate of the exponent terms, at the larger of |h| and the bound
+     * (alpha d h_s^(n-1) / (beta + gamma))^(1/n) that |h| approaches. */
+    double bound_m = pow(fabs(p->alpha * p->d_m_per_V) * pow(p->h_scale_m, p->n - 1.0) /
+                         fmax(p->beta_per_V + p->gamma_per_V, 1e-300), 1.0 / p->n);
     double rate_per_V = p->n * (fabs(p->beta_per_V) + fabs(p->gamma_per_V)) *
-                        pow(fmax(fabs(h_m), bound_m), p->n - 1.0);
+                        pow(fmax(fabs(h_m), bound_m) / p->h_scale_m, p->n - 1.0);
     double steps = fmin(ceil(rate_per_V * fabs(du_V) / 0.05), (double)BOUC_WEN_MAX_SUBSTEPS);
     int n_steps = steps > 1.0 ? (int)steps : 1;
     double ds = 1.0 / n_steps;

@@ -122,7 +122,7 @@ enum { BW_D, BW_ALPHA, BW_BETA, BW_GAMMA, BW_OFFSET, BW_N_PARAMS };
 typedef struct {
     const double *u, *y;
     size_t n;
-    double amplification, exponent;
+    double amplification, exponent, h_scale_m;
     double scale[BW_N_PARAMS]; /* optimizer variable x_i = parameter_i / scale_i */
     double y_scale_m;          /* objective is the MSE in units of y_scale_m^2 */
     double *y_model;
@@ -138,6 +138,7 @@ static void bw_params_from(const bw_problem_t *pb, const double *x, bouc_wen_par
     p->beta_per_V = x[BW_BETA] * pb->scale[BW_BETA];
     p->gamma_per_V = x[BW_GAMMA] * pb->scale[BW_GAMMA];
     p->n = pb->exponent;
+    p->h_scale_m = pb->h_scale_m;
     *offset_m = n_x > BW_OFFSET ? x[BW_OFFSET] * pb->scale[BW_OFFSET] : 0.0;
 }
 
@@ -170,7 +171,11 @@ static double bw_objective(unsigned n_x, const double *x, double *grad, void *da
     const identify_options_t *o = pb->options;
     if (o->progress && o->progress_every > 0 && pb->evaluations % o->progress_every == 0)
         o->progress(o->progress_ctx, pb->evaluations, sqrt(mse) * pb->y_scale_m);
-    return isfinite(mse) ? mse : HUGE_VAL;
+    /* Bounded: a model that diverges (beta + gamma <= 0 with n > 1 runs off to infinity
+     * within the data) counts as an rms error of 10 ranges, not as HUGE_VAL, which made
+     * BOBYQA's quadratic model useless and stopped it within 80 evaluations at an rmse
+     * of 3 um (n = 2); bounded, it reaches the truth to 3 nm. */
+    return isfinite(mse) ? fmin(mse, 1e2) : 1e2;
 }
 
 /* A bounded NLopt minimiser with the tolerances of the options; NULL when out of memory. */
@@ -230,6 +235,21 @@ int identify_bouc_wen(const double *u_V, const double *y_m, size_t n, const iden
         suy += u_V[i] * y_m[i];
     }
     double d0 = cfg->initial.d_m_per_V > 0.0 ? cfg->initial.d_m_per_V : suy / suu / cfg->amplification;
+    /* Scale-free for any n: h in units of the hysteresis' own size in the data (half the
+     * spread of y / AF - d0 u), where the loop's steady state alpha d = (beta + gamma)
+     * |h/h_s|^(n-1) |h| makes beta + gamma ~ alpha d / h_s whatever n: the start values
+     * and bounds of n = 1 serve every n. */
+    pb.h_scale_m = BOUC_WEN_H_SCALE_DEFAULT_M;
+    if (pb.exponent > 1.0) {
+        double r_min = HUGE_VAL, r_max = -HUGE_VAL;
+        for (size_t i = 0; i < n; ++i) {
+            double r = y_m[i] / cfg->amplification - d0 * u_V[i];
+            r_min = fmin(r_min, r);
+            r_max = fmax(r_max, r);
+        }
+        if (r_max > r_min)
+            pb.h_scale_m = 0.5 * (r_max - r_min);
+    }
     double y_abs = fmax(fabs(y_min), fabs(y_min + y_range));
     double start[BW_N_PARAMS] = {d0, cfg->initial.alpha, cfg->initial.beta_per_V, cfg->initial.gamma_per_V,
                                  0.0};

@@ -86,7 +86,9 @@ typedef struct {
 
 /* Defaults: start from seed-000's alpha, beta, gamma (a typical stack), d from the
  * data; bounds d in [1e-10, 1e-5] m/V, alpha in [0, 1], beta in [0, 1] 1/V,
- * gamma in [-1, 1] 1/V; n = 1; no offset. */
+ * gamma in [-1, 1] 1/V; n = 1; no offset. For n > 1 the fit sets h_scale_m to the
+ * hysteresis' size in the data (half the spread of y / AF - d u), so the same start
+ * and bounds hold for every n (bouc_wen.h). */
 void identify_bouc_wen_config_default(identify_bouc_wen_config_t *cfg);
 
 /* Parameters in report order: d_m_per_V, alpha, beta_per_V, gamma_per_V[, offset_m].

@@ -29,7 +29,9 @@ static const char usage[] =
     " bouc-wen:\n"
     "  --amplification AF   output per stack displacement (default 1); only AF*d is\n"
     "                       identifiable, so d is reported for this AF\n"
-    "  --exponent N         Bouc-Wen exponent n >= 1, fixed (default 1)\n"
+    "  --exponent N         Bouc-Wen exponent n >= 1, fixed (default 1); for n > 1, h is\n"
+    "                       scaled by the hysteresis' size in the data (written as\n"
+    "                       h_scale_m), so beta_per_V and gamma_per_V stay per volt\n"
     "  --fit-offset         also fit an output offset (written as [sensor] offset_m)\n"
     " pi, mpi:\n"
     "  --plays N            play operators, thresholds i*(u range)/N (default 10)\n"
@@ -251,10 +253,10 @@ static int identify_and_write(const options_t *o, const double *u, const double 
         write_header(out, o, n, r);
         fprintf(out,
                 "[hysteresis]\nmodel = bouc-wen\nd_m_per_V = %.12g\nalpha = %.12g\nbeta_per_V = %.12g\n"
-                "gamma_per_V = %.12g\nn = %.12g\n"
+                "gamma_per_V = %.12g\nn = %.12g\nh_scale_m = %.12g\n"
                 "; the AF assumed (only AF*d is identifiable): the controller's [feedforward]\n"
                 "; amplification must equal it\namplification = %.12g\n",
-                p.d_m_per_V, p.alpha, p.beta_per_V, p.gamma_per_V, p.n, o->amplification);
+                p.d_m_per_V, p.alpha, p.beta_per_V, p.gamma_per_V, p.n, p.h_scale_m, o->amplification);
         if (o->fit_offset)
             fprintf(out, "\n[sensor]\noffset_m = %.12g\n", offset_m);
     } else if (strcmp(o->model, "pi") == 0 || strcmp(o->model, "mpi") == 0) {

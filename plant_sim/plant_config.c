@@ -22,6 +22,7 @@ static const pea_ini_key_t plant_keys[] = {
     K("hysteresis", "beta_per_V", PEA_INI_DOUBLE, bouc_wen.beta_per_V),
     K("hysteresis", "gamma_per_V", PEA_INI_DOUBLE, bouc_wen.gamma_per_V),
     K("hysteresis", "n", PEA_INI_DOUBLE, bouc_wen.n),
+    K("hysteresis", "h_scale_m", PEA_INI_DOUBLE, bouc_wen.h_scale_m),
     /* model = mpi: the forward MPI of seed 001 (docs/papers.md), in pea_identify --model mpi's keys */
     PEA_INI_LIST_KEY("mpi", "play_threshold_V", plant_ini_t, plant.mpi.play_threshold, plant.mpi.n_play),
     PEA_INI_LIST_KEY("mpi", "play_weight_m_per_V", plant_ini_t, plant.mpi.play_weight, n_play_weights),
@@ -106,10 +107,10 @@ void plant_config_print(FILE *out, const plant_config_t *c)
     fprintf(out, "[amplifier]\ngain = %.9g\nbandwidth_Hz = %.9g\nmin_V = %.9g\nmax_V = %.9g\n",
             c->amplifier_gain, c->amplifier_bandwidth_Hz, c->amplifier_min_V, c->amplifier_max_V);
     fprintf(out, "[hysteresis]\nmodel = %s\nd_m_per_V = %.9g\nalpha = %.9g\nbeta_per_V = %.9g\n"
-                 "gamma_per_V = %.9g\nn = %.9g\n",
+                 "gamma_per_V = %.9g\nn = %.9g\nh_scale_m = %.9g\n",
             hysteresis_models[!c->hysteresis_enabled ? 0 : c->hysteresis_model == PLANT_HYSTERESIS_MPI ? 2 : 1],
             c->bouc_wen.d_m_per_V, c->bouc_wen.alpha, c->bouc_wen.beta_per_V,
-            c->bouc_wen.gamma_per_V, c->bouc_wen.n);
+            c->bouc_wen.gamma_per_V, c->bouc_wen.n, c->bouc_wen.h_scale_m);
     fprintf(out, "[dynamics]\nmass_kg = %.9g\ndamping_N_s_per_m = %.9g\nstiffness_N_per_m = %.9g\n"
                  "amplification = %.9g\n", c->mass_kg, c->damping_N_s_per_m, c->stiffness_N_per_m,
             c->amplification);

@@ -13,7 +13,8 @@
 static bouc_wen_params_t params_of(const test_bw_t *t)
 {
     return (bouc_wen_params_t){
-        .d_m_per_V = t->d, .alpha = t->alpha, .beta_per_V = t->beta, .gamma_per_V = t->gamma, .n = t->n};
+        .d_m_per_V = t->d, .alpha = t->alpha, .beta_per_V = t->beta, .gamma_per_V = t->gamma, .n = t->n,
+        .h_scale_m = 1.0}; /* test_bw_rate's h is in metres */
 }
 
 /* Random increments of either sign, large enough that h changes sign inside many of
