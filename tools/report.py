@@ -44,6 +44,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lcm_url  # noqa: E402
 import report_tables  # noqa: E402  (the papers' tables and orderings)
 import report_plots  # noqa: E402
 
@@ -128,14 +129,27 @@ def failure_text(name, returncode, stderr):
     return f"{name}: run_loop exit {returncode}:" + "".join(f"\n    {line}" for line in stderr.strip().splitlines())
 
 
+def job_url(url, port_base, i):
+    """The LCM URL of the i-th concurrent run: the user's udpm URL (group, options) on
+    its port + i, or the report's own group on port_base + i; another provider as given
+    (it is the user's to keep runs apart)."""
+    if not url:
+        return f"udpm://239.255.76.67:{port_base + i}?ttl=0"
+    if not url.startswith("udpm://"):
+        return url
+    network, q, options = url[len("udpm://"):].partition("?")
+    addr, _, port = network.partition(":")
+    return f"udpm://{addr or '239.255.76.67'}:{int(port or 7667) + i}{q}{options}"
+
+
 class Runner:
     """Runs the nodes (tools/run_loop.py) two at a time, each on its own port."""
 
     def __init__(self, args, out):
         self.args, self.out = args, out
-        self.ports = queue.Queue()
+        self.urls = queue.Queue()
         for i in range(args.jobs):
-            self.ports.put(args.port_base + i)
+            self.urls.put(job_url(args.lcm_url, args.port_base, i))
         self.lock = threading.Lock()
         self.done = 0
         self.total = 0
@@ -153,11 +167,11 @@ class Runner:
         return e
 
     def run_loop(self, exp, log, extra_configs):
-        port = self.ports.get()
+        url = self.urls.get()
         try:
             cmd = [sys.executable, os.path.join(ROOT, "tools", "run_loop.py"), "--build", self.args.build,
                    "--log", log, "--duration-s", f"{exp.duration_s * self.args.duration_scale:g}",
-                   "--lcm-url", f"udpm://239.255.76.67:{port}?ttl=0", "--quiet", "--timeout-s", "900"]
+                   "--lcm-url", url, "--quiet", "--timeout-s", "900"]
             for c in [exp.actuator] + exp.plants:
                 cmd += ["--plant-config", c]
             if exp.excitation:
@@ -176,7 +190,7 @@ class Runner:
                 self.failures.append(failure_text(exp.name, p.returncode, p.stderr))
             return ok
         finally:
-            self.ports.put(port)
+            self.urls.put(url)
 
 
 def excitation_reference(exp, out_dir):
@@ -296,7 +310,12 @@ def main(argv=None):
                     help="only experiment files whose name starts with this (repeatable), e.g. seed004")
     ap.add_argument("--experiments", default=os.path.join(ROOT, "config", "experiments"))
     ap.add_argument("--jobs", type=int, default=2, help="runs at a time (default 2: one per core)")
-    ap.add_argument("--port-base", type=int, default=7680, help="LCM udpm ports port-base .. port-base+jobs-1")
+    ap.add_argument("--lcm-url", type=lcm_url.argument, default=os.environ.get("LCM_DEFAULT_URL"),
+                    help="LCM URL of the runs (default $LCM_DEFAULT_URL, else udpm://239.255.76.67:PORT-BASE"
+                         "?ttl=0): run i of the --jobs at a time uses its port + i, the same group and "
+                         "options (a udpm URL without a port: LCM's 7667)")
+    ap.add_argument("--port-base", type=int, default=7680,
+                    help="without --lcm-url / $LCM_DEFAULT_URL: LCM udpm ports port-base .. port-base+jobs-1")
     ap.add_argument("--duration-scale", type=float, default=1.0, help="scale every duration (quick looks)")
     args = ap.parse_args(argv)
     if args.jobs < 1 or args.duration_scale <= 0:

@@ -1,12 +1,12 @@
 # tools/report.py (./hil report): a quick end-to-end run of the seed-000 (docs/papers.md) subset
 # (identification run, Bouc-Wen and linear fits from its log, open loop / FF / FF+PI in
-# lockstep, two at a time) that fails unless the paper's ordering FF+PI < FF < open
+# lockstep, two at a time, on the --lcm-url given) that fails unless the paper's ordering FF+PI < FF < open
 # loop holds, pea_metrics agrees with numpy on every log, and the tables, figures and
 # Markdown are written. Ports PEA_TEST_PORT_BASE + 130..131 (the report's range).
 math(EXPR report_port "${PEA_TEST_PORT_BASE} + 130")
 set(out ${CMAKE_CURRENT_BINARY_DIR}/out)
 add_test(NAME report_seed000_end_to_end COMMAND sh -c
-  "rm -rf '${out}' && ${PEA_PYTHON} '${PROJECT_SOURCE_DIR}/tools/report.py' --build '${PROJECT_BINARY_DIR}' --only seed000 --out '${out}' --port-base ${report_port} --jobs 2 && grep -q '^| FF+PI |' '${out}/README.md' && grep -q 'ok: seed 000: FF+PI < FF < open loop' '${out}/README.md' && test -s '${out}/seed000_tracking.png' && test -s '${out}/seed000_hysteresis.png'")
+  "rm -rf '${out}' && ${PEA_PYTHON} '${PROJECT_SOURCE_DIR}/tools/report.py' --build '${PROJECT_BINARY_DIR}' --only seed000 --out '${out}' --lcm-url 'udpm://239.255.76.67:${report_port}?ttl=0' --jobs 2 && grep -q '^| FF+PI |' '${out}/README.md' && grep -q 'ok: seed 000: FF+PI < FF < open loop' '${out}/README.md' && test -s '${out}/seed000_tracking.png' && test -s '${out}/seed000_hysteresis.png'")
 set_tests_properties(report_seed000_end_to_end PROPERTIES LABELS integration TIMEOUT 400
   ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python")
 # A tracking experiment whose identification file does not exist is refused (exit 2)
@@ -28,3 +28,8 @@ pea_expect_test(report_refuses_unknown_experiment_key LABELS integration TIMEOUT
 pea_expect_test(report_failure_text_is_whole LABELS unit EXIT 0
   OUTPUT "seed999: run_loop exit 2:\n    plant_sim: x.ini:3: unknown section \\[sensors\\]\n    filler line of other output\n.*    filler line of other output\n    run_loop: nodes failed\n$"
   COMMAND ${PEA_PYTHON} -c "import sys; sys.path.insert(0, '${PROJECT_SOURCE_DIR}/tools'); import report; print(report.failure_text('seed999', 2, 'plant_sim: x.ini:3: unknown section [sensors]\\n' + 'filler line of other output\\n' * 40 + 'run_loop: nodes failed\\n'))")
+# Its runs' LCM URLs (./hil report honours --lcm-url and $LCM_DEFAULT_URL): the user's
+# group and options on port + i for the i-th concurrent run; the report's own without.
+pea_expect_test(report_lcm_urls_per_job LABELS unit EXIT 0
+  OUTPUT "^udpm://239.1.2.3:9000\\?ttl=1 udpm://239.1.2.3:9001\\?ttl=1 udpm://239.5.5.5:7668 udpm://239.255.76.67:7681\\?ttl=0 tcpq://h:1\n$"
+  COMMAND ${PEA_PYTHON} -c "import sys; sys.path.insert(0, '${PROJECT_SOURCE_DIR}/tools'); import report; print(report.job_url('udpm://239.1.2.3:9000?ttl=1', 7680, 0), report.job_url('udpm://239.1.2.3:9000?ttl=1', 7680, 1), report.job_url('udpm://239.5.5.5', 7680, 1), report.job_url(None, 7680, 1), report.job_url('tcpq://h:1', 7680, 1))")
