@@ -325,18 +325,35 @@ def cmd_load(cl, args):
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     commands = ("list", "get", "set", "save", "load")
-    if len(argv) >= 3 and argv[0] not in commands and not argv[0].startswith("-"):
-        argv = ["set"] + argv  # the earlier form: ./hil param NODE NAME VALUE
+    valued = ("--key-file", "--lcm-url", "--channel-prefix", "--timeout-s")
+    i = 0
+    while i < len(argv) and argv[i].startswith("-"):
+        i += 2 if argv[i] in valued else 1
+    if len(argv) - i >= 3 and argv[i] not in commands:
+        argv = argv[:i] + ["set"] + argv[i:]  # the earlier form: ./hil param NODE NAME VALUE
+    def common(parser, defaults):
+        """The options every command takes, before or after it (after it: only when given)."""
+        def d(value):
+            return value if defaults else argparse.SUPPRESS
+        parser.add_argument("--key-file", default=d(None), help="sign sets with this key (default: $PEA_KEY_FILE, "
+                                                                 "then ~/.config/pea-hil/command.key when it exists)")
+        parser.add_argument("--unsigned", action="store_true", default=d(False), help="send without a MAC")
+        parser.add_argument("--lcm-url", type=lcm_url.argument, default=d(os.environ.get("LCM_DEFAULT_URL")),
+                            help="LCM provider (default $LCM_DEFAULT_URL, then LCM's default)")
+        parser.add_argument("--channel-prefix", default=d("PEA_"))
+        parser.add_argument("--timeout-s", type=float, default=d(2.0), help="wait this long for a named node's answer")
+
     ap = argparse.ArgumentParser(prog="./hil param", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--key-file", help="sign sets with this key (default: $PEA_KEY_FILE, then "
-                                       "~/.config/pea-hil/command.key when it exists)")
-    ap.add_argument("--unsigned", action="store_true", help="send without a MAC")
-    ap.add_argument("--lcm-url", type=lcm_url.argument, default=os.environ.get("LCM_DEFAULT_URL"),
-                    help="LCM provider (default $LCM_DEFAULT_URL, then LCM's default)")
-    ap.add_argument("--channel-prefix", default="PEA_")
-    ap.add_argument("--timeout-s", type=float, default=2.0, help="wait this long for a named node's answer")
+    common(ap, True)
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    add_parser = sub.add_parser
+
+    def add(name, **kw):
+        parser = add_parser(name, **kw)
+        common(parser, False)
+        return parser
+    sub.add_parser = add
     p = sub.add_parser("list", help="every node's parameters (or these nodes')")
     p.add_argument("nodes", nargs="*", metavar="NODE")
     p.add_argument("--tunable", action="store_true", help="only those tunable at run time")

@@ -158,6 +158,11 @@ def main():
         check(rc == 0 and "kp_V_per_m = 25000 applied" in out, f"set kp_V_per_m 2.5e4: exit {rc}: {out.strip()}")
         rc, out = tool("get", "controller", "kp_V_per_m")
         check(rc == 0 and "controller.kp_V_per_m = 25000 V/m" in out, f"get after set: exit {rc}: {out.strip()}")
+        # The earlier form (NODE NAME VALUE), options after it.
+        p = subprocess.run([args.python, args.tool, "controller", "ki_V_per_m_s", "2.4e8", "--lcm-url", url,
+                            "--key-file", key], capture_output=True, text=True, timeout=120)
+        check(p.returncode == 0 and "ki_V_per_m_s = 240000000 applied" in p.stdout,
+              f"./hil param NODE NAME VALUE --options still sets: exit {p.returncode}: {(p.stdout + p.stderr).strip()}")
         rc, out = tool("set", "controller", "gain_m_per_V", "1.6e-6")
         check(rc == 0 and "applied" in out, f"feedforward gain tunable in ff+fb: exit {rc}: {out.strip()}")
         rc, out = tool("set", "controller", "reference.max_m", "1.4e-4")
