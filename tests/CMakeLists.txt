@@ -9,7 +9,7 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/vcan/CMakeLists.txt)
 endif()
 
 # Each component's own tests (unit and integration), in tests/<component>/.
-foreach(component common lcmtypes hysteresis plant controller logger daq_bridge distributed spy report faults narx bench tools)
+foreach(component common lcmtypes hysteresis plant controller logger daq_bridge distributed spy report faults narx bench tools fmi)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${component}/CMakeLists.txt)
     add_subdirectory(${component})
   endif()

@@ -20,9 +20,11 @@ debian_packages=(
   libglib2.0-0
   can-utils iproute2 qemu-system-x86 busybox-static nftables kmod cpio
 )
-# Python packages of the venv (lcm brings liblcm, lcm-gen, lcm-spy, lcm-logger).
+# Python packages of the venv (lcm brings liblcm, lcm-gen, lcm-spy, lcm-logger; fmpy the
+# FMI headers fmi/ builds with, and the FMU checks of tests/fmi).
 python_packages=(lcm==1.5.3 numpy matplotlib cantools==45.1.0 canopen==2.4.1
-  mcap==1.6.0 pyarrow==26.0.1 scipy==1.17.1 foxglove-sdk==0.30.3 websockets==17.4)
+  mcap==1.6.0 pyarrow==26.0.1 scipy==1.17.1 foxglove-sdk==0.30.3 websockets==17.4
+  fmpy==0.3.32)
 
 step() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 fail() { printf '\033[31m[setup] FAILED:\033[0m %s\n' "$*" >&2; exit 1; }
@@ -54,17 +56,35 @@ install_debian_packages() {
     || fail "'apt-get install ${missing[*]}' (log: /tmp/pea-setup-apt.log; try each package to see which one)"
 }
 
+# The wanted packages that the venv lacks (absent, or another version than pinned), asked
+# of the venv's own metadata: a list stamp would reinstall everything, or miss a package
+# removed by hand.
+missing_python_packages() {
+  "$venv/bin/python" - "${python_packages[@]}" <<'PY'
+import sys
+from importlib import metadata
+for spec in sys.argv[1:]:
+    name, _, version = spec.partition("==")
+    try:
+        have = metadata.version(name)
+    except metadata.PackageNotFoundError:
+        have = None
+    if have is None or (version and have != version):
+        print(spec)
+PY
+}
+
 setup_venv() {
-  local stamp="$venv/.pea-requirements"
-  local wanted="${python_packages[*]}"
-  if [ -x "$venv/bin/python" ] && [ "$(cat "$stamp" 2>/dev/null)" = "$wanted" ]; then
-    return 0
+  if [ ! -x "$venv/bin/python" ]; then
+    step "creating Python venv $venv"
+    python3 -m venv "$venv" || fail "'python3 -m venv $venv' (is python3-venv installed?)"
   fi
-  step "creating Python venv $venv with: $wanted"
-  python3 -m venv "$venv" || fail "'python3 -m venv $venv' (is python3-venv installed?)"
-  "$venv/bin/pip" install -q --disable-pip-version-check "${python_packages[@]}" \
-    || fail "'$venv/bin/pip install ${python_packages[*]}'"
-  printf '%s' "$wanted" >"$stamp"
+  local missing
+  mapfile -t missing < <(missing_python_packages) || fail "asking $venv/bin/python for its packages"
+  [ "${#missing[@]}" -eq 0 ] && return 0
+  step "installing into the Python venv: ${missing[*]}"
+  "$venv/bin/pip" install -q --disable-pip-version-check "${missing[@]}" \
+    || fail "'$venv/bin/pip install ${missing[*]}'"
 }
 
 configure_and_build() {

@@ -1,0 +1,61 @@
+# The plant as an FMU (fmi/, tools/fmu.py), label fmi: fmpy validates and simulates the
+# exported FMU, and its outputs equal PEA_TRUTH of plant_sim's own lockstep runs (real
+# processes, tools/run_loop.py) on the same preset, sample by sample.
+set(out ${CMAKE_CURRENT_BINARY_DIR}/out)
+file(MAKE_DIRECTORY ${out})
+set(here ${CMAKE_CURRENT_SOURCE_DIR})
+set(py env PYTHONPATH=${PROJECT_BINARY_DIR}/python ${PEA_PYTHON})
+set(fmu_tool ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/fmu.py --build ${PROJECT_BINARY_DIR})
+set(actuators ${PROJECT_SOURCE_DIR}/config/actuators)
+set(experiments ${PROJECT_SOURCE_DIR}/config/experiments)
+
+# Two cases: seed 000's APA230L (Bouc-Wen, exact mechanics) on the demo's PI sine, and
+# seed 001's P-611.1S (MPI) integrated by CVODE on its PID run.
+set(apa_ini ${actuators}/apa230l.ini)
+set(apa_configs --config ${apa_ini} --config ${experiments}/seed000_pi_demo.ini)
+configure_file(${actuators}/p611_1s.ini ${out}/p611_cvode.ini COPYONLY)
+file(READ ${here}/cvode.ini cvode_text)
+file(APPEND ${out}/p611_cvode.ini "\n${cvode_text}")
+set(p611_ini ${out}/p611_cvode.ini)
+set(p611_configs --config ${p611_ini} --config ${experiments}/seed001_low_gain_pid.ini)
+
+math(EXPR port_a "${PEA_TEST_PORT_BASE} + 270")
+math(EXPR port_b "${PEA_TEST_PORT_BASE} + 271")
+foreach(case apa p611)
+  add_test(NAME fmi_export_${case} COMMAND ${fmu_tool} ${${case}_ini} ${out}/${case}.fmu)
+  set_tests_properties(fmi_export_${case} PROPERTIES FIXTURES_SETUP fmi_${case}_fmu LABELS "fmi;setup")
+  if(case STREQUAL apa)
+    set(port ${port_a})
+  else()
+    set(port ${port_b})
+  endif()
+  add_test(NAME fmi_reference_${case} COMMAND ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/run_loop.py
+    --build ${PROJECT_BINARY_DIR} --log ${out}/${case}.lcmlog ${${case}_configs} --duration-s 1
+    --lcm-url "udpm://239.255.76.67:${port}?ttl=0" --quiet)
+  set_tests_properties(fmi_reference_${case} PROPERTIES FIXTURES_SETUP fmi_${case}_log
+    LABELS "fmi;setup" TIMEOUT 300)
+  # Measured: 0 on every state (the same plant_t code, the same commands); the
+  # tolerances are a rounding's worth.
+  add_test(NAME fmi_equals_plant_sim_${case} COMMAND ${py} ${here}/check_fmu_vs_log.py
+    --fmu ${out}/${case}.fmu --log ${out}/${case}.lcmlog --min-samples 10000
+    --tolerance-m 1e-15 --tolerance-V 1e-12 --tolerance-m-per-s 1e-12)
+  set_tests_properties(fmi_equals_plant_sim_${case} PROPERTIES
+    FIXTURES_REQUIRED "fmi_${case}_fmu;fmi_${case}_log" LABELS fmi TIMEOUT 300)
+endforeach()
+
+# The comparison can fail: the APA230L's FMU against the P-611.1S's run.
+pea_expect_test(fmi_other_preset_differs EXIT 1 OUTPUT "FAIL: max \\|FMU - plant_sim\\| position_m"
+  COMMAND ${py} ${here}/check_fmu_vs_log.py --fmu ${out}/apa.fmu --log ${out}/p611.lcmlog
+  --tolerance-m 1e-15 --tolerance-V 1e-12 --tolerance-m-per-s 1e-12 LABELS fmi)
+set_tests_properties(fmi_other_preset_differs PROPERTIES FIXTURES_REQUIRED "fmi_apa_fmu;fmi_p611_log")
+
+add_test(NAME fmi_simulate_fmu COMMAND ${py} ${here}/check_fmu_simulate.py --fmu ${out}/apa.fmu --preset ${apa_ini})
+set_tests_properties(fmi_simulate_fmu PROPERTIES FIXTURES_REQUIRED fmi_apa_fmu LABELS fmi)
+
+# Bad input: one line, file:line for a bad key, non-zero exit, no FMU written.
+pea_expect_test(fmi_export_missing_preset EXIT 2
+  OUTPUT "fmu: no actuator 'nosuch': not a file, and not one of config/actuators/: apa230l"
+  COMMAND ${fmu_tool} nosuch ${out}/nosuch.fmu LABELS fmi)
+pea_expect_test(fmi_export_unknown_key EXIT 2 OUTPUT "fmu: [^\n]*unknown_key.ini:4: [^\n]*mas_kg"
+  COMMAND sh -c "${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/fmu.py --build ${PROJECT_BINARY_DIR} ${here}/unknown_key.ini ${out}/bad.fmu; rc=$?; test ! -e ${out}/bad.fmu || echo 'an FMU was written'; exit $rc"
+  LABELS fmi)
