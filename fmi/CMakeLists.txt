@@ -28,3 +28,11 @@ pea_warnings(pea_plant_fmu)
 add_executable(pea_fmu_describe fmu_describe.c)
 target_link_libraries(pea_fmu_describe PRIVATE pea_fmu_variables)
 pea_warnings(pea_fmu_describe)
+
+# Import: any FMI 2.0 co-simulation FMU stepped through libzip, expat and dlopen.
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
+pkg_check_modules(EXPAT REQUIRED IMPORTED_TARGET expat)
+add_library(pea_fmu_import STATIC fmu_import.c)
+target_include_directories(pea_fmu_import PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${FMI_HEADER_DIR})
+target_link_libraries(pea_fmu_import PRIVATE PkgConfig::LIBZIP PkgConfig::EXPAT ${CMAKE_DL_LIBS})
+pea_warnings(pea_fmu_import)

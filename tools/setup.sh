@@ -17,7 +17,7 @@ debian_packages=(
   python3 python3-venv python3-pip
   libsundials-dev libnlopt-dev libeigen3-dev libcmocka-dev libsodium-dev
   clang-14 libclang-rt-14-dev libomp-14-dev
-  libglib2.0-0
+  libglib2.0-0 libzip-dev libexpat1-dev
   can-utils iproute2 qemu-system-x86 busybox-static nftables kmod cpio
 )
 # Python packages of the venv (lcm brings liblcm, lcm-gen, lcm-spy, lcm-logger; fmpy the

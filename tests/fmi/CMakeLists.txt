@@ -59,3 +59,15 @@ pea_expect_test(fmi_export_missing_preset EXIT 2
 pea_expect_test(fmi_export_unknown_key EXIT 2 OUTPUT "fmu: [^\n]*unknown_key.ini:4: [^\n]*mas_kg"
   COMMAND sh -c "${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/fmu.py --build ${PROJECT_BINARY_DIR} ${here}/unknown_key.ini ${out}/bad.fmu; rc=$?; test ! -e ${out}/bad.fmu || echo 'an FMU was written'; exit $rc"
   LABELS fmi)
+
+# Import (fmi/fmu_import.c): the exported FMU stepped through libzip + expat + dlopen
+# equals the built-in plant_t; bad FMUs are refused with their reason.
+add_test(NAME fmi_make_bad_fmus COMMAND ${PEA_PYTHON} ${here}/make_bad_fmus.py ${out}/apa.fmu ${out})
+set_tests_properties(fmi_make_bad_fmus PROPERTIES FIXTURES_REQUIRED fmi_apa_fmu FIXTURES_SETUP fmi_bad_fmus
+  LABELS "fmi;setup")
+add_executable(test_fmu_import test_fmu_import.c)
+target_include_directories(test_fmu_import PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+target_link_libraries(test_fmu_import PRIVATE pea_fmu_import pea_plant PkgConfig::CMOCKA ${MATH_LIBRARY})
+pea_warnings(test_fmu_import)
+add_test(NAME fmi_import COMMAND test_fmu_import ${out} ${apa_ini})
+set_tests_properties(fmi_import PROPERTIES FIXTURES_REQUIRED "fmi_apa_fmu;fmi_bad_fmus" LABELS fmi)
