@@ -43,6 +43,8 @@ struct bridge {
     bool board_silent[N_BOARDS];
     /* CANopen master (cfg.canopen.enabled): SYNC, NMT, heartbeats, EMCY */
     canopen_master_t *canopen;
+    int64_t co_syncs, co_tpdos, co_tpdos_missed;
+    bool co_tpdo_seen;           /* a TPDO since the last SYNC */
     char failed_run[240];        /* the first fault that lost control ("" none): the run failed */
     /* bridge_drain's batch */
     struct canfd_frame rx_frame[BRIDGE_RX_BATCH];
@@ -299,6 +301,10 @@ static void on_sample(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime
         b->unknown_frames++;
         return;
     }
+    if (b->canopen) {
+        b->co_tpdos++;
+        b->co_tpdo_seen = true;
+    }
     if (b->have_sample) {
         const uint32_t delta = b->counter_mask ? (s.counter - b->last_counter) & b->counter_mask : 1;
         if (delta == 0) {
@@ -429,7 +435,14 @@ int bridge_tick(bridge_t *b)
         /* After the period's RPDO: the AO applies it at this SYNC, the AI samples. */
         struct canfd_frame sync;
         canopen_pack_sync(&b->cfg.canopen, &sync);
+        const int64_t sent_before = b->tx_frames;
         send_frame(b, &sync);
+        if (b->tx_frames > sent_before) {
+            if (b->co_syncs > 0 && !b->co_tpdo_seen)
+                b->co_tpdos_missed++;   /* the previous SYNC went unanswered */
+            b->co_tpdo_seen = false;
+            b->co_syncs++;
+        }
         canopen_master_tick(b->canopen, now_us);
     }
     static const char *const board_name[N_BOARDS] = {"amplifier", "sensor"};
@@ -479,6 +492,14 @@ void bridge_status(const bridge_t *b, pea_bridge_status_t *st)
     st->boards_silent = (int8_t)((b->board_silent[BOARD_AMP] ? 1 : 0) | (b->board_silent[BOARD_SENSOR] ? 2 : 0) |
                                  (b->canopen ? canopen_master_status(b->canopen)->lost : 0));
     st->last_sample_utime = b->last_sample_utime;
+    if (b->canopen) {
+        const canopen_master_status_t *co = canopen_master_status(b->canopen);
+        st->canopen_syncs = b->co_syncs;
+        st->canopen_tpdos = b->co_tpdos;
+        st->canopen_tpdos_missed = b->co_tpdos_missed;
+        st->canopen_emcys = co->emcys;
+        st->canopen_nodes_lost = co->nodes_lost;
+    }
 }
 
 const supervisor_status_t *bridge_supervisor(const bridge_t *b) { return supervisor_status(b->sup); }

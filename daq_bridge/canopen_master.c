@@ -331,6 +331,7 @@ void canopen_master_tick(canopen_master_t *m, int64_t now_us)
         const int64_t silent_us = now_us - n->seen_us;
         if (!n->lost && silent_us > m->timeout_us) {
             n->lost = true;
+            m->st.nodes_lost++;
             for (int r = 0; r < CANOPEN_ROLES; r++)
                 if (n->roles & (1u << r))
                     m->st.lost |= (uint8_t)(1u << r);

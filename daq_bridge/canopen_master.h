@@ -86,6 +86,7 @@ typedef struct {
 
 typedef struct {
     int64_t heartbeats, emcys;
+    int64_t nodes_lost;               /* times a node fell silent beyond the timeout */
     uint16_t last_emcy_code;
     uint8_t state[CANOPEN_ROLES];     /* the newest heartbeat state of each role's node */
     uint8_t lost;                     /* bit per role: node silent beyond the timeout */

@@ -53,11 +53,13 @@ add_custom_command(
 # fingerprints the pea types had then: the Python readers fall back to them, so logs
 # written before stay readable (tools/loop_log.py). pea_v1 (legacy/v1): before run
 # binding and signed samples, events and heartbeats; pea_v2 (legacy/v2): before
-# heartbeats carried the malformed-datagram counters and the logger's status was signed.
+# heartbeats carried the malformed-datagram counters and the logger's status was signed;
+# pea_v3 (legacy/v3): the bridge status before its CANopen counters.
 set(PEA_LEGACY_v1 sensor_t command_t event_t heartbeat_t)
 set(PEA_LEGACY_v2 heartbeat_t logger_status_t)
+set(PEA_LEGACY_v3 bridge_status_t)
 set(legacy_python "")
-foreach(gen v1 v2)
+foreach(gen v1 v2 v3)
   set(legacy_files "")
   set(gen_python "")
   foreach(type IN LISTS PEA_LEGACY_${gen})

@@ -14,8 +14,9 @@ side with the stock lcm.EventLog. Fails (one line, exit 1) unless:
 - nothing was lost: PEA_SENSOR sample indices 0..N, each once; the AI node's TPDOs on the
   bus are, one for one and in order, the positions the bridge published (raw x
   sample_gain_m + offset, to 1e-12 m); board_emulator saw every SYNC candump saw and
-  answered each with one TPDO; the log holds every PEA_SENSOR and PEA_COMMAND seq and the
-  logger dropped none;
+  answered each with one TPDO, and the bridge's last PEA_BRIDGE_STATUS counts those SYNCs
+  and TPDOs, as many missed as the bus shows late (to 2 %), no EMCY, no node lost; the log holds every PEA_SENSOR and
+  PEA_COMMAND seq and the logger dropped none;
 - each RPDO the bridge sent while armed is, through setpoint_gain and offset, to half a
   count, the next command the controller sent (in its order, in the half second before),
   or the RPDO before it again, or (at most 15 % of them) a slew-limited step toward a command;
@@ -81,8 +82,8 @@ def main():
                     key=lambda f: f[0])
     sys.path.insert(0, os.environ.get("PEA_PYTHONPATH", ""))
     import lcm
-    from pea import command_t, event_t, reference_t, sensor_t
-    sensors, commands, events, ref = [], [], [], {}
+    from pea import bridge_status_t, command_t, event_t, reference_t, sensor_t
+    sensors, commands, events, ref, status = [], [], [], {}, None
     for ev in lcm.EventLog(os.path.join(args.out, "run.lcmlog"), "r"):
         t = ev.timestamp * 1e-6
         if ev.channel == "PEA_SENSOR":
@@ -94,6 +95,8 @@ def main():
             ref[r.sample_index] = r.position_m
         elif ev.channel == "PEA_EVENT":
             events.append((t, event_t.decode(ev.data)))
+        elif ev.channel == "PEA_BRIDGE_STATUS":
+            status = bridge_status_t.decode(ev.data)   # the last: published as the bridge stops
 
     armed = [t for t, e in events if e.node == "daq_bridge" and e.code == "armed"]
     if not armed:
@@ -132,6 +135,25 @@ def main():
         fail(f"board_emulator: {syncs} SYNCs ({syncs_bus} on the bus), {tpdos} TPDOs ({len(tpdo)} on the bus), "
              f"{out_of_range} setpoints out of range, {emcys} EMCY, watchdog tripped {trips} times; want every "
              f"SYNC answered by one TPDO and none of the rest")
+    # The bridge's own counters (its last PEA_BRIDGE_STATUS) say the same as the bus. A
+    # TPDO "missed" came after the next SYNC (board_emulator held up in the loaded VM; it
+    # answers each SYNC still): on the bus, a SYNC with no TPDO before the next. The two
+    # views differ by a TPDO that reached the bridge within microseconds of its SYNC
+    # (4 of 32 seen under the full suite's load).
+    late_bus, answered = 0, None
+    for t, i, d in frames:
+        if i == 0x080:
+            late_bus += answered is False
+            answered = False
+        elif i == 0x180 + ai:
+            answered = True
+    if (status is None or status.canopen_syncs != syncs_bus or not 0 <= len(tpdo) - status.canopen_tpdos <= 1 or
+            abs(status.canopen_tpdos_missed - late_bus) > max(2, 0.02 * syncs_bus) or status.canopen_emcys or
+            status.canopen_nodes_lost):
+        fail("PEA_BRIDGE_STATUS: " + ("none" if status is None else
+             f"{status.canopen_syncs} SYNCs ({syncs_bus} on the bus), {status.canopen_tpdos} TPDOs ({len(tpdo)} on "
+             f"the bus), {status.canopen_tpdos_missed} missed ({late_bus} SYNCs on the bus without a TPDO before the "
+             f"next), {status.canopen_emcys} EMCY, {status.canopen_nodes_lost} nodes lost; want the bus's counts"))
     # Every message of the loop's streams is in the log (each seq once, from the first);
     # the logger dropped none. (Its own gap count is not used: under VM load it counted
     # a PEA_SENSOR it wrote one place late as missing, though the message is there.)
@@ -187,7 +209,8 @@ def main():
           f"{args.max_rms_um}), max {max_um:.1f} um (bound {args.max_error_um}) on a 200 um sine; {syncs} SYNCs, "
           f"{tpdos} TPDOs, {rpdos} RPDOs of which {applied} applied at a SYNC; armed {len(rpdo_armed)} RPDOs: "
           f"{exact} a command, {repeats} the one before, {steps} a slew step; {late} commands later than a period "
-          f"after their sample; 0 lost; all exits 0")
+          f"after their sample, {late_bus} TPDOs after the next SYNC ({status.canopen_tpdos_missed} by the bridge's "
+          f"count); 0 lost; all exits 0")
     if rms_um > args.max_rms_um or max_um > args.max_error_um:
         fail(f"tracking error rms {rms_um:.1f} um / max {max_um:.1f} um above {args.max_rms_um} / "
              f"{args.max_error_um} um")

@@ -144,6 +144,16 @@ static void each_tick_sends_the_rpdo_then_sync(void **state)
     frame(x, 0x183, tpdo, 2);
     assert_int_equal(x->fake.n_sensor, 1);
     assert_null(bridge_failed_run(x->b));
+    /* The status counts them: 3 SYNCs, the first two unanswered when the next went out,
+     * the third answered; then a fourth SYNC. */
+    tick(x, 1000);
+    pea_bridge_status_t st;
+    bridge_status(x->b, &st);
+    assert_int_equal(st.canopen_syncs, 4);
+    assert_int_equal(st.canopen_tpdos, 1);
+    assert_int_equal(st.canopen_tpdos_missed, 2);
+    assert_int_equal(st.canopen_emcys, 0);
+    assert_int_equal(st.canopen_nodes_lost, 0);
 }
 
 static void silent_node_is_lost(void **state)
@@ -167,6 +177,7 @@ static void silent_node_is_lost(void **state)
     pea_bridge_status_t st;
     bridge_status(x->b, &st);
     assert_int_equal(st.boards_silent & 2, 2);   /* the AI role's bit */
+    assert_int_equal(st.canopen_nodes_lost, 1);
 }
 
 static void a_stall_of_the_bridge_is_not_the_nodes_silence(void **state)
@@ -230,6 +241,9 @@ static void emcy_faults_with_its_code_and_reset_is_logged(void **state)
     assert_true(r >= 0);
     assert_int_equal(x->fake.sev[r], 0);
     assert_int_equal(bridge_canopen_status(x->b)->emcys, 2);
+    pea_bridge_status_t st;
+    bridge_status(x->b, &st);
+    assert_int_equal(st.canopen_emcys, 2);
     assert_int_equal(bridge_canopen_status(x->b)->last_emcy_code, 0);
     assert_int_equal(bridge_canopen_status(x->b)->faults, 1);
 }
