@@ -26,6 +26,7 @@ const fmu_variable_t fmu_variables[] = {
     P("hysteresis_beta_per_V", "1/V", bouc_wen.beta_per_V, "[hysteresis] beta_per_V"),
     P("hysteresis_gamma_per_V", "1/V", bouc_wen.gamma_per_V, "[hysteresis] gamma_per_V"),
     P("hysteresis_n", "", bouc_wen.n, "[hysteresis] n"),
+    P("hysteresis_h_scale_m", "m", bouc_wen.h_scale_m, "[hysteresis] h_scale_m (scales h in the n > 1 terms)"),
     P("mass_kg", "kg", mass_kg, "[dynamics] mass_kg"),
     P("damping_N_s_per_m", "N.s/m", damping_N_s_per_m, "[dynamics] damping_N_s_per_m"),
     P("stiffness_N_per_m", "N/m", stiffness_N_per_m, "[dynamics] stiffness_N_per_m"),

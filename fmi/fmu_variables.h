@@ -13,7 +13,7 @@
 /* The FMU's modelIdentifier (the binary's name) and the GUID of this variable layout:
  * change the GUID whenever the table changes. */
 #define FMU_MODEL_IDENTIFIER "pea_plant"
-#define FMU_GUID "{5f0c7e1a-2b3d-4c5e-9f60-7a8b9c0d1e25}"
+#define FMU_GUID "{5f0c7e1a-2b3d-4c5e-9f60-7a8b9c0d1e26}"
 /* The configuration the FMU starts from, under resources/ (plant_config_print's text). */
 #define FMU_CONFIG_FILE "plant.ini"
 
