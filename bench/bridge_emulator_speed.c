@@ -30,10 +30,9 @@ int main(int argc, char **argv)
         }
     cfg.plant.sample_period_s = 1.0 / cfg.can.rate_Hz[CAN_MSG_SAMPLE];
     cfg.setpoint_timeout_s = 0.1;
-    int err;
-    emulator_t *emu = emulator_create(&cfg, &err);
+    emulator_t *emu = emulator_create(&cfg, why, sizeof why);
     if (!emu) {
-        fprintf(stderr, "emulator_create failed: %d\n", err);
+        fprintf(stderr, "emulator_create failed: %s\n", why);
         return 1;
     }
     const int n = 3000;

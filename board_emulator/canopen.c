@@ -1,5 +1,6 @@
 #include "canopen.h"
 
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -299,34 +300,33 @@ int canopen_node_boot(canopen_node_t *n, int64_t now_us, struct canfd_frame *out
     return boot(n, false, now_us, out);
 }
 
-canopen_node_t *canopen_node_create(const canopen_node_config_t *cfg, int *err)
+canopen_node_t *canopen_node_create(const canopen_node_config_t *cfg, char *why, size_t why_bytes)
 {
     canopen_node_t *n = NULL;
-    int rc = CANOPEN_NODE_E_CONFIG;
-    if (cfg->node_id < 1 || cfg->node_id > 127 || (cfg->sync_cob_id & ~(uint32_t)CAN_SFF_MASK) != 0)
+    if (cfg->node_id < 1 || cfg->node_id > 127 || (cfg->sync_cob_id & ~(uint32_t)CAN_SFF_MASK) != 0) {
+        snprintf(why, why_bytes, "canopen node: node id %d must be 1-127, SYNC COB-ID 0x%X 11-bit", cfg->node_id,
+                 (unsigned)cfg->sync_cob_id);
         goto fail;
-    rc = CANOPEN_NODE_E_NOMEM;
+    }
     n = calloc(1, sizeof *n);
-    if (!n)
+    if (!n || !(n->value = calloc((size_t)canopen_od_entries, sizeof *n->value))) {
+        snprintf(why, why_bytes, "canopen node: out of memory");
         goto fail;
-    n->value = calloc((size_t)canopen_od_entries, sizeof *n->value);
-    if (!n->value)
-        goto fail;
+    }
     n->cfg = *cfg;
     n->rpdo = (pdo_t){.receive = true, .comm_index = 0x1400, .map_index = 0x1600};
     n->tpdo = (pdo_t){.receive = false, .comm_index = 0x1800, .map_index = 0x1A00};
     reset_values(n, false);
-    rc = CANOPEN_NODE_E_CONFIG;   /* the EDS's own defaults must be a mapping the node serves */
-    if (map_compile(n, &n->rpdo, (int)get(n, 0x1600, 0)) || map_compile(n, &n->tpdo, (int)get(n, 0x1A00, 0)))
+    /* The EDS's own defaults must be a mapping the node serves. */
+    if (map_compile(n, &n->rpdo, (int)get(n, 0x1600, 0)) || map_compile(n, &n->tpdo, (int)get(n, 0x1A00, 0))) {
+        snprintf(why, why_bytes, "canopen node: the dictionary's default PDO mapping (0x1600, 0x1A00) is not one "
+                 "the node serves");
         goto fail;
+    }
     n->state = CANOPEN_BOOT_UP;
-    if (err)
-        *err = 0;
     return n;
 fail:
     canopen_node_destroy(n);
-    if (err)
-        *err = rc;
     return NULL;
 }
 

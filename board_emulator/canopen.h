@@ -23,13 +23,14 @@
 #define PEA_CANOPEN_H
 
 #include <stdbool.h>
+#include <stddef.h>
 #include <stdint.h>
 
 #include <linux/can.h>
 
 #include "canopen_od.h"
 
-enum { CANOPEN_NODE_MAX_OUT = 2, CANOPEN_NODE_E_CONFIG = -1, CANOPEN_NODE_E_NOMEM = -2, CANOPEN_ERRORS_MAX = 4 };
+enum { CANOPEN_NODE_MAX_OUT = 2, CANOPEN_ERRORS_MAX = 4 };
 
 /* Heartbeat / NMT states (CiA 301 7.2.8.3.2.1). */
 typedef enum {
@@ -82,7 +83,9 @@ typedef struct {
 
 typedef struct canopen_node canopen_node_t;
 
-canopen_node_t *canopen_node_create(const canopen_node_config_t *cfg, int *err);
+/* NULL on failure (node id or SYNC COB-ID out of range, no memory), with a one-line
+ * reason in why (may be NULL). */
+canopen_node_t *canopen_node_create(const canopen_node_config_t *cfg, char *why, size_t why_bytes);
 void canopen_node_destroy(canopen_node_t *n);
 
 /* Initialisation -> pre-operational: every object at its default, the boot-up frame

@@ -1,6 +1,7 @@
 #include "canopen_emulator.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -19,56 +20,63 @@ struct canopen_emulator {
     int64_t syncs;                   /* of the AI node: the sample clock */
 };
 
-canopen_emulator_t *canopen_emulator_create(const canopen_emulator_config_t *cfg, int *err)
+canopen_emulator_t *canopen_emulator_create(const canopen_emulator_config_t *cfg, char *why, size_t why_bytes)
 {
     canopen_emulator_t *e = NULL;
-    int rc = CANOPEN_EMULATOR_E_CONFIG;
     uint32_t raw = 0;
     if (!(fabs(cfg->setpoint_gain) > 0.0) || !isfinite(cfg->setpoint_gain) || !isfinite(cfg->setpoint_offset) ||
-        !(fabs(cfg->sample_gain_m) > 0.0) || !isfinite(cfg->sample_gain_m) || !isfinite(cfg->sample_offset_m) ||
-        !(cfg->watchdog_timeout_s >= 0.0) || (cfg->watchdog_timeout_s > 0.0 && !(cfg->watchdog_ramp_V_per_s > 0.0)) ||
+        !(fabs(cfg->sample_gain_m) > 0.0) || !isfinite(cfg->sample_gain_m) || !isfinite(cfg->sample_offset_m)) {
+        snprintf(why, why_bytes, "[canopen] gains %g (setpoint), %g (sample): finite and non-zero; offsets %g, %g: "
+                 "finite", cfg->setpoint_gain, cfg->sample_gain_m, cfg->setpoint_offset, cfg->sample_offset_m);
+        goto fail;
+    }
+    if (!(cfg->watchdog_timeout_s >= 0.0) || (cfg->watchdog_timeout_s > 0.0 && !(cfg->watchdog_ramp_V_per_s > 0.0)) ||
         cfg->inject_emcy_after_syncs < 0 || cfg->inject_emcy_for_syncs < 0 ||
-        (cfg->inject_emcy_after_syncs > 0 && cfg->inject_emcy_code == 0) || !(cfg->plant.amplifier_gain > 0.0))
+        (cfg->inject_emcy_after_syncs > 0 && cfg->inject_emcy_code == 0) || !(cfg->plant.amplifier_gain > 0.0)) {
+        snprintf(why, why_bytes, "canopen emulator: needs watchdog_timeout_s >= 0 (%g) and with it a ramp > 0 (%g "
+                 "V/s), EMCY injection after/for >= 0 syncs (%lld, %lld) with a non-zero code (0x%04X), amplifier "
+                 "gain > 0 (%g)", cfg->watchdog_timeout_s, cfg->watchdog_ramp_V_per_s,
+                 (long long)cfg->inject_emcy_after_syncs, (long long)cfg->inject_emcy_for_syncs,
+                 (unsigned)cfg->inject_emcy_code, cfg->plant.amplifier_gain);
         goto fail;
-    rc = CANOPEN_EMULATOR_E_NOMEM;
+    }
+    if (cfg->ao_node < 1 || cfg->ao_node > 127 || cfg->ai_node < 1 || cfg->ai_node > 127) {
+        snprintf(why, why_bytes, "[canopen] ao_node %d, ai_node %d: a node id is 1-127", cfg->ao_node, cfg->ai_node);
+        goto fail;
+    }
     e = calloc(1, sizeof *e);
-    if (!e)
+    if (!e) {
+        snprintf(why, why_bytes, "canopen emulator: out of memory");
         goto fail;
+    }
     e->cfg = *cfg;
     e->n_nodes = cfg->ao_node == cfg->ai_node ? 1 : 2;
     for (int i = 0; i < e->n_nodes; i++) {
         const canopen_node_config_t ncfg = {.node_id = (uint8_t)(i == 0 ? cfg->ao_node : cfg->ai_node),
                                             .sync_cob_id = cfg->sync_cob_id};
-        rc = CANOPEN_EMULATOR_E_CONFIG;
-        if (cfg->ao_node < 1 || cfg->ao_node > 127 || cfg->ai_node < 1 || cfg->ai_node > 127)
+        e->node[i] = canopen_node_create(&ncfg, why, why_bytes);
+        if (!e->node[i])
             goto fail;
-        e->node[i] = canopen_node_create(&ncfg, &rc);
-        if (!e->node[i]) {
-            rc = rc == CANOPEN_NODE_E_NOMEM ? CANOPEN_EMULATOR_E_NOMEM : CANOPEN_EMULATOR_E_CONFIG;
-            goto fail;
-        }
     }
     if (e->n_nodes == 1)
         e->node[1] = e->node[0];
     e->stats.n_nodes = e->n_nodes;
-    rc = CANOPEN_EMULATOR_E_CONFIG;   /* the channels must be sub-indices the module has */
     if (cfg->ao_channel < 1 || cfg->ao_channel > 255 || cfg->ai_channel < 1 || cfg->ai_channel > 255 ||
         canopen_node_get(e->node[0], 0x6411, (uint8_t)cfg->ao_channel, &raw) != 0 ||
-        canopen_node_get(e->node[1], 0x6401, (uint8_t)cfg->ai_channel, &raw) != 0)
+        canopen_node_get(e->node[1], 0x6401, (uint8_t)cfg->ai_channel, &raw) != 0) {
+        snprintf(why, why_bytes, "[canopen] ao_channel %d, ai_channel %d: must be sub-indices of 0x6411 / 0x6401 "
+                 "in config/canopen/pea_cia401.eds", cfg->ao_channel, cfg->ai_channel);
         goto fail;
-    e->plant = plant_create(&cfg->plant, NULL, 0); /* rc: E_CONFIG, the plant refused it (or had no memory) */
+    }
+    e->plant = plant_create(&cfg->plant, why, why_bytes);
     if (!e->plant)
         goto fail;
     e->min_input_V = cfg->plant.amplifier_min_V / cfg->plant.amplifier_gain;
     e->max_input_V = cfg->plant.amplifier_max_V / cfg->plant.amplifier_gain;
     e->setpoint_V = e->min_input_V;
-    if (err)
-        *err = 0;
     return e;
 fail:
     canopen_emulator_destroy(e);
-    if (err)
-        *err = rc;
     return NULL;
 }
 

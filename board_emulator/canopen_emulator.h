@@ -28,6 +28,7 @@
 #define PEA_CANOPEN_EMULATOR_H
 
 #include <stdbool.h>
+#include <stddef.h>
 #include <stdint.h>
 
 #include <linux/can.h>
@@ -35,8 +36,7 @@
 #include "canopen.h"
 #include "plant.h"
 
-enum { CANOPEN_EMULATOR_MAX_OUT = 8, CANOPEN_EMULATOR_E_CONFIG = -1, CANOPEN_EMULATOR_E_NOMEM = -2,
-       CANOPEN_EMULATOR_E_PLANT = -3 };
+enum { CANOPEN_EMULATOR_MAX_OUT = 8, CANOPEN_EMULATOR_E_PLANT = -3 };
 
 /* EMCY codes (CiA 301 table 21) and the 0x1001 bits they set. */
 enum { CANOPEN_EMCY_RPDO_TIMEOUT = 0x8250, CANOPEN_EMCY_OUTPUT_VOLTAGE = 0x3300,
@@ -70,7 +70,9 @@ typedef struct {
 
 typedef struct canopen_emulator canopen_emulator_t;
 
-canopen_emulator_t *canopen_emulator_create(const canopen_emulator_config_t *cfg, int *err);
+/* NULL on failure (an invalid configuration, a channel the module does not have, the
+ * plant's reason, no memory), with a one-line reason in why (may be NULL). */
+canopen_emulator_t *canopen_emulator_create(const canopen_emulator_config_t *cfg, char *why, size_t why_bytes);
 void canopen_emulator_destroy(canopen_emulator_t *e);
 
 /* Power on: each node boots (its boot-up frame). */

@@ -1,6 +1,7 @@
 #include "emulator.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -22,24 +23,29 @@ struct emulator {
     uint8_t amp_counter, hb_counter[2];
 };
 
-emulator_t *emulator_create(const emulator_config_t *cfg, int *err)
+emulator_t *emulator_create(const emulator_config_t *cfg, char *why, size_t why_bytes)
 {
     emulator_t *e = NULL;
-    int rc = EMULATOR_E_CONFIG;
     const double T = 1.0 / cfg->can.rate_Hz[CAN_MSG_SAMPLE];
-    if (can_protocol_config_check(&cfg->can, NULL, 0) != 0 || !(cfg->setpoint_timeout_s > 0.0) ||
-        fabs(cfg->plant.sample_period_s - T) > 1e-9 * T || !(cfg->watchdog_timeout_s >= 0.0) ||
-        (cfg->watchdog_timeout_s > 0.0 && !(cfg->watchdog_ramp_V_per_s > 0.0)))
+    if (can_protocol_config_check(&cfg->can, why, why_bytes) != 0)
         goto fail;
-    rc = EMULATOR_E_NOMEM;
+    if (!(cfg->setpoint_timeout_s > 0.0) || fabs(cfg->plant.sample_period_s - T) > 1e-9 * T ||
+        !(cfg->watchdog_timeout_s >= 0.0) || (cfg->watchdog_timeout_s > 0.0 && !(cfg->watchdog_ramp_V_per_s > 0.0))) {
+        snprintf(why, why_bytes, "emulator: needs setpoint_timeout_s > 0 (%g), the plant's sample period %g s = "
+                 "1 / the SAMPLE rate (%g s), watchdog_timeout_s >= 0 (%g) and with it watchdog_ramp_V_per_s > 0 "
+                 "(%g)", cfg->setpoint_timeout_s, cfg->plant.sample_period_s, T, cfg->watchdog_timeout_s,
+                 cfg->watchdog_ramp_V_per_s);
+        goto fail;
+    }
     e = calloc(1, sizeof *e);
-    if (!e)
+    if (!e) {
+        snprintf(why, why_bytes, "emulator: out of memory");
         goto fail;
+    }
     e->cfg = *cfg;
     if (!e->cfg.can.mapped)
         can_protocol_builtin_layout(&e->cfg.can);
-    rc = EMULATOR_E_CONFIG;          /* the plant refused its configuration (or had no memory) */
-    e->plant = plant_create(&cfg->plant, NULL, 0);
+    e->plant = plant_create(&cfg->plant, why, why_bytes);
     if (!e->plant)
         goto fail;
     e->setpoint_V = cfg->plant.amplifier_min_V;
@@ -50,13 +56,9 @@ emulator_t *emulator_create(const emulator_config_t *cfg, int *err)
         e->amp_every = 1;
     if (e->hb_every < 1)
         e->hb_every = 1;
-    if (err)
-        *err = 0;
     return e;
 fail:
     emulator_destroy(e);
-    if (err)
-        *err = rc;
     return NULL;
 }
 

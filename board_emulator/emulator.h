@@ -22,6 +22,7 @@
 #define PEA_EMULATOR_H
 
 #include <stdbool.h>
+#include <stddef.h>
 #include <stdint.h>
 
 #include <linux/can.h>
@@ -29,7 +30,7 @@
 #include "can_protocol.h"
 #include "plant.h"
 
-enum { EMULATOR_MAX_FRAMES = 4, EMULATOR_E_CONFIG = -1, EMULATOR_E_NOMEM = -2, EMULATOR_E_PLANT = -3 };
+enum { EMULATOR_MAX_FRAMES = 4, EMULATOR_E_PLANT = -3 };
 
 typedef struct {
     can_protocol_config_t can;
@@ -52,7 +53,9 @@ typedef struct {
 
 typedef struct emulator emulator_t;
 
-emulator_t *emulator_create(const emulator_config_t *cfg, int *err);
+/* NULL on failure (can_protocol_config_check's or the plant's reason, a timeout or
+ * sample period out of range, no memory), with a one-line reason in why (may be NULL). */
+emulator_t *emulator_create(const emulator_config_t *cfg, char *why, size_t why_bytes);
 void emulator_destroy(emulator_t *e);
 
 /* A received frame; only SETPOINT frames matter. */

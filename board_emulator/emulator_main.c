@@ -154,7 +154,7 @@ static int main_canopen(const node_config_t *ncfg, const emulator_config_t *ecfg
 {
     canopen_config_t co = ncfg->bridge.canopen;
     co.enabled = true;
-    char why[256];
+    char why[512];
     char *end = NULL;
     const unsigned long sync_id = strtoul(ncfg->canopen_sync_id, &end, 0);
     if (end == ncfg->canopen_sync_id || *end != '\0' || sync_id < 1 || sync_id > CAN_SFF_MASK) {
@@ -175,20 +175,17 @@ static int main_canopen(const node_config_t *ncfg, const emulator_config_t *ecfg
         .watchdog_timeout_s = ecfg->watchdog_timeout_s, .watchdog_ramp_V_per_s = ecfg->watchdog_ramp_V_per_s,
         .inject_emcy_after_syncs = llround(emcy_after), .inject_emcy_code = (uint16_t)emcy_code,
         .inject_emcy_for_syncs = llround(emcy_for)};
-    int rc = 3, err = 0;
+    int rc = 3;
     canopen_emulator_t *emu = NULL;
     can_socket_t *can = can_socket_open(ncfg->interface, NULL, 0, false, false, why, sizeof why);
     if (!can) {
         fprintf(stderr, "board_emulator: cannot open CAN: %s\n", why);
         goto done;
     }
-    emu = canopen_emulator_create(&cfg, &err);
+    emu = canopen_emulator_create(&cfg, why, sizeof why);
     if (!emu) {
-        fprintf(stderr, "board_emulator: %s: [canopen]: %s\n", file,
-                err == CANOPEN_EMULATOR_E_NOMEM ? "out of memory"
-                                                : "ao_channel/ai_channel must be sub-indices of 0x6411/0x6401 in "
-                                                  "config/canopen/pea_cia401.eds, the gains finite and non-zero");
-        rc = err == CANOPEN_EMULATOR_E_NOMEM ? 3 : 2;
+        fprintf(stderr, "board_emulator: %s: %s\n", file, why);
+        rc = 2;
         goto done;
     }
     pea_cli_on_stop_signals(on_signal);
@@ -312,7 +309,7 @@ int main(int argc, char **argv)
     if (canopen_file)
         return main_canopen(&ncfg, &ecfg, canopen_file, duration_s, emcy_after, emcy_code, emcy_for);
 
-    int rc = 3, err = 0;
+    int rc = 3;
     emulator_t *emu = NULL;
     const uint32_t rx_ids[] = {can_protocol_wire_id(&ecfg.can, CAN_MSG_SETPOINT)};
     can_socket_t *can = can_socket_open(ncfg.interface, rx_ids, 1, false, can_protocol_uses_fd(&ecfg.can), why,
@@ -321,9 +318,9 @@ int main(int argc, char **argv)
         fprintf(stderr, "board_emulator: cannot open CAN: %s\n", why);
         goto done;
     }
-    emu = emulator_create(&ecfg, &err);
+    emu = emulator_create(&ecfg, why, sizeof why);
     if (!emu) {
-        fprintf(stderr, "board_emulator: emulator_create failed (%d)\n", err);
+        fprintf(stderr, "board_emulator: emulator_create failed: %s\n", why);
         goto done;
     }
     pea_cli_on_stop_signals(on_signal);

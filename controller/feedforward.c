@@ -194,7 +194,7 @@ feedforward_t *feedforward_create(const feedforward_config_t *cfg, char *why, si
     }
     ff->cfg = *cfg;
     ff->last_u_V = cfg->u_min_V;
-    int err = 0;
+    char reason[200] = "";
     switch (cfg->model) {
     case FEEDFORWARD_LINEAR:
         if (!(cfg->gain_m_per_V > 0.0 && isfinite(cfg->gain_m_per_V))) {
@@ -210,12 +210,11 @@ feedforward_t *feedforward_create(const feedforward_config_t *cfg, char *why, si
         c.min_V = cfg->u_min_V;
         c.max_V = cfg->u_max_V;
         c.u0_V = cfg->u_min_V;
-        ff->bw = bouc_wen_inverse_create(&c, &err);
+        ff->bw = bouc_wen_inverse_create(&c, reason, sizeof reason);
         if (!ff->bw) {
             snprintf(why, why_bytes,
-                     "[feedforward] bouc-wen: invalid model (params_file '%s', amplification %g): "
-                     "error %d",
-                     cfg->params_file, cfg->amplification, err);
+                     "[feedforward] bouc-wen: invalid model (params_file '%s', amplification %g): %s",
+                     cfg->params_file, cfg->amplification, reason);
             goto fail;
         }
         break;
@@ -223,9 +222,9 @@ feedforward_t *feedforward_create(const feedforward_config_t *cfg, char *why, si
     case FEEDFORWARD_PI:
     case FEEDFORWARD_MPI: {
         pi_config_t inv;
-        char reason[160] = "";
-        if (pi_config_check(&cfg->pi, reason, (int)sizeof reason) != 0 ||
-            pi_inverse_config(&cfg->pi, &inv) != 0 || !(ff->pi_inverse = pi_create(&inv, &err))) {
+        if (pi_config_check(&cfg->pi, reason, sizeof reason) != 0 ||
+            pi_inverse_config(&cfg->pi, &inv) != 0 ||
+            !(ff->pi_inverse = pi_create(&inv, reason, sizeof reason))) {
             snprintf(why, why_bytes, "[feedforward] %s: the model of '%s' is not invertible or invalid %s",
                      feedforward_model_names[cfg->model], cfg->params_file, reason);
             goto fail;
@@ -233,9 +232,9 @@ feedforward_t *feedforward_create(const feedforward_config_t *cfg, char *why, si
         break;
     }
     case FEEDFORWARD_MEMORY_PI:
-        if (!(ff->memory = memory_pi_create(&cfg->memory_pi, &err))) {
-            snprintf(why, why_bytes, "[feedforward] memory-pi: invalid levels in '%s' (error %d)",
-                     cfg->params_file, err);
+        if (!(ff->memory = memory_pi_create(&cfg->memory_pi, reason, sizeof reason))) {
+            snprintf(why, why_bytes, "[feedforward] memory-pi: invalid levels in '%s': %s", cfg->params_file,
+                     reason);
             goto fail;
         }
         break;

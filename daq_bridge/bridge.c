@@ -123,16 +123,21 @@ static void on_canopen_fault(void *ctx, const char *code, const char *text)
         supervisor_fault(b->sup, code, text);
 }
 
-bridge_t *bridge_create(const bridge_config_t *cfg, const bridge_io_t *io, const bridge_output_t *out, int *err)
+bridge_t *bridge_create(const bridge_config_t *cfg, const bridge_io_t *io, const bridge_output_t *out,
+                        char *why, size_t why_bytes)
 {
     bridge_t *b = NULL;
-    int rc = BRIDGE_E_CONFIG;
-    if (!io || !io->now_us || !io->send || bridge_config_check(cfg, NULL, 0) != 0)
+    if (!io || !io->now_us || !io->send) {
+        snprintf(why, why_bytes, "bridge: the io needs now_us and send");
         goto fail;
-    rc = BRIDGE_E_NOMEM;
+    }
+    if (bridge_config_check(cfg, why, why_bytes) != 0)
+        goto fail;
     b = calloc(1, sizeof *b);
-    if (!b)
+    if (!b) {
+        snprintf(why, why_bytes, "bridge: out of memory");
         goto fail;
+    }
     b->cfg = *cfg;
     if (!b->cfg.can.mapped)
         can_protocol_builtin_layout(&b->cfg.can);
@@ -144,11 +149,8 @@ bridge_t *bridge_create(const bridge_config_t *cfg, const bridge_io_t *io, const
     s.on_event = on_supervisor_event;
     s.event_ctx = b;
     const int64_t now_us = io->now_us(io->ctx);
-    b->sup = supervisor_create(&s, now_us, &rc);
-    if (!b->sup) {
-        rc = rc == SUP_E_NOMEM ? BRIDGE_E_NOMEM : BRIDGE_E_CONFIG;
+    if (!(b->sup = supervisor_create(&s, now_us, why, why_bytes)))
         goto fail;
-    }
     b->period_us = llround(s.period_s * 1e6);
     b->sample_period_s = 1.0 / cfg->can.rate_Hz[CAN_MSG_SAMPLE];
     b->counter_mask = can_protocol_counter_mask(&b->cfg.can, CAN_MSG_SAMPLE);
@@ -160,18 +162,12 @@ bridge_t *bridge_create(const bridge_config_t *cfg, const bridge_io_t *io, const
         b->board_seen_us[i] = now_us;
     if (cfg->canopen.enabled) {
         const canopen_master_output_t co_out = {.ctx = b, .event = on_supervisor_event, .fault = on_canopen_fault};
-        if (!(b->canopen = canopen_master_create(&cfg->canopen, &co_out, now_us, &rc))) {
-            rc = rc == CANOPEN_E_NOMEM ? BRIDGE_E_NOMEM : BRIDGE_E_CONFIG;
+        if (!(b->canopen = canopen_master_create(&cfg->canopen, &co_out, now_us, why, why_bytes)))
             goto fail;
-        }
     }
-    if (err)
-        *err = BRIDGE_OK;
     return b;
 fail:
     bridge_destroy(b);
-    if (err)
-        *err = rc;
     return NULL;
 }
 

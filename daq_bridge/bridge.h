@@ -39,7 +39,6 @@ typedef enum {
     BRIDGE_OK = 0,
     BRIDGE_TX_FULL = 1,        /* io.send: the transmit queue is full (ENOBUFS): dropped */
     BRIDGE_E_CONFIG = -1,
-    BRIDGE_E_NOMEM = -2,
     BRIDGE_E_IO = -3,
 } bridge_error_t;
 
@@ -80,8 +79,10 @@ int bridge_config_check(const bridge_config_t *cfg, char *why, size_t why_bytes)
 
 typedef struct bridge bridge_t;
 
+/* NULL on failure (io without now_us or send, bridge_config_check's reason, no memory),
+ * with a one-line reason in why (may be NULL). */
 bridge_t *bridge_create(const bridge_config_t *cfg, const bridge_io_t *io, const bridge_output_t *out,
-                        int *err);
+                        char *why, size_t why_bytes);
 void bridge_destroy(bridge_t *b);
 
 /* A command from the controller (PEA_COMMAND): through the supervisor, then a frame. */

@@ -265,7 +265,7 @@ int bridge_node_run(const node_config_t *cfg, const pea_node_config_t *node_cfg,
     app_t app = {.auth = auth, .run_nonce = pea_guard_new_run_nonce()};
     bridge_config_t bcfg = cfg->bridge;
     char why[512];
-    int rc = 3, err = 0;
+    int rc = 3;
     const can_protocol_config_t *pc = &cfg->bridge.can;
     const canopen_config_t *co = &cfg->bridge.canopen;
     uint32_t rx_ids[CAN_MSG_COUNT + 2 * CANOPEN_ROLES];
@@ -310,9 +310,9 @@ int bridge_node_run(const node_config_t *cfg, const pea_node_config_t *node_cfg,
     }
     const bridge_io_t io = {.ctx = &app, .now_us = io_now_us, .send = io_send, .recv_batch = io_recv_batch};
     const bridge_output_t out = {.ctx = &app, .sensor = out_sensor, .event = out_event};
-    app.bridge = bridge_create(&bcfg, &io, &out, &err);
+    app.bridge = bridge_create(&bcfg, &io, &out, why, sizeof why);
     if (!app.bridge) {
-        fprintf(stderr, "daq_bridge: bridge_create failed (%d)\n", err);
+        fprintf(stderr, "daq_bridge: bridge_create failed: %s\n", why);
         goto done;
     }
     size_t n_keys = 0;

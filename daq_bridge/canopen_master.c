@@ -156,15 +156,19 @@ struct canopen_master {
 };
 
 canopen_master_t *canopen_master_create(const canopen_config_t *cfg, const canopen_master_output_t *out,
-                                        int64_t now_us, int *err)
+                                        int64_t now_us, char *why, size_t why_bytes)
 {
     canopen_master_t *m = NULL;
-    int rc = CANOPEN_E_CONFIG;
-    if (!cfg->enabled || canopen_config_check(cfg, NULL, 0) != 0)
+    if (!cfg->enabled) {
+        snprintf(why, why_bytes, "canopen master: [canopen] enabled is false");
         goto fail;
-    rc = CANOPEN_E_NOMEM;
-    if (!(m = calloc(1, sizeof *m)))
+    }
+    if (canopen_config_check(cfg, why, why_bytes) != 0)
         goto fail;
+    if (!(m = calloc(1, sizeof *m))) {
+        snprintf(why, why_bytes, "canopen master: out of memory");
+        goto fail;
+    }
     m->cfg = *cfg;
     if (out)
         m->out = *out;
@@ -177,13 +181,9 @@ canopen_master_t *canopen_master_create(const canopen_config_t *cfg, const canop
             m->node[m->n_nodes++] = (node_t){.id = (uint8_t)cfg->node[r], .seen_us = now_us};
         m->node[i].roles |= (uint8_t)(1u << r);
     }
-    if (err)
-        *err = CANOPEN_OK;
     return m;
 fail:
     canopen_master_destroy(m);
-    if (err)
-        *err = rc;
     return NULL;
 }
 

@@ -27,7 +27,7 @@
 
 #include "can_protocol.h"
 
-typedef enum { CANOPEN_OK = 0, CANOPEN_E_CONFIG = -1, CANOPEN_E_NOMEM = -2 } canopen_master_error_t;
+typedef enum { CANOPEN_OK = 0, CANOPEN_E_CONFIG = -1 } canopen_master_error_t;
 
 /* NMT commands (CiA 301) and heartbeat states. */
 enum { CANOPEN_NMT_START = 0x01, CANOPEN_NMT_STOP = 0x02, CANOPEN_NMT_PREOPERATIONAL = 0x80,
@@ -96,8 +96,10 @@ typedef struct {
 
 typedef struct canopen_master canopen_master_t;
 
+/* NULL on failure (not enabled, canopen_config_check's reason, no memory), with a
+ * one-line reason in why (may be NULL). */
 canopen_master_t *canopen_master_create(const canopen_config_t *cfg, const canopen_master_output_t *out,
-                                        int64_t now_us, int *err);
+                                        int64_t now_us, char *why, size_t why_bytes);
 void canopen_master_destroy(canopen_master_t *m);
 /* The NMT frames that start (start true) or stop (pre-operational) the nodes; returns
  * how many were written to f[] (1 or 2). Starting begins the heartbeat supervision. */

@@ -61,29 +61,25 @@ static void emit(supervisor_t *s, int severity, const char *code, const char *fm
     s->cfg.on_event(s->cfg.event_ctx, severity, code, text);
 }
 
-supervisor_t *supervisor_create(const supervisor_config_t *cfg, int64_t now_us, int *err)
+supervisor_t *supervisor_create(const supervisor_config_t *cfg, int64_t now_us, char *why, size_t why_bytes)
 {
     supervisor_t *s = NULL;
-    int rc = SUP_E_CONFIG;
-    if (supervisor_config_check(cfg, NULL, 0) != 0)
+    if (supervisor_config_check(cfg, why, why_bytes) != 0)
         goto fail;
-    rc = SUP_E_NOMEM;
     s = calloc(1, sizeof *s);
-    if (!s)
+    if (!s) {
+        snprintf(why, why_bytes, "supervisor: out of memory");
         goto fail;
+    }
     s->cfg = *cfg;
     s->period_us = llround(cfg->period_s * 1e6);
     s->st.state = SUP_DISARMED;
     s->st.setpoint_V = cfg->safe_V;
     s->target_V = cfg->safe_V;
     s->last_update_us = now_us;
-    if (err)
-        *err = SUP_OK;
     return s;
 fail:
     supervisor_destroy(s);
-    if (err)
-        *err = rc;
     return NULL;
 }
 

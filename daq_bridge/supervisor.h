@@ -39,7 +39,6 @@ typedef enum {
     SUP_LIMITED = 1,          /* informational: the command was clamped or slew-limited */
     SUP_IGNORED = 2,          /* informational: not armed, the command was not applied */
     SUP_E_CONFIG = -1,
-    SUP_E_NOMEM = -2,
     SUP_E_NON_FINITE = -3,    /* the command was NaN or infinite: FAULT */
     SUP_E_NO_COMMAND = -4,    /* arm refused: no valid command within the timeout */
     SUP_E_NO_SENSOR = -5,     /* arm refused: no sensor sample within the timeout */
@@ -80,7 +79,9 @@ int supervisor_config_check(const supervisor_config_t *cfg, char *why, size_t wh
 
 typedef struct supervisor supervisor_t;
 
-supervisor_t *supervisor_create(const supervisor_config_t *cfg, int64_t now_us, int *err);
+/* NULL on failure (supervisor_config_check's reason, or no memory), with a one-line
+ * reason in why (may be NULL). */
+supervisor_t *supervisor_create(const supervisor_config_t *cfg, int64_t now_us, char *why, size_t why_bytes);
 void supervisor_destroy(supervisor_t *sup);
 
 /* A command from the controller. 0 applied, SUP_LIMITED applied after limiting,

@@ -15,21 +15,20 @@ void bouc_wen_params_apa230l(bouc_wen_params_t *p)
     p->h_scale_m = BOUC_WEN_H_SCALE_DEFAULT_M;
 }
 
-const char *bouc_wen_params_why(const bouc_wen_params_t *p, char *buf, int buf_bytes)
+const char *bouc_wen_params_why(const bouc_wen_params_t *p, char *buf, size_t buf_bytes)
 {
-    size_t bytes = buf_bytes > 0 ? (size_t)buf_bytes : 0;
     if (!(isfinite(p->d_m_per_V) && p->d_m_per_V > 0.0 && isfinite(p->alpha) &&
           isfinite(p->beta_per_V) && isfinite(p->gamma_per_V) && isfinite(p->n) && p->n >= 1.0))
-        return snprintf(buf, bytes, "d_m_per_V, alpha, beta_per_V, gamma_per_V, n: need finite values, "
+        return snprintf(buf, buf_bytes, "d_m_per_V, alpha, beta_per_V, gamma_per_V, n: need finite values, "
                         "d_m_per_V > 0, n >= 1"), buf;
     if (p->n > 1.0 && !(isfinite(p->h_scale_m) && p->h_scale_m > 0.0))
-        return snprintf(buf, bytes, "h_scale_m = %g must be > 0 for n = %g (h is scaled by it in the |h|^(n-1) "
+        return snprintf(buf, buf_bytes, "h_scale_m = %g must be > 0 for n = %g (h is scaled by it in the |h|^(n-1) "
                         "terms)", p->h_scale_m, p->n), buf;
     if (!(p->alpha >= 0.0))
-        return snprintf(buf, bytes, "alpha = %g must be >= 0 (alpha < 0 turns the loop inside out)", p->alpha),
+        return snprintf(buf, buf_bytes, "alpha = %g must be >= 0 (alpha < 0 turns the loop inside out)", p->alpha),
                buf;
     if (!(p->beta_per_V + p->gamma_per_V > 0.0))
-        return snprintf(buf, bytes, "beta_per_V + gamma_per_V = %g must be > 0: otherwise h grows without "
+        return snprintf(buf, buf_bytes, "beta_per_V + gamma_per_V = %g must be > 0: otherwise h grows without "
                         "bound on a monotone input and the loop never closes%s",
                         p->beta_per_V + p->gamma_per_V,
                         p->beta_per_V + p->gamma_per_V < 0.0 ? " (it folds back)" : ""), buf;

@@ -10,6 +10,8 @@
 #ifndef PEA_BOUC_WEN_H
 #define PEA_BOUC_WEN_H
 
+#include <stddef.h>
+
 /* The default h_s: h in micrometres, the order of a stack's hysteresis. */
 #define BOUC_WEN_H_SCALE_DEFAULT_M 1e-6
 
@@ -31,7 +33,7 @@ void bouc_wen_params_apa230l(bouc_wen_params_t *p);
 int bouc_wen_params_check(const bouc_wen_params_t *p);
 /* The same, saying why in terms of the INI keys (d_m_per_V, alpha, beta_per_V,
  * gamma_per_V, n, h_scale_m): NULL when usable, else a sentence in buf. */
-const char *bouc_wen_params_why(const bouc_wen_params_t *p, char *buf, int buf_bytes);
+const char *bouc_wen_params_why(const bouc_wen_params_t *p, char *buf, size_t buf_bytes);
 
 /* h' [m/s] for input rate du_V_per_s and state h_m. */
 double bouc_wen_rate(const bouc_wen_params_t *p, double du_V_per_s, double h_m);

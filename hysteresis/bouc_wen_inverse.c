@@ -1,6 +1,7 @@
 #include "bouc_wen_inverse.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -30,27 +31,37 @@ void bouc_wen_inverse_reset(bouc_wen_inverse_t *ff)
     memset(&ff->counters, 0, sizeof ff->counters);
 }
 
-bouc_wen_inverse_t *bouc_wen_inverse_create(const bouc_wen_inverse_config_t *cfg, int *err)
+bouc_wen_inverse_t *bouc_wen_inverse_create(const bouc_wen_inverse_config_t *cfg, char *why, size_t why_bytes)
 {
-    int e = BOUC_WEN_INVERSE_E_CONFIG;
     bouc_wen_inverse_t *ff = NULL;
-    if (!cfg || bouc_wen_params_check(&cfg->model) != 0 || !(cfg->amplification > 0.0) ||
-        !isfinite(cfg->amplification) || !isfinite(cfg->u0_V) || !isfinite(cfg->h0_m) ||
-        !(cfg->min_V < cfg->max_V) || cfg->max_iterations < 1 || !(cfg->tolerance_V > 0.0))
+    char model_why[200];
+    if (!why || why_bytes == 0) /* the reasons below then have nowhere to go */
+        why = NULL, why_bytes = 0;
+    if (!cfg) {
+        snprintf(why, why_bytes, "bouc-wen inverse: no configuration");
         goto fail;
-    e = BOUC_WEN_INVERSE_E_NOMEM;
+    }
+    if (bouc_wen_params_why(&cfg->model, model_why, sizeof model_why)) {
+        snprintf(why, why_bytes, "bouc-wen inverse: %s", model_why);
+        goto fail;
+    }
+    if (!(cfg->amplification > 0.0 && isfinite(cfg->amplification) && isfinite(cfg->u0_V) && isfinite(cfg->h0_m) &&
+          cfg->min_V < cfg->max_V && cfg->max_iterations >= 1 && cfg->tolerance_V > 0.0)) {
+        snprintf(why, why_bytes, "bouc-wen inverse: need amplification > 0 (%g), u0_V (%g) and h0_m (%g) finite, "
+                 "min_V < max_V (%g, %g), max_iterations >= 1 (%d), tolerance_V > 0 (%g)", cfg->amplification,
+                 cfg->u0_V, cfg->h0_m, cfg->min_V, cfg->max_V, cfg->max_iterations, cfg->tolerance_V);
+        goto fail;
+    }
     ff = calloc(1, sizeof *ff);
-    if (!ff)
+    if (!ff) {
+        snprintf(why, why_bytes, "bouc-wen inverse: out of memory");
         goto fail;
+    }
     ff->cfg = *cfg;
     bouc_wen_inverse_reset(ff);
-    if (err)
-        *err = BOUC_WEN_INVERSE_OK;
     return ff;
 fail:
     bouc_wen_inverse_destroy(ff);
-    if (err)
-        *err = e;
     return NULL;
 }
 

@@ -17,6 +17,7 @@
 #ifndef PEA_BOUC_WEN_INVERSE_H
 #define PEA_BOUC_WEN_INVERSE_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #include "bouc_wen.h"
@@ -24,7 +25,6 @@
 typedef enum {
     BOUC_WEN_INVERSE_OK = 0,
     BOUC_WEN_INVERSE_E_CONFIG = -1, /* invalid configuration */
-    BOUC_WEN_INVERSE_E_NOMEM = -2,
     BOUC_WEN_INVERSE_E_INPUT = -3, /* non-finite y_d: refused, state unchanged */
 } bouc_wen_inverse_error_t;
 
@@ -43,8 +43,9 @@ void bouc_wen_inverse_config_default(bouc_wen_inverse_config_t *cfg);
 
 typedef struct bouc_wen_inverse bouc_wen_inverse_t;
 
-/* NULL on error, with *err (may be NULL) set to a bouc_wen_inverse_error_t. */
-bouc_wen_inverse_t *bouc_wen_inverse_create(const bouc_wen_inverse_config_t *cfg, int *err);
+/* NULL on failure (an invalid configuration, or no memory), with a one-line reason in
+ * why (may be NULL). */
+bouc_wen_inverse_t *bouc_wen_inverse_create(const bouc_wen_inverse_config_t *cfg, char *why, size_t why_bytes);
 void bouc_wen_inverse_destroy(bouc_wen_inverse_t *ff);
 /* Back to the initial state of create (u0_V, h0_m) and zero counters; no allocation. */
 void bouc_wen_inverse_reset(bouc_wen_inverse_t *ff);

@@ -478,7 +478,7 @@ int identify_pi(const double *u_V, const double *y_m, size_t n, const identify_p
         model.dead_zone_weight[j] = x[cfg->n_play + j];
     }
     err = IDENTIFY_E_ARGS;
-    pi = pi_create(&model, NULL);
+    pi = pi_create(&model, NULL, 0);
     if (!pi)
         goto done;
     for (size_t t = 0; t < n; ++t)

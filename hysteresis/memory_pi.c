@@ -2,6 +2,7 @@
 
 #include <float.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -26,7 +27,7 @@ int memory_pi_config_from_pi(const pi_config_t *pi, memory_pi_config_t *out)
         out->threshold[k] = pi->play_threshold[k];
         out->level[k] = sum;
     }
-    return memory_pi_config_check(out);
+    return memory_pi_config_check(out, NULL, 0);
 }
 
 void memory_pi_config_to_pi(const memory_pi_config_t *m, pi_config_t *out)
@@ -39,14 +40,21 @@ void memory_pi_config_to_pi(const memory_pi_config_t *m, pi_config_t *out)
     }
 }
 
-int memory_pi_config_check(const memory_pi_config_t *c)
+int memory_pi_config_check(const memory_pi_config_t *c, char *why, size_t why_bytes)
 {
-    if (!c || c->n_level < 1 || c->n_level > PI_MAX_PLAYS)
+    if (!c || c->n_level < 1 || c->n_level > PI_MAX_PLAYS) {
+        if (why && why_bytes > 0)
+            snprintf(why, why_bytes, "memory-pi: %d levels, must be 1..%d", c ? c->n_level : 0, PI_MAX_PLAYS);
         return MEMORY_PI_E_CONFIG;
+    }
     for (int k = 0; k < c->n_level; ++k)
         if (!(isfinite(c->threshold[k]) && c->threshold[k] >= 0.0 && isfinite(c->level[k]) &&
-              c->level[k] > 0.0 && (k == 0 || c->threshold[k] > c->threshold[k - 1])))
+              c->level[k] > 0.0 && (k == 0 || c->threshold[k] > c->threshold[k - 1]))) {
+            if (why && why_bytes > 0)
+                snprintf(why, why_bytes, "memory-pi: level %d (threshold %g, level %g): thresholds must be >= 0 "
+                         "and increase strictly, levels > 0, values finite", k, c->threshold[k], c->level[k]);
             return MEMORY_PI_E_CONFIG;
+        }
     return MEMORY_PI_OK;
 }
 
@@ -57,26 +65,23 @@ void memory_pi_reset(memory_pi_t *m)
     m->y = 0.0;
 }
 
-memory_pi_t *memory_pi_create(const memory_pi_config_t *cfg, int *err)
+memory_pi_t *memory_pi_create(const memory_pi_config_t *cfg, char *why, size_t why_bytes)
 {
-    int e = MEMORY_PI_E_CONFIG;
     memory_pi_t *m = NULL;
-    if (memory_pi_config_check(cfg) != MEMORY_PI_OK)
+    if (memory_pi_config_check(cfg, why, why_bytes) != MEMORY_PI_OK)
         goto fail;
-    e = MEMORY_PI_E_NOMEM;
     m = calloc(1, sizeof *m);
-    if (!m)
+    if (!m) {
+        if (why && why_bytes > 0)
+            snprintf(why, why_bytes, "memory-pi: out of memory");
         goto fail;
+    }
     m->cfg = *cfg;
     for (int k = 0; k < cfg->n_level; ++k)
         m->weight[k] = cfg->level[k] - (k > 0 ? cfg->level[k - 1] : 0.0);
-    if (err)
-        *err = MEMORY_PI_OK;
     return m;
 fail:
     memory_pi_destroy(m);
-    if (err)
-        *err = e;
     return NULL;
 }
 

@@ -31,7 +31,6 @@ typedef struct {
 typedef enum {
     MEMORY_PI_OK = 0,
     MEMORY_PI_E_CONFIG = -1,
-    MEMORY_PI_E_NOMEM = -2,
     MEMORY_PI_E_INPUT = -3, /* non-finite input: refused, state unchanged */
 } memory_pi_error_t;
 
@@ -40,11 +39,14 @@ int memory_pi_config_from_pi(const pi_config_t *pi, memory_pi_config_t *out);
 /* The equivalent PI: w_k = level[k] - level[k-1]. */
 void memory_pi_config_to_pi(const memory_pi_config_t *m, pi_config_t *out);
 
-int memory_pi_config_check(const memory_pi_config_t *cfg);
+/* 0 when usable, MEMORY_PI_E_CONFIG otherwise (why, if not NULL, gets a one-line reason). */
+int memory_pi_config_check(const memory_pi_config_t *cfg, char *why, size_t why_bytes);
 
 typedef struct memory_pi memory_pi_t;
 
-memory_pi_t *memory_pi_create(const memory_pi_config_t *cfg, int *err);
+/* NULL on failure (memory_pi_config_check's reason, or no memory), with a one-line
+ * reason in why (may be NULL). */
+memory_pi_t *memory_pi_create(const memory_pi_config_t *cfg, char *why, size_t why_bytes);
 void memory_pi_destroy(memory_pi_t *m);
 /* Back to the virgin state of create (all plays at 0, u = y = 0); no allocation. */
 void memory_pi_reset(memory_pi_t *m);

@@ -23,16 +23,16 @@ void pi_thresholds_equal(int n, double range, double *threshold)
         threshold[i] = range * i / n;
 }
 
-static int fail_why(char *why, int why_bytes, const char *text, int index)
+static int fail_why(char *why, size_t why_bytes, const char *text, int index)
 {
     if (why && why_bytes > 0)
-        snprintf(why, (size_t)why_bytes, text, index);
+        snprintf(why, why_bytes, text, index);
     return PI_E_CONFIG;
 }
 
 /* thresholds: t_0 >= 0 (== 0 when first_zero), strictly increasing, all finite. */
 static int check_thresholds(int n, const double *t, const double *w, bool first_zero, const char *what,
-                            char *why, int why_bytes)
+                            char *why, size_t why_bytes)
 {
     char text[96];
     for (int i = 0; i < n; ++i) {
@@ -49,10 +49,10 @@ static int check_thresholds(int n, const double *t, const double *w, bool first_
     return PI_OK;
 }
 
-int pi_config_check(const pi_config_t *c, char *why, int why_bytes)
+int pi_config_check(const pi_config_t *c, char *why, size_t why_bytes)
 {
     if (!c)
-        return fail_why(why, why_bytes, "no configuration%d", 0);
+        return fail_why(why, why_bytes, "no configuration%.0d", 0);
     if (c->n_play < 1 || c->n_play > PI_MAX_PLAYS)
         return fail_why(why, why_bytes, "n_play must be 1..%d", PI_MAX_PLAYS);
     if (c->n_dead_zone < 0 || c->n_dead_zone > PI_MAX_DEAD_ZONES)
@@ -129,25 +129,22 @@ int pi_inverse_config(const pi_config_t *fwd, pi_config_t *inv)
     return PI_OK;
 }
 
-pi_t *pi_create(const pi_config_t *cfg, int *err)
+pi_t *pi_create(const pi_config_t *cfg, char *why, size_t why_bytes)
 {
-    int e = PI_E_CONFIG;
     pi_t *pi = NULL;
-    if (pi_config_check(cfg, NULL, 0) != PI_OK)
+    if (pi_config_check(cfg, why, why_bytes) != PI_OK)
         goto fail;
-    e = PI_E_NOMEM;
     pi = calloc(1, sizeof *pi);
-    if (!pi)
+    if (!pi) {
+        if (why && why_bytes > 0)
+            snprintf(why, why_bytes, "pi: out of memory");
         goto fail;
+    }
     pi->cfg = *cfg;
     pi_reset(pi);
-    if (err)
-        *err = PI_OK;
     return pi;
 fail:
     pi_destroy(pi);
-    if (err)
-        *err = e;
     return NULL;
 }
 

@@ -20,6 +20,7 @@
 #define PEA_PRANDTL_ISHLINSKII_H
 
 #include <stdbool.h>
+#include <stddef.h>
 
 #define PI_MAX_PLAYS 64
 #define PI_MAX_DEAD_ZONES 16
@@ -27,7 +28,6 @@
 typedef enum {
     PI_OK = 0,
     PI_E_CONFIG = -1, /* invalid configuration (pi_config_check says why) */
-    PI_E_NOMEM = -2,
     PI_E_NOT_INVERTIBLE = -3 /* a partial sum of weights is <= 0 (see pi_inverse_config) */
 } pi_error_t;
 
@@ -51,7 +51,7 @@ void pi_config_default(pi_config_t *cfg);
 void pi_thresholds_equal(int n, double range, double *threshold);
 
 /* 0 when usable, PI_E_CONFIG otherwise (why, if not NULL, gets a one-line reason). */
-int pi_config_check(const pi_config_t *cfg, char *why, int why_bytes);
+int pi_config_check(const pi_config_t *cfg, char *why, size_t why_bytes);
 
 /* The analytic inverse as an operator of the same kind (pi_config_t with the stage
  * order flipped). For the play stage (P. Krejci, K. Kuhnen, "Inverse control of systems
@@ -77,7 +77,9 @@ double dead_zone_sum(int n, const double *threshold, const double *weight, doubl
 
 typedef struct pi pi_t;
 
-pi_t *pi_create(const pi_config_t *cfg, int *err);
+/* NULL on failure (pi_config_check's reason, or no memory), with a one-line reason in
+ * why (may be NULL). */
+pi_t *pi_create(const pi_config_t *cfg, char *why, size_t why_bytes);
 void pi_destroy(pi_t *pi);
 
 /* One sample: input x, returns the operator output. */

@@ -77,18 +77,24 @@ static ssize_t cookie_write(void *cookie, const char *buf, size_t bytes)
     return (ssize_t)bytes;
 }
 
-log_file_t *log_file_create(const log_file_config_t *cfg, int *err)
+log_file_t *log_file_create(const log_file_config_t *cfg, char *why, size_t why_bytes)
 {
-    int rc = LOG_FILE_E_ARG;
     log_file_t *lf = NULL;
-    if (!cfg->path_pattern || !cfg->path_pattern[0] || strlen(cfg->path_pattern) >= LOG_FILE_PATH_MAX - 16 ||
-        cfg->batch_bytes < 1 || cfg->max_event_bytes < 1 || cfg->max_file_bytes < 0 ||
-        !!cfg->io.pwrite != !!cfg->io.fdatasync)
+    if (!cfg->path_pattern || !cfg->path_pattern[0] || strlen(cfg->path_pattern) >= LOG_FILE_PATH_MAX - 16) {
+        snprintf(why, why_bytes, "log_file: bad output name '%.200s': 1 to %d characters",
+                 cfg->path_pattern ? cfg->path_pattern : "", LOG_FILE_PATH_MAX - 17);
         goto fail;
-    rc = LOG_FILE_E_NOMEM;
+    }
+    if (cfg->batch_bytes < 1 || cfg->max_event_bytes < 1 || cfg->max_file_bytes < 0 ||
+        !!cfg->io.pwrite != !!cfg->io.fdatasync) {
+        snprintf(why, why_bytes, "log_file: needs batch_bytes (%zu) and max_event_bytes (%zu) >= 1, "
+                 "max_file_bytes (%lld) >= 0, io.pwrite and io.fdatasync both set or neither",
+                 cfg->batch_bytes, cfg->max_event_bytes, (long long)cfg->max_file_bytes);
+        goto fail;
+    }
     lf = calloc(1, sizeof *lf);
     if (!lf)
-        goto fail;
+        goto no_memory;
     lf->fd = -1;
     lf->part = -1;
     lf->cfg = *cfg;
@@ -100,18 +106,16 @@ log_file_t *log_file_create(const log_file_config_t *cfg, int *err)
     lf->parts = calloc(LOG_FILE_PARTS_KEPT, sizeof *lf->parts);
     lf->parts_first_event = calloc(LOG_FILE_PARTS_KEPT, sizeof *lf->parts_first_event);
     if (!lf->batch || !lf->stdio_buffer || !lf->parts || !lf->parts_first_event)
-        goto fail;
+        goto no_memory;
     lf->stream = fopencookie(lf, "w", (cookie_io_functions_t){.write = cookie_write});
     if (!lf->stream || setvbuf(lf->stream, lf->stdio_buffer, _IOFBF, STDIO_BUFFER_BYTES) != 0)
-        goto fail;
+        goto no_memory;   /* glibc's fopencookie and setvbuf fail only for want of memory */
     lf->eventlog.f = lf->stream;
-    if (err)
-        *err = LOG_FILE_OK;
     return lf;
+no_memory:
+    snprintf(why, why_bytes, "log_file: out of memory (a batch of %zu bytes)", cfg->batch_bytes);
 fail:
     log_file_destroy(lf);
-    if (err)
-        *err = rc;
     return NULL;
 }
 

@@ -30,7 +30,6 @@
 typedef enum {
     LOG_FILE_OK = 0,
     LOG_FILE_E_ARG = -1,
-    LOG_FILE_E_NOMEM = -2,
     LOG_FILE_E_OPEN = -3,    /* the file could not be created */
     LOG_FILE_E_FULL = -4,    /* ENOSPC or EDQUOT: no room on the file system */
     LOG_FILE_E_IO = -5,      /* another write, sync or truncate error */
@@ -55,7 +54,9 @@ typedef struct {
 typedef struct log_file log_file_t;
 
 void log_file_config_default(log_file_config_t *cfg);
-log_file_t *log_file_create(const log_file_config_t *cfg, int *err);
+/* NULL on failure (a path pattern empty or too long, a size out of range, io with one
+ * of its two calls, no memory), with a one-line reason in why (may be NULL). */
+log_file_t *log_file_create(const log_file_config_t *cfg, char *why, size_t why_bytes);
 /* Commits, syncs and closes the open part (errors ignored: call log_file_close
  * first to see them), then frees. NULL-tolerant. */
 void log_file_destroy(log_file_t *lf);

@@ -421,13 +421,14 @@ int logger_run(const logger_config_t *cfg, pea_node_t *node, const logger_signal
     fcfg.path_pattern = cfg->output_path;
     fcfg.max_file_bytes = cfg->max_file_bytes;
     fcfg.max_event_bytes = write_queue_max_record_bytes(lg.queue) + METADATA_BUFFER_BYTES;
-    int ferr = 0;
-    lg.file = log_file_create(&fcfg, &ferr);
+    char why[320];
+    lg.file = log_file_create(&fcfg, why, sizeof why);
     rc = LOGGER_E_ARG;
     if (!lg.file) {
-        fprintf(stderr, "logger: bad output name '%s'\n", cfg->output_path);
+        fprintf(stderr, "logger: %s\n", why);
         goto done;
     }
+    int ferr;
     if ((ferr = open_part(&lg)) != LOG_FILE_OK || (ferr = log_file_commit(lg.file)) != LOG_FILE_OK) {
         fprintf(stderr, "logger: cannot create '%s': %s\n",
                 log_file_path(lg.file)[0] ? log_file_path(lg.file) : cfg->output_path,

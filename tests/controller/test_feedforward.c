@@ -85,8 +85,7 @@ static void mpi_inverse_through_the_model(void **state)
                                   &cfg);
     assert_int_equal(cfg.pi.n_play, 4);
     assert_int_equal(cfg.pi.n_dead_zone, 2);
-    int err;
-    pi_t *model = pi_create(&cfg.pi, &err);
+    pi_t *model = pi_create(&cfg.pi, NULL, 0);
     assert_non_null(model);
     double max_err = 0.0;
     for (int k = 0; k < 4000; k++) {
@@ -109,8 +108,7 @@ static void memory_pi_through_the_model(void **state)
                                   "[memory_pi]\nthreshold_V = 0, 30, 60, 90\n"
                                   "level_m_per_V = 1.3e-06, 1.5e-06, 1.6e-06, 1.65e-06\n",
                                   &cfg);
-    int err;
-    memory_pi_t *model = memory_pi_create(&cfg.memory_pi, &err);
+    memory_pi_t *model = memory_pi_create(&cfg.memory_pi, NULL, 0);
     assert_non_null(model);
     double max_err = 0.0;
     for (int k = 0; k < 4000; k++) {

@@ -74,7 +74,7 @@ static int setup(void **state)
     bridge_config_default(&x->cfg);
     bridge_io_t io = {.ctx = &x->fake, .now_us = fake_now, .send = fake_send};
     bridge_output_t out = {.ctx = &x->fake, .sensor = fake_sensor, .event = fake_event};
-    x->b = bridge_create(&x->cfg, &io, &out, NULL);
+    x->b = bridge_create(&x->cfg, &io, &out, NULL, 0);
     assert_non_null(x->b);
     *state = x;
     return 0;
@@ -279,7 +279,7 @@ static void drain_empties_socket_in_batches(void **state)
     bridge_config_default(&k->cfg);
     bridge_io_t io = {.ctx = k, .now_us = sock_now, .send = sock_send, .recv_batch = sock_recv_batch};
     bridge_output_t out = {.ctx = k, .sensor = sock_sensor, .event = sock_event};
-    bridge_t *b = bridge_create(&k->cfg, &io, &out, NULL);
+    bridge_t *b = bridge_create(&k->cfg, &io, &out, NULL, 0);
     assert_non_null(b);
     /* Nothing waiting: one call, nothing handled. */
     assert_int_equal(bridge_drain(b, 256, k->fake.now_us), 0);
@@ -320,11 +320,33 @@ static void drain_empties_socket_in_batches(void **state)
     assert_int_equal(bridge_drain(b, 256, k->fake.now_us), BRIDGE_E_IO);
     bridge_destroy(b);
     io.recv_batch = NULL;
-    b = bridge_create(&k->cfg, &io, &out, NULL);
+    b = bridge_create(&k->cfg, &io, &out, NULL, 0);
     assert_non_null(b);
     assert_int_equal(bridge_drain(b, 256, k->fake.now_us), BRIDGE_E_CONFIG);
     bridge_destroy(b);
     free(k);
+}
+
+/* bridge_create refuses with a sentence: what the io lacks, or the check's reason. */
+static void create_says_why(void **state)
+{
+    (void)state;
+    fake_t fake = {.now_us = 1000};
+    bridge_config_t cfg;
+    bridge_config_default(&cfg);
+    bridge_io_t io = {.ctx = &fake, .now_us = fake_now};
+    char why[300] = "";
+    assert_null(bridge_create(&cfg, &io, NULL, why, sizeof why));
+    assert_string_equal(why, "bridge: the io needs now_us and send");
+    io.send = fake_send;
+    cfg.supervisor.safe_V = 200.0;
+    assert_null(bridge_create(&cfg, &io, NULL, why, sizeof why));
+    assert_string_equal(why, "[supervisor] safe_V 200 is outside [min_V, max_V] = [0, 150]");
+    cfg.supervisor.safe_V = 0.0;
+    cfg.canopen.enabled = true;
+    cfg.canopen.node[0] = 0;
+    assert_null(bridge_create(&cfg, &io, NULL, why, sizeof why));
+    assert_string_equal(why, "[canopen] ao_node = 0: a node id is 1-127");
 }
 
 /* CAN FD: every frame sent with FDF and BRS; FD sample frames become sensor messages;
@@ -340,7 +362,7 @@ static void fd_frames_both_ways(void **state)
     can_protocol_builtin_layout(&cfg.can);
     bridge_io_t io = {.ctx = &fake, .now_us = fake_now, .send = fake_send};
     bridge_output_t out = {.ctx = &fake, .sensor = fake_sensor, .event = fake_event};
-    bridge_t *b = bridge_create(&cfg, &io, &out, NULL);
+    bridge_t *b = bridge_create(&cfg, &io, &out, NULL, 0);
     assert_non_null(b);
     fake.now_us += 1000;
     bridge_tick(b);
@@ -374,6 +396,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(samples_to_sensor_messages, setup, teardown),
         cmocka_unit_test_setup_teardown(error_frames_to_can_state, setup, teardown),
         cmocka_unit_test_setup_teardown(rx_overflow_counted, setup, teardown),
+        cmocka_unit_test(create_says_why),
         cmocka_unit_test(fd_frames_both_ways),
         cmocka_unit_test(drain_empties_socket_in_batches),
     };

@@ -21,7 +21,7 @@ static emulator_t *make(bool fd, double watchdog_s)
     cfg.setpoint_timeout_s = 0.1;
     cfg.watchdog_timeout_s = watchdog_s;
     cfg.watchdog_ramp_V_per_s = 1500.0;
-    emulator_t *e = emulator_create(&cfg, NULL);
+    emulator_t *e = emulator_create(&cfg, NULL, 0);
     assert_non_null(e);
     return e;
 }

@@ -44,7 +44,7 @@ static int setup(void **state)
     supervisor_config_default(&c);
     c.on_event = on_event;
     c.event_ctx = &f->ev;
-    f->sup = supervisor_create(&c, 0, NULL);
+    f->sup = supervisor_create(&c, 0, NULL, 0);
     assert_non_null(f->sup);
     *state = f;
     return 0;
@@ -105,7 +105,7 @@ static void arming_handshake(void **state)
     fixture_t g = {0};
     supervisor_config_t c;
     supervisor_config_default(&c);
-    g.sup = supervisor_create(&c, 0, NULL);
+    g.sup = supervisor_create(&c, 0, NULL, 0);
     supervisor_command(g.sup, 0, 0.0, true);
     supervisor_sensor(g.sup, 21000);
     assert_int_equal(supervisor_arm(g.sup, 21000, true), SUP_E_NO_COMMAND);
@@ -266,7 +266,7 @@ static void auto_arm_once(void **state)
     c.auto_arm = true;
     c.on_event = on_event;
     c.event_ctx = &ev;
-    supervisor_t *s = supervisor_create(&c, 0, NULL);
+    supervisor_t *s = supervisor_create(&c, 0, NULL, 0);
     int64_t t = 0;
     supervisor_tick(s, t);
     assert_int_equal(supervisor_status(s)->state, SUP_DISARMED); /* nothing received yet */
@@ -304,7 +304,8 @@ static void config_checked(void **state)
     supervisor_config_default(&c);
     c.ramp_V_per_s = NAN;
     assert_int_equal(supervisor_config_check(&c, why, sizeof why), SUP_E_CONFIG);
-    assert_null(supervisor_create(&c, 0, NULL));
+    assert_null(supervisor_create(&c, 0, why, sizeof why));
+    assert_string_equal(why, "[supervisor] slew_V_per_s and ramp_V_per_s must be > 0");
 }
 
 int main(void)

@@ -38,8 +38,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     can_protocol_builtin_layout(&cfg.can);
     bridge_io_t io = {.ctx = &fake, .now_us = fake_now, .send = fake_send};
     bridge_output_t out = {.ctx = &fake, .sensor = fake_sensor, .event = fake_event};
-    int err;
-    bridge_t *b = bridge_create(&cfg, &io, &out, &err);
+    bridge_t *b = bridge_create(&cfg, &io, &out, NULL, 0);
     if (!b)
         return 0;
     for (size_t at = fd; at + 14 <= size; at += 14) {

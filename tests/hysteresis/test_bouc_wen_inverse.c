@@ -24,9 +24,9 @@ static bouc_wen_inverse_t *make_ff(double min_V, double max_V)
     cfg.amplification = AF;
     cfg.min_V = min_V;
     cfg.max_V = max_V;
-    int err = 1;
-    bouc_wen_inverse_t *ff = bouc_wen_inverse_create(&cfg, &err);
-    assert_int_equal(err, BOUC_WEN_INVERSE_OK);
+    char why[200] = "";
+    bouc_wen_inverse_t *ff = bouc_wen_inverse_create(&cfg, why, sizeof why);
+    assert_string_equal(why, "");
     assert_non_null(ff);
     return ff;
 }
@@ -125,9 +125,14 @@ static void test_rejects_bad_config(void **state)
     bouc_wen_inverse_config_t cfg;
     bouc_wen_inverse_config_default(&cfg);
     cfg.amplification = 0.0;
-    int err = 0;
-    assert_null(bouc_wen_inverse_create(&cfg, &err));
-    assert_int_equal(err, BOUC_WEN_INVERSE_E_CONFIG);
+    char why[300];
+    assert_null(bouc_wen_inverse_create(&cfg, why, sizeof why));
+    assert_string_equal(why, "bouc-wen inverse: need amplification > 0 (0), u0_V (0) and h0_m (0) finite, "
+                             "min_V < max_V (-inf, inf), max_iterations >= 1 (100), tolerance_V > 0 (1e-12)");
+    cfg.amplification = 1.0;
+    cfg.model.alpha = -0.1;
+    assert_null(bouc_wen_inverse_create(&cfg, why, sizeof why));
+    assert_string_equal(why, "bouc-wen inverse: alpha = -0.1 must be >= 0 (alpha < 0 turns the loop inside out)");
     bouc_wen_inverse_destroy(NULL);
 }
 

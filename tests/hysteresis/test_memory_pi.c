@@ -36,7 +36,7 @@ static void test_model_equals_pi(void **state)
     (void)state;
     memory_pi_config_t cfg;
     four_levels(&cfg);
-    memory_pi_t *m = memory_pi_create(&cfg, NULL);
+    memory_pi_t *m = memory_pi_create(&cfg, NULL, 0);
     assert_non_null(m);
     enum { N = 5000 };
     double *u = malloc(N * sizeof *u), z[4] = {0};
@@ -60,7 +60,7 @@ static void test_levels_step_up_and_reset_on_reversal(void **state)
     (void)state;
     memory_pi_config_t cfg;
     four_levels(&cfg);
-    memory_pi_t *m = memory_pi_create(&cfg, NULL);
+    memory_pi_t *m = memory_pi_create(&cfg, NULL, 0);
     assert_non_null(m);
     double y;
     assert_true(fabs(memory_pi_slope(m, 1) - 0.4e-6) < 1e-18);
@@ -86,7 +86,7 @@ static void test_feedforward_inverts_model(void **state)
     (void)state;
     memory_pi_config_t cfg;
     four_levels(&cfg);
-    memory_pi_t *ff = memory_pi_create(&cfg, NULL);
+    memory_pi_t *ff = memory_pi_create(&cfg, NULL, 0);
     assert_non_null(ff);
     enum { N = 5000 };
     double *y_d = malloc(N * sizeof *y_d), z[4] = {0};
@@ -117,9 +117,10 @@ static void test_conversions_and_checks(void **state)
     assert_int_equal(memory_pi_config_from_pi(&pi, &back), MEMORY_PI_OK);
     assert_true(fabs(back.level[3] - 0.75e-6) < 1e-18);
     m.level[1] = 0.0; /* M must stay > 0 for the feedforward */
-    int err = 0;
-    assert_null(memory_pi_create(&m, &err));
-    assert_int_equal(err, MEMORY_PI_E_CONFIG);
+    char why[200];
+    assert_null(memory_pi_create(&m, why, sizeof why));
+    assert_string_equal(why, "memory-pi: level 1 (threshold 12.5, level 0): thresholds must be >= 0 and increase "
+                             "strictly, levels > 0, values finite");
     memory_pi_destroy(NULL);
 }
 

@@ -33,7 +33,7 @@ static void test_single_play_pi(void **state)
     cfg.play_threshold[0] = 1.0;
     cfg.play_weight[0] = 2.0;
     cfg.play_initial[0] = 0.5;
-    pi_t *pi = pi_create(&cfg, NULL);
+    pi_t *pi = pi_create(&cfg, NULL, 0);
     assert_non_null(pi);
     static const double x[] = {0, 1, 2, 0.5, -1};
     static const double expected[] = {1.0, 1.0, 2.0, 2.0, 0.0}; /* 2 * {0.5, 0.5, 1, 1, 0} */
@@ -68,7 +68,7 @@ static void check_inverse_identity(const pi_config_t *fwd)
 {
     pi_config_t inv;
     assert_int_equal(pi_inverse_config(fwd, &inv), PI_OK);
-    pi_t *f = pi_create(fwd, NULL), *g = pi_create(&inv, NULL);
+    pi_t *f = pi_create(fwd, NULL, 0), *g = pi_create(&inv, NULL, 0);
     assert_non_null(f);
     assert_non_null(g);
     enum { N = 20000 };
@@ -119,7 +119,7 @@ static void test_inverse_with_initial_states(void **state)
     uint64_t s = 17;
     pi_config_t fwd;
     forward_pi(&fwd, &s);
-    pi_t *f = pi_create(&fwd, NULL);
+    pi_t *f = pi_create(&fwd, NULL, 0);
     assert_non_null(f);
     for (int k = 0; k <= 100; ++k) /* 0 -> 100 -> 40 V leaves a memory */
         pi_step(f, k <= 50 ? 2.0 * k : 100.0 - 1.2 * (k - 50));
@@ -175,9 +175,9 @@ static void test_not_invertible_and_bad_config(void **state)
     char why[128] = "";
     assert_int_equal(pi_config_check(&cfg, why, sizeof why), PI_E_CONFIG);
     assert_true(why[0] != '\0');
-    int err = 0;
-    assert_null(pi_create(&cfg, &err));
-    assert_int_equal(err, PI_E_CONFIG);
+    assert_null(pi_create(&cfg, why, sizeof why));
+    assert_string_equal(why, "play 1: thresholds must start at 0 (dead zones) or >= 0 and increase strictly; "
+                             "values finite");
     pi_destroy(NULL);
 }
 

@@ -70,7 +70,7 @@ static void events_read_back_with_lcm(void **state)
     log_file_config_default(&cfg);
     cfg.path_pattern = pattern;
     cfg.batch_bytes = 1000; /* several commits in 100 events */
-    log_file_t *lf = log_file_create(&cfg, NULL);
+    log_file_t *lf = log_file_create(&cfg, NULL, 0);
     assert_non_null(lf);
     assert_int_equal(log_file_write(lf, 0, "CH", "x", 1), LOG_FILE_E_CLOSED);
     assert_int_equal(log_file_open_next(lf, 0), LOG_FILE_OK);
@@ -134,7 +134,7 @@ static void disk_full_leaves_whole_events(void **state)
     cfg.path_pattern = pattern;
     cfg.batch_bytes = 1000;
     cfg.io = (log_file_io_t){.pwrite = small_disk_pwrite, .fdatasync = counting_fdatasync, .user = &disk};
-    log_file_t *lf = log_file_create(&cfg, NULL);
+    log_file_t *lf = log_file_create(&cfg, NULL, 0);
     assert_int_equal(log_file_open_next(lf, 0), LOG_FILE_OK);
     int rc = LOG_FILE_OK, i = 0;
     while (rc == LOG_FILE_OK && i < 1000)
@@ -178,7 +178,7 @@ static void parts_are_named_rotated_and_deleted(void **state)
     log_file_config_default(&cfg);
     cfg.path_pattern = pattern;
     cfg.max_file_bytes = 10 * EVENT_BYTES;
-    log_file_t *lf = log_file_create(&cfg, NULL);
+    log_file_t *lf = log_file_create(&cfg, NULL, 0);
     assert_int_equal(log_file_delete_oldest(lf), LOG_FILE_E_ARG);
     assert_int_equal(log_file_open_next(lf, t_s), LOG_FILE_OK);
     assert_string_equal(log_file_path(lf), expect0);
@@ -204,9 +204,9 @@ static void parts_are_named_rotated_and_deleted(void **state)
     assert_int_equal(file_bytes(expect1), 0);
     log_file_destroy(lf);
     cfg.path_pattern = "";
-    int err = 0;
-    assert_null(log_file_create(&cfg, &err));
-    assert_int_equal(err, LOG_FILE_E_ARG);
+    char why[200];
+    assert_null(log_file_create(&cfg, why, sizeof why));
+    assert_string_equal(why, "log_file: bad output name '': 1 to 4079 characters");
     log_file_destroy(NULL);
 }
 

@@ -25,7 +25,7 @@ static struct canfd_frame make(uint32_t id, int len, const uint8_t *data)
 static canopen_node_t *booted(struct canfd_frame *out)
 {
     const canopen_node_config_t cfg = {.node_id = NODE};
-    canopen_node_t *n = canopen_node_create(&cfg, NULL);
+    canopen_node_t *n = canopen_node_create(&cfg, NULL, 0);
     assert_non_null(n);
     assert_int_equal(canopen_node_boot(n, 0, out), 1);
     return n;
@@ -253,7 +253,7 @@ static canopen_emulator_t *emulator(double watchdog_s, struct canfd_frame *out)
                                      .watchdog_timeout_s = watchdog_s, .watchdog_ramp_V_per_s = 1000.0};
     plant_config_default(&cfg.plant);
     cfg.plant.sample_period_s = 1e-3;
-    canopen_emulator_t *e = canopen_emulator_create(&cfg, NULL);
+    canopen_emulator_t *e = canopen_emulator_create(&cfg, NULL, 0);
     assert_non_null(e);
     assert_int_equal(canopen_emulator_start(e, 0, out), 1);
     return e;
@@ -319,14 +319,16 @@ static void test_emulator_config_and_two_modules(void **state)
     canopen_emulator_config_t cfg = {.ao_node = 2, .ai_node = 3, .ao_channel = 2, .ai_channel = 1,
                                      .setpoint_gain = 1.0, .sample_gain_m = 1e-8};
     plant_config_default(&cfg.plant);
-    int err = 0;
-    assert_null(canopen_emulator_create(&cfg, &err));   /* 0x6411 has no sub 2 */
-    assert_int_equal(err, CANOPEN_EMULATOR_E_CONFIG);
+    char why[300];
+    assert_null(canopen_emulator_create(&cfg, why, sizeof why));   /* 0x6411 has no sub 2 */
+    assert_string_equal(why, "[canopen] ao_channel 2, ai_channel 1: must be sub-indices of 0x6411 / 0x6401 in "
+                             "config/canopen/pea_cia401.eds");
     cfg.ao_channel = 1;
     cfg.ai_node = 128;
-    assert_null(canopen_emulator_create(&cfg, &err));
+    assert_null(canopen_emulator_create(&cfg, why, sizeof why));
+    assert_string_equal(why, "[canopen] ao_node 2, ai_node 128: a node id is 1-127");
     cfg.ai_node = 3;
-    canopen_emulator_t *e = canopen_emulator_create(&cfg, &err);
+    canopen_emulator_t *e = canopen_emulator_create(&cfg, NULL, 0);
     assert_non_null(e);
     struct canfd_frame out[CANOPEN_EMULATOR_MAX_OUT];
     assert_int_equal(canopen_emulator_start(e, 0, out), 2);    /* two modules, two boot-ups */

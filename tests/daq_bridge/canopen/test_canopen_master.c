@@ -78,7 +78,7 @@ static int setup(void **state)
     x->fake.now_us = 1000000;
     bridge_io_t io = {.ctx = &x->fake, .now_us = fake_now, .send = fake_send};
     bridge_output_t out = {.ctx = &x->fake, .sensor = fake_sensor, .event = fake_event};
-    x->b = bridge_create(&x->cfg, &io, &out, NULL);
+    x->b = bridge_create(&x->cfg, &io, &out, NULL, 0);
     assert_non_null(x->b);
     *state = x;
     return 0;
