@@ -41,9 +41,11 @@ static const char usage[] =
     "                           narx_file (NARX weights from tools/train_narx.py;\n"
     "                           control_horizon 1), max_move (driver V per sample,\n"
     "                           0: none), disturbance = none | output | increment\n"
-    "                         [reference] kind = sine | triangle | step | staircase | csv,\n"
-    "                           min_m, max_m, frequency_Hz, step_time_s, levels_m,\n"
-    "                           dwell_s, repeats, csv_path\n"
+    "                         [reference] kind = sine | triangle | step | staircase | csv |\n"
+    "                           chirp, min_m, max_m, frequency_Hz, step_time_s, levels_m,\n"
+    "                           dwell_s, repeats, csv_path, end_frequency_Hz, sweep_s,\n"
+    "                           sweep = logarithmic | linear (chirp: frequency_Hz to\n"
+    "                           end_frequency_Hz over sweep_s, for ./hil frf)\n"
     "                         Relative paths are relative to the INI file's folder.\n"
     "  --print-config         print the resulting configuration and exit\n"
     "  --exit-after-run       exit when plant_sim reports run_complete\n"
@@ -53,7 +55,9 @@ static const char usage[] =
     "                         run_complete, heartbeats and PEA_PARAM requests to this\n"
     "                         controller must then be signed too (./hil param signs)\n" PEA_CLI_COMMON_HELP
     "  -h, --help             this text\n"
-    "\n"
+    "\n";
+/* The rest of --help (one string may hold 4095 characters in C11). */
+static const char usage_more[] =
     "\n"
     "Run-time parameters: ./hil param list controller shows every key with its unit,\n"
     "value, range and whether it is tunable (PEA_PARAM_LIST); a PEA_PARAM message with\n"
@@ -122,10 +126,10 @@ int main(int argc, char **argv)
             key_file = optarg;
             break;
         default:
-            return pea_cli_usage(opt, usage, NULL);
+            return pea_cli_usage(opt, usage, usage_more);
         }
     }
-    if (pea_cli_no_arguments("controller", argc, argv, usage, NULL) != 0)
+    if (pea_cli_no_arguments("controller", argc, argv, usage, usage_more) != 0)
         return 2;
     if (controller_node_config_check(&cfg, why, sizeof why) != 0) {
         pea_cli_config_error("controller", "invalid configuration", why, &sources);

@@ -203,9 +203,11 @@ void controller_node_config_print(const controller_node_config_t *cfg, FILE *out
     const reference_config_t *r = &l->reference;
     fprintf(out,
             "[reference]\nkind = %s\nmin_m = %.9g\nmax_m = %.9g\nfrequency_Hz = %.9g\nstep_time_s = %.9g\n"
-            "levels_m = %s\ndwell_s = %.9g\nrepeats = %d\ncsv_path = %s\n",
+            "levels_m = %s\ndwell_s = %.9g\nrepeats = %d\ncsv_path = %s\nend_frequency_Hz = %.9g\n"
+            "sweep_s = %.9g\nsweep = %s\n",
             reference_kind_names[r->kind], r->min_m, r->max_m, r->frequency_Hz, r->step_time_s, r->levels_m,
-            r->dwell_s, r->repeats, r->csv_path);
+            r->dwell_s, r->repeats, r->csv_path, r->end_frequency_Hz, r->sweep_s,
+            r->sweep_linear ? "linear" : "logarithmic");
 }
 
 typedef struct {

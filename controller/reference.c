@@ -8,7 +8,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-const char *const reference_kind_names[] = {"sine", "triangle", "step", "staircase", "csv", NULL};
+const char *const reference_kind_names[] = {"sine", "triangle", "step", "staircase", "csv", "chirp", NULL};
+static const char *const sweep_names[] = {"logarithmic", "linear", NULL};
 
 void reference_config_default(reference_config_t *cfg)
 {
@@ -48,7 +49,7 @@ int reference_parse_levels(const char *text, double *levels, int max)
 
 int reference_config_check(const reference_config_t *c)
 {
-    if (c->kind < REFERENCE_SINE || c->kind > REFERENCE_CSV || !isfinite(c->min_m) || !isfinite(c->max_m) ||
+    if (c->kind < REFERENCE_SINE || c->kind > REFERENCE_CHIRP || !isfinite(c->min_m) || !isfinite(c->max_m) ||
         !isfinite(c->step_time_s))
         return -1;
     if ((c->kind == REFERENCE_SINE || c->kind == REFERENCE_TRIANGLE) &&
@@ -61,6 +62,10 @@ int reference_config_check(const reference_config_t *c)
             return -1;
     }
     if (c->kind == REFERENCE_CSV && c->csv_path[0] == '\0')
+        return -1;
+    if (c->kind == REFERENCE_CHIRP &&
+        !(c->frequency_Hz > 0.0 && c->end_frequency_Hz > 0.0 && isfinite(c->end_frequency_Hz) &&
+          c->sweep_s > 0.0 && isfinite(c->sweep_s)))
         return -1;
     return 0;
 }
@@ -78,6 +83,33 @@ static int staircase_at(const reference_config_t *c, int n, double t_s, int *hig
         return -1;
     *high = (int)(plateau % 2);
     return (int)j;
+}
+
+/* The chirp at t in [0, sweep_s]: phase [rad] and instantaneous frequency [Hz]. */
+static void chirp_phase(const reference_config_t *c, double t_s, double *phi_rad, double *f_Hz)
+{
+    double f0 = c->frequency_Hz, f1 = c->end_frequency_Hz, T = c->sweep_s;
+    if (c->sweep_linear || fabs(f1 - f0) <= 1e-12 * f0) {
+        *f_Hz = f0 + (f1 - f0) * t_s / T;
+        *phi_rad = 2.0 * M_PI * (f0 * t_s + 0.5 * (f1 - f0) * t_s * t_s / T);
+    } else {
+        double k = f1 / f0;
+        *f_Hz = f0 * pow(k, t_s / T);
+        *phi_rad = 2.0 * M_PI * f0 * T / log(k) * (pow(k, t_s / T) - 1.0);
+    }
+}
+
+static void chirp_eval(const reference_config_t *c, double t_s, double *r_m, double *dr_m_per_s)
+{
+    double mid_m = 0.5 * (c->min_m + c->max_m), amp_m = 0.5 * (c->max_m - c->min_m);
+    double t = fmin(fmax(t_s, 0.0), c->sweep_s), phi_rad, f_Hz;
+    chirp_phase(c, t, &phi_rad, &f_Hz);
+    double fade_s = fmin(10.0 / c->frequency_Hz, c->sweep_s / 4.0);
+    double w = fmin(t / fade_s, 1.0), dw_per_s = t < fade_s ? 1.0 / fade_s : 0.0;
+    *r_m = mid_m + amp_m * sin(phi_rad) * w;
+    *dr_m_per_s = t_s > c->sweep_s || t_s < 0.0
+                      ? 0.0
+                      : amp_m * (cos(phi_rad) * 2.0 * M_PI * f_Hz * w + sin(phi_rad) * dw_per_s);
 }
 
 void reference_eval(const reference_config_t *c, double t_s, double *r_m, double *dr_m_per_s)
@@ -114,6 +146,9 @@ void reference_eval(const reference_config_t *c, double t_s, double *r_m, double
         *dr_m_per_s = 0.0;
         return;
     }
+    case REFERENCE_CHIRP:
+        chirp_eval(c, t_s, r_m, dr_m_per_s);
+        return;
     default:
         *r_m = c->min_m;
         *dr_m_per_s = 0.0;
@@ -201,7 +236,8 @@ reference_t *reference_create(const reference_config_t *cfg, char *why, size_t w
     if (reference_config_check(cfg) != 0) {
         snprintf(why, why_bytes,
                  "[reference]: needs finite min_m/max_m, frequency_Hz > 0 (sine, triangle), "
-                 "levels_m, dwell_s > 0, repeats >= 1 (staircase), csv_path (csv)");
+                 "levels_m, dwell_s > 0, repeats >= 1 (staircase), csv_path (csv), frequency_Hz > 0, "
+                 "end_frequency_Hz > 0 and sweep_s > 0 (chirp)");
         return NULL;
     }
     reference_t *ref = calloc(1, sizeof *ref);
@@ -304,6 +340,11 @@ static const pea_ini_key_t reference_keys[] = {
                       PEA_SAMPLE_PERIOD_MIN_S, PEA_DURATION_MAX_S),
     PEA_INI_KEY("reference", "repeats", PEA_INI_INT, reference_config_t, repeats),
     PEA_INI_KEY("reference", "csv_path", PEA_INI_STRING, reference_config_t, csv_path),
+    PEA_INI_RANGE_KEY("reference", "end_frequency_Hz", PEA_INI_DOUBLE, reference_config_t, end_frequency_Hz, 0.0,
+                      PEA_RATE_MAX_HZ),
+    PEA_INI_RANGE_KEY("reference", "sweep_s", PEA_INI_DOUBLE, reference_config_t, sweep_s, 0.0,
+                      PEA_DURATION_MAX_S),
+    PEA_INI_CHOICE_KEY("reference", "sweep", reference_config_t, sweep_linear, sweep_names),
 };
 
 const pea_ini_key_t *reference_config_keys(size_t *n_keys)

@@ -8,11 +8,17 @@
  *              level 1; raise the amplitude for each next level"): for each amplitude
  *              A_j of levels_m in turn, `repeats` cycles of min for dwell_s then
  *              min + A_j for dwell_s; after the last level, min.
+ *   chirp:     a swept sine for frequency-response runs (./hil frf): for 0 <= t <= sweep_s,
+ *              r(t) = mid + amp sin(phi(t)) w(t), mid = (min + max) / 2, amp = (max - min) / 2,
+ *              phi = 2 pi integral of f, f sweeping from frequency_Hz to end_frequency_Hz
+ *              logarithmically (sweep = logarithmic, the default) or linearly, w a fade-in
+ *              over min(10 / frequency_Hz, sweep_s / 4) so it starts at mid at rest (as
+ *              tools/chirp.py, scipy.signal.chirp with phi = -90); after sweep_s, r(sweep_s)
  *   csv:       r(t) linearly interpolated in a file of (t_s, r_m) rows (a header line
  *              is skipped; comma or white space separated; t strictly increasing),
  *              held at the first / last value outside it.
  *
- * reference_eval is a pure function for sine, triangle, step and staircase. CSV needs
+ * reference_eval is a pure function for sine, triangle, step, staircase and chirp. CSV needs
  * the table: reference_create loads it (and parses levels_m); reference_sample then
  * evaluates every kind without allocating. */
 #ifndef PEA_REFERENCE_H
@@ -27,7 +33,8 @@ typedef enum {
     REFERENCE_TRIANGLE,
     REFERENCE_STEP,
     REFERENCE_STAIRCASE,
-    REFERENCE_CSV
+    REFERENCE_CSV,
+    REFERENCE_CHIRP
 } reference_kind_t;
 
 #define REFERENCE_MAX_LEVELS 32
@@ -36,7 +43,10 @@ typedef struct {
     int kind; /* reference_kind_t */
     double min_m;
     double max_m;
-    double frequency_Hz; /* sine, triangle */
+    double frequency_Hz; /* sine, triangle; chirp: the start frequency */
+    double end_frequency_Hz; /* chirp */
+    double sweep_s;      /* chirp: duration of the sweep */
+    int sweep_linear;    /* chirp: 0 logarithmic, 1 linear (sweep = logarithmic | linear) */
     double step_time_s;  /* step */
     char levels_m[512];  /* staircase: amplitudes above min_m [m], e.g. "2e-6, 5e-6, 10e-6" */
     double dwell_s;      /* staircase: duration of each plateau */
@@ -44,7 +54,7 @@ typedef struct {
     char csv_path[512];  /* csv */
 } reference_config_t;
 
-extern const char *const reference_kind_names[]; /* "sine", "triangle", "step", "staircase", "csv", NULL */
+extern const char *const reference_kind_names[]; /* "sine", "triangle", "step", "staircase", "csv", "chirp", NULL */
 
 void reference_config_default(reference_config_t *cfg); /* seed 000: 1 Hz sine, 20-220 um */
 /* 0 ok, -1 invalid. The CSV file itself is checked by reference_create. */

@@ -198,3 +198,13 @@ ctl_port(25 p)
 ctl_test(ctl_loop_memory_pi_ff REQUIRES ctl_mp COMMAND ${loop} --log ${out}/memory_pi_ff.lcmlog --port ${p}
   --config ${cfg}/seed003_memory_pi_fb.ini --config ${out}/use_memory_pi.ini --config ${out}/mode_ff.ini
   --duration-s 2 --settle-s 1 --max-error-um 8.0 --rmse-um 3.5 --mode 2)
+
+# [reference] kind = chirp (config/experiments/chirp_frf.ini, shortened to 1 -> 500 Hz in
+# 3 s) over real processes: every logged r(t_s) equals scipy.signal.chirp with
+# tools/chirp.py's fade-in to 1e-12 m (measured 3e-18 m), and ./hil frf on the log finds
+# a coherence median > 0.95 over 5-400 Hz (measured 1.000).
+ctl_port(26 p)
+pea_expect_test(ctl_chirp_reference_matches_scipy_and_frf EXIT 0 OUTPUT "all checks passed" TIMEOUT 150
+  LABELS integration
+  COMMAND ${py} ${here}/check_chirp.py --build ${PROJECT_BINARY_DIR} --source ${PROJECT_SOURCE_DIR}
+  --python ${PEA_PYTHON} --out ${out}/chirp --lcm-url "udpm://239.255.76.67:${p}?ttl=0")
