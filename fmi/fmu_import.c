@@ -312,4 +312,13 @@ int fmu_import_step(fmu_import_t *f, double t_s, double u, double *y)
     return FMU_IMPORT_OK;
 }
 
+int fmu_import_output(fmu_import_t *f, double *y)
+{
+    if (f->failed || f->get_real(f->c, &f->output_vr, 1, y) > fmi2Warning) {
+        f->failed = true;
+        return FMU_IMPORT_E_STEP;
+    }
+    return FMU_IMPORT_OK;
+}
+
 const char *fmu_import_message(const fmu_import_t *f) { return f->message; }

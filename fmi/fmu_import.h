@@ -29,6 +29,9 @@ void fmu_import_destroy(fmu_import_t *f);
 /* Sets the input to u, steps from t_s over step_s, reads the output into *y. */
 int fmu_import_step(fmu_import_t *f, double t_s, double u, double *y);
 
+/* Reads the output into *y without stepping (after create: the initial output). */
+int fmu_import_output(fmu_import_t *f, double *y);
+
 /* The FMU's last warning or error ("" when none): why a step failed. */
 const char *fmu_import_message(const fmu_import_t *f);
 

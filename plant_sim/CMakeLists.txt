@@ -7,6 +7,7 @@ target_link_libraries(pea_plant PUBLIC pea_hysteresis pea_util
   SUNDIALS::sunlinsoldense_shared SUNDIALS::sunmatrixdense_shared ${MATH_LIBRARY} PRIVATE pea_linalg)
 pea_warnings(pea_plant)
 
-add_executable(plant_sim plant_node.c plant_main.c)
-target_link_libraries(plant_sim PRIVATE pea_plant pea_node)
+# plant_fmu.c: [fmu] file, the actuator from a co-simulation FMU (fmi/fmu_import).
+add_executable(plant_sim plant_node.c plant_fmu.c plant_main.c)
+target_link_libraries(plant_sim PRIVATE pea_plant pea_node pea_fmu_import)
 pea_warnings(plant_sim)

@@ -73,6 +73,12 @@ static const char usage_keys[] =
     "              the other states' tolerances follow from it), method (bdf|adams),\n"
     "              max_order, stability_limit_detection, restart (every_sample|\n"
     "              on_change|never), initial_step_from_previous\n"
+    "  [fmu]       file: step this FMI 2.0 co-simulation FMU as the actuator instead of\n"
+    "              the model above (relative to the INI; ./hil fmu exports ours); input\n"
+    "              (default u_V) gets the command, clamped by [amplifier] gain, min_V and\n"
+    "              max_V, one doStep of [plant] sample_period_s per sample; output (default\n"
+    "              measured_m) is the sensor sample. A missing variable, another FMI\n"
+    "              version or a binary that does not load: exit 2; a failed doStep: 3\n"
     "  --print-config shows every key with its value.\n"
     "\n"
     "Exit status: 0 run complete, 1 stopped by a signal, 2 bad usage or config,\n"
@@ -107,6 +113,8 @@ static void print_config(const plant_config_t *c, const plant_node_config_t *r)
            r->duration_s, r->wait_for, plant_mode_names[r->mode], r->command_timeout_s,
            plant_timeout_action_names[r->command_timeout_action], r->realtime_priority,
            r->lock_memory ? "true" : "false");
+    if (r->fmu.file[0])
+        printf("[fmu]\nfile = %s\ninput = %s\noutput = %s\n", r->fmu.file, r->fmu.input, r->fmu.output);
 }
 
 int main(int argc, char **argv)
@@ -213,6 +221,15 @@ int main(int argc, char **argv)
     if (print_only) {
         print_config(&plant_cfg, &run_cfg);
         return 0;
+    }
+    if (run_cfg.fmu.file[0]) { /* a bad FMU is bad configuration: said before anything starts */
+        char fmu_why[PLANT_FMU_PATH_MAX + 400];
+        plant_fmu_t *probe = plant_fmu_create(&run_cfg.fmu, &plant_cfg, fmu_why, sizeof fmu_why);
+        if (!probe) {
+            fprintf(stderr, "plant_sim: [fmu] %s\n", fmu_why);
+            return 2;
+        }
+        plant_fmu_destroy(probe);
     }
     if (key_file && insecure) {
         fprintf(stderr, "plant_sim: --key-file and --insecure exclude each other\n");

@@ -37,6 +37,8 @@ void plant_node_config_default(plant_node_config_t *cfg)
     cfg->command_timeout_action = PLANT_TIMEOUT_ZERO;
     cfg->realtime_priority = 0;
     cfg->lock_memory = false;
+    snprintf(cfg->fmu.input, sizeof cfg->fmu.input, "u_V");          /* ./hil fmu's names */
+    snprintf(cfg->fmu.output, sizeof cfg->fmu.output, "measured_m");
 }
 
 #define RK(name, type, field) PEA_INI_KEY("run", name, type, plant_node_config_t, field)
@@ -53,13 +55,31 @@ static const pea_ini_key_t run_keys[] = {
                        plant_timeout_action_names),
     RANGED("realtime_priority", PEA_INI_INT, realtime_priority, 0, 99),
     RK("lock_memory", PEA_INI_BOOL, lock_memory),
+    PEA_INI_KEY("fmu", "file", PEA_INI_STRING, plant_node_config_t, fmu.file),
+    PEA_INI_KEY("fmu", "input", PEA_INI_STRING, plant_node_config_t, fmu.input),
+    PEA_INI_KEY("fmu", "output", PEA_INI_STRING, plant_node_config_t, fmu.output),
 };
 #undef RK
 #undef RANGED
 
 int plant_node_config_load(const char *path, plant_node_config_t *cfg, char *why, size_t why_bytes)
 {
-    return pea_ini_load(path, run_keys, sizeof run_keys / sizeof run_keys[0], cfg, why, why_bytes);
+    char before[sizeof cfg->fmu.file];
+    memcpy(before, cfg->fmu.file, sizeof before);
+    if (pea_ini_load(path, run_keys, sizeof run_keys / sizeof run_keys[0], cfg, why, why_bytes) != 0)
+        return -1;
+    const char *slash = strrchr(path, '/');
+    if (strcmp(before, cfg->fmu.file) != 0 && cfg->fmu.file[0] && cfg->fmu.file[0] != '/' && slash) {
+        char resolved[sizeof cfg->fmu.file];
+        if (snprintf(resolved, sizeof resolved, "%.*s/%s", (int)(slash - path), path, cfg->fmu.file) >=
+            (int)sizeof resolved) {
+            snprintf(why, why_bytes, "%s:%d: [fmu] file: the path is longer than %zu bytes", path,
+                     pea_ini_line_of(path, "fmu", "file"), sizeof resolved - 1);
+            return -1;
+        }
+        memcpy(cfg->fmu.file, resolved, sizeof resolved);
+    }
+    return 0;
 }
 
 const pea_ini_key_t *plant_node_config_keys(size_t *n_keys)
@@ -175,10 +195,9 @@ static bool peers_ready(pea_node_t *node, const char *wait_for)
     return true;
 }
 
-static int publish_sample(pea_node_t *node, const plant_t *plant, const command_inbox_t *in, int64_t utime,
+static int publish_sample(pea_node_t *node, const plant_state_t *st, const command_inbox_t *in, int64_t utime,
                           int32_t status)
 {
-    const plant_state_t *st = plant_state(plant);
     const pea_guard_stats_t *as = &in->guard.stats;
     pea_sensor_t sensor = {
         .sample_index = st->sample_index,
@@ -215,7 +234,8 @@ typedef struct {
     const plant_node_config_t *cfg;
     const plant_config_t *plant_cfg;
     pea_node_t *node;
-    plant_t *plant;
+    plant_t *plant;                  /* the built-in model, or */
+    plant_fmu_t *fmu;                /* the FMU of [fmu] file */
     command_inbox_t inbox;
     plant_node_stats_t stats;
     double last_valid_V;             /* last finite command, before clamping */
@@ -223,6 +243,11 @@ typedef struct {
     logger_pace_t pace;
     pea_registry_t *registry;        /* its parameters: listed, none tunable */
 } loop_t;
+
+static const plant_state_t *loop_state(const loop_t *L)
+{
+    return L->fmu ? plant_fmu_state(L->fmu) : plant_state(L->plant);
+}
 
 /* PEA_PARAM: the list on request; a set is answered with the reason it is refused
  * (nothing of a running simulation changes), so no key is needed for it. */
@@ -237,7 +262,7 @@ static void on_param(const lcm_recv_buf_t *rbuf, const char *channel, void *user
     }
     if (!pea_registry_list_request(L->registry, &p) && !p.is_ack &&
         strcmp(p.target_node, pea_node_name(L->node)) == 0)
-        pea_registry_apply(L->registry, L->node, &p, true, NULL, NULL, plant_state(L->plant)->sample_index);
+        pea_registry_apply(L->registry, L->node, &p, true, NULL, NULL, loop_state(L)->sample_index);
     pea_param_t_decode_cleanup(&p);
 }
 
@@ -295,7 +320,7 @@ static double take_command(loop_t *L, int64_t k, bool *valid)
     }
     double asked = L->plant_cfg->amplifier_gain * u_V;
     if ((asked < L->plant_cfg->amplifier_min_V || asked > L->plant_cfg->amplifier_max_V) &&
-        plant_state(L->plant)->clamped_commands == 0)
+        loop_state(L)->clamped_commands == 0)
         pea_node_event(L->node, PEA_SEV_WARNING, "command_clamped", k,
                        "command %.3f V outside the amplifier range [%g, %g] V: clamped (counted)",
                        u_V, L->plant_cfg->amplifier_min_V, L->plant_cfg->amplifier_max_V);
@@ -308,8 +333,12 @@ static int step_plant(loop_t *L, double u_V, int64_t k)
     const double asked_V = L->plant_cfg->amplifier_gain * u_V;
     L->stats.clamped_low += asked_V < L->plant_cfg->amplifier_min_V;
     L->stats.clamped_high += asked_V > L->plant_cfg->amplifier_max_V;
-    if (plant_step(L->plant, u_V) != PLANT_OK) {
-        pea_node_event(L->node, PEA_SEV_FATAL, "solver_failed", k, "CVODE failed at sample %lld", (long long)k);
+    if (L->fmu ? plant_fmu_step(L->fmu, u_V) != PLANT_OK : plant_step(L->plant, u_V) != PLANT_OK) {
+        if (L->fmu)
+            pea_node_event(L->node, PEA_SEV_FATAL, "fmu_step_failed", k, "the FMU's doStep failed at sample %lld: %s",
+                           (long long)k, plant_fmu_message(L->fmu)[0] ? plant_fmu_message(L->fmu) : "no message");
+        else
+            pea_node_event(L->node, PEA_SEV_FATAL, "solver_failed", k, "CVODE failed at sample %lld", (long long)k);
         return -1;
     }
     L->stats.samples++;
@@ -327,10 +356,10 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
     for (int64_t k = 0; k < n_samples; k++) {
         L->inbox.awaited_index = k;
         L->inbox.have_command = false;
-        int64_t utime = llround(plant_state(L->plant)->t_s * 1e6); /* simulated: deterministic */
+        int64_t utime = llround(loop_state(L)->t_s * 1e6); /* simulated: deterministic */
         if (wait_for_logger(L, k, stop) != 0)
             return 1;
-        if (publish_sample(L->node, L->plant, &L->inbox, utime, PLANT_STATUS_PACED) != 0)
+        if (publish_sample(L->node, loop_state(L), &L->inbox, utime, PLANT_STATUS_PACED) != 0)
             return -1;
         L->pace.published++;
         int tries = 0;
@@ -348,7 +377,7 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
                     return -1;
                 }
                 L->stats.resends++;
-                if (publish_sample(L->node, L->plant, &L->inbox, utime, PLANT_STATUS_PACED) != 0)
+                if (publish_sample(L->node, loop_state(L), &L->inbox, utime, PLANT_STATUS_PACED) != 0)
                     return -1;
                 L->pace.published++;
                 sent_us = pea_monotonic_us();
@@ -439,7 +468,7 @@ static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         int32_t status = (late ? PLANT_STATUS_LATE : 0) | (timed_out ? PLANT_STATUS_COMMAND_TIMEOUT : 0);
         L->inbox.awaited_index = k;
         L->inbox.have_command = false;
-        if (publish_sample(L->node, L->plant, &L->inbox, pea_wall_us(), status) != 0)
+        if (publish_sample(L->node, loop_state(L), &L->inbox, pea_wall_us(), status) != 0)
             return -1;
         /* The command window closes at the next deadline, but stays open at least half
          * a period after publishing: a plant that is itself behind (an overrun) must
@@ -513,7 +542,7 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
 {
     int rc = -1;
     pea_subscription_t *sub = NULL, *param_sub = NULL;
-    char why[160];
+    char why[PLANT_FMU_PATH_MAX + 400];
     loop_t L = {.cfg = cfg, .plant_cfg = plant_cfg, .node = node};
     L.inbox.auth = auth;
     L.inbox.node = node;
@@ -529,13 +558,17 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
         pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
         return -1;
     }
-    L.plant = plant_create(plant_cfg, why, sizeof why);
-    if (!L.plant) {
-        pea_node_event(node, PEA_SEV_FATAL, "plant_create_failed", -1, "plant_create failed: %s", why);
+    if (cfg->fmu.file[0])
+        L.fmu = plant_fmu_create(&cfg->fmu, plant_cfg, why, sizeof why);
+    else
+        L.plant = plant_create(plant_cfg, why, sizeof why);
+    if (!L.plant && !L.fmu) {
+        pea_node_event(node, PEA_SEV_FATAL, "plant_create_failed", -1, "%s failed: %s",
+                       cfg->fmu.file[0] ? "loading the FMU" : "plant_create", why);
         return -1;
     }
     L.safe_V = fmin(fmax(0.0, plant_cfg->amplifier_min_V), plant_cfg->amplifier_max_V) / plant_cfg->amplifier_gain;
-    L.last_valid_V = plant_state(L.plant)->command_V;
+    L.last_valid_V = loop_state(&L)->command_V;
     size_t n_run_keys = 0, n_plant_keys = 0;
     const pea_ini_key_t *run_keys_table = plant_node_config_keys(&n_run_keys);
     const pea_ini_key_t *plant_keys_table = plant_config_keys(&n_plant_keys);
@@ -595,10 +628,11 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
     if (loop_rc > 0)
         goto stopped;
     /* The final state, answered by nobody. */
-    publish_sample(node, L.plant, &L.inbox, cfg->mode == PLANT_MODE_REALTIME ? pea_wall_us()
-                                  : llround(plant_state(L.plant)->t_s * 1e6), 0);
-    plant_solver_stats_t ss;
-    plant_solver_stats(L.plant, &ss);
+    publish_sample(node, loop_state(&L), &L.inbox, cfg->mode == PLANT_MODE_REALTIME ? pea_wall_us()
+                                  : llround(loop_state(&L)->t_s * 1e6), 0);
+    plant_solver_stats_t ss = {.steps = loop_state(&L)->solver_steps}; /* an FMU: its doSteps */
+    if (L.plant)
+        plant_solver_stats(L.plant, &ss);
     char auth_text[240] = "commands unsigned (no key)";
     const pea_guard_stats_t *as = &L.inbox.guard.stats;
     if (auth)
@@ -625,14 +659,14 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
                    "samples, %lld overruns, %lld stalls of its own, %lld command timeouts (%lld samples); %s",
                    (long long)n_samples, (long long)ss.steps,
                    (double)ss.steps / (double)(n_samples > 0 ? n_samples : 1), (long long)ss.restarts,
-                   (long long)plant_state(L.plant)->clamped_commands, (long long)L.stats.refused_commands,
+                   (long long)loop_state(&L)->clamped_commands, (long long)L.stats.refused_commands,
                    (long long)L.stats.stale_commands, (long long)L.stats.resends,
                    (long long)L.stats.logger_waits, (long long)L.stats.late_samples, (long long)L.stats.overruns,
                    (long long)L.stats.stalls, (long long)L.stats.command_timeouts, (long long)L.stats.timeout_samples, auth_text);
     rc = 0;
     goto done;
 stopped:
-    pea_node_event(node, PEA_SEV_WARNING, "stopped", plant_state(L.plant)->sample_index, "stopped by a signal");
+    pea_node_event(node, PEA_SEV_WARNING, "stopped", loop_state(&L)->sample_index, "stopped by a signal");
     rc = 1;
 done:
     pea_node_set_state(node, rc < 0 ? PEA_STATE_FAULT : PEA_STATE_STOPPING);
@@ -653,5 +687,6 @@ done:
                                          .too_many_senders = gs->too_many_senders};
     }
     plant_destroy(L.plant);
+    plant_fmu_destroy(L.fmu);
     return rc;
 }

@@ -41,6 +41,7 @@
 #include "pea_ini.h"
 #include "pea_node.h"
 #include "plant.h"
+#include "plant_fmu.h"
 
 #define PLANT_NODE_WAIT_FOR_MAX 128
 /* 1000 samples: ~5,000 datagrams (sensor, truth, command, reference, status), ~6 MiB
@@ -68,11 +69,14 @@ typedef struct {
     int command_timeout_action;      /* plant_timeout_action_t */
     int realtime_priority;           /* real time: SCHED_FIFO priority 1..99; 0: do not ask */
     bool lock_memory;                /* real time: mlockall(MCL_CURRENT | MCL_FUTURE) */
+    plant_fmu_config_t fmu;          /* [fmu]: the actuator from a co-simulation FMU (file
+                                        "": the built-in model); a relative file is taken
+                                        from the folder of the INI that names it */
 } plant_node_config_t;
 
 void plant_node_config_default(plant_node_config_t *cfg);
 
-/* Section [run]: 0 ok, -1 with "file:line: why" in why. */
+/* Sections [run] and [fmu]: 0 ok, -1 with "file:line: why" in why. */
 int plant_node_config_load(const char *path, plant_node_config_t *cfg, char *why, size_t why_bytes);
 /* The [run] key table, for options that set the same keys (pea_cli_set). */
 const pea_ini_key_t *plant_node_config_keys(size_t *n_keys);

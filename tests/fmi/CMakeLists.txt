@@ -71,3 +71,53 @@ target_link_libraries(test_fmu_import PRIVATE pea_fmu_import pea_plant PkgConfig
 pea_warnings(test_fmu_import)
 add_test(NAME fmi_import COMMAND test_fmu_import ${out} ${apa_ini})
 set_tests_properties(fmi_import PROPERTIES FIXTURES_REQUIRED "fmi_apa_fmu;fmi_bad_fmus" LABELS fmi)
+
+# plant_sim on FMUs ([fmu] file, plant_sim/plant_fmu.c). A second-order stage that is
+# not ours (tests/fmi/second_order: C sources built by fmpy) under PI over real
+# processes: every logged position equals fmpy's own FMU2Slave stepping it with the
+# logged commands (exactly: measured 0), and scipy's exact ZOH response of its equation
+# to 1e-14 m (measured 4.6e-16 m: its RK4); RMSE after 0.2 s <= 6.5 um (measured 5.76 um,
+# the PI's lag on the 5 Hz sine).
+math(EXPR port_stage "${PEA_TEST_PORT_BASE} + 272")
+pea_expect_test(fmi_plant_sim_steps_foreign_fmu EXIT 0 OUTPUT "all checks passed" TIMEOUT 300 LABELS "fmi;integration"
+  COMMAND ${py} ${here}/check_fmu_plant.py --build ${PROJECT_BINARY_DIR} --source ${PROJECT_SOURCE_DIR}
+  --python ${PEA_PYTHON} --out ${out}/stage --lcm-url "udpm://239.255.76.67:${port_stage}?ttl=0"
+  --model-tolerance-m 1e-14 --rmse-um 6.5)
+
+# Our own exported FMU as plant_sim's actuator: the demo's loop gives the same log as
+# the built-in model, sample by sample (the same plant_t behind the FMI functions).
+math(EXPR port_own_builtin "${PEA_TEST_PORT_BASE} + 273")
+math(EXPR port_own_fmu "${PEA_TEST_PORT_BASE} + 274")
+file(WRITE ${out}/use_apa_fmu.ini "[fmu]\nfile = apa.fmu\n")
+add_test(NAME fmi_plant_sim_own_fmu COMMAND ${py} ${here}/check_fmu_round_trip.py
+  --run-loop ${PROJECT_SOURCE_DIR}/tools/run_loop.py --build ${PROJECT_BINARY_DIR} --out ${out}/round_trip
+  --config ${experiments}/seed000_pi_demo.ini --plant-config ${apa_ini} --fmu-config ${out}/use_apa_fmu.ini
+  --duration-s 1 --url-builtin "udpm://239.255.76.67:${port_own_builtin}?ttl=0"
+  --url-fmu "udpm://239.255.76.67:${port_own_fmu}?ttl=0")
+set_tests_properties(fmi_plant_sim_own_fmu PROPERTIES FIXTURES_REQUIRED fmi_apa_fmu LABELS "fmi;integration"
+  TIMEOUT 300)
+
+# Bad FMUs given to plant_sim: one line naming the FMU and the fault, exit 2, before
+# anything runs; a doStep that fails mid-run (our FMU takes whole samples of its own
+# period: 1.5 of them refused) a fatal fmu_step_failed event with the FMU's message, exit 3.
+math(EXPR port_alone "${PEA_TEST_PORT_BASE} + 276")
+set(plant_sim $<TARGET_FILE:plant_sim> --wait-for= --insecure --mode realtime --duration-s 0.01
+  --lcm-url "udpm://239.255.76.67:${port_alone}?ttl=0")
+# (no_output.fmu renamed position_m, the output these ask for)
+foreach(bad "version3:fmiVersion '3.0', this import reads FMI 2.0"
+            "no_output:no Real variable 'position_m' \\(the output\\)"
+            "bad_binary:the binary binaries/linux64/[a-z_]*.so does not load"
+            "not_a_zip:not_a_zip.fmu: not a readable FMU \\(zip\\)")
+  string(FIND "${bad}" ":" colon)
+  string(SUBSTRING "${bad}" 0 ${colon} name)
+  math(EXPR colon "${colon} + 1")
+  string(SUBSTRING "${bad}" ${colon} -1 reason)
+  file(WRITE ${out}/use_${name}.ini "[fmu]\nfile = ${name}.fmu\noutput = position_m\n")
+  pea_expect_test(fmi_plant_sim_refuses_${name} EXIT 2 OUTPUT "plant_sim: \\[fmu\\] [^\n]*${reason}" LABELS fmi
+    COMMAND ${plant_sim} --config ${apa_ini} --config ${out}/use_${name}.ini)
+  set_tests_properties(fmi_plant_sim_refuses_${name} PROPERTIES FIXTURES_REQUIRED fmi_bad_fmus)
+endforeach()
+file(WRITE ${out}/step_and_half.ini "[plant]\nsample_period_s = 1.5e-4\n[fmu]\nfile = apa.fmu\n")
+pea_expect_test(fmi_plant_sim_fmu_step_fails EXIT 3 OUTPUT "fmu_step_failed: the FMU's doStep failed at sample 0: [^\n]+"
+  LABELS fmi COMMAND ${plant_sim} --config ${apa_ini} --config ${out}/step_and_half.ini)
+set_tests_properties(fmi_plant_sim_fmu_step_fails PROPERTIES FIXTURES_REQUIRED fmi_apa_fmu)

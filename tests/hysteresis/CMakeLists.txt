@@ -25,8 +25,8 @@ foreach(preset IN LISTS hysteresis_presets)
 endforeach()
 
 # Bouc-Wen of exponent n = 1, 2, 3 identified from logged runs of plant_sim simulating
-# each (issue 23.3); multicast port PEA_TEST_PORT_BASE + 271.
-math(EXPR exponent_port "${PEA_TEST_PORT_BASE} + 271")
+# each (issue 23.3); multicast port PEA_TEST_PORT_BASE + 275.
+math(EXPR exponent_port "${PEA_TEST_PORT_BASE} + 275")
 pea_expect_test(identify_bouc_wen_exponents_1_2_3 EXIT 0 OUTPUT "1 passed, 0 failed" LABELS integration TIMEOUT 300
   COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${PROJECT_BINARY_DIR}/python ${PEA_PYTHON}
   ${CMAKE_CURRENT_SOURCE_DIR}/check_identify_exponent.py --build ${PROJECT_BINARY_DIR} --source ${PROJECT_SOURCE_DIR}

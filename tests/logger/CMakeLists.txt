@@ -89,8 +89,8 @@ pea_expect_test(logger_refuses_empty_output LABELS integration EXIT 2
   OUTPUT "logger: --output: expected a file name, got an empty string"
   COMMAND $<TARGET_FILE:logger> --output=)
 # Two loggers splitting a rig's channels by regex, merged in time order by the export
-# (docs/performance.md: growing past one logger host); port PEA_TEST_PORT_BASE + 270.
-logger_port(270 port_merge)
+# (docs/performance.md: growing past one logger host); port PEA_TEST_PORT_BASE + 277.
+logger_port(277 port_merge)
 pea_expect_test(logger_split_by_regex_merges_in_time_order EXIT 0 OUTPUT "all checks passed" LABELS integration
   TIMEOUT 120 COMMAND ${py} ${here}/check_merge.py --build ${PROJECT_BINARY_DIR} --source ${PROJECT_SOURCE_DIR}
   --python ${PEA_PYTHON} --out ${out} --port ${port_merge})
