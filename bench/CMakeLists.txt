@@ -60,3 +60,10 @@ pea_warnings(bench_auth_overhead)
 add_executable(bench_narx_mpc narx_mpc.c)
 target_link_libraries(bench_narx_mpc PRIVATE pea_plant pea_control)
 pea_warnings(bench_narx_mpc)
+
+# The plant as an FMU (fmi/fmu_import, plant_sim's [fmu] file) beside the built-in
+# plant_t, in-process, same run: bench_fmu_plant PLANT.fmu ACTUATOR.ini (bench/fmu_plant.py
+# exports the FMU with tools/fmu.py first).
+add_executable(bench_fmu_plant fmu_plant.c)
+target_link_libraries(bench_fmu_plant PRIVATE pea_fmu_import pea_plant pea_control)
+pea_warnings(bench_fmu_plant)

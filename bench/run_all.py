@@ -149,6 +149,7 @@ def main():
         ([sys.executable, f"{here}/logger_rate.py", "--build", build], parse_logger_rate),
         ([f"{build}/bench/bench_auth_overhead"], parse_auth),
         ([f"{build}/bench/bench_bridge_emulator_speed"], None),
+        ([sys.executable, f"{here}/fmu_plant.py", "--build", build], None),
         # The CAN bridge against candump on vcan: boots the qemu VM where the kernel has no CAN.
         # Many rigs on one network, one logger and two (issue 24.3): ports 27260-27261.
         ([sys.executable, f"{here}/many_rigs.py", "--build", build, "--lcm-url",
