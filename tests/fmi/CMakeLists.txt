@@ -77,12 +77,14 @@ set_tests_properties(fmi_import PROPERTIES FIXTURES_REQUIRED "fmi_apa_fmu;fmi_ba
 # processes: every logged position equals fmpy's own FMU2Slave stepping it with the
 # logged commands (exactly: measured 0), and scipy's exact ZOH response of its equation
 # to 1e-14 m (measured 4.6e-16 m: its RK4); RMSE after 0.2 s <= 6.5 um (measured 5.76 um,
-# the PI's lag on the 5 Hz sine).
+# the PI's lag on the 5 Hz sine). Then in real time at 1 kHz: run_loop's verdict and
+# RMSE <= 7 um (measured 5.75 um); timing-sensitive, so run alone.
 math(EXPR port_stage "${PEA_TEST_PORT_BASE} + 272")
 pea_expect_test(fmi_plant_sim_steps_foreign_fmu EXIT 0 OUTPUT "all checks passed" TIMEOUT 300 LABELS "fmi;integration"
   COMMAND ${py} ${here}/check_fmu_plant.py --build ${PROJECT_BINARY_DIR} --source ${PROJECT_SOURCE_DIR}
   --python ${PEA_PYTHON} --out ${out}/stage --lcm-url "udpm://239.255.76.67:${port_stage}?ttl=0"
-  --model-tolerance-m 1e-14 --rmse-um 6.5)
+  --model-tolerance-m 1e-14 --rmse-um 6.5 --rt-rmse-um 7.0)
+set_tests_properties(fmi_plant_sim_steps_foreign_fmu PROPERTIES RUN_SERIAL TRUE)
 
 # Our own exported FMU as plant_sim's actuator: the demo's loop gives the same log as
 # the built-in model, sample by sample (the same plant_t behind the FMI functions).

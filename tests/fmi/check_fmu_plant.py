@@ -10,7 +10,9 @@ plant_sim's:
     publishes as an FMI master should);
   - scipy's exact zero-order-hold discretisation of the stage's equation with the
     logged commands: every position within --model-tolerance-m (the FMU's RK4);
-and the loop tracks the reference (RMSE after --settle-s within --rmse-um).
+and the loop tracks the reference (RMSE after --settle-s within --rmse-um). Then the same
+loop in real time at 1 kHz (plant_sim --mode realtime stepping the FMU on its
+deadlines): run_loop's verdict (no control or data lost) and --rt-rmse-um.
 Exit 0 when all hold; prints each figure."""
 import argparse
 import os
@@ -91,6 +93,7 @@ def main():
     ap.add_argument("--settle-s", type=float, default=0.2)
     ap.add_argument("--model-tolerance-m", type=float, required=True)
     ap.add_argument("--rmse-um", type=float, required=True)
+    ap.add_argument("--rt-rmse-um", type=float, required=True, help="the 1 kHz real-time loop's RMSE bound")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     ok = True
@@ -149,6 +152,26 @@ def main():
     check(len(e) > 0 and rmse_um <= args.rmse_um, f"PI tracks the 5 Hz 20-120 um sine on the FMU: RMSE "
           f"{rmse_um:.3f} um after {args.settle_s:g} s (<= {args.rmse_um:g}), max |e| "
           f"{np.abs(e).max() * 1e6 if len(e) else float('nan'):.3f} um")
+
+    # Real time, 1 kHz: the FMU stepped on plant_sim's deadlines (ki T g = 0.19 per sample).
+    rt_ini = os.path.join(args.out, "stage_rt.ini")
+    with open(rt_ini, "w") as f:
+        f.write("[plant]\nsample_period_s = 1e-3\n[run]\nmode = realtime\nduration_s = 1\n"
+                "[controller]\nsample_period_s = 1e-3\n")
+    rt_log = os.path.join(args.out, "stage_rt.lcmlog")
+    run = subprocess.run([args.python, os.path.join(args.source, "tools", "run_loop.py"), "--build", args.build,
+                          "--log", rt_log, "--config", loop_ini, "--config", rt_ini, "--plant-config", plant_ini,
+                          "--lcm-url", args.lcm_url, "--quiet"], capture_output=True, text=True)
+    check(run.returncode == 0, f"run_loop in real time at 1 kHz on the FMU plant: exit {run.returncode} "
+          f"{(run.stdout + run.stderr).strip()[-300:] if run.returncode else ''}")
+    if run.returncode == 0:
+        rt = loop_log.read(rt_log)
+        ks = [k for k in rt.common("y", "r") if k * 1e-3 >= args.settle_s]
+        e = np.array([rt.y[k] - rt.r[k] for k in ks])
+        rmse_um = float(np.sqrt(np.mean(e ** 2)) * 1e6) if len(e) else float("inf")
+        check(len(rt.y) >= 1000 and rmse_um <= args.rt_rmse_um,
+              f"{len(rt.y)} samples in real time; RMSE {rmse_um:.3f} um after {args.settle_s:g} s "
+              f"(<= {args.rt_rmse_um:g})")
     print("all checks passed" if ok else "some checks FAILED")
     return 0 if ok else 1
 
