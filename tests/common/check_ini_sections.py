@@ -14,8 +14,16 @@ for path in root.rglob("*.c"):
     if path.parts[len(root.parts)] in ("build", "tests", ".venv"):
         continue
     text = path.read_text(errors="replace")
-    # PEA_INI_KEY("sec", ...) and a table's own macros, K("sec", "key", ...)
-    for section in re.findall(r'PEA_INI_[A-Z_]*KEY\("([a-z_]+)"|\b[A-Z_]+\("([a-z_]+)", "\w+"', text):
+    # PEA_INI_KEY("sec", ...) and a table's own macros over them, K("sec", "key", ...)
+    # (a macro of the file whose #define expands to a PEA_INI_ key; fmi/fmu_variables.c's
+    # P("name", ...) are FMI variables, not keys)
+    own = re.findall(r'#define ([A-Z_]+)\([^)]*\)\s+PEA_INI_[A-Z_]*KEY\(', text)
+    pattern = r'PEA_INI_[A-Z_]*KEY\("([a-z_]+)"'
+    if own:
+        pattern += r'|\b(?:' + "|".join(own) + r')\("([a-z_]+)", "\w+"'
+    for section in re.findall(pattern, text):
+        if isinstance(section, str):
+            section = (section, "")
         used.setdefault(section[0] or section[1], str(path.relative_to(root)))
 missing = {s: p for s, p in used.items() if s not in listed}
 for s, p in sorted(missing.items()):
