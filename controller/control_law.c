@@ -345,6 +345,30 @@ int control_law_set_parameter(control_law_t *law, const char *name, double value
         }
         return PID_OK;
     }
+    if (!strcmp(name, "output_weight") || !strcmp(name, "move_weight") || !strcmp(name, "slack_weight")) {
+        if (!law->mpc)
+            return PID_E_UNKNOWN;
+        if (mpc_set_weight(law->mpc, name, value) != MPC_OK)
+            return PID_E_VALUE;
+        *(!strcmp(name, "output_weight") ? &c->mpc.output_weight
+          : !strcmp(name, "move_weight") ? &c->mpc.move_weight : &c->mpc.slack_weight) = value;
+        return PID_OK;
+    }
+    if (!strcmp(name, "input_min") || !strcmp(name, "input_max") || !strcmp(name, "output_min_m") ||
+        !strcmp(name, "output_max_m")) {
+        if (!law->mpc)
+            return PID_E_UNKNOWN;
+        control_law_mpc_config_t m = c->mpc;
+        const bool bounded = m.output_min_m < m.output_max_m; /* soft output bounds set at start */
+        *(!strcmp(name, "input_min") ? &m.input_min : !strcmp(name, "input_max") ? &m.input_max
+          : !strcmp(name, "output_min_m") ? &m.output_min_m : &m.output_max_m) = value;
+        if ((!bounded && (!strcmp(name, "output_min_m") || !strcmp(name, "output_max_m"))) ||
+            mpc_set_bounds(law->mpc, m.input_min, m.input_max, bounded ? m.output_min_m : -HUGE_VAL,
+                           bounded ? m.output_max_m : HUGE_VAL) != MPC_OK)
+            return PID_E_VALUE;
+        c->mpc = m;
+        return PID_OK;
+    }
     if (strcmp(name, "min_m") == 0 || strcmp(name, "max_m") == 0)
         return reference_set_parameter(law->reference, name, value) == 0 ? PID_OK : PID_E_VALUE;
     const int rc = pid_set_parameter(&law->pid, name, value);

@@ -96,6 +96,8 @@ static const pea_ini_key_t controller_keys[] = {
 /* What can change while the controller runs, and why the rest cannot (the registry
  * lists every key of the tables above and of [reference]). */
 #define MPC_FIXED "the MPC's prediction matrices are condensed and factored at start (mpc_create)"
+#define MPC_COST "linear MPC: the cost and its KKT factor rebuilt in place between two samples; the next solve starts cold"
+#define MPC_SOFT "linear MPC: a soft output bound, the next solve's; only when both were set at start"
 static const pea_tunable_t controller_tunables[] = {
     {"controller", "kp_V_per_m", PEA_TUNE_RUN, "bumpless: the integrator absorbs kp e, u does not jump"},
     {"controller", "ki_V_per_m_s", PEA_TUNE_RUN, "bumpless: the integrator keeps its value, the gain acts on the next errors"},
@@ -114,10 +116,11 @@ static const pea_tunable_t controller_tunables[] = {
     {"feedforward", "params_file", PEA_TUNE_FIXED, "the hysteresis inverse is loaded and allocated at start"},
     {"feedforward", "amplification", PEA_TUNE_FIXED, "the Bouc-Wen inverse is built with it at start"},
     {"mpc", "prediction_horizon", PEA_TUNE_FIXED, MPC_FIXED}, {"mpc", "control_horizon", PEA_TUNE_FIXED, MPC_FIXED},
-    {"mpc", "output_weight", PEA_TUNE_FIXED, MPC_FIXED}, {"mpc", "move_weight", PEA_TUNE_FIXED, MPC_FIXED},
-    {"mpc", "slack_weight", PEA_TUNE_FIXED, MPC_FIXED}, {"mpc", "input_min", PEA_TUNE_FIXED, MPC_FIXED},
-    {"mpc", "input_max", PEA_TUNE_FIXED, MPC_FIXED}, {"mpc", "output_min_m", PEA_TUNE_FIXED, MPC_FIXED},
-    {"mpc", "output_max_m", PEA_TUNE_FIXED, MPC_FIXED},
+    {"mpc", "output_weight", PEA_TUNE_RUN, MPC_COST}, {"mpc", "move_weight", PEA_TUNE_RUN, MPC_COST},
+    {"mpc", "slack_weight", PEA_TUNE_RUN, MPC_COST},
+    {"mpc", "input_min", PEA_TUNE_TIGHTEN_MIN, "the MPC's hard input bound, the next solve's; during a run only raised"},
+    {"mpc", "input_max", PEA_TUNE_TIGHTEN_MAX, "the MPC's hard input bound, the next solve's; during a run only lowered"},
+    {"mpc", "output_min_m", PEA_TUNE_RUN, MPC_SOFT}, {"mpc", "output_max_m", PEA_TUNE_RUN, MPC_SOFT},
     {"reference", "min_m", PEA_TUNE_RUN, "the reference moves at once (a sine's offset and amplitude), the law follows"},
     {"reference", "max_m", PEA_TUNE_RUN, "the reference moves at once (a sine's offset and amplitude), the law follows"},
     {"reference", "frequency_Hz", PEA_TUNE_FIXED, "r is a function of t: a new frequency would jump its phase"},
@@ -447,13 +450,20 @@ static void on_event(const lcm_recv_buf_t *rbuf, const char *channel, const pea_
 static int apply_param(void *user, const pea_ini_key_t *key, double value, char *why, size_t why_bytes)
 {
     controller_t *c = user;
+    if (!strcmp(key->section, "mpc") && c->cfg->law.mpc.narx_file[0]) {
+        snprintf(why, why_bytes, "[mpc] %s: the NARX MPC (narx_file) takes its weights and bounds at start",
+                 key->key);
+        return PID_E_VALUE;
+    }
     const int rc = control_law_set_parameter(c->law, key->key, value);
     if (rc == PID_E_UNKNOWN)
         snprintf(why, why_bytes, "[%s] %s is not used in mode %s", key->section, key->key,
                  control_mode_names[c->cfg->law.mode]);
     else if (rc != 0)
         snprintf(why, why_bytes, "[%s] %s = %.9g: the law refused it (u_min_V < u_max_V, finite gains, "
-                 "derivative_filter_s >= 0, gain_m_per_V > 0 with model linear)", key->section, key->key, value);
+                 "derivative_filter_s >= 0, gain_m_per_V > 0 with model linear; [mpc] weights >= 0 that still "
+                 "weigh the error, slack_weight > 0, input_min < input_max, output bounds only when set at start "
+                 "and min < max)", key->section, key->key, value);
     return rc;
 }
 

@@ -12,6 +12,7 @@
 #include <Eigen/Dense>
 
 #include <cmath>
+#include <cstring>
 #include <cstdio>
 #include <new>
 
@@ -76,6 +77,8 @@ struct mpc {
     MatK GtW; // G^T W
     MatK K_E; // unconstrained: U = K_E E + k_u u_prev
     VecC k_u;
+    VecP w_out;                 // output weights w_i as configured (mpc_set_weight changes them)
+    double move_weight, slack_weight, output_reference, input_reference; // as configured
     double lambda;     // internal move weight
     double cost_scale; // 1 / max diag P
     double eps_scale;  // slack variable scaling
@@ -171,6 +174,73 @@ static const char *config_problem(const mpc_config_t *c)
     return nullptr;
 }
 
+/* The cost's matrices from the weights of p (w_out, move_weight, slack_weight): the
+ * unconstrained gains, the QP's P, its constraint rows (the slack's scaling follows the
+ * cost) and the KKT factor. Fixed capacities: no allocation, so mpc_set_weight may call
+ * it between steps. nullptr, or why the weights do not make a cost. */
+static const char *build_cost(mpc_t *p)
+{
+    const int np = p->np, nc = p->nc;
+    const double wy = p->y_int / p->output_reference; // internal error -> cost units
+    const double wu = p->u_int / p->input_reference;
+    VecP w2(np);
+    for (int i = 0; i < np; i++) {
+        const double w = p->w_out(i) * wy;
+        w2(i) = w * w;
+    }
+    p->lambda = p->move_weight * wu * wu;
+    p->GtW = p->G.transpose() * w2.asDiagonal();
+    MatC Dm = MatC::Identity(nc, nc);
+    for (int j = 1; j < nc; j++)
+        Dm(j, j - 1) = -1.0;
+    MatC M = p->GtW * p->G + p->lambda * (Dm.transpose() * Dm);
+    Eigen::LLT<MatC> llt(M);
+    if (llt.info() != Eigen::Success)
+        return "the cost does not determine the inputs (all weights zero?)";
+    p->K_E = llt.solve(p->GtW);
+    VecC e1 = VecC::Zero(nc);
+    e1(0) = p->lambda;
+    p->k_u = llt.solve(e1);
+
+    // QP data: P = 2 blkdiag(M, rho_eps~), normalised.
+    const double rho_eps = p->slack_weight * wy * wy;
+    // The slack is scaled, eps = eps_scale e~, so that its diagonal matches the
+    // inputs' (rho_eps is usually >> the tracking weights; left unscaled, P would
+    // be ill-conditioned and ADMM slow).
+    MatZ P = MatZ::Zero(p->nz, p->nz);
+    P.topLeftCorner(nc, nc) = 2.0 * M;
+    p->eps_scale = 1.0;
+    if (p->soft) {
+        p->eps_scale = std::sqrt(M.diagonal().mean() / rho_eps);
+        P(nc, nc) = 2.0 * rho_eps * p->eps_scale * p->eps_scale;
+    }
+    p->cost_scale = 1.0 / P.diagonal().maxCoeff();
+    p->P = p->cost_scale * P;
+    p->Acon.setZero(p->m, p->nz);
+    p->row_scale.setOnes(p->m);
+    for (int j = 0; j < nc; j++)
+        p->Acon(j, j) = 1.0;
+    if (p->soft) {
+        p->Acon(nc, nc) = 1.0;
+        for (int i = 0; i < np; i++) {
+            int ru = nc + 1 + 2 * i, rl = ru + 1;
+            const double es = p->eps_scale;
+            double s = 1.0 / std::sqrt(p->G.row(i).squaredNorm() + es * es);
+            p->Acon.row(ru).head(nc) = s * p->G.row(i);
+            p->Acon(ru, nc) = -s * es;
+            p->Acon.row(rl).head(nc) = s * p->G.row(i);
+            p->Acon(rl, nc) = s * es;
+            p->row_scale(ru) = p->row_scale(rl) = s;
+        }
+    }
+    p->AtA.noalias() = p->Acon.transpose() * p->Acon;
+    p->KKT = p->P + p->sigma * MatZ::Identity(p->nz, p->nz) + p->rho * p->AtA;
+    p->kkt.compute(p->KKT);
+    if (p->kkt.info() != Eigen::Success)
+        return "the QP's KKT matrix is not positive definite";
+    return nullptr;
+}
+
 mpc_t *mpc_create(const mpc_config_t *cfg, char *why, size_t why_bytes)
 {
     const char *problem = config_problem(cfg);
@@ -208,8 +278,6 @@ mpc_t *mpc_create(const mpc_config_t *cfg, char *why, size_t why_bytes)
         p->max_iterations = cfg->max_iterations;
 
         // Prediction matrices in internal units.
-        const double wy = p->y_int / cfg->output_reference; // internal error -> cost units
-        const double wu = p->u_int / cfg->input_reference;
         RowX Ct = p->C.transpose() / p->y_int;
         VecX Bt = p->B * p->u_int;
         p->F.resize(np, nx);
@@ -233,62 +301,14 @@ mpc_t *mpc_create(const mpc_config_t *cfg, char *why, size_t why_bytes)
                         p->G(i - 1, j) += h(i - l - 1);
                 }
             }
-        VecP w2(np);
-        for (int i = 0; i < np; i++) {
-            double w = (cfg->output_weights ? cfg->output_weights[i] : cfg->output_weight) * wy;
-            w2(i) = w * w;
-        }
-        p->lambda = cfg->move_weight * wu * wu;
-        p->GtW = p->G.transpose() * w2.asDiagonal();
-        MatC Dm = MatC::Identity(nc, nc);
-        for (int j = 1; j < nc; j++)
-            Dm(j, j - 1) = -1.0;
-        MatC M = p->GtW * p->G + p->lambda * (Dm.transpose() * Dm);
-        Eigen::LLT<MatC> llt(M);
-        problem = "the cost does not determine the inputs (all weights zero?)";
-        if (llt.info() != Eigen::Success)
-            goto fail;
-        p->K_E = llt.solve(p->GtW);
-        VecC e1 = VecC::Zero(nc);
-        e1(0) = p->lambda;
-        p->k_u = llt.solve(e1);
-
-        // QP data: P = 2 blkdiag(M, rho_eps~), normalised.
-        const double rho_eps = cfg->slack_weight * wy * wy;
-        // The slack is scaled, eps = eps_scale e~, so that its diagonal matches the
-        // inputs' (rho_eps is usually >> the tracking weights; left unscaled, P would
-        // be ill-conditioned and ADMM slow).
-        MatZ P = MatZ::Zero(p->nz, p->nz);
-        P.topLeftCorner(nc, nc) = 2.0 * M;
-        p->eps_scale = 1.0;
-        if (p->soft) {
-            p->eps_scale = std::sqrt(M.diagonal().mean() / rho_eps);
-            P(nc, nc) = 2.0 * rho_eps * p->eps_scale * p->eps_scale;
-        }
-        p->cost_scale = 1.0 / P.diagonal().maxCoeff();
-        p->P = p->cost_scale * P;
-        p->Acon.setZero(p->m, p->nz);
-        p->row_scale.setOnes(p->m);
-        for (int j = 0; j < nc; j++)
-            p->Acon(j, j) = 1.0;
-        if (p->soft) {
-            p->Acon(nc, nc) = 1.0;
-            for (int i = 0; i < np; i++) {
-                int ru = nc + 1 + 2 * i, rl = ru + 1;
-                const double es = p->eps_scale;
-                double s = 1.0 / std::sqrt(p->G.row(i).squaredNorm() + es * es);
-                p->Acon.row(ru).head(nc) = s * p->G.row(i);
-                p->Acon(ru, nc) = -s * es;
-                p->Acon.row(rl).head(nc) = s * p->G.row(i);
-                p->Acon(rl, nc) = s * es;
-                p->row_scale(ru) = p->row_scale(rl) = s;
-            }
-        }
-        p->AtA = p->Acon.transpose() * p->Acon;
-        p->KKT = p->P + p->sigma * MatZ::Identity(p->nz, p->nz) + p->rho * p->AtA;
-        p->kkt.compute(p->KKT);
-        problem = "the QP's KKT matrix is not positive definite";
-        if (p->kkt.info() != Eigen::Success)
+        p->w_out.resize(np);
+        for (int i = 0; i < np; i++)
+            p->w_out(i) = cfg->output_weights ? cfg->output_weights[i] : cfg->output_weight;
+        p->move_weight = cfg->move_weight;
+        p->slack_weight = cfg->slack_weight;
+        p->output_reference = cfg->output_reference;
+        p->input_reference = cfg->input_reference;
+        if ((problem = build_cost(p)))
             goto fail;
 
         p->lower.resize(p->m);
@@ -313,6 +333,44 @@ fail:
     if (why && why_bytes > 0)
         std::snprintf(why, why_bytes, "mpc: %s", problem);
     return nullptr;
+}
+
+int mpc_set_weight(mpc_t *p, const char *name, double value)
+{
+    const bool output = !std::strcmp(name, "output_weight"), move = !std::strcmp(name, "move_weight"),
+               slack = !std::strcmp(name, "slack_weight");
+    if (!(output || move || slack) || !std::isfinite(value) || value < 0.0 || (slack && !(value > 0.0)))
+        return MPC_E_CONFIG;
+    const VecP w_before = p->w_out;
+    const double move_before = p->move_weight, slack_before = p->slack_weight;
+    if (output)
+        p->w_out.setConstant(value);
+    else
+        (move ? p->move_weight : p->slack_weight) = value;
+    if (build_cost(p)) { /* not a cost: the previous one back (it was one) */
+        p->w_out = w_before;
+        p->move_weight = move_before;
+        p->slack_weight = slack_before;
+        build_cost(p);
+        return MPC_E_CONFIG;
+    }
+    p->warm = false; /* ADMM's dual belongs to the old cost */
+    return MPC_OK;
+}
+
+int mpc_set_bounds(mpc_t *p, double input_min, double input_max, double output_min, double output_max)
+{
+    if (!(std::isfinite(input_min) && std::isfinite(input_max) && input_min < input_max) ||
+        std::isnan(output_min) || std::isnan(output_max) || !(output_min < output_max))
+        return MPC_E_CONFIG;
+    if (!p->soft && (std::isfinite(output_min) || std::isfinite(output_max)))
+        return MPC_E_CONFIG; /* the slack and its rows are made at create */
+    p->u_min = input_min / p->u_int;
+    p->u_max = input_max / p->u_int;
+    p->y_min = output_min / p->y_int;
+    p->y_max = output_max / p->y_int;
+    p->warm = false;
+    return MPC_OK;
 }
 
 void mpc_destroy(mpc_t *mpc)

@@ -47,6 +47,7 @@ extern "C" {
 
 typedef enum {
     MPC_OK = 0,
+    MPC_E_CONFIG = -1, /* mpc_set_*: a value the MPC cannot take (nothing changed) */
     MPC_E_INPUT = -3, /* non-finite state, reference or measurement: refused */
 } mpc_error_t;
 
@@ -94,6 +95,16 @@ void mpc_config_default(mpc_config_t *cfg);
  * inputs), with a one-line reason in why (may be NULL). */
 mpc_t *mpc_create(const mpc_config_t *cfg, char *why, size_t why_bytes);
 void mpc_destroy(mpc_t *mpc);
+
+/* Between steps, without allocating (the cost is rebuilt in place, the KKT matrix
+ * refactorised): "output_weight" (every w_i), "move_weight" (>= 0) or "slack_weight"
+ * (> 0). MPC_E_CONFIG for another name, a bad value or weights that leave the inputs
+ * undetermined; then nothing changed. The next solve starts cold (no warm start). */
+int mpc_set_weight(mpc_t *mpc, const char *name, double value);
+/* The hard input bounds and the soft output bounds (-HUGE_VAL / HUGE_VAL: none; finite
+ * ones only when the MPC was created with output bounds). MPC_E_CONFIG, nothing changed,
+ * when they are not min < max. */
+int mpc_set_bounds(mpc_t *mpc, double input_min, double input_max, double output_min, double output_max);
 
 int mpc_prediction_horizon(const mpc_t *mpc);
 int mpc_control_horizon(const mpc_t *mpc);

@@ -208,3 +208,15 @@ pea_expect_test(ctl_chirp_reference_matches_scipy_and_frf EXIT 0 OUTPUT "all che
   LABELS integration
   COMMAND ${py} ${here}/check_chirp.py --build ${PROJECT_BINARY_DIR} --source ${PROJECT_SOURCE_DIR}
   --python ${PEA_PYTHON} --out ${out}/chirp --lcm-url "udpm://239.255.76.67:${p}?ttl=0")
+
+# Seed 004's MPC tuned while it runs (./hil param, real processes, real time 1 kHz, the
+# ARX identified above): move_weight 1e6 applied makes the loop lag (RMS error over a
+# period x70 measured; > x10 asserted), back to 0; input_max 10 -> 12 V refused in the
+# run, 10 -> 8 V applied and the commands after it peak at exactly 8 x 15 = 120 V (were
+# 144 V); prediction_horizon refused as fixed. Real-time pacing: run alone.
+ctl_port(27 p)
+pea_expect_test(ctl_mpc_tuned_mid_run EXIT 0 OUTPUT "all checks passed" TIMEOUT 200 LABELS integration
+  COMMAND ${py} ${here}/check_mpc_tuning.py --python ${PEA_PYTHON} --source ${PROJECT_SOURCE_DIR}
+  --build ${PROJECT_BINARY_DIR} --model-config ${out}/use_arx.ini --out ${out}/mpc_tuning
+  --lcm-url "udpm://239.255.76.67:${p}?ttl=0" --move-weight 1e6 --move-ratio 10)
+set_tests_properties(ctl_mpc_tuned_mid_run PROPERTIES FIXTURES_REQUIRED ctl_arx RUN_SERIAL TRUE)

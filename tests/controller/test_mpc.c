@@ -209,6 +209,32 @@ static void horizon_one_is_one_step_ahead(void **state)
     mpc_destroy(mpc);
 }
 
+/* Nc = 3: the best feasible point over all 27 active sets (each input free, at its
+ * lower or at its upper bound), by the normal equations of each. */
+static void best_over_active_sets(const mpc_config_t *m, const double *x0, double u_prev, const double *r,
+                                  double best[3])
+{
+    cost_t c = cost_of(m);
+    double best_J = HUGE_VAL;
+    for (int code = 0; code < 27; code++) {
+        int free[3], k = code;
+        double cand[3];
+        for (int j = 0; j < 3; j++, k /= 3) {
+            free[j] = k % 3 == 0;
+            cand[j] = k % 3 == 1 ? m->input_min : m->input_max;
+        }
+        normal_equations(&c, x0, 0.0, u_prev, r, free, cand);
+        int ok = 1;
+        for (int j = 0; j < 3; j++)
+            ok &= cand[j] >= m->input_min - 1e-12 && cand[j] <= m->input_max + 1e-12;
+        double J = cost(&c, x0, 0.0, u_prev, r, cand, NULL);
+        if (ok && J < best_J) {
+            best_J = J;
+            memcpy(best, cand, 3 * sizeof best[0]);
+        }
+    }
+}
+
 static void input_bounds_bind(void **state)
 {
     (void)state;
@@ -246,32 +272,66 @@ static void input_bounds_bind(void **state)
     mpc_info_t info;
     mpc_info(mpc, &info);
     assert_int_equal(info.status, MPC_SOLVED_POLISHED);
-    cost_t c = cost_of(&m);
-    double best_J = HUGE_VAL, best[3] = {0};
+    double best[3];
+    best_over_active_sets(&m, x0, u_prev, r10, best);
     int n_active_bounds = 0;
-    for (int code = 0; code < 27; code++) {
-        int free[3], k = code;
-        double cand[3];
-        for (int j = 0; j < 3; j++, k /= 3) {
-            free[j] = k % 3 == 0;
-            cand[j] = k % 3 == 1 ? m.input_min : m.input_max;
-        }
-        normal_equations(&c, x0, 0.0, u_prev, r10, free, cand);
-        int ok = 1;
-        for (int j = 0; j < 3; j++)
-            ok &= cand[j] >= m.input_min - 1e-12 && cand[j] <= m.input_max + 1e-12;
-        double J = cost(&c, x0, 0.0, u_prev, r10, cand, NULL);
-        if (ok && J < best_J) {
-            best_J = J;
-            memcpy(best, cand, sizeof best);
-        }
-    }
     for (int j = 0; j < 3; j++) {
         assert_true(U[j] >= m.input_min && U[j] <= m.input_max);
         assert_near(U[j], best[j], 1e-9);
         n_active_bounds += fabs(best[j] - m.input_min) < 1e-9 || fabs(best[j] - m.input_max) < 1e-9;
     }
     assert_true(n_active_bounds >= 1); /* the case really exercises a binding bound */
+    mpc_destroy(mpc);
+}
+
+/* Weights and bounds changed on a running MPC (mpc_set_weight, mpc_set_bounds: what
+ * ./hil param sets) give the optimum of the new cost and bounds, by the same active-set
+ * enumeration; refused values change nothing. */
+static void weights_and_bounds_set_between_steps(void **state)
+{
+    (void)state;
+    mpc_config_t m = model_config(10, 3);
+    m.move_weight = 2.0;
+    m.input_min = 0.0;
+    m.input_max = 10.0;
+    mpc_t *mpc = mpc_create(&m, NULL, 0);
+    assert_non_null(mpc);
+    double r10[10];
+    for (int i = 0; i < 10; i++)
+        r10[i] = i < 4 ? 30e-6 : 1e-6;
+    const double x0[2] = {3.0, 3.0}, u_prev = 4.0;
+    double U[3], before[3], best[3];
+    assert_int_equal(mpc_solve(mpc, x0, 0.0, u_prev, r10, before), MPC_OK);
+    assert_int_equal(mpc_set_weight(mpc, "output_weight", 1.7), MPC_OK);
+    assert_int_equal(mpc_set_weight(mpc, "move_weight", 0.4), MPC_OK);
+    assert_int_equal(mpc_set_bounds(mpc, 1.0, 8.0, -HUGE_VAL, HUGE_VAL), MPC_OK);
+    assert_int_equal(mpc_solve(mpc, x0, 0.0, u_prev, r10, U), MPC_OK);
+    m.output_weight = 1.7;
+    m.move_weight = 0.4;
+    m.input_min = 1.0;
+    m.input_max = 8.0;
+    best_over_active_sets(&m, x0, u_prev, r10, best);
+    int moved = 0;
+    for (int j = 0; j < 3; j++) {
+        assert_true(U[j] >= 1.0 && U[j] <= 8.0);
+        assert_near(U[j], best[j], 1e-9);
+        moved |= fabs(U[j] - before[j]) > 1e-3; /* the change really changed the answer */
+    }
+    assert_true(moved);
+    /* Refused: nothing changes. */
+    assert_int_equal(mpc_set_weight(mpc, "nosuch", 1.0), MPC_E_CONFIG);
+    assert_int_equal(mpc_set_weight(mpc, "slack_weight", 0.0), MPC_E_CONFIG);
+    assert_int_equal(mpc_set_weight(mpc, "move_weight", -1.0), MPC_E_CONFIG);
+    assert_int_equal(mpc_set_weight(mpc, "move_weight", NAN), MPC_E_CONFIG);
+    assert_int_equal(mpc_set_weight(mpc, "move_weight", 0.0), MPC_OK);
+    assert_int_equal(mpc_set_weight(mpc, "output_weight", 0.0), MPC_E_CONFIG); /* no cost left */
+    assert_int_equal(mpc_set_weight(mpc, "move_weight", 0.4), MPC_OK);
+    assert_int_equal(mpc_set_bounds(mpc, 5.0, 5.0, -HUGE_VAL, HUGE_VAL), MPC_E_CONFIG);
+    assert_int_equal(mpc_set_bounds(mpc, 0.0, 10.0, 0.0, 20e-6), MPC_E_CONFIG); /* created without */
+    double again[3];
+    assert_int_equal(mpc_solve(mpc, x0, 0.0, u_prev, r10, again), MPC_OK);
+    for (int j = 0; j < 3; j++)
+        assert_near(again[j], best[j], 1e-9);
     mpc_destroy(mpc);
 }
 
@@ -391,6 +451,7 @@ int main(void)
         cmocka_unit_test(unconstrained_equals_normal_equations),
         cmocka_unit_test(horizon_one_is_one_step_ahead),
         cmocka_unit_test(input_bounds_bind),
+        cmocka_unit_test(weights_and_bounds_set_between_steps),
         cmocka_unit_test(soft_output_bound),
         cmocka_unit_test(offset_free_with_wrong_gain),
         cmocka_unit_test(rejects_bad_config_and_input),

@@ -31,6 +31,12 @@ static void steps_do_not_allocate(void **)
             for (int i = 0; i < h[0]; i++)
                 r[i] = ((k + i) / 50) % 2 ? 30e-6 : 2e-6; // steps beyond the bounds
             Eigen::internal::set_is_malloc_allowed(false);
+            if (k == 200) { // what ./hil param sets mid-run: the cost rebuilt in place
+                assert_int_equal(mpc_set_weight(mpc, "move_weight", 0.5), MPC_OK);
+                assert_int_equal(mpc_set_weight(mpc, "output_weight", 2.0), MPC_OK);
+                assert_int_equal(mpc_set_weight(mpc, "slack_weight", 1e3), MPC_OK);
+                assert_int_equal(mpc_set_bounds(mpc, 1.0, 9.0, 2e-6, 18e-6), MPC_OK);
+            }
             int rc = mpc_step(mpc, y, r, &u);
             Eigen::internal::set_is_malloc_allowed(true);
             assert_int_equal(rc, MPC_OK);
