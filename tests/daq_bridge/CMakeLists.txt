@@ -119,8 +119,8 @@ set(check ${py} ${here}/check_vcan.py --out ${out} --dbc ${PROJECT_SOURCE_DIR}/c
   --bridge-ini ${PROJECT_SOURCE_DIR}/config/can/bridge.ini --bridge-ini ${here}/vcan_bridge.ini)
 # Slack for the watchdog timing: the TCG VM stalls processes for up to ~0.3 s.
 # classic: the short classic-CAN stage; the rest runs in CAN FD. auth, bridge_kill, second: the
-# bridge's part of the fault tests (docs/faults.md).
-foreach(c loop candump watchdog limits inject classic auth bridge_kill second)
+# bridge's part of the fault tests (docs/faults.md). params: ./hil param against the armed bridge.
+foreach(c loop candump watchdog limits inject classic auth bridge_kill second params)
   add_test(NAME vcan_bridge_${c} COMMAND ${check} ${c} --slack-s 1.0)
   set_tests_properties(vcan_bridge_${c} PROPERTIES LABELS vcan SKIP_RETURN_CODE 77
     FIXTURES_REQUIRED vcan_bridge_run)

@@ -108,7 +108,7 @@ def read_candump(path, db, fd_db=None):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("check", choices=["loop", "candump", "watchdog", "limits", "inject", "classic", "auth",
-                                      "bridge_kill", "second"])
+                                      "bridge_kill", "second", "params"])
     ap.add_argument("--out", required=True)
     ap.add_argument("--dbc", required=True)
     ap.add_argument("--fd-dbc", help="the CAN FD DBC (config/can/pea_fd.dbc) for the FD stages")
@@ -299,6 +299,25 @@ def main():
         print(f"limits: {len(setpoints)} SETPOINT frames within [{min_V}, {max_V}] V, {steps} steps within "
               f"{slew * T:g} V; 1e6 V -> {max_V} V, -20 V -> {min_V} V; NaN -> fault, only the ramp after "
               f"it; bridge_status.clamps = {clamps}")
+
+    elif args.check == "params":
+        runs = sc.get("params", [])
+        if len(runs) != 4:
+            fail(f"the params phase ran {len(runs)} of 4 ./hil param commands: {runs}")
+        listed, got, loosen, tighten = runs
+        if listed["rc"] != 0 or "supervisor.max_V" not in listed["out"] or "tighten" not in listed["out"]:
+            fail(f"./hil param list daq_bridge: exit {listed['rc']}, no tighten-only supervisor.max_V: {listed['out'][:400]}")
+        if got["rc"] != 0 or f"= {max_V:g} V" not in got["out"]:
+            fail(f"./hil param get daq_bridge max_V: exit {got['rc']}: {got['out']} (the INI says {max_V:g} V)")
+        if loosen["rc"] != 1 or "would loosen" not in loosen["out"]:
+            fail(f"max_V 1000 while armed: exit {loosen['rc']}, not refused as a loosening: {loosen['out']}")
+        if tighten["rc"] != 0 or "applied" not in tighten["out"]:
+            fail(f"max_V 25 while armed: exit {tighten['rc']}, not applied: {tighten['out']}")
+        tail = hold_tail(40.0)  # the 40 V hold after the restart's re-arm
+        if not tail or any(abs(x - 25.0) > 1e-9 for x in tail):
+            fail(f"a 40 V command after max_V 25 gave setpoints {sorted(set(tail))[:5]}, not 25 V")
+        print(f"params: ./hil param listed supervisor.max_V tighten-only, refused 1000 V armed, applied 25 V "
+              f"(40 V commands reached the bus at 25 V, {len(tail)} frames)")
 
     elif args.check == "inject":
         if not any(abs(m.position_m - 0.123456789) < 1e-12 for t, m in msgs["PEA_SENSOR"] if t >= ph["inject_sample"]):

@@ -27,6 +27,8 @@ Phases:
            own watchdog ramps to 0 V; daq_bridge restarts (auto_arm off, as on a rig)
            disarmed while 60 V commands keep coming; only an explicit signed arm lets
            them reach the bus
+  params   re-armed after the restart: ./hil param lists the bridge's parameters, refuses
+           a looser max_V, applies a tighter one (25 V: 40 V commands reach the bus at 25 V)
   second   a second signed commander (its own signing session) joins at 60 V: the
            bridge reports second_sender, goes to safe, refuses to arm again
   inject   board_emulator stopped; cansend a SAMPLE frame (must reach PEA_SENSOR),
@@ -86,6 +88,13 @@ def main():
         """pea_auth.h: MAC = BLAKE2b-128(key, channel NUL encoded[:-16]), the last 16 bytes."""
         mac = hashlib.blake2b(channel.encode() + b"\0" + encoded[:-16], key=k, digest_size=16).digest()
         return encoded[:-16] + mac
+
+    def param_tool(*argv):
+        """tools/param_registry.py (./hil param), signed with the rig's key: argv, exit, output."""
+        p = subprocess.run([sys.executable, f"{src}/tools/param_registry.py", "--lcm-url", url, "--key-file",
+                            key_file, "--timeout-s", "10", *argv], capture_output=True, text=True,
+                           env=dict(os.environ, PYTHONPATH=args.python_path))
+        return {"argv": list(argv), "rc": p.returncode, "out": (p.stdout + p.stderr).strip()}
 
     def start(name, cmd, **kw):
         log = open(os.path.join(out, f"{name}.stderr"), "w")
@@ -208,7 +217,7 @@ def main():
             sent_log.append(data)
             del sent_log[:-200]
 
-    param_seq = [0]
+    param_seq, param_epoch = [0], [epoch]
 
     def request_arm(request_id, value=1.0):
         req = param_t()
@@ -216,7 +225,7 @@ def main():
         param_seq[0] += 1
         req.target_node, req.name, req.value = "daq_bridge", "arm", value
         req.request_id, req.is_ack, req.result = request_id, False, 0
-        req.auth_epoch = epoch
+        req.auth_epoch = param_epoch[0]
         lc.publish("PEA_PARAM", sign(key, "PEA_PARAM", req.encode()))
 
     def arm(first_id, what):
@@ -445,6 +454,18 @@ def main():
             "amp_60V_after_rearm", lambda s: s["status"] is not None and s["status"].amplifier_V > 55.0, 10)
         hold(60.0, 0.2)
         mark("bridge_kill_end")
+
+        # params: ./hil param against the re-armed bridge, signed with the rig's key: a
+        # looser max_V refused, a tighter one applied and clamping the next commands.
+        mark("params")
+        result["params"] = [param_tool("list", "daq_bridge"), param_tool("get", "daq_bridge", "max_V")]
+        result["params"] += [param_tool("set", "daq_bridge", "max_V", "1000"),
+                             param_tool("set", "daq_bridge", "max_V", "25")]
+        hold(40.0, 0.6)
+        mark("params_end")
+        # ./hil param signed as the tool (source 5) with a newer session than this script's
+        # requests: later ones from here start a session of their own, as a restarted tool.
+        param_epoch[0], param_seq[0] = time.time_ns() // 1000, 0
 
         # second: another commander with the key (a signing session of its own) joins the
         # armed bridge at 60 V while this one goes on: the bridge tells it (second_sender),
