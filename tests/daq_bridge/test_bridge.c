@@ -9,73 +9,13 @@
 
 #include <linux/can/error.h>
 
-#include "bridge.h"
-
-typedef struct {
-    int64_t now_us;
-    struct canfd_frame sent[64];
-    int n_sent;
-    int refuse;                 /* send returns BRIDGE_TX_FULL while > 0 */
-    pea_sensor_t sensor[8];
-    int n_sensor;
-    int n_sensor_total;         /* every sensor message, not only the first 8 */
-    pea_sensor_t last_sensor;
-    int index_not_next;         /* messages whose sample_index is not the previous + 1 */
-    char codes[16][32];
-    int n_events;
-} fake_t;
-
-static int64_t fake_now(void *ctx) { return ((fake_t *)ctx)->now_us; }
-static int fake_send(void *ctx, const struct canfd_frame *f)
-{
-    fake_t *k = ctx;
-    if (k->refuse > 0) {
-        k->refuse--;
-        return BRIDGE_TX_FULL;
-    }
-    if (k->n_sent < 64)
-        k->sent[k->n_sent++] = *f;
-    return BRIDGE_OK;
-}
-static void fake_sensor(void *ctx, pea_sensor_t *m)
-{
-    fake_t *k = ctx;
-    if (k->n_sensor < 8)
-        k->sensor[k->n_sensor++] = *m;
-    if (k->n_sensor_total > 0 && m->sample_index != k->last_sensor.sample_index + 1)
-        k->index_not_next++;
-    k->n_sensor_total++;
-    k->last_sensor = *m;
-}
-static void fake_event(void *ctx, int sev, const char *code, int64_t k_, const char *text)
-{
-    (void)sev, (void)k_, (void)text;
-    fake_t *k = ctx;
-    if (k->n_events < 16)
-        snprintf(k->codes[k->n_events++], 32, "%s", code);
-}
-static bool has(const fake_t *k, const char *code)
-{
-    for (int i = 0; i < k->n_events; i++)
-        if (!strcmp(k->codes[i], code))
-            return true;
-    return false;
-}
-
-typedef struct {
-    fake_t fake;
-    bridge_t *b;
-    bridge_config_t cfg;
-} fx_t;
+#include "fake_bus.h"
 
 static int setup(void **state)
 {
     fx_t *x = calloc(1, sizeof *x);
     bridge_config_default(&x->cfg);
-    bridge_io_t io = {.ctx = &x->fake, .now_us = fake_now, .send = fake_send};
-    bridge_output_t out = {.ctx = &x->fake, .sensor = fake_sensor, .event = fake_event};
-    x->b = bridge_create(&x->cfg, &io, &out, NULL, 0);
-    assert_non_null(x->b);
+    assert_non_null(fake_bridge_start(x));
     *state = x;
     return 0;
 }
@@ -158,7 +98,7 @@ static void enobufs_counted_not_retried(void **state)
     bridge_status(x->b, &st);
     assert_int_equal(st.tx_enobufs, 3);
     assert_int_equal(st.tx_frames, 2);
-    assert_true(has(&x->fake, "tx_queue_full"));
+    assert_true(fake_find_event(&x->fake, "tx_queue_full") >= 0);
     /* The lost frames show as Counter gaps: 0-2 refused, so 3 and 4 arrive. */
     assert_int_equal(last_setpoint(x).counter, 4);
 }
@@ -208,7 +148,7 @@ static void error_frames_to_can_state(void **state)
     bridge_status(x->b, &st);
     assert_int_equal(st.can_state, BRIDGE_CAN_BUS_OFF);
     assert_int_equal(st.safety_state, SUP_FAULT);
-    assert_true(has(&x->fake, "bus_off"));
+    assert_true(fake_find_event(&x->fake, "bus_off") >= 0);
     assert_int_equal(bridge_arm(x->b, true), BRIDGE_E_IO);  /* not while bus-off */
     f = err_frame(CAN_ERR_RESTARTED, 0, 0, 0);
     bridge_on_frame(x->b, &f, 0);
@@ -226,7 +166,7 @@ static void rx_overflow_counted(void **state)
     pea_bridge_status_t st;
     bridge_status(x->b, &st);
     assert_int_equal(st.rx_overflows, 17);
-    assert_true(has(&x->fake, "rx_overflow"));
+    assert_true(fake_find_event(&x->fake, "rx_overflow") >= 0);
 }
 
 /* bridge_drain: a fake socket holding queued sample frames, served in batches as
@@ -300,7 +240,7 @@ static void drain_empties_socket_in_batches(void **state)
     assert_int_equal(st.sample_gaps, 3);
     assert_int_equal(st.rx_overflows, 7);
     assert_int_equal(st.rx_frames, 150);
-    assert_true(has(&k->fake, "rx_overflow"));
+    assert_true(fake_find_event(&k->fake, "rx_overflow") >= 0);
     /* 300 more in order: the bound (256) stops the first drain after 4 full batches;
      * the next takes the 44 left, in one short batch. */
     queue_samples(k, 300, 300, 0);

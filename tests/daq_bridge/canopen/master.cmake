@@ -37,6 +37,7 @@ canopen_eds_test(canopen_refuses_dbc_too 2 dbc_too
 
 # The periodic path (SYNC, NMT, heartbeats, EMCY) on a fake bus and clock.
 pea_unit_test(test_canopen_master SOURCES ${master_here}/test_canopen_master.c LIBS pea_bridge)
+target_include_directories(test_canopen_master PRIVATE ${master_here}/..) # fake_bus.h
 set_tests_properties(test_canopen_master PROPERTIES LABELS "canopen;unit")
 
 

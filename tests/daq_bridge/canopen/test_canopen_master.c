@@ -8,7 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "bridge.h"
+#include "fake_bus.h"
 #include "dbc_map.h"
 
 /* canopen_setup.py's table for AO node 2, AI node 3, 218.4 counts/V, 1e-8 m/count. */
@@ -18,50 +18,6 @@ static const char table[] =
     "field setpoint 0 0 16 0 1 0.004578754578754579 0.0 nan nan RPDO1_node2.0x6411sub1 rig.ini:7\n"
     "field sample 0 0 16 0 1 1e-08 0.0 nan nan TPDO1_node3.0x6401sub1 rig.ini:8\n"
     "# configured node 2: 0x1017:00=0x64\n";
-
-typedef struct {
-    int64_t now_us;
-    struct canfd_frame sent[64];
-    int n_sent;
-    char codes[16][32];
-    char texts[16][200];
-    int sev[16];
-    int n_events;
-    int n_sensor;
-} fake_t;
-
-static int64_t fake_now(void *ctx) { return ((fake_t *)ctx)->now_us; }
-static int fake_send(void *ctx, const struct canfd_frame *f)
-{
-    fake_t *k = ctx;
-    if (k->n_sent < 64)
-        k->sent[k->n_sent++] = *f;
-    return BRIDGE_OK;
-}
-static void fake_sensor(void *ctx, pea_sensor_t *m) { (void)m; ((fake_t *)ctx)->n_sensor++; }
-static void fake_event(void *ctx, int sev, const char *code, int64_t k_, const char *text)
-{
-    (void)k_;
-    fake_t *k = ctx;
-    if (k->n_events < 16) {
-        snprintf(k->codes[k->n_events], 32, "%s", code);
-        snprintf(k->texts[k->n_events], 200, "%s", text);
-        k->sev[k->n_events++] = sev;
-    }
-}
-static int find_event(const fake_t *k, const char *code)
-{
-    for (int i = 0; i < k->n_events; i++)
-        if (!strcmp(k->codes[i], code))
-            return i;
-    return -1;
-}
-
-typedef struct {
-    fake_t fake;
-    bridge_t *b;
-    bridge_config_t cfg;
-} fx_t;
 
 static int setup(void **state)
 {
@@ -76,10 +32,7 @@ static int setup(void **state)
     x->cfg.canopen.node[CANOPEN_ROLE_AO] = 2;
     x->cfg.canopen.node[CANOPEN_ROLE_AI] = 3;
     x->fake.now_us = 1000000;
-    bridge_io_t io = {.ctx = &x->fake, .now_us = fake_now, .send = fake_send};
-    bridge_output_t out = {.ctx = &x->fake, .sensor = fake_sensor, .event = fake_event};
-    x->b = bridge_create(&x->cfg, &io, &out, NULL, 0);
-    assert_non_null(x->b);
+    assert_non_null(fake_bridge_start(x));
     *state = x;
     return 0;
 }
@@ -165,11 +118,11 @@ static void silent_node_is_lost(void **state)
         if (k % 100 == 99)
             heartbeat(x, 2, CANOPEN_STATE_OPERATIONAL);
     }
-    assert_int_equal(find_event(&x->fake, "canopen_node_lost"), -1);
+    assert_int_equal(fake_find_event(&x->fake, "canopen_node_lost"), -1);
     for (int k = 0; k < 20; k++) {
         tick(x, 1000);
     }
-    const int e = find_event(&x->fake, "canopen_node_lost");
+    const int e = fake_find_event(&x->fake, "canopen_node_lost");
     assert_true(e >= 0);
     assert_non_null(strstr(x->fake.texts[e], "CANopen node 3 (AI) lost: no heartbeat for 351 ms"));
     assert_int_equal(bridge_supervisor(x->b)->state, SUP_FAULT);
@@ -186,11 +139,11 @@ static void a_stall_of_the_bridge_is_not_the_nodes_silence(void **state)
     start_operational(x);
     tick(x, 1000);
     tick(x, 2000000);   /* the bridge itself did not run for 2 s */
-    assert_int_equal(find_event(&x->fake, "canopen_node_lost"), -1);
+    assert_int_equal(fake_find_event(&x->fake, "canopen_node_lost"), -1);
     assert_int_equal(bridge_canopen_status(x->b)->stalls, 1);
     for (int k = 0; k < 360; k++)   /* but 360 ms of ticks without a heartbeat are */
         tick(x, 1000);
-    assert_true(find_event(&x->fake, "canopen_node_lost") >= 0);
+    assert_true(fake_find_event(&x->fake, "canopen_node_lost") >= 0);
 }
 
 static void stopped_by_someone_else_is_a_fault(void **state)
@@ -199,12 +152,12 @@ static void stopped_by_someone_else_is_a_fault(void **state)
     start_operational(x);
     tick(x, 1000);
     heartbeat(x, 3, CANOPEN_STATE_STOPPED);
-    const int e = find_event(&x->fake, "canopen_node_state");
+    const int e = fake_find_event(&x->fake, "canopen_node_state");
     assert_true(e >= 0);
     assert_non_null(strstr(x->fake.texts[e], "node 3 (AI) heartbeat state stopped (0x04), not operational"));
     assert_int_equal(bridge_supervisor(x->b)->state, SUP_FAULT);
     heartbeat(x, 3, CANOPEN_STATE_OPERATIONAL);
-    assert_true(find_event(&x->fake, "canopen_node_operational") >= 0);
+    assert_true(fake_find_event(&x->fake, "canopen_node_operational") >= 0);
 }
 
 static void never_operational_is_a_fault(void **state)
@@ -216,7 +169,7 @@ static void never_operational_is_a_fault(void **state)
         heartbeat(x, 2, CANOPEN_STATE_OPERATIONAL);
         heartbeat(x, 3, CANOPEN_STATE_PREOPERATIONAL);
     }
-    const int e = find_event(&x->fake, "canopen_node_state");
+    const int e = fake_find_event(&x->fake, "canopen_node_state");
     assert_true(e >= 0);
     assert_non_null(strstr(x->fake.texts[e], "node 3 (AI) not operational 350 ms after the NMT start "
                                              "(heartbeat state pre-operational)"));
@@ -228,7 +181,7 @@ static void emcy_faults_with_its_code_and_reset_is_logged(void **state)
     start_operational(x);
     const uint8_t emcy[8] = {0x10, 0x81, 0x11, 1, 2, 3, 4, 5};
     frame(x, 0x082, emcy, 8);
-    const int e = find_event(&x->fake, "canopen_emcy");
+    const int e = fake_find_event(&x->fake, "canopen_emcy");
     assert_true(e >= 0);
     assert_int_equal(x->fake.sev[e], 2);
     assert_string_equal(x->fake.texts[e], "CANopen node 2 (AO) EMCY 0x8110 (error register 0x11, manufacturer "
@@ -237,7 +190,7 @@ static void emcy_faults_with_its_code_and_reset_is_logged(void **state)
     assert_string_equal(bridge_failed_run(x->b), x->fake.texts[e]);
     const uint8_t reset[8] = {0};
     frame(x, 0x082, reset, 8);
-    const int r = find_event(&x->fake, "canopen_emcy_reset");
+    const int r = fake_find_event(&x->fake, "canopen_emcy_reset");
     assert_true(r >= 0);
     assert_int_equal(x->fake.sev[r], 0);
     assert_int_equal(bridge_canopen_status(x->b)->emcys, 2);
