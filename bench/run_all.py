@@ -150,6 +150,9 @@ def main():
         ([f"{build}/bench/bench_auth_overhead"], parse_auth),
         ([f"{build}/bench/bench_bridge_emulator_speed"], None),
         ([sys.executable, f"{here}/fmu_plant.py", "--build", build], None),
+        # ./hil live at 10 kHz real time with a WebSocket client (issue 21.1): port 27270.
+        ([sys.executable, f"{here}/live_rate.py", "--build", build, "--lcm-url",
+          "udpm://239.255.76.67:27270?ttl=0"], None),
         # The CAN bridge against candump on vcan: boots the qemu VM where the kernel has no CAN.
         # Many rigs on one network, one logger and two (issue 24.3): ports 27260-27261.
         ([sys.executable, f"{here}/many_rigs.py", "--build", build, "--lcm-url",
