@@ -34,3 +34,18 @@ def argument(url):
     if why:
         raise argparse.ArgumentTypeError(f"bad LCM URL '{url}': {why}")
     return url
+
+
+DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0"  # liblcm's own default
+
+
+def with_receive_buffer(url, size_bytes=4 << 20):
+    """url (None: LCM_DEFAULT_URL, else LCM's default) asking the kernel for a socket
+    receive buffer of size_bytes (udpm's recv_buf_size; the kernel caps it at
+    net.core.rmem_max, which ./hil doctor checks): room for a stall of a Python reader
+    at 10 kHz. A URL that sets recv_buf_size, or is not udpm, is left as it is."""
+    import os
+    url = url or os.environ.get("LCM_DEFAULT_URL") or DEFAULT_URL
+    if not url.startswith("udpm://") or "recv_buf_size=" in url:
+        return url
+    return url + ("&" if "?" in url else "?") + f"recv_buf_size={size_bytes}"

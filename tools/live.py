@@ -149,7 +149,7 @@ class Bridge:
         """PEA_PARAM on a socket of its own, where LCM's C code drops every other channel:
         a node's acknowledgement is heard even when the main socket overflows at 10 kHz."""
         import lcm
-        lc = lcm.LCM(url) if url else lcm.LCM()
+        lc = lcm.LCM(lcm_url.with_receive_buffer(url))
         lc.subscribe(re.escape(self.param_channel), self.forward).set_queue_capacity(QUEUE_CAPACITY)
         self.param_ready.set()
         while not stop:
@@ -358,7 +358,7 @@ def main(argv=None):
     import lcm
     import foxglove
     foxglove.set_log_level("WARN")
-    lc = lcm.LCM(args.lcm_url) if args.lcm_url else lcm.LCM()
+    lc = lcm.LCM(lcm_url.with_receive_buffer(args.lcm_url))
     try:
         bridge = Bridge(args, cfg, lc, make_server(args, cfg))
     except (OSError, ValueError, RuntimeError) as err:

@@ -100,7 +100,7 @@ def main(argv=None):
         ap.error(f"--channels: {err}")
     import lcm
     top = Top(pea_schema.pea_types())
-    lc = lcm.LCM(args.lcm_url) if args.lcm_url else lcm.LCM()
+    lc = lcm.LCM(lcm_url.with_receive_buffer(args.lcm_url))
     # LCM keeps 30 messages per subscription and drops the rest unseen: room for a 10 kHz
     # loop's channels between two reads.
     lc.subscribe(args.channels, top.on_message).set_queue_capacity(QUEUE_CAPACITY)
