@@ -2,6 +2,7 @@
 #include "plant_fmu.h"
 
 #include <math.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -11,6 +12,8 @@ struct plant_fmu {
     fmu_import_t *fmu;
     plant_config_t cfg;              /* sample period and the amplifier's clamp */
     plant_state_t state;
+    char message[160];               /* why a step failed, when the FMU said nothing */
+    bool failed;                     /* a step failed: never stepped again */
 };
 
 /* The truth after a step: the FMU's output is the only state it names. */
@@ -66,6 +69,8 @@ int plant_fmu_step(plant_fmu_t *p, double u_V)
 {
     if (!isfinite(u_V))
         return PLANT_E_INPUT;
+    if (p->failed)
+        return PLANT_E_SOLVER;
     const plant_config_t *c = &p->cfg;
     const double asked_V = c->amplifier_gain * u_V;
     const double target_V = fmin(fmax(asked_V, c->amplifier_min_V), c->amplifier_max_V);
@@ -73,8 +78,16 @@ int plant_fmu_step(plant_fmu_t *p, double u_V)
         p->state.clamped_commands++;
     const double command_V = target_V / c->amplifier_gain;
     double y_m;
-    if (fmu_import_step(p->fmu, p->state.t_s, command_V, &y_m) != FMU_IMPORT_OK)
+    if (fmu_import_step(p->fmu, p->state.t_s, command_V, &y_m) != FMU_IMPORT_OK) {
+        p->failed = true;
         return PLANT_E_SOLVER;
+    }
+    if (!isfinite(y_m)) { /* never published: a NaN position is no sample */
+        p->failed = true;
+        snprintf(p->message, sizeof p->message, "its output is %s after a step of %g V", isnan(y_m) ? "NaN" : "infinite",
+                 command_V);
+        return PLANT_E_SOLVER;
+    }
     p->state.command_V = command_V;
     p->state.solver_steps++;
     set_position(p, p->state.sample_index + 1, y_m);
@@ -83,4 +96,7 @@ int plant_fmu_step(plant_fmu_t *p, double u_V)
 
 const plant_state_t *plant_fmu_state(const plant_fmu_t *p) { return &p->state; }
 
-const char *plant_fmu_message(const plant_fmu_t *p) { return p->fmu ? fmu_import_message(p->fmu) : ""; }
+const char *plant_fmu_message(const plant_fmu_t *p)
+{
+    return p->message[0] ? p->message : p->fmu ? fmu_import_message(p->fmu) : "";
+}

@@ -7,8 +7,8 @@
  *
  * create allocates and can fail (NULL, a one-line reason in why: fmu_import_create's).
  * step neither allocates nor prints: PLANT_OK, PLANT_E_INPUT (a non-finite command,
- * nothing stepped) or PLANT_E_SOLVER (the FMU's doStep failed: plant_fmu_message says
- * why; it is not stepped again). */
+ * nothing stepped) or PLANT_E_SOLVER (the FMU's doStep failed, or its output is not
+ * finite: plant_fmu_message says why; it is not stepped again). */
 #ifndef PEA_PLANT_FMU_H
 #define PEA_PLANT_FMU_H
 
