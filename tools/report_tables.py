@@ -283,6 +283,31 @@ class Report:
                            f"{f(mm['rmse_m'] * UM)} < {f(mp['rmse_m'] * UM)} um)",
                            mm["max_abs_error_m"] < mp["max_abs_error_m"] and mm["rmse_m"] < mp["rmse_m"])
         self.tables.append(t6)
+        self.seed004_floor()
+
+    def seed004_floor(self):
+        """Tables 7 and 6's RMSE against the noise floor: the same loops holding a constant
+        reference (seed004_*_noise_floor.ini), measured in the same report."""
+        fm, fp = self.get("004", "Noise floor", "7", "MPC"), self.get("004", "Noise floor", "7", "PID")
+        if not fm and not fp:
+            return
+        floor = {c: r["m"]["rmse_m"] * UM if r else None for c, r in (("MPC", fm), ("PID", fp))}
+        t = Table("Seed 004 - tracking against the noise floor (the same loops holding 19.7 um, same run)",
+                  ["Reference", "RMSE MPC ours (ARX)", "MPC / floor", "RMSE PID ours", "PID / floor"],
+                  "(um; the floor is what the 1 nm sensor noise leaves of a constant reference; the goal "
+                  "is RMSE within 3x the floor)")
+        t.add("noise floor", f(floor["MPC"]) if floor["MPC"] is not None else "-", "1",
+              f(floor["PID"]) if floor["PID"] is not None else "-", "1")
+        for table, refs in (("7", SEED004_T7_REFS), ("6", [r for r, _, _ in SEED004_T6])):
+            for ref in refs:
+                cells = []
+                for column in ("MPC", "PID"):
+                    r = self.get("004", ref, table, column)
+                    v = r["m"]["rmse_m"] * UM if r else None
+                    cells += [f(v) if v is not None else "-",
+                              f"{v / floor[column]:.1f}x" if v is not None and floor[column] else "-"]
+                t.add(f"Table {table}, {ref}", *cells)
+        self.tables.append(t)
 
 
 def _seed004_narx(self, runs):

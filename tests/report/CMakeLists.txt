@@ -2,7 +2,7 @@
 # (identification run, Bouc-Wen and linear fits from its log, open loop / FF / FF+PI in
 # lockstep, two at a time, on the --lcm-url given) that fails unless the paper's ordering FF+PI < FF < open
 # loop holds, pea_metrics agrees with numpy on every log, and the tables, figures and
-# Markdown are written. Ports PEA_TEST_PORT_BASE + 130..131 (the report's range).
+# Markdown are written. Ports PEA_TEST_PORT_BASE + 130..132 (the report's range).
 math(EXPR report_port "${PEA_TEST_PORT_BASE} + 130")
 set(out ${CMAKE_CURRENT_BINARY_DIR}/out)
 add_test(NAME report_seed000_end_to_end COMMAND sh -c
@@ -33,3 +33,10 @@ pea_expect_test(report_failure_text_is_whole LABELS unit EXIT 0
 pea_expect_test(report_lcm_urls_per_job LABELS unit EXIT 0
   OUTPUT "^udpm://239.1.2.3:9000\\?ttl=1 udpm://239.1.2.3:9001\\?ttl=1 udpm://239.5.5.5:7668 udpm://239.255.76.67:7681\\?ttl=0 tcpq://h:1\n$"
   COMMAND ${PEA_PYTHON} -c "import sys; sys.path.insert(0, '${PROJECT_SOURCE_DIR}/tools'); import report; print(report.job_url('udpm://239.1.2.3:9000?ttl=1', 7680, 0), report.job_url('udpm://239.1.2.3:9000?ttl=1', 7680, 1), report.job_url('udpm://239.5.5.5', 7680, 1), report.job_url(None, 7680, 1), report.job_url('tcpq://h:1', 7680, 1))")
+# Seed 004's noise floor (issue 23.2): the MPC and PID loops holding 19.7 um on the
+# PK4FYC2 with 1 nm sensor noise; each floor at least that noise and within 1.6x of it
+# (measured 1.30 and 1.18 nm), shown in the report's floor table.
+math(EXPR floor_port "${PEA_TEST_PORT_BASE} + 132")
+set(floor_out ${CMAKE_CURRENT_BINARY_DIR}/floor_out)
+pea_expect_test(report_seed004_noise_floor LABELS integration TIMEOUT 400 EXIT 0 OUTPUT "all checks passed"
+  COMMAND sh -c "rm -rf '${floor_out}' && env PYTHONPATH=${PROJECT_BINARY_DIR}/python ${PEA_PYTHON} '${PROJECT_SOURCE_DIR}/tools/report.py' --build '${PROJECT_BINARY_DIR}' --only seed004_mpc_noise --only seed004_pid_noise --out '${floor_out}' --lcm-url 'udpm://239.255.76.67:${floor_port}?ttl=0' --jobs 1 > '${floor_out}.log' 2>&1; rc=$?; ${PEA_PYTHON} '${CMAKE_CURRENT_SOURCE_DIR}/check_noise_floor.py' '${floor_out}' '${PROJECT_SOURCE_DIR}/config/actuators/pk4fyc2.ini' --max-factor 1.6 || exit 1; [ $rc -eq 0 ] || { echo \"report exit $rc\"; tail -5 '${floor_out}.log'; exit 1; }")
