@@ -30,6 +30,7 @@ usage: control_trust.py CASE --build DIR --port N --out DIR"""
 import argparse
 import json
 import os
+import re
 import signal
 import struct
 import subprocess
@@ -344,9 +345,10 @@ def second_commander(log):
     when the second controller's first command came (keyed: a second signing session;
     unkeyed: a second answer to a sample), how many of its commands for the sample the
     plant awaited (not a backlog a starting controller answers late) came before
-    plant_sim's second_sender event, and that event."""
+    plant_sim's second_sender event, how many of its commands came before that event,
+    and the event."""
     newest, epochs, answered = -1, [], set()
-    began, seconds, event = None, 0, None
+    began, seconds, messages, event = None, 0, 0, None
     for c, m in read_log(log):
         if c == "PEA_SENSOR":
             newest = max(newest, m.sample_index)
@@ -358,9 +360,10 @@ def second_commander(log):
             if second:
                 began = newest if began is None else began
                 seconds += m.sample_index >= newest
+                messages += 1
         elif c == "PEA_EVENT" and m.node == "plant_sim" and m.code == "second_sender" and event is None:
             event = (m.node, m.code, m.text, m.sample_index)
-    return began, seconds, event
+    return began, seconds, messages, event
 
 
 def case_second(args, url):
@@ -376,19 +379,27 @@ def case_second(args, url):
         other = start([f"{b}/controller/controller", "--lcm-url", url, *(["--key-file", key] if key else [])])
         (prc, perr), _, (lrc, lerr) = rig.end(plant_timeout_s=60, stop_others=True)
         finish(other, 10, signal.SIGTERM)
-        began, before, ev = second_commander(log)
+        began, before, messages, ev = second_commander(log)
         lev = next((e for e in log_events(log) if e[0] == "logger" and e[1] == "second_sender"), None)
         check(prc == 3 and ev is not None, f"plant_sim: second_sender event, the run failed (exit {prc}): "
               f"{ev[2] if ev else perr[-600:]}")
-        # Its commands for the awaited sample before the detection: the most it could
-        # have driven the plant with.
+        # What bounds the harm: the second controller's commands for the sample the plant
+        # awaited before the event (from the log), the most it could have driven the plant
+        # with. How many samples and messages that takes is measured, not bounded: a
+        # second controller that is slow to send (a loaded machine), or a first one that
+        # stalls while a keyed second answers (a newer signing session looks like its
+        # restart until both send), moves the detection in samples, not the harm.
+        lanes = [int(n) for n in re.findall(r"(\d+) messages", ev[2])] if ev else []
+        later = min(lanes) if len(lanes) == 2 else None
         after = (ev[3] - began) if ev and began is not None else None
-        check(after is not None and 0 <= after <= 3 and before <= 3,
-              f"detected {after} samples after the second controller's first command came (at sample {began}), "
-              f"after {before} of its commands for the awaited sample")
+        check(after is not None and after >= 0 and before <= 3,
+              f"{before} of the second controller's commands for the awaited sample before the event (<= 3); "
+              f"detected {after} samples after its first came (at sample {began}), at its lane's message "
+              f"{later} (plant_sim's count)")
         check(lev is not None, f"logger: second_sender event ({lev[2] if lev else None})")
         measured[mode] = {"second_from_sample": began, "detected_at_sample": ev[3] if ev else None,
-                          "samples_until_detection": after, "second_commands_before": before, "plant_exit": prc}
+                          "samples_until_detection": after, "second_commands_before": before,
+                          "second_messages_before": messages, "plant_exit": prc}
         check(lrc == 6 and "two senders" in lerr, f"logger: exit {lrc} (6: the recorded run failed): "
               f"{first_line(lerr, 'two senders')}")
 
