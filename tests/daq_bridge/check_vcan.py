@@ -245,9 +245,15 @@ def main():
         # at safe (the logger's times of the events come late when the VM stalls it).
         # Each step is within the ramp rate over the time the bridge had, so a jump
         # straight to safe passes only across a stall long enough to have ramped it.
-        held = [i for i, (t, s) in enumerate(after) if t < safe[0] and abs(s["Voltage"] - v0) < 1e-6]
+        # The value held is the last command's (clamped), which a frame sent just after it
+        # was logged may not carry yet (a loaded VM: the bridge read it after that tick).
+        v_cmd = min(max(cmds[-1][1].voltage_V, min_V), max_V)
+        quantum = max(d.get_message_by_name("SETPOINT").get_signal_by_name("Voltage").scale
+                      for d in (db, fd_db) if d is not None)  # the frame carries it to the DBC's scale
+        held = [i for i, (t, s) in enumerate(after) if t < safe[0] and abs(s["Voltage"] - v_cmd) <= quantum / 2 + 1e-9]
         if not held:
-            fail(f"the setpoint did not hold the last command's {v0:.2f} V before the ramp")
+            fail(f"the setpoint did not hold the last command's {v_cmd:.2f} V before the ramp "
+                 f"(the first frame after it: {v0:.2f} V)")
         ramp_frames = [(t, s) for t, s in after[held[-1]:] if t <= safe[0]]
         # No trip before the timeout: the bridge got the last command after its sample.
         t_ramp = ramp_frames[1][0]
