@@ -448,3 +448,16 @@ int pea_ini_set(const pea_ini_key_t *keys, size_t n_keys, const char *section, c
         }
     return snprintf(why, why_bytes, "[%s] %s: no such key", section, key), -1;
 }
+
+int pea_ini_resolve_path(char *field, size_t size, const char *before, const char *ini_path)
+{
+    const char *slash = strrchr(ini_path, '/');
+    if (strcmp(field, before) == 0 || field[0] == '/' || field[0] == '\0' || !slash)
+        return 0;
+    char joined[4096];
+    int n = snprintf(joined, sizeof joined, "%.*s/%s", (int)(slash - ini_path), ini_path, field);
+    if (n < 0 || (size_t)n >= size || (size_t)n >= sizeof joined)
+        return -1;
+    memcpy(field, joined, (size_t)n + 1);
+    return 0;
+}

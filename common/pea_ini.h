@@ -78,5 +78,10 @@ int pea_ini_set(const pea_ini_key_t *keys, size_t n_keys, const char *section, c
 void pea_ini_unit(const char *key, char *out, size_t out_bytes);
 /* The line of path that sets [section] key: >0, or 0 when none does (or path is unreadable). */
 int pea_ini_line_of(const char *path, const char *section, const char *key);
+/* A path key that ini_path set (field differs from before, its value before the load),
+ * relative and non-empty, is taken from ini_path's folder: field becomes that folder +
+ * "/" + field. 0 ok (or nothing to do); -1 when the result does not fit in size bytes
+ * (field unchanged). */
+int pea_ini_resolve_path(char *field, size_t size, const char *before, const char *ini_path);
 
 #endif

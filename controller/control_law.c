@@ -1,6 +1,7 @@
 #include "control_law.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -328,6 +329,41 @@ int control_law_step(control_law_t *law, int64_t k, double t_s, double y_m, cont
     return 0;
 }
 
+/* The [mpc] keys the linear MPC takes at run time: a weight (mpc_set_weight) or a
+ * bound (mpc_set_bounds; the soft output ones only when set at start). */
+typedef enum { MPC_KEY_WEIGHT, MPC_KEY_INPUT_BOUND, MPC_KEY_OUTPUT_BOUND } mpc_key_kind_t;
+static const struct {
+    const char *name;
+    size_t offset; /* in control_law_mpc_config_t */
+    mpc_key_kind_t kind;
+} mpc_keys[] = {
+    {"output_weight", offsetof(control_law_mpc_config_t, output_weight), MPC_KEY_WEIGHT},
+    {"move_weight", offsetof(control_law_mpc_config_t, move_weight), MPC_KEY_WEIGHT},
+    {"slack_weight", offsetof(control_law_mpc_config_t, slack_weight), MPC_KEY_WEIGHT},
+    {"input_min", offsetof(control_law_mpc_config_t, input_min), MPC_KEY_INPUT_BOUND},
+    {"input_max", offsetof(control_law_mpc_config_t, input_max), MPC_KEY_INPUT_BOUND},
+    {"output_min_m", offsetof(control_law_mpc_config_t, output_min_m), MPC_KEY_OUTPUT_BOUND},
+    {"output_max_m", offsetof(control_law_mpc_config_t, output_max_m), MPC_KEY_OUTPUT_BOUND},
+};
+
+/* Sets mpc_keys[i] on the running MPC and, when it took it, in cfg. */
+static int set_mpc_key(control_law_t *law, size_t i, double value)
+{
+    control_law_mpc_config_t m = law->cfg.mpc;
+    *(double *)((char *)&m + mpc_keys[i].offset) = value;
+    const bool bounded = law->cfg.mpc.output_min_m < law->cfg.mpc.output_max_m; /* soft bounds set at start */
+    int rc = MPC_E_CONFIG;
+    if (mpc_keys[i].kind == MPC_KEY_WEIGHT)
+        rc = mpc_set_weight(law->mpc, mpc_keys[i].name, value);
+    else if (mpc_keys[i].kind == MPC_KEY_INPUT_BOUND || bounded)
+        rc = mpc_set_bounds(law->mpc, m.input_min, m.input_max, bounded ? m.output_min_m : -HUGE_VAL,
+                            bounded ? m.output_max_m : HUGE_VAL);
+    if (rc != MPC_OK)
+        return PID_E_VALUE;
+    law->cfg.mpc = m;
+    return PID_OK;
+}
+
 int control_law_set_parameter(control_law_t *law, const char *name, double value)
 {
     control_law_config_t *c = &law->cfg;
@@ -345,30 +381,9 @@ int control_law_set_parameter(control_law_t *law, const char *name, double value
         }
         return PID_OK;
     }
-    if (!strcmp(name, "output_weight") || !strcmp(name, "move_weight") || !strcmp(name, "slack_weight")) {
-        if (!law->mpc)
-            return PID_E_UNKNOWN;
-        if (mpc_set_weight(law->mpc, name, value) != MPC_OK)
-            return PID_E_VALUE;
-        *(!strcmp(name, "output_weight") ? &c->mpc.output_weight
-          : !strcmp(name, "move_weight") ? &c->mpc.move_weight : &c->mpc.slack_weight) = value;
-        return PID_OK;
-    }
-    if (!strcmp(name, "input_min") || !strcmp(name, "input_max") || !strcmp(name, "output_min_m") ||
-        !strcmp(name, "output_max_m")) {
-        if (!law->mpc)
-            return PID_E_UNKNOWN;
-        control_law_mpc_config_t m = c->mpc;
-        const bool bounded = m.output_min_m < m.output_max_m; /* soft output bounds set at start */
-        *(!strcmp(name, "input_min") ? &m.input_min : !strcmp(name, "input_max") ? &m.input_max
-          : !strcmp(name, "output_min_m") ? &m.output_min_m : &m.output_max_m) = value;
-        if ((!bounded && (!strcmp(name, "output_min_m") || !strcmp(name, "output_max_m"))) ||
-            mpc_set_bounds(law->mpc, m.input_min, m.input_max, bounded ? m.output_min_m : -HUGE_VAL,
-                           bounded ? m.output_max_m : HUGE_VAL) != MPC_OK)
-            return PID_E_VALUE;
-        c->mpc = m;
-        return PID_OK;
-    }
+    for (size_t i = 0; i < sizeof mpc_keys / sizeof mpc_keys[0]; i++)
+        if (!strcmp(name, mpc_keys[i].name))
+            return law->mpc ? set_mpc_key(law, i, value) : PID_E_UNKNOWN;
     if (strcmp(name, "min_m") == 0 || strcmp(name, "max_m") == 0)
         return reference_set_parameter(law->reference, name, value) == 0 ? PID_OK : PID_E_VALUE;
     const int rc = pid_set_parameter(&law->pid, name, value);

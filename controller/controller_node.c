@@ -129,22 +129,6 @@ static const pea_tunable_t controller_tunables[] = {
     {"reference", "levels_m", PEA_TUNE_FIXED, "the levels are parsed at start"},
 };
 
-/* A path this file set, relative to the file's folder. */
-static int resolve(char *field, size_t size, const char *before, const char *ini_path)
-{
-    if (strcmp(field, before) == 0 || field[0] == '/' || field[0] == '\0')
-        return 0;
-    const char *slash = strrchr(ini_path, '/');
-    if (!slash)
-        return 0;
-    char joined[1024];
-    int n = snprintf(joined, sizeof joined, "%.*s/%s", (int)(slash - ini_path), ini_path, field);
-    if (n < 0 || (size_t)n >= size)
-        return -1;
-    memcpy(field, joined, (size_t)n + 1);
-    return 0;
-}
-
 int controller_node_config_load(const char *path, controller_node_config_t *cfg, char *why, size_t why_bytes)
 {
     char ff[512], model[512], narx[512], csv[512];
@@ -156,10 +140,10 @@ int controller_node_config_load(const char *path, controller_node_config_t *cfg,
                      why_bytes) != 0 ||
         reference_config_load(path, &cfg->law.reference, why, why_bytes) != 0)
         return -1;
-    if (resolve(cfg->law.feedforward.params_file, sizeof cfg->law.feedforward.params_file, ff, path) != 0 ||
-        resolve(cfg->law.mpc.model_file, sizeof cfg->law.mpc.model_file, model, path) != 0 ||
-        resolve(cfg->law.mpc.narx_file, sizeof cfg->law.mpc.narx_file, narx, path) != 0 ||
-        resolve(cfg->law.reference.csv_path, sizeof cfg->law.reference.csv_path, csv, path) != 0)
+    if (pea_ini_resolve_path(cfg->law.feedforward.params_file, sizeof cfg->law.feedforward.params_file, ff, path) ||
+        pea_ini_resolve_path(cfg->law.mpc.model_file, sizeof cfg->law.mpc.model_file, model, path) ||
+        pea_ini_resolve_path(cfg->law.mpc.narx_file, sizeof cfg->law.mpc.narx_file, narx, path) ||
+        pea_ini_resolve_path(cfg->law.reference.csv_path, sizeof cfg->law.reference.csv_path, csv, path))
         return snprintf(why, why_bytes, "%s: a path is too long", path), -1;
     return 0;
 }

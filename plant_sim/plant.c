@@ -143,8 +143,7 @@ int plant_config_check(const plant_config_t *c, char *why, size_t why_bytes)
     return PLANT_OK;
 }
 
-/* Amplifier output the command asks for: gain, then output saturation. */
-static double amplifier_target(const plant_config_t *c, double u_V)
+double plant_amplifier_target_V(const plant_config_t *c, double u_V)
 {
     return fmin(fmax(c->amplifier_gain * u_V, c->amplifier_min_V), c->amplifier_max_V);
 }
@@ -212,7 +211,7 @@ plant_t *plant_create(const plant_config_t *cfg, char *why, size_t why_bytes)
     p->rng = cfg->noise_seed ? cfg->noise_seed : 1;
     /* Start at rest at the amplifier output nearest 0 V (an ideal amplifier too). */
     double *s = m->s;
-    double v0 = amplifier_target(cfg, 0.0);
+    double v0 = plant_amplifier_target_V(cfg, 0.0);
     m->mpi = cfg->hysteresis_enabled && cfg->hysteresis_model == PLANT_HYSTERESIS_MPI;
     memcpy(m->play_y, cfg->mpi.play_initial, sizeof m->play_y);
     s[S_VA] = v0;
@@ -256,7 +255,7 @@ int plant_step(plant_t *p, double u_V)
         return PLANT_E_INPUT;
     plant_model_t *m = &p->model;
     const plant_config_t *c = &m->cfg;
-    double target_V = amplifier_target(c, u_V);
+    double target_V = plant_amplifier_target_V(c, u_V);
     double asked_V = c->amplifier_gain * u_V;
     if (target_V < asked_V || target_V > asked_V)
         p->state.clamped_commands++;

@@ -186,6 +186,9 @@ void plant_config_default(plant_config_t *cfg);
 /* 0 when usable; otherwise PLANT_E_CONFIG, with a one-line reason in why (may be NULL). */
 int plant_config_check(const plant_config_t *cfg, char *why, size_t why_bytes);
 
+/* The amplifier output the command u_V asks for: g u, clamped to [min_V, max_V]. */
+double plant_amplifier_target_V(const plant_config_t *cfg, double u_V);
+
 typedef struct plant plant_t;
 
 /* NULL on failure (an invalid configuration: plant_config_check's reason; no memory; an

@@ -48,8 +48,7 @@ plant_fmu_t *plant_fmu_create(const plant_fmu_config_t *fmu, const plant_config_
     }
     p->state = (plant_state_t){.amplifier_V = NAN, .stack_m = NAN, .stack_velocity_m_per_s = NAN,
                                .hysteresis_m = NAN,
-                               .command_V = fmin(fmax(0.0, plant->amplifier_min_V), plant->amplifier_max_V) /
-                                            plant->amplifier_gain};
+                               .command_V = plant_amplifier_target_V(plant, 0.0) / plant->amplifier_gain};
     set_position(p, 0, y_m);
     return p;
 fail:
@@ -72,8 +71,7 @@ int plant_fmu_step(plant_fmu_t *p, double u_V)
     if (p->failed)
         return PLANT_E_SOLVER;
     const plant_config_t *c = &p->cfg;
-    const double asked_V = c->amplifier_gain * u_V;
-    const double target_V = fmin(fmax(asked_V, c->amplifier_min_V), c->amplifier_max_V);
+    const double asked_V = c->amplifier_gain * u_V, target_V = plant_amplifier_target_V(c, u_V);
     if (target_V < asked_V || target_V > asked_V)
         p->state.clamped_commands++;
     const double command_V = target_V / c->amplifier_gain;

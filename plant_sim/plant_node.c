@@ -68,16 +68,10 @@ int plant_node_config_load(const char *path, plant_node_config_t *cfg, char *why
     memcpy(before, cfg->fmu.file, sizeof before);
     if (pea_ini_load(path, run_keys, sizeof run_keys / sizeof run_keys[0], cfg, why, why_bytes) != 0)
         return -1;
-    const char *slash = strrchr(path, '/');
-    if (strcmp(before, cfg->fmu.file) != 0 && cfg->fmu.file[0] && cfg->fmu.file[0] != '/' && slash) {
-        char resolved[sizeof cfg->fmu.file];
-        if (snprintf(resolved, sizeof resolved, "%.*s/%s", (int)(slash - path), path, cfg->fmu.file) >=
-            (int)sizeof resolved) {
-            snprintf(why, why_bytes, "%s:%d: [fmu] file: the path is longer than %zu bytes", path,
-                     pea_ini_line_of(path, "fmu", "file"), sizeof resolved - 1);
-            return -1;
-        }
-        memcpy(cfg->fmu.file, resolved, sizeof resolved);
+    if (pea_ini_resolve_path(cfg->fmu.file, sizeof cfg->fmu.file, before, path) != 0) {
+        snprintf(why, why_bytes, "%s:%d: [fmu] file: the path is longer than %zu bytes", path,
+                 pea_ini_line_of(path, "fmu", "file"), sizeof cfg->fmu.file - 1);
+        return -1;
     }
     return 0;
 }

@@ -43,15 +43,10 @@ def main():
                           "--config", exp, "--config", override, "--plant-config",
                           os.path.join(args.source, "config", "actuators", "apa230l.ini"),
                           "--lcm-url", args.lcm_url, "--quiet"], capture_output=True, text=True)
-    ok = True
-
-    def check(cond, what):
-        nonlocal ok
-        print(("ok   " if cond else "FAIL ") + what)
-        ok = ok and cond
+    import loop_log
+    check = loop_log.Checks()
 
     check(run.returncode == 0, f"run_loop exit {run.returncode} {(run.stdout + run.stderr).strip()[-200:]}")
-    import loop_log
     lr = loop_log.read(log) if run.returncode == 0 else None
     refs = [(lr.t[k], lr.r[k]) for k in lr.common("r", "t")] if lr else []
     if refs:
@@ -75,8 +70,8 @@ def main():
     check(p.returncode == 0 and band and np.median(band) > 0.95,
           f"./hil frf exit {p.returncode}; coherence median {np.median(band) if band else float('nan'):.3f} over "
           f"5 Hz to {0.8 * args.end_frequency_Hz:g} Hz ({len(band)} bins; > 0.95)")
-    print("all checks passed" if ok else "some checks FAILED")
-    return 0 if ok else 1
+    print("all checks passed" if check.ok else "some checks FAILED")
+    return 0 if check.ok else 1
 
 
 if __name__ == "__main__":

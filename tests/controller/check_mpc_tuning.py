@@ -45,12 +45,9 @@ def main():
                              "--config", rt, "--plant-config", os.path.join(cfg, "plant_1kHz.ini"),
                              "--lcm-url", args.lcm_url, "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    ok = True
-
-    def check(cond, what):
-        nonlocal ok
-        print(("ok   " if cond else "FAIL ") + what)
-        ok = ok and bool(cond)
+    sys.path.insert(0, tools)
+    import loop_log
+    check = loop_log.Checks()
 
     def tool(*argv):
         p = subprocess.run([args.python, os.path.join(tools, "param_registry.py"), "--lcm-url", args.lcm_url,
@@ -91,7 +88,6 @@ def main():
         print("some checks FAILED")
         return 1
 
-    sys.path.insert(0, tools)
     import pea
     # In arrival order at the logger: the commands, and where each acknowledgement fell.
     u, index, acks = [], [], {}
@@ -110,7 +106,6 @@ def main():
     if i_move is None or i_max is None:
         print("some checks FAILED")
         return 1
-    import loop_log
     lr = loop_log.read(log)
     period = 1000  # 1 Hz reference at 1 kHz
 
@@ -125,8 +120,8 @@ def main():
     check(peak_before > 125.0 and 120.0 - 1e-6 <= peak_after <= 120.0 + 1e-9 and len(u) - i_max > period,
           f"commands peak at {peak_before:.2f} V before input_max 8 V, {peak_after:.6f} V in the "
           f"{len(u) - i_max} after (<= 8 V x 15 = 120 V)")
-    print("all checks passed" if ok else "some checks FAILED")
-    return 0 if ok else 1
+    print("all checks passed" if check.ok else "some checks FAILED")
+    return 0 if check.ok else 1
 
 
 if __name__ == "__main__":

@@ -96,12 +96,9 @@ def main():
     ap.add_argument("--rt-rmse-um", type=float, required=True, help="the 1 kHz real-time loop's RMSE bound")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
-    ok = True
-
-    def check(cond, what):
-        nonlocal ok
-        print(("ok   " if cond else "FAIL ") + what)
-        ok = ok and bool(cond)
+    sys.path.insert(0, os.path.join(args.source, "tools"))
+    import loop_log
+    check = loop_log.Checks()
 
     fmu = build_fmu(os.path.join(args.source, "tests", "fmi", "second_order"), args.out)
     from fmpy.validation import validate_fmu
@@ -128,8 +125,6 @@ def main():
         print("some checks FAILED")
         return 1
 
-    sys.path.insert(0, os.path.join(args.source, "tools"))
-    import loop_log
     lr = loop_log.read(log)
     n = 0
     while n in lr.u and n + 1 in lr.y:
@@ -172,8 +167,8 @@ def main():
         check(len(rt.y) >= 1000 and rmse_um <= args.rt_rmse_um,
               f"{len(rt.y)} samples in real time; RMSE {rmse_um:.3f} um after {args.settle_s:g} s "
               f"(<= {args.rt_rmse_um:g})")
-    print("all checks passed" if ok else "some checks FAILED")
-    return 0 if ok else 1
+    print("all checks passed" if check.ok else "some checks FAILED")
+    return 0 if check.ok else 1
 
 
 if __name__ == "__main__":
