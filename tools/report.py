@@ -21,15 +21,19 @@ step_hold_s, seed) makes the reference a CSV this tool writes before the run: se
 004's triangle with random steps added (the moves a NARX network must have seen to
 predict for an MPC; tests/narx/simulate_hysteresis.py does the same to the voltage).
 
-Stages (each two runs at a time on distinct LCM ports, lockstep): identification runs,
-identification fits, tracking runs, metrics (build/controller/pea_metrics, cross-checked
-against numpy on the same log), then the tables, the orderings each paper claims
+Runs --jobs (2) at a time on distinct LCM ports, lockstep, as one dependency graph: each
+identification run, then its fits as soon as its log is written, then the tracking runs
+that use a fit as soon as it is written (the tracking runs with no fit fill the gaps);
+metrics (build/controller/pea_metrics, cross-checked against numpy on the same log) with
+each tracking run; then the tables, the orderings each paper claims
 (ok / NOT MET), the PNG figures and a Markdown summary in --out.
 Exit status: 0 every ordering holds, 1 an ordering is not met or a run failed,
 2 bad usage."""
 import argparse
 import configparser
 import glob
+import heapq
+import itertools
 import json
 import os
 import queue
@@ -38,7 +42,6 @@ import subprocess
 import sys
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -142,6 +145,57 @@ def job_url(url, port_base, i):
     return f"udpm://{addr or '239.255.76.67'}:{int(port or 7667) + i}{q}{options}"
 
 
+# run_graph priorities, lowest first: a fit unblocks tracking runs, an identification run
+# unblocks fits; a tracking run unblocks nothing.
+PRIORITY_FIT, PRIORITY_IDENT, PRIORITY_TRACK = 0, 1, 2
+
+
+def run_graph(workers, tasks):
+    """Runs (priority, fn) tasks on `workers` threads, the lowest priority first (then in
+    the order given); each fn returns the (priority, fn) tasks it unblocks. Returns when
+    every task, and every task they unblocked, has run. An exception in a task ends the
+    run with it, after the tasks already running have finished."""
+    ready, lock, seq = [], threading.Condition(), itertools.count()
+    state = {"pending": 0, "error": None}
+
+    def push(items):
+        for prio, fn in items:
+            heapq.heappush(ready, (prio, next(seq), fn))
+            state["pending"] += 1
+        lock.notify_all()
+
+    def worker():
+        while True:
+            with lock:
+                while not ready and state["pending"] and state["error"] is None:
+                    lock.wait()
+                if not ready or state["error"] is not None:
+                    return
+                _, _, fn = heapq.heappop(ready)
+            try:
+                more = fn() or []
+            except BaseException as err:  # noqa: BLE001 - handed to the caller below
+                with lock:
+                    state["error"] = state["error"] or err
+                    state["pending"] -= 1
+                    lock.notify_all()
+                return
+            with lock:
+                push(more)
+                state["pending"] -= 1
+                lock.notify_all()
+
+    with lock:
+        push(tasks)
+    threads = [threading.Thread(target=worker) for _ in range(workers)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    if state["error"] is not None:
+        raise state["error"]
+
+
 class Runner:
     """Runs the nodes (tools/run_loop.py) two at a time, each on its own port."""
 
@@ -166,13 +220,15 @@ class Runner:
             "PYTHONPATH") else "")
         return e
 
-    def run_loop(self, exp, log, extra_configs):
+    def run_loop(self, exp, log, extra_configs, plant_configs=None, label=None):
+        """Runs exp, logging to log; plant_configs (default: its actuator and plant files)
+        configure plant_sim, extra_configs are INIs applied after the experiment's own."""
         url = self.urls.get()
         try:
             cmd = [sys.executable, os.path.join(ROOT, "tools", "run_loop.py"), "--build", self.args.build,
                    "--log", log, "--duration-s", f"{exp.duration_s * self.args.duration_scale:g}",
                    "--lcm-url", url, "--quiet", "--timeout-s", "900"]
-            for c in [exp.actuator] + exp.plants:
+            for c in plant_configs or [exp.actuator] + exp.plants:
                 cmd += ["--plant-config", c]
             if exp.excitation:
                 extra_configs = extra_configs + [excitation_reference(exp, os.path.dirname(log))]
@@ -184,13 +240,154 @@ class Runner:
                 self.done += 1
                 n = self.done
             ok = p.returncode == 0
-            self.say(f"[{n}/{self.total}] {exp.name}: {exp.duration_s * self.args.duration_scale:g} s simulated "
+            self.say(f"[{n}/{self.total}] {label or exp.name}: {exp.duration_s * self.args.duration_scale:g} s simulated "
                      f"in {time.monotonic() - t:.1f} s wall{'' if ok else ' FAILED'}")
             if not ok:
-                self.failures.append(failure_text(exp.name, p.returncode, p.stderr))
+                self.failures.append(failure_text(label or exp.name, p.returncode, p.stderr))
             return ok
         finally:
             self.urls.put(url)
+
+
+class Retarget:
+    """--actuator FILE: each paper's experiment moved from the preset it names to FILE.
+
+    Measured, never assumed: every identification experiment runs twice, on its preset
+    and on FILE, with the same voltage program mapped onto FILE's amplifier range; the
+    ratio of the two logs' displacement spans is the length scale s of every experiment
+    fitted to it. Then, by the units in the key names:
+      *_V (amplifier voltages)  v -> min_V' + (v - min_V) kV, kV = span_V' / span_V
+      *_m (lengths)             x s (identification runs: x 1, they are voltage programs)
+      *_m_per_V (a gain)        x s / kV            *_V_per_m* (feedback gains) x kV / s
+                                                    (keeps k G, G = s/kV G_preset, so the
+                                                    loop gain, and its design, unchanged)
+      [mpc] driver_gain         x kV (the driver's 0-10 V span stays); output_weight and
+                                slack_weight / s^2 (their cost is in m^2)
+    and a tracking reference that kept a margin above the preset's remanence keeps the
+    margin (x s) above FILE's, both measured on the identification logs (the lowest
+    displacement after the first full loading). plant_sim runs at the experiment's own
+    sample period."""
+
+    def __init__(self, build, actuator):
+        self.build, self.actuator = build, os.path.abspath(actuator)
+        self.label = os.path.splitext(os.path.basename(actuator))[0]
+        self.ranges = {}
+        self.user_V = self.amplifier_V(self.actuator, [])
+        self.scales = {}  # identification path -> {"s", "kV", "remanence_m", "preset_remanence_m", ...}
+
+    def amplifier_V(self, actuator, plants):
+        """(min_V, max_V) of [amplifier], as plant_sim reads the files (its defaults, its checks)."""
+        key = (actuator, tuple(plants))
+        if key not in self.ranges:
+            cmd = [os.path.join(self.build, "plant_sim", "plant_sim"), "--print-config"]
+            for c in [actuator] + plants:
+                cmd += ["--config", c]
+            p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            if p.returncode != 0:
+                raise ValueError(f"{actuator}: plant_sim refuses it: {p.stderr.strip()}")
+            cp = configparser.ConfigParser(inline_comment_prefixes=(";", "#"), strict=False)
+            cp.read_string(p.stdout)
+            lo, hi = float(cp["amplifier"]["min_V"]), float(cp["amplifier"]["max_V"])
+            if not hi > lo:
+                raise ValueError(f"{actuator}: [amplifier] max_V {hi:g} must exceed min_V {lo:g}")
+            self.ranges[key] = (lo, hi)
+        return self.ranges[key]
+
+    def kV(self, exp):
+        lo, hi = self.amplifier_V(exp.actuator, exp.plants)
+        return (self.user_V[1] - self.user_V[0]) / (hi - lo)
+
+    def plant_configs(self, exp, out_dir):
+        """FILE, the experiment's plant overrides, and its sample period."""
+        ini = os.path.join(out_dir, f"{exp.name}.{self.label}.plant.ini")
+        with open(ini, "w") as f:
+            f.write(f"; written by tools/report.py --actuator: {exp.name}'s sample period\n"
+                    f"[plant]\nsample_period_s = {exp.sample_period_s:.12g}\n")
+        return [self.actuator] + exp.plants + [ini]
+
+    @staticmethod
+    def reach(data):
+        """(displacement span, remanence) of an identification log: max - min of y, and
+        the lowest y after the first full loading (the first sample at 98 % of u's span)."""
+        y, u = data["y"], data["u"]
+        span_u = float(np.max(u) - np.min(u))
+        k_peak = int(np.argmax(u >= np.min(u) + 0.98 * span_u))
+        return float(np.max(y) - np.min(y)), float(np.min(y[k_peak:]))
+
+    def measure(self, ident, preset_log, user_log):
+        (span_p, rem_p), (span_u, rem_u) = self.reach(read_log(preset_log)), self.reach(read_log(user_log))
+        if not span_p > 0 or not span_u > 0:
+            raise RuntimeError(f"{ident.name}: no displacement span to scale by (preset {span_p:g} m, "
+                               f"{self.label} {span_u:g} m)")
+        self.scales[ident.path] = {"s": span_u / span_p, "kV": self.kV(ident), "span_m": span_u,
+                                   "preset_span_m": span_p, "remanence_m": rem_u, "preset_remanence_m": rem_p}
+        return self.scales[ident.path]
+
+    def override(self, exp, out_dir):
+        """The INI that moves exp onto FILE (written to out_dir), and its [reference] as run."""
+        cp = configparser.ConfigParser(inline_comment_prefixes=(";", "#"), interpolation=None, strict=False)
+        cp.optionxform = str
+        cp.read(exp.path)
+        kV = self.kV(exp)
+        lo, hi = self.amplifier_V(exp.actuator, exp.plants)
+        if exp.kind == "identification":
+            s, sc = 1.0, None
+        else:
+            if exp.identification not in self.scales:
+                raise RuntimeError(f"{exp.name}: its identification run on {self.label} did not give a scale")
+            sc = self.scales[exp.identification]
+            s = sc["s"]
+        lines, reference = [f"; written by tools/report.py --actuator {self.actuator}: {exp.name} with "
+                            f"voltages x {kV:.6g} (amplifier span), lengths x {s:.6g}"], {}
+
+        def scaled(key, text):
+            values = [float(v) for v in text.split(",")]
+            if key.endswith("_m_per_V"):
+                values = [v * s / kV for v in values]
+            elif "_V_per_m" in key:
+                values = [v * kV / s for v in values]
+            elif key.endswith("_V"):
+                values = [self.user_V[0] + (v - lo) * kV for v in values]
+            elif key.endswith("_m"):
+                values = [v * s for v in values]
+            elif key == "driver_gain":
+                values = [v * kV for v in values]
+            elif key in ("output_weight", "slack_weight"):
+                values = [v / (s * s) for v in values]
+            else:
+                return None
+            return ", ".join(f"{v:.12g}" for v in values)
+
+        for section in ("controller", "feedforward", "reference", "mpc"):
+            if not cp.has_section(section):
+                continue
+            body = []
+            for key, text in cp[section].items():
+                try:
+                    new = scaled(key, text)
+                except ValueError:
+                    new = None
+                if section == "reference":
+                    reference[key] = new if new is not None else text
+                if new is not None:
+                    body.append(f"{key} = {new}")
+            if section == "reference" and sc and "min_m" in cp[section] and "max_m" in cp[section]:
+                lo_m = float(cp[section]["min_m"])
+                if lo_m >= sc["preset_remanence_m"]:
+                    keep = sc["remanence_m"] + s * (lo_m - sc["preset_remanence_m"])
+                    if keep > float(reference["min_m"]):
+                        reference["min_m"] = f"{keep:.12g}"
+                        body = [b for b in body if not b.startswith("min_m ")] + [f"min_m = {keep:.12g}"]
+                if float(reference["max_m"]) <= float(reference["min_m"]):
+                    raise RuntimeError(f"{exp.name}: on {self.label} the reference {reference['min_m']} .. "
+                                       f"{reference['max_m']} m has no span above its remanence "
+                                       f"{sc['remanence_m']:.4g} m")
+            if body:
+                lines += [f"[{section}]"] + body
+        ini = os.path.join(out_dir, f"{exp.name}.{self.label}.ini")
+        with open(ini, "w") as f:
+            f.write("\n".join(lines) + "\n")
+        return ini, reference
 
 
 def excitation_reference(exp, out_dir):
@@ -317,6 +514,11 @@ def main(argv=None):
     ap.add_argument("--port-base", type=int, default=7680,
                     help="without --lcm-url / $LCM_DEFAULT_URL: LCM udpm ports port-base .. port-base+jobs-1")
     ap.add_argument("--duration-scale", type=float, default=1.0, help="scale every duration (quick looks)")
+    ap.add_argument("--actuator", metavar="FILE",
+                    help="run the papers' experiments on this actuator INI instead of their presets: each "
+                         "identification run on both, the voltages mapped to FILE's amplifier range, lengths "
+                         "and gains scaled by the measured ratio of the two runs (see Retarget in this file); "
+                         "the tables say FILE's name and the ranges run")
     args = ap.parse_args(argv)
     if args.jobs < 1 or args.duration_scale <= 0:
         ap.error("--jobs >= 1 and --duration-scale > 0")
@@ -347,29 +549,73 @@ def main(argv=None):
         if not args.only or any(e.name.startswith(o) for o in args.only):
             exps.append(e)
     tracking = [e for e in exps if e.kind == "tracking"]
-    if not tracking:
-        print("report: no tracking experiments selected", file=sys.stderr)
+    if not exps:
+        print("report: no experiments selected", file=sys.stderr)
         return 2
     by_path = {e.path: e for e in exps}
-    ident_paths = sorted({e.identification for e in tracking if e.identification and e.identify != "none"})
+    retarget = None
+    if args.actuator:
+        try:
+            retarget = Retarget(args.build, args.actuator)
+        except (OSError, ValueError) as err:
+            print(f"report: --actuator: {err}", file=sys.stderr)
+            return 2
+        unsized = [e.name for e in tracking if not e.identification]
+        if unsized:
+            print(f"report: --actuator: {', '.join(unsized)} name no identification run to size them by",
+                  file=sys.stderr)
+            return 2
+    ident_paths = sorted({e.identification for e in tracking if e.identification and (
+        e.identify != "none" or retarget)} | {e.path for e in exps if e.kind == "identification"})
     idents = [by_path.get(p) or Experiment(p) for p in ident_paths]
     runner = Runner(args, out)
-    runner.total = len(idents) + len(tracking)
+    runner.total = len(idents) * (2 if retarget else 1) + len(tracking)
     print(f"report: {len(tracking)} tracking experiments, {len(idents)} identification runs, "
           f"{args.jobs} at a time, lockstep; logs in {logs}" + (f" (durations x {args.duration_scale:g})"
                                                                    if args.duration_scale != 1 else ""), flush=True)
     t_start = time.monotonic()
 
-    # 1. identification runs
+    # 1-3. identification runs, fits, tracking runs, as one dependency graph: a fit starts as
+    # soon as its identification log is written and a tracking run as soon as its fit is, so
+    # no core waits at a stage's end for the slowest run of the stage.
     ident_log = {e.path: os.path.join(logs, e.name + ".lcmlog") for e in idents}
-    with ThreadPoolExecutor(args.jobs) as pool:
-        ok = list(pool.map(lambda e: runner.run_loop(e, ident_log[e.path], []), idents))
-    good_ident = {e.path for e, k in zip(idents, ok) if k}
+    fits, results, good_ident = {}, {}, set()
 
-    # 2. fits, one per (identification, model, options)
-    fits = {}
-    jobs_fit = sorted({(e.identification, e.identify, tuple(e.identify_options)) for e in tracking
-                       if e.identify != "none" and e.identification in good_ident})
+    def fit_key(e):
+        return (e.identification, e.identify, tuple(e.identify_options))
+
+    ident_runs_left = {e.path: 2 if retarget else 1 for e in idents}
+    ident_lock = threading.Lock()
+
+    def do_ident(e, on_preset=False):
+        """One identification run (with --actuator: on FILE, or on_preset on its preset);
+        when its last run is in: the fits, and the tracking runs it sizes, that it unblocks."""
+        log = ident_log[e.path].replace(".lcmlog", ".preset.lcmlog") if on_preset else ident_log[e.path]
+        if retarget and not on_preset:
+            ini, _ = retarget.override(e, logs)
+            ok = runner.run_loop(e, log, [ini], retarget.plant_configs(e, logs), f"{e.name} on {retarget.label}")
+        else:
+            ok = runner.run_loop(e, log, [], label=f"{e.name} on its preset" if on_preset else None)
+        with ident_lock:
+            ident_runs_left[e.path] -= 1
+            if not ok:
+                ident_runs_left[e.path] = -1  # never unblocks
+            if ident_runs_left[e.path] != 0:
+                return []
+        if retarget:
+            try:
+                sc = retarget.measure(e, ident_log[e.path].replace(".lcmlog", ".preset.lcmlog"), ident_log[e.path])
+            except (RuntimeError, ValueError, OSError) as err:
+                runner.failures.append(f"{e.name}: {err}")
+                return []
+            runner.say(f"{e.name}: {retarget.label} spans {sc['span_m'] * 1e6:.4g} um, its preset "
+                       f"{sc['preset_span_m'] * 1e6:.4g} um: lengths x {sc['s']:.4g}, voltages x {sc['kV']:.4g}; "
+                       f"remanence {sc['remanence_m'] * 1e6:.4g} um (preset {sc['preset_remanence_m'] * 1e6:.4g} um)")
+        good_ident.add(e.path)
+        keys = sorted({fit_key(t) for t in tracking if t.identify != "none" and t.identification == e.path})
+        return [(PRIORITY_FIT, lambda k=k: do_fit(k)) for k in keys] + (
+            [(PRIORITY_TRACK, lambda t=t: do_track(t)) for t in tracking
+             if t.identify == "none" and t.identification == e.path] if retarget else [])
 
     def do_fit(key):
         ipath, model, opts = key
@@ -379,29 +625,27 @@ def main(argv=None):
             runner.say(f"identified {model} from {eid}: {fits[key][1]}")
         except (RuntimeError, SystemExit) as err:
             runner.failures.append(f"identify {model} from {eid}: {err}")
-    with ThreadPoolExecutor(args.jobs) as pool:
-        list(pool.map(do_fit, jobs_fit))
-
-    # 3. tracking runs
-    results = {}
+            return []
+        return [(PRIORITY_TRACK, lambda t=t: do_track(t)) for t in tracking if t.identify != "none" and fit_key(t) == key]
 
     def do_track(e):
-        extra = []
-        if e.identify != "none":
-            key = (e.identification, e.identify, tuple(e.identify_options))
-            if key not in fits:
-                runner.failures.append(f"{e.name}: no identified {e.identify} model")
-                return
-            extra = [fits[key][0]]
+        extra, plant, reference = [fits[fit_key(e)][0]] if e.identify != "none" else [], None, e.reference
+        if retarget:
+            try:
+                ini, reference = retarget.override(e, logs)
+            except RuntimeError as err:
+                runner.failures.append(str(err))
+                return []
+            extra, plant = [ini] + extra, retarget.plant_configs(e, logs)
         log = os.path.join(logs, e.name + ".lcmlog")
-        if not runner.run_loop(e, log, extra):
-            return
+        if not runner.run_loop(e, log, extra, plant):
+            return []
         import loop_log
         try:
             data = read_log(log)
         except loop_log.LogError as err:  # a torn log: the run's result would be part of it
             runner.failures.append(f"{e.name}: {err}")
-            return
+            return []
         m = metrics(args.build, log, e.metrics_from_s * args.duration_scale, data)
         if not m["numpy_agrees"]:
             runner.failures.append(f"{e.name}: pea_metrics and numpy disagree on the same log")
@@ -411,10 +655,17 @@ def main(argv=None):
         sel = data["t"] >= e.metrics_from_s * args.duration_scale - 1e-9
         m["step_median_us"] = float(np.nanmedian(data["step_us"][sel]))
         m["step_p99_us"] = float(np.nanpercentile(data["step_us"][sel], 99))
-        results[e.name] = {"exp": e, "m": m, "data": data, "log": log,
-                           "fit": fits.get((e.identification, e.identify, tuple(e.identify_options)), (None, ""))[1]}
-    with ThreadPoolExecutor(args.jobs) as pool:
-        list(pool.map(do_track, tracking))
+        results[e.name] = {"exp": e, "m": m, "data": data, "log": log, "fit": fits.get(fit_key(e), (None, ""))[1],
+                           "reference": reference, "actuator": retarget.label if retarget else None}
+        return []
+
+    run_graph(args.jobs, [(PRIORITY_IDENT, lambda e=e: do_ident(e)) for e in idents]
+              + ([(PRIORITY_IDENT, lambda e=e: do_ident(e, on_preset=True)) for e in idents] if retarget else [])
+              + ([] if retarget else [(PRIORITY_TRACK, lambda e=e: do_track(e)) for e in tracking
+                                       if e.identify == "none"]))
+    for e in tracking:  # a run that never started because what it needed failed
+        if e.name not in results and not any(f.startswith(e.name + ":") for f in runner.failures):
+            runner.failures.append(f"{e.name}: not run: its identification run or its {e.identify} fit failed")
     wall_s = time.monotonic() - t_start
 
     # 4. tables, orderings, figures, Markdown
@@ -431,15 +682,30 @@ def main(argv=None):
     verdict = ("NOT all met" if not all_ok else "all hold" if orderings else
                "none judged (the rows a paper compares were not all run here)")
     cmd = "./hil report" + "".join(f" --only {o}" for o in args.only) + (
-        f" --duration-scale {args.duration_scale:g}" if args.duration_scale != 1 else "")
+        f" --duration-scale {args.duration_scale:g}" if args.duration_scale != 1 else "") + (
+        f" --actuator {args.actuator}" if args.actuator else "")
+    moved = ""
+    if retarget:
+        moved = (f"## On {retarget.label}\n\nEvery experiment ran on `{retarget.actuator}` instead of the preset it "
+                 f"names, moved by what its identification run measured on both (tools/report.py, Retarget): "
+                 f"voltages mapped onto its amplifier's {retarget.user_V[0]:g}-{retarget.user_V[1]:g} V, lengths "
+                 f"scaled by the ratio of the displacement spans, feedback gains by the inverse ratio of the "
+                 f"static gains (the loop gain k G of each design kept), a tracking reference kept its margin "
+                 f"above the remanence.\n\n| identification | preset span um | span um | lengths x | voltages x "
+                 f"| preset remanence um | remanence um |\n|---|---|---|---|---|---|---|\n" + "".join(
+                     f"| {os.path.splitext(os.path.basename(path))[0]} | {sc['preset_span_m'] * 1e6:.4g} | "
+                     f"{sc['span_m'] * 1e6:.4g} | {sc['s']:.4g} | {sc['kV']:.4g} | "
+                     f"{sc['preset_remanence_m'] * 1e6:.4g} | {sc['remanence_m'] * 1e6:.4g} |\n"
+                     for path, sc in sorted(retarget.scales.items())) + "\n")
     header = (f"# Seed papers reproduced in simulation\n\nGenerated by `{cmd}` (tools/report.py) in "
               f"{wall_s:.0f} s wall on {os.cpu_count()} cores, {len(tracking)} tracking experiments and "
               f"{len(idents)} identification runs in lockstep, {args.jobs} at a time. Every model the "
-              f"controllers use was fitted to a logged identification run on the simulated actuator (never "
+              f"controllers use was fitted to a logged identification run on the simulated actuator"
+              f"{' ' + retarget.label if retarget else ''} (never "
               f"read from its preset), with sensor noise and amplifier bandwidth on. Experiment files: "
               f"`config/experiments/seed*.ini`; the papers (seed 000 .. seed 004) and which file gives "
               f"which table: `docs/papers.md`.\n\n"
-              f"**Orderings: {verdict}.**\n\n")
+              f"**Orderings: {verdict}.**\n\n" + moved)
     with open(os.path.join(out, "README.md"), "w") as f:
         f.write(header + md + "".join(f"\nFAILED {x}\n" for x in runner.failures)
                 + "\n## Figures\n\n" + "".join(f"![{os.path.basename(p)}]({os.path.basename(p)})\n\n"

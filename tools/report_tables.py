@@ -129,9 +129,32 @@ class Report:
         pv = paper_value[1] if isinstance(paper_value, tuple) else paper_value
         if pv is not None and ours_value > pv:
             self.worse.append((f"seed {seed}, {row}, {what}: ours {f(ours_value, fmt_digits)} vs paper "
-                               f"{f(paper_value, fmt_digits)}", r["exp"].worse_because if r else ""))
+                               f"{f(paper_value, fmt_digits)}",
+                               # a preset's reason: not said of another actuator (--actuator)
+                               r["exp"].worse_because if r and not r.get("actuator") else ""))
             cell += " *"
         return cell
+
+    def runs_of(self, seed):
+        return [r for (sd, _, _, _), r in sorted(self.by.items()) if sd == seed]
+
+    def actuator(self, seed, preset):
+        """The actuator a seed's runs ran on: the preset's name, or --actuator's file."""
+        return next((r["actuator"] for r in self.runs_of(seed) if r.get("actuator")), preset)
+
+    def reference_um(self, seed, row=None, column="", table=""):
+        """(min, max) of the reference a seed's run (row, or its first) followed, in um, from its log."""
+        runs = [self.get(seed, row, table, column)] if row else self.runs_of(seed)
+        r = next((x for x in runs if x), None)
+        if r is None:
+            return None
+        sel = r["data"]["t"] >= r["exp"].metrics_from_s - 1e-9
+        ref = r["data"]["r"][sel] if sel.any() else r["data"]["r"]
+        return float(np.min(ref)) * UM, float(np.max(ref)) * UM
+
+    def span_text(self, seed, preset_text, row=None):
+        lo_hi = self.reference_um(seed, row)
+        return preset_text if lo_hi is None else f(lo_hi[1] - lo_hi[0], 3)
 
     def order(self, text, ok):
         self.orderings.append((text, bool(ok)))
@@ -142,8 +165,9 @@ class Report:
 
     # ---- seed 000 ----------------------------------------------------------------
     def seed000(self):
-        t = Table("Seed 000 - APA230L, inverse Bouc-Wen FF + PI; 1 Hz sine of 200 um, steady state "
-                  "(error: max abs(e) in % of the 200 um range)",
+        span = self.span_text("000", "200", "FF+PI")
+        t = Table(f"Seed 000 - {self.actuator('000', 'APA230L')}, inverse Bouc-Wen FF + PI; 1 Hz sine of {span} um, "
+                  f"steady state (error: max abs(e) in % of the {span} um range)",
                   ["controller", "paper sim %", "paper exp %", "ours %", "ours RMSE %", "paper max abs(e) um",
                    "ours max abs(e) um", "paper loop um (sim/exp)", "ours loop um"])
         err = {}
@@ -170,8 +194,9 @@ class Report:
 
     # ---- seed 001 ----------------------------------------------------------------
     def seed001(self):
-        t = Table("Seed 001, Table 1 - measured performance of PID and multirate controllers in tracking "
-                  "58-um P-P sinusoidal input (P-611.1S-like stage, inverse MPI at 0.1 ms, PID at 1 ms)",
+        t = Table(f"Seed 001, Table 1 - measured performance of PID and multirate controllers in tracking "
+                  f"{self.span_text('001', '58')}-um P-P sinusoidal input ({self.actuator('001', 'P-611.1S-like stage')}"
+                  f", inverse MPI at 0.1 ms, PID at 1 ms)",
                   ["Control method", "RMS paper", "RMS ours", "e_max paper", "e_max ours", "e_mean paper",
                    "e_mean ours"], "(um; e_mean = mean |e|)")
         vals = {}
@@ -198,7 +223,9 @@ class Report:
 
     # ---- seed 003 ----------------------------------------------------------------
     def seed003(self):
-        t = Table("Seed 003, Figure 13 - closed loop on a triangular reference (APA230L, 20-170 um, 1 Hz), "
+        lo_hi = self.reference_um("003", SEED003[0][0])
+        t = Table(f"Seed 003, Figure 13 - closed loop on a triangular reference ({self.actuator('003', 'APA230L')}, "
+                  f"{f(lo_hi[0], 3) + '-' + f(lo_hi[1], 3) if lo_hi else '20-170'} um, 1 Hz), "
                   "M(p) levels tuned on a feedback-alone run of it (8, joint) or seed 003's staircase (4); "
                   "at the PI designed for it and at the demo's ten times higher gains",
                   ["case", "kp V/m", "ki V/(m s)", "max abs(e) um", "RMSE um",
@@ -232,7 +259,7 @@ class Report:
     # ---- seed 004 ----------------------------------------------------------------
     def seed004(self):
         t = Table("Seed 004, Table 7 - error comparison between MPC and PID with different source signals "
-                  "(PK4FYC2, 1 kHz)",
+                  f"({self.actuator('004', 'PK4FYC2')}, 1 kHz)",
                   ["Reference", "MPC paper", "MPC ours (ARX)", "NARX MPC ours", "PID paper", "PID ours",
                    "Difference paper", "Difference ours (ARX)"],
                   "(the paper's MPC predicts with its NARX/LSTM network; ours twice: a linear ARX model, and "
@@ -292,7 +319,9 @@ class Report:
         if not fm and not fp:
             return
         floor = {c: r["m"]["rmse_m"] * UM if r else None for c, r in (("MPC", fm), ("PID", fp))}
-        t = Table("Seed 004 - tracking against the noise floor (the same loops holding 19.7 um, same run)",
+        held = self.reference_um("004", "Noise floor", "MPC", "7") if fm else None
+        t = Table(f"Seed 004 - tracking against the noise floor (the same loops holding "
+                  f"{f(held[1], 3) if held else '19.7'} um, same run)",
                   ["Reference", "RMSE MPC ours (ARX)", "MPC / floor", "RMSE PID ours", "PID / floor"],
                   "(um; the floor is what the 1 nm sensor noise leaves of a constant reference; the goal "
                   "is RMSE within 3x the floor)")

@@ -40,3 +40,22 @@ math(EXPR floor_port "${PEA_TEST_PORT_BASE} + 132")
 set(floor_out ${CMAKE_CURRENT_BINARY_DIR}/floor_out)
 pea_expect_test(report_seed004_noise_floor LABELS integration TIMEOUT 400 EXIT 0 OUTPUT "all checks passed"
   COMMAND sh -c "rm -rf '${floor_out}' && env PYTHONPATH=${PROJECT_BINARY_DIR}/python ${PEA_PYTHON} '${PROJECT_SOURCE_DIR}/tools/report.py' --build '${PROJECT_BINARY_DIR}' --only seed004_mpc_noise --only seed004_pid_noise --out '${floor_out}' --lcm-url 'udpm://239.255.76.67:${floor_port}?ttl=0' --jobs 1 > '${floor_out}.log' 2>&1; rc=$?; ${PEA_PYTHON} '${CMAKE_CURRENT_SOURCE_DIR}/check_noise_floor.py' '${floor_out}' '${PROJECT_SOURCE_DIR}/config/actuators/pk4fyc2.ini' --max-factor 1.6 || exit 1; [ $rc -eq 0 ] || { echo \"report exit $rc\"; tail -5 '${floor_out}.log'; exit 1; }")
+# The report's scheduler (issue 24.4): a fit runs as soon as its identification log is
+# written and unblocks its tracking runs; the lowest priority first; every task once.
+pea_expect_test(report_run_graph_order LABELS unit EXIT 0 OUTPUT "all checks passed"
+  COMMAND ${PEA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_run_graph.py)
+# The papers' experiments on an actuator that is no preset (issue 23.4): `./hil report
+# --actuator tests/report/lab_stack.ini --only seed000` (0-100 V, lever 4, alpha 0.35)
+# holds seed 000's ordering, and check_actuator.py judges from the logs that the runs
+# used that amplifier's range and a reference it reaches (measured 0.151 % max |e|), and
+# that the tables are labelled from the data. Port PEA_TEST_PORT_BASE + 133.
+math(EXPR actuator_port "${PEA_TEST_PORT_BASE} + 133")
+set(actuator_out ${CMAKE_CURRENT_BINARY_DIR}/actuator_out)
+pea_expect_test(report_actuator_not_a_preset LABELS integration TIMEOUT 400 EXIT 0 OUTPUT "all checks passed"
+  COMMAND sh -c "rm -rf '${actuator_out}' && env PYTHONPATH=${PROJECT_BINARY_DIR}/python ${PEA_PYTHON} '${PROJECT_SOURCE_DIR}/tools/report.py' --build '${PROJECT_BINARY_DIR}' --only seed000 --actuator '${CMAKE_CURRENT_SOURCE_DIR}/lab_stack.ini' --out '${actuator_out}' --lcm-url 'udpm://239.255.76.67:${actuator_port}?ttl=0' --jobs 2 > '${actuator_out}.log' 2>&1; rc=$?; env PYTHONPATH=${PROJECT_BINARY_DIR}/python ${PEA_PYTHON} '${CMAKE_CURRENT_SOURCE_DIR}/check_actuator.py' '${actuator_out}' '${CMAKE_CURRENT_SOURCE_DIR}/lab_stack.ini' --max-error-percent 0.5 || { tail -5 '${actuator_out}.log'; exit 1; }; [ $rc -eq 0 ] || { echo \"report exit $rc\"; tail -5 '${actuator_out}.log'; exit 1; }")
+# A --actuator file plant_sim refuses stops the report before anything runs (exit 2).
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/bad_actuator.ini "[amplifier]\nmin_V = 10\nmax_V = 5\n")
+pea_expect_test(report_actuator_refused LABELS integration TIMEOUT 30 EXIT 2
+  OUTPUT "report: --actuator: .*bad_actuator.ini"
+  COMMAND ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/report.py --build ${PROJECT_BINARY_DIR} --only seed000
+          --actuator ${CMAKE_CURRENT_BINARY_DIR}/bad_actuator.ini --out ${CMAKE_CURRENT_BINARY_DIR}/bad_actuator_out)
