@@ -15,7 +15,7 @@
  * refuse the files that hold it (tests/cli: every config file loads everywhere). */
 const char *const pea_ini_project_sections[] = {
     /* plant_sim (plant_config.c, plant_node.c) and pea_identify's params files */
-    "plant", "amplifier", "hysteresis", "mpi", "dynamics", "creep", "sensor", "solver", "run", "fmu",
+    "plant", "amplifier", "hysteresis", "mpi", "stepper", "dynamics", "creep", "sensor", "solver", "run", "fmu",
     /* controller (controller_node.c, reference.c, feedforward.c, linear_model.c) */
     "controller", "feedforward", "mpc", "reference", "model", "pi", "memory_pi",
     /* daq_bridge and board_emulator (node_config.c, dbc_map.c, emulator_main.c) */

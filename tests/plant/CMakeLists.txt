@@ -64,3 +64,8 @@ set_tests_properties(plant_cli_help_documents_options plant_cli_bad_mode plant_c
 
 # Timing-sensitive (real-time pacing, kill -9 timing): run alone, not beside other tests.
 set_tests_properties(plant_realtime_run plant_realtime_hold plant_realtime_zero PROPERTIES RUN_SERIAL TRUE)
+
+# The walking piezo stepper of seed 003 (plant_sim/stepper.h): closed-form step length,
+# reversal, standstill, phases A-D, energy balance, FAST against the event-located CVODE.
+plant_unit_test(test_stepper)
+target_compile_definitions(test_stepper PRIVATE PEA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
