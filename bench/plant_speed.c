@@ -10,7 +10,11 @@
  *    closed-form ZOH response (hysteresis off, 1 Hz 0-150 V sine, tests/plant/
  *    closed_form.h), and how far halving its tolerances moves the output (closed loop,
  *    Bouc-Wen on). A strategy is only as good as both numbers.
+ * 3. The walking piezo stepper (stepper.h) beside the stack, same run: open loop through
+ *    the preset waveforms at 10 cycles/s, 10 kHz, mechanics = fast (the default) and its
+ *    event-located CVODE reference; real-time factor and their max difference.
  * Timing is best of three (the machine may be shared); steps are deterministic. */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -21,6 +25,7 @@
 #include "pid.h"
 #include "plant.h"
 #include "reference.h"
+#include "stepper.h"
 
 enum { N_LOOP = 20000, N_FORM = 2500 };
 
@@ -69,6 +74,89 @@ static int run(const plant_config_t *cfg, bool closed_loop, int n, double *out_m
     t->cpu_s = clock_s(CLOCK_PROCESS_CPUTIME_ID) - c0;
     plant_solver_stats(plant, &t->stats);
     plant_destroy(plant);
+    return 0;
+}
+
+/* The stepper walking open loop (after a 20 ms ramp from 0 V, not timed) for n samples. */
+static int run_stepper(const stepper_config_t *cfg, const stepper_waveform_t *wf, int n, double *out_m, timing_t *t,
+                       int64_t *steps)
+{
+    char why[160];
+    stepper_t *s = stepper_create(cfg, why, sizeof why);
+    if (!s)
+        return fprintf(stderr, "stepper_create failed: %s\n", why), -1;
+    double u0[STEPPER_CHANNELS], u[STEPPER_CHANNELS];
+    stepper_waveform_eval(wf, 0.0, u0);
+    for (int k = 0; k < 200; k++) {
+        for (int i = 0; i < STEPPER_CHANNELS; i++)
+            u[i] = 0.5 * (1.0 - cos(M_PI * (k + 1) / 200.0)) * u0[i];
+        if (stepper_step(s, u) != 0)
+            return stepper_destroy(s), -1;
+    }
+    int64_t steps0 = stepper_state(s)->solver_steps;
+    const double dalpha = 2.0 * M_PI * 10.0 * cfg->sample_period_s;
+    double w0 = clock_s(CLOCK_MONOTONIC), c0 = clock_s(CLOCK_PROCESS_CPUTIME_ID);
+    for (int k = 0; k < n; k++) {
+        stepper_waveform_eval(wf, dalpha * k, u);
+        if (stepper_step(s, u) != 0)
+            return fprintf(stderr, "stepper_step failed at %d\n", k), stepper_destroy(s), -1;
+        out_m[k] = stepper_state(s)->mover_m;
+    }
+    t->wall_s = clock_s(CLOCK_MONOTONIC) - w0;
+    t->cpu_s = clock_s(CLOCK_PROCESS_CPUTIME_ID) - c0;
+    *steps = stepper_state(s)->solver_steps - steps0;
+    stepper_destroy(s);
+    return 0;
+}
+
+static int stepper_best_of_3(const stepper_config_t *cfg, const stepper_waveform_t *wf, int n, double *out_m,
+                             timing_t *best, int64_t *steps)
+{
+    for (int i = 0; i < 3; i++) {
+        timing_t t;
+        if (run_stepper(cfg, wf, n, out_m, &t, steps) != 0)
+            return -1;
+        if (i == 0 || t.cpu_s < best->cpu_s)
+            *best = t;
+    }
+    return 0;
+}
+
+/* Section 3: the stepper's rows, beside the stack's closed-loop exact run (stack). */
+static int stepper_rows(const timing_t *stack, int n)
+{
+    stepper_config_t sc;
+    stepper_config_default(&sc);
+    static stepper_waveform_t wf;
+    stepper_waveform_shape_t shape;
+    stepper_waveform_shape_default(&shape);
+    double *x = malloc(2 * (size_t)n * sizeof *x);
+    if (!x || stepper_waveform_seed003(&shape, &wf, NULL, 0) != 0)
+        return free(x), -1;
+    timing_t tf, tc;
+    int64_t steps_fast = 0, steps_cvode = 0;
+    stepper_config_t cc = sc;
+    cc.mechanics = STEPPER_MECHANICS_CVODE;
+    if (stepper_best_of_3(&sc, &wf, n, x, &tf, &steps_fast) != 0 ||
+        stepper_best_of_3(&cc, &wf, n, x + n, &tc, &steps_cvode) != 0)
+        return free(x), -1;
+    double diff = 0.0;
+    for (int k = 0; k < n; k++)
+        diff = fmax(diff, fabs(x[k] - x[n + k]));
+    const double sim_s = n * sc.sample_period_s;
+    printf("\nstepper in-process, mechanics = fast (default), walking open loop at 10 cycles/s at 10000 Hz: "
+           "real-time factor %.1fx (wall) %.1fx (CPU); %.2f substeps per sample; %.3f us CPU per sample\n",
+           sim_s / tf.wall_s, sim_s / tf.cpu_s, (double)steps_fast / n, 1e6 * tf.cpu_s / n);
+    printf("stepper in-process, mechanics = cvode (events located), same walk: real-time factor %.1fx (wall) "
+           "%.1fx (CPU); %.2f CVODE steps per sample; %.2f us CPU per sample\n", sim_s / tc.wall_s,
+           sim_s / tc.cpu_s, (double)steps_cvode / n, 1e6 * tc.cpu_s / n);
+    printf("  stepper fast / stack exact (closed loop, above): %.2fx the CPU per sample; max |fast - cvode| over "
+           "%.0f cycles %.3f nm (walked %.2f um)\n", tf.cpu_s / stack->cpu_s, sim_s * 10.0, 1e9 * diff,
+           1e6 * x[n - 1]);
+    printf("summary: stepper in-process, 10 kHz, walking open loop | %.0fx real time (fast mechanics, %.3f us/sample; "
+           "CVODE reference %.1fx; the stack's exact mode %.0fx, same run) | | \n", sim_s / tf.wall_s,
+           1e6 * tf.cpu_s / n, sim_s / tc.wall_s, sim_s / stack->wall_s);
+    free(x);
     return 0;
 }
 
@@ -136,7 +224,7 @@ int main(void)
         load[0] = -1.0;
     printf("plant_speed on %s, %ld CPUs, load average %.2f\n", host, sysconf(_SC_NPROCESSORS_ONLN), load[0]);
 
-    timing_t t, tc;
+    timing_t t, tc, stack_closed_loop = {0};
     const double sim_s = N_LOOP * def.sample_period_s;
     plant_config_t cv = def;
     cv.mechanics = PLANT_MECHANICS_CVODE;
@@ -159,8 +247,12 @@ int main(void)
                (double)tc.stats.restarts / N_LOOP);
         printf("  exact / cvode: %.1fx faster (CPU); max |exact - cvode| at the output %.3f nm\n",
                tc.cpu_s / t.cpu_s, 1e9 * diff);
+        if (!held)
+            stack_closed_loop = t;
     }
     free(loop_m);
+    if (stepper_rows(&stack_closed_loop, N_LOOP) != 0)
+        return 1;
 
     static const variant_t variants[] = {
         {"skeleton: restart every sample, range tol.", v_skeleton},
