@@ -48,10 +48,11 @@ static void rates(const stepper_model_t *m, const double *y, stepper_rates_t *r)
         r->dh[i] = c->hysteresis_enabled ? bouc_wen_rate(stepper_model_element(m, i), r->dva[i], y[Y_H + i]) : 0.0;
     }
     const double r_per_zeta = c->friction_coefficient * c->normal_stiffness_N_per_m / c->tangential_stiffness_N_per_m;
+    stepper_kinematics_t k;
+    stepper_model_kinematics(m, y, &k);
     for (int g = 0; g < 2; g++) {
         const int ci = STEPPER_C1 + g, si = STEPPER_S1 + g;
-        double zeta = c->clamp.d_m_per_V * y[Y_VA + ci] - y[Y_H + ci] + c->length_mismatch_m[g];
-        r->r_m[g] = r_per_zeta * (zeta - c->contact_gap_m);
+        r->r_m[g] = r_per_zeta * (k.zeta_m[g] - c->contact_gap_m);
         r->dzeta[g] = c->clamp.d_m_per_V * r->dva[ci] - r->dh[ci];
         r->dxi[g] = c->shear.d_m_per_V * r->dva[si] - r->dh[si] + c->tilt_rad[g] * r->dzeta[g];
         r->dw[g] = r->dxi[g] - y[Y_V];
@@ -73,22 +74,21 @@ static int stepper_rhs(sunrealtype t, N_Vector yv, N_Vector ydot, void *user)
         dy[Y_VA + i] = r.dva[i];
         dy[Y_H + i] = r.dh[i];
     }
+    stepper_kinematics_t k;
+    stepper_model_kinematics(m, y, &k);
     double force_N[2], work_W = 0.0, slip_W = 0.0;
     for (int g = 0; g < 2; g++) {
-        const double w = c->shear.d_m_per_V * y[Y_VA + STEPPER_S1 + g] - y[Y_H + STEPPER_S1 + g] +
-                         c->tilt_rad[g] * (c->clamp.d_m_per_V * y[Y_VA + STEPPER_C1 + g] -
-                                           y[Y_H + STEPPER_C1 + g] + c->length_mismatch_m[g]) - y[Y_X];
         double da;
         switch (m->contact[g]) {
         case STEPPER_CONTACT_LIFTED: force_N[g] = 0.0, da = r.dw[g]; break;
-        case STEPPER_CONTACT_STICK: force_N[g] = c->tangential_stiffness_N_per_m * (w - y[Y_A1 + g]), da = 0.0; break;
-        default: force_N[g] = c->tangential_stiffness_N_per_m * (w - y[Y_A1 + g]), da = r.dw[g] - cv->sign[g] * r.dr[g];
+        case STEPPER_CONTACT_STICK: force_N[g] = k.force_N[g], da = 0.0; break;
+        default: force_N[g] = k.force_N[g], da = r.dw[g] - cv->sign[g] * r.dr[g];
         }
         dy[Y_A1 + g] = da;
         work_W += force_N[g] * r.dxi[g];
         slip_W += force_N[g] * da;
     }
-    const double guide_N = c->guide_stiffness_N_per_m * (y[Y_X] - y[Y_AG]);
+    const double guide_N = k.guide_N;
     dy[Y_AG] = cv->guide_slip ? y[Y_V] : 0.0;
     dy[Y_X] = y[Y_V];
     dy[Y_V] = (force_N[0] + force_N[1] - guide_N - c->guide_damping_N_s_per_m * y[Y_V]) / c->mover_mass_kg;

@@ -412,6 +412,29 @@ static void waveform_tables_load(void **state)
     unlink(path);
 }
 
+/* The committed table (tests/plant/stepper_waveforms.py's numpy version of docs/models.md's
+ * table, checked by plant_stepper_waveforms_csv) equals the C preset. */
+static void preset_table_equals_the_shape(void **state)
+{
+    (void)state;
+    static stepper_waveform_t file, shape;
+    stepper_waveform_shape_t sh;
+    stepper_waveform_shape_default(&sh);
+    char why[300] = "";
+    assert_int_equal(stepper_waveform_seed003(&sh, &shape, why, sizeof why), 0);
+    if (stepper_waveform_load(PEA_SOURCE_DIR "/config/stepper/seed003_waveforms.csv", &file, why, sizeof why) != 0)
+        fail_msg("%s", why);
+    assert_int_equal(file.n_points, shape.n_points);
+    double worst = 0.0;
+    for (int j = 0; j < file.n_points; j++) {
+        worst = fmax(worst, fabs(file.alpha_rad[j] - shape.alpha_rad[j]));
+        for (int i = 0; i < STEPPER_CHANNELS; i++)
+            worst = fmax(worst, fabs(file.u_V[i][j] - shape.u_V[i][j]));
+    }
+    print_message("seed003_waveforms.csv against stepper_waveform_seed003: max difference %.2e\n", worst);
+    assert_true(worst < 1e-11);
+}
+
 static void preset_file_loads(void **state)
 {
     (void)state;
@@ -438,6 +461,7 @@ int main(void)
         cmocka_unit_test(disturbances_repeat_in_the_angle_domain),
         cmocka_unit_test(bad_input_is_refused),
         cmocka_unit_test(waveform_tables_load),
+        cmocka_unit_test(preset_table_equals_the_shape),
         cmocka_unit_test(preset_file_loads),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
