@@ -69,6 +69,7 @@ set_tests_properties(plant_realtime_run plant_realtime_hold plant_realtime_zero 
 # reversal, standstill, phases A-D, energy balance, FAST against the event-located CVODE.
 plant_unit_test(test_stepper)
 target_compile_definitions(test_stepper PRIVATE PEA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_options(test_stepper PRIVATE -Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc) # counted around stepper_step
 # The preset waveform table is docs/models.md's shape evaluated in numpy (test_stepper checks
 # that the C preset equals the file).
 add_test(NAME plant_stepper_waveforms_csv COMMAND ${PEA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/stepper_waveforms.py

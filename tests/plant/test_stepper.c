@@ -9,6 +9,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "narx/counting_alloc.h"
 #include "pea_test.h"
 #include "stepper.h"
 
@@ -345,6 +346,27 @@ static void disturbances_repeat_in_the_angle_domain(void **state)
     assert_true(by_tilt > 10e-9 && by_mismatch > 10e-9);
 }
 
+/* stepper_step allocates nothing over a walking cycle with slip (this executable links
+ * with --wrap=malloc,calloc,realloc: every call from pea's code is counted; SUNDIALS'
+ * own, inside its shared libraries, is not seen). */
+static void step_does_not_allocate(void **state)
+{
+    (void)state;
+    for (int mech = 0; mech < 2; mech++) {
+        run_t *r = run_default((stepper_mechanics_t)mech);
+        r->cfg.tilt_rad[0] = 0.2, r->cfg.length_mismatch_m[1] = 0.2e-6;
+        long at_create = allocations;
+        stepper_t *s = make(r);
+        assert_true(allocations > at_create);  /* the counter sees stepper_create's */
+        long before = allocations;
+        drive(s, r, 0.0, 1.0, SAMPLES_PER_CYCLE, NULL);
+        assert_int_equal(allocations - before, 0);
+        assert_true(stepper_state(s)->dissipated_slip_J > 0.0);
+        stepper_destroy(s);
+        free(r);
+    }
+}
+
 static void bad_input_is_refused(void **state)
 {
     (void)state;
@@ -459,6 +481,7 @@ int main(void)
         cmocka_unit_test(energy_balances),
         cmocka_unit_test(fast_agrees_with_the_cvode_reference),
         cmocka_unit_test(disturbances_repeat_in_the_angle_domain),
+        cmocka_unit_test(step_does_not_allocate),
         cmocka_unit_test(bad_input_is_refused),
         cmocka_unit_test(waveform_tables_load),
         cmocka_unit_test(preset_table_equals_the_shape),
