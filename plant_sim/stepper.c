@@ -154,6 +154,29 @@ static const pea_ini_key_t stepper_keys[] = {
 };
 #undef K
 
+const pea_ini_key_t *stepper_config_keys(size_t *n_keys)
+{
+    *n_keys = sizeof stepper_keys / sizeof stepper_keys[0];
+    return stepper_keys;
+}
+
+void stepper_config_print(FILE *out, const stepper_config_t *cfg)
+{
+    const char *base = (const char *)cfg;
+    fprintf(out, "[stepper]\n");
+    for (size_t i = 0; i < sizeof stepper_keys / sizeof stepper_keys[0]; i++) {
+        const pea_ini_key_t *k = &stepper_keys[i];
+        const char *field = base + k->offset;
+        switch (k->type) {
+        case PEA_INI_DOUBLE: fprintf(out, "%s = %.17g\n", k->key, *(const double *)(const void *)field); break;
+        case PEA_INI_INT: fprintf(out, "%s = %d\n", k->key, *(const int *)(const void *)field); break;
+        case PEA_INI_BOOL: fprintf(out, "%s = %s\n", k->key, *(const bool *)(const void *)field ? "true" : "false"); break;
+        case PEA_INI_CHOICE: fprintf(out, "%s = %s\n", k->key, k->choices[*(const int *)(const void *)field]); break;
+        default: break; /* the table has no other types */
+        }
+    }
+}
+
 int stepper_config_load(const char *path, stepper_config_t *cfg, char *why, size_t why_bytes)
 {
     if (pea_ini_load(path, stepper_keys, sizeof stepper_keys / sizeof stepper_keys[0], cfg, why, why_bytes) != 0)

@@ -31,8 +31,10 @@
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 
 #include "bouc_wen.h"
+#include "pea_ini.h"
 
 typedef enum {
     STEPPER_OK = 0,
@@ -121,6 +123,14 @@ int stepper_config_check(const stepper_config_t *cfg, char *why, size_t why_byte
 /* Loads the [stepper] section of path over cfg (keys as the fields; docs/models.md).
  * 0 ok; -1 with "file:line: why" in why. */
 int stepper_config_load(const char *path, stepper_config_t *cfg, char *why, size_t why_bytes);
+
+/* The [stepper] key table (for a node's --help and parameter registry); the keys are the
+ * fields' names, the Bouc-Wen ones prefixed clamp_ and shear_, the per-group ones
+ * group1_ and group2_. */
+const pea_ini_key_t *stepper_config_keys(size_t *n_keys);
+
+/* Writes cfg as a [stepper] section that stepper_config_load reads back to the same values. */
+void stepper_config_print(FILE *out, const stepper_config_t *cfg);
 
 typedef struct stepper stepper_t;
 

@@ -469,6 +469,36 @@ static void preset_file_loads(void **state)
     /* the preset states the defaults (docs/models.md's table) */
     assert_memory_equal(&c, &d, sizeof c);
     assert_int_equal(stepper_config_load("/nonexistent.ini", &c, why, sizeof why), -1);
+    /* print reads back: every key, changed from its default */
+    char path[] = "/tmp/test_stepper_ini_XXXXXX";
+    int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    FILE *f = fdopen(fd, "w");
+    d.mechanics = STEPPER_MECHANICS_CVODE, d.hysteresis_enabled = false, d.substeps_per_sample = 7;
+    d.tilt_rad[1] = 0.0123456789012345, d.shear.gamma_per_V = 0.00123, d.length_mismatch_m[0] = 1.5e-7;
+    stepper_config_print(f, &d);
+    fclose(f);
+    stepper_config_default(&c);
+    if (stepper_config_load(path, &c, why, sizeof why) != 0)
+        fail_msg("%s", why);
+    assert_memory_equal(&c, &d, sizeof c);
+    size_t n_keys = 0;
+    stepper_config_keys(&n_keys);
+    assert_int_equal(n_keys, 33);
+    /* a bad value is refused with the file and the key named */
+    f = fopen(path, "w");
+    fprintf(f, "[stepper]\nfriction_coefficient = -1\n");
+    fclose(f);
+    assert_int_equal(stepper_config_load(path, &c, why, sizeof why), -1);
+    char expect[300];
+    snprintf(expect, sizeof expect, "%s: [stepper] friction_coefficient = -1 must be finite and > 0", path);
+    assert_string_equal(why, expect);
+    f = fopen(path, "w");
+    fprintf(f, "[stepper]\nfriction = 0.3\n");
+    fclose(f);
+    assert_int_equal(stepper_config_load(path, &c, why, sizeof why), -1);
+    assert_non_null(strstr(why, ":2:"));
+    unlink(path);
 }
 
 int main(void)
