@@ -149,12 +149,17 @@ static void walks_at_the_closed_form_step_length(void **state)
 static void step_length_follows_each_term(void **state)
 {
     (void)state;
-    for (int variant = 0; variant < 2; variant++) {
+    for (int variant = 0; variant < 3; variant++) {
         run_t *r = run_default(STEPPER_MECHANICS_FAST);
         if (variant == 0)
             r->cfg.hysteresis_enabled = false;
-        else
+        else if (variant == 1)
             r->cfg.guide_friction_N = 2.0, r->cfg.shear.d_m_per_V = 1.5e-8;
+        else {
+            r->shape.shear_amplitude_V = 60.0;  /* a smaller loop: H depends on the sweep */
+            char why[200];
+            assert_int_equal(stepper_waveform_seed003(&r->shape, &r->wf, why, sizeof why), 0);
+        }
         stepper_t *s = make(r);
         enum { N = 4 * SAMPLES_PER_CYCLE };
         static double x[N];
@@ -273,11 +278,12 @@ static void fast_agrees_with_the_cvode_reference(void **state)
         const char *name;
         double tilt_rad, mismatch_m;
         int substeps;
-        double bound_m;
+        double cycles_per_s, bound_m;
     } cases[] = {
-        {"aligned", 0.0, 0.0, 10, 0.2e-9},
-        {"tilt + mismatch", 0.05, 0.1e-6, 10, 2e-9},
-        {"tilt + mismatch, 80 substeps", 0.05, 0.1e-6, 80, 0.1e-9},
+        {"aligned", 0.0, 0.0, 10, 10.0, 0.2e-9},
+        {"tilt + mismatch", 0.05, 0.1e-6, 10, 10.0, 2e-9},
+        {"tilt + mismatch, 80 substeps", 0.05, 0.1e-6, 80, 10.0, 0.1e-9},
+        {"aligned, 100 cycles/s (30 cycles)", 0.0, 0.0, 10, 100.0, 6e-9},
     };
     for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
         double *xs[2] = {x_fast, x_cvode};
@@ -285,10 +291,11 @@ static void fast_agrees_with_the_cvode_reference(void **state)
             run_t *r = run_default((stepper_mechanics_t)mech);
             r->cfg.tilt_rad[0] = cases[c].tilt_rad, r->cfg.length_mismatch_m[1] = cases[c].mismatch_m;
             r->cfg.substeps_per_sample = cases[c].substeps;
+            r->cycles_per_s = cases[c].cycles_per_s;
             stepper_t *s = make(r);
             drive(s, r, 0.0, 1.0, N, xs[mech]);
             if (mech == STEPPER_MECHANICS_CVODE)
-                print_message("cvode: %.1f steps a sample, %lld events in 3 cycles\n",
+                print_message("cvode: %.1f steps a sample, %lld events located\n",
                               (double)stepper_state(s)->solver_steps / N, (long long)stepper_state(s)->events);
             stepper_destroy(s);
             free(r);
@@ -296,7 +303,7 @@ static void fast_agrees_with_the_cvode_reference(void **state)
         double worst = 0.0;
         for (int k = 0; k < N; k++)
             worst = fmax(worst, fabs(x_fast[k] - x_cvode[k]));
-        print_message("%s: max |fast - cvode| over 3 cycles %.3f nm (travel %.3f um)\n", cases[c].name, worst * 1e9,
+        print_message("%s: max |fast - cvode| %.3f nm (travel %.3f um)\n", cases[c].name, worst * 1e9,
                       x_cvode[N - 1] * 1e6);
         assert_true(worst < cases[c].bound_m);
     }
