@@ -244,13 +244,20 @@ static void energy_balances(void **state)
         r->cfg.length_mismatch_m[1] = 0.2e-6;  /* slip at the handovers, not only stick */
         r->cfg.tilt_rad[0] = 0.2;
         stepper_t *s = make(r);
-        double alpha = 0.0, worst = 0.0, slip_min = 0.0, guide_min = 0.0;
+        double alpha = 0.0, worst = 0.0, slip_min = 0.0, guide_min = 0.0, excess_N = -HUGE_VAL;
+        int n_slip = 0;
         for (int k = 0; k < 4 * SAMPLES_PER_CYCLE; k++) {
             alpha = drive(s, r, alpha, 1.0, 1, NULL);
             const stepper_state_t *st = stepper_state(s);
             double residual = st->work_in_J - (st->kinetic_J + st->stored_J + st->dissipated_slip_J +
                                                st->dissipated_guide_J);
             worst = fmax(worst, fabs(residual) / st->work_in_J);
+            for (int g = 0; g < 2; g++) { /* Coulomb's bound, and no force without contact */
+                double bound_N = r->cfg.friction_coefficient * st->normal_force_N[g];
+                excess_N = fmax(excess_N, fabs(st->tangential_force_N[g]) - bound_N);
+                if (st->contact[g] == STEPPER_CONTACT_SLIP)
+                    n_slip++;
+            }
             slip_min = fmin(slip_min, st->dissipated_slip_J);
             guide_min = fmin(guide_min, st->dissipated_guide_J);
         }
@@ -258,6 +265,12 @@ static void energy_balances(void **state)
         print_message("%s: work in %.4e J = kinetic %.3e + stored %.3e + slip %.4e + guide %.4e; worst "
                       "|residual| / work %.2e\n", stepper_mechanics_names[mech], st->work_in_J, st->kinetic_J,
                       st->stored_J, st->dissipated_slip_J, st->dissipated_guide_J, worst);
+        print_message("%s: max |F_g| - mu N_g %.2e N over %d samples in slip\n", stepper_mechanics_names[mech],
+                      excess_N, n_slip);
+        /* fast: the play clamps exactly; cvode: within its root location and tolerances
+         * (k_t absolute_tolerance_m = 1e-6 N) */
+        assert_true(excess_N <= (mech == STEPPER_MECHANICS_CVODE ? 1e-8 : 1e-13));
+        assert_true(n_slip > 0);
         assert_true(st->dissipated_slip_J > 0.01 * st->work_in_J); /* the case does slip */
         assert_true(slip_min >= 0.0 && guide_min >= 0.0);
         /* CVODE: its rtol 1e-8 accumulated over ~1.7e5 steps; FAST: first order in the substep */
