@@ -244,7 +244,9 @@ static void energy_balances(void **state)
         r->cfg.length_mismatch_m[1] = 0.2e-6;  /* slip at the handovers, not only stick */
         r->cfg.tilt_rad[0] = 0.2;
         stepper_t *s = make(r);
+        /* the dissipation's increments over each sample: never negative (passive contacts) */
         double alpha = 0.0, worst = 0.0, slip_min = 0.0, guide_min = 0.0, excess_N = -HUGE_VAL;
+        double slip_before = stepper_state(s)->dissipated_slip_J, guide_before = stepper_state(s)->dissipated_guide_J;
         int n_slip = 0;
         for (int k = 0; k < 4 * SAMPLES_PER_CYCLE; k++) {
             alpha = drive(s, r, alpha, 1.0, 1, NULL);
@@ -258,8 +260,9 @@ static void energy_balances(void **state)
                 if (st->contact[g] == STEPPER_CONTACT_SLIP)
                     n_slip++;
             }
-            slip_min = fmin(slip_min, st->dissipated_slip_J);
-            guide_min = fmin(guide_min, st->dissipated_guide_J);
+            slip_min = fmin(slip_min, st->dissipated_slip_J - slip_before);
+            guide_min = fmin(guide_min, st->dissipated_guide_J - guide_before);
+            slip_before = st->dissipated_slip_J, guide_before = st->dissipated_guide_J;
         }
         const stepper_state_t *st = stepper_state(s);
         print_message("%s: work in %.4e J = kinetic %.3e + stored %.3e + slip %.4e + guide %.4e; worst "
@@ -272,6 +275,8 @@ static void energy_balances(void **state)
         assert_true(excess_N <= (mech == STEPPER_MECHANICS_CVODE ? 1e-8 : 1e-13));
         assert_true(n_slip > 0);
         assert_true(st->dissipated_slip_J > 0.01 * st->work_in_J); /* the case does slip */
+        print_message("%s: smallest dissipation over a sample: slip %.2e J, guide %.2e J\n",
+                      stepper_mechanics_names[mech], slip_min, guide_min);
         assert_true(slip_min >= 0.0 && guide_min >= 0.0);
         /* CVODE: its rtol 1e-8 accumulated over ~1.7e5 steps; FAST: first order in the substep */
         assert_true(worst < (mech == STEPPER_MECHANICS_CVODE ? 1e-4 : 2.5e-3));
