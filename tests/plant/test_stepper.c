@@ -392,6 +392,53 @@ static void step_does_not_allocate(void **state)
     }
 }
 
+/* A harsh drive: every 7 samples all four channels jump to a random voltage in the full
+ * range (impacts, slips, lift-offs mid-stroke). cvode locates thousands of transitions and
+ * keeps its energy balance; fast, made for waveforms smooth on the scale of a substep,
+ * converges to it as its substeps grow. */
+static double random_drive(stepper_mechanics_t mechanics, int substeps, double *residual, int64_t *events)
+{
+    stepper_config_t c;
+    stepper_config_default(&c);
+    c.mechanics = mechanics, c.substeps_per_sample = substeps;
+    c.tilt_rad[0] = 0.1, c.length_mismatch_m[1] = 0.3e-6;
+    stepper_t *s = stepper_create(&c, NULL, 0);
+    assert_non_null(s);
+    uint64_t seed = 12345;
+    double u[STEPPER_CHANNELS] = {0};
+    for (int k = 0; k < 5000; k++) {
+        for (int i = 0; k % 7 == 0 && i < STEPPER_CHANNELS; i++) {
+            seed = seed * 6364136223846793005ULL + 1442695040888963407ULL;   /* Knuth's LCG */
+            u[i] = -150.0 + 300.0 * (double)(seed >> 11) / 9007199254740992.0;
+        }
+        assert_int_equal(stepper_step(s, u), STEPPER_OK);
+    }
+    const stepper_state_t *st = stepper_state(s);
+    *residual = fabs(st->work_in_J - (st->kinetic_J + st->stored_J + st->dissipated_slip_J + st->dissipated_guide_J)) /
+                st->work_in_J;
+    *events = st->events;
+    double x = st->mover_m;
+    stepper_destroy(s);
+    return x;
+}
+
+static void random_steps_balance_and_fast_converges(void **state)
+{
+    (void)state;
+    double res_cv, res_10, res_400;
+    int64_t events, none;
+    double x_cv = random_drive(STEPPER_MECHANICS_CVODE, 10, &res_cv, &events);
+    double x_10 = random_drive(STEPPER_MECHANICS_FAST, 10, &res_10, &none);
+    double x_400 = random_drive(STEPPER_MECHANICS_FAST, 400, &res_400, &none);
+    print_message("random full-range steps: cvode %lld events, |residual| / work %.2e; fast |residual| / work "
+                  "%.2e (10 substeps), %.2e (400); mover %.2f nm from cvode's (10), %.2f nm (400)\n",
+                  (long long)events, res_cv, res_10, res_400, 1e9 * fabs(x_10 - x_cv), 1e9 * fabs(x_400 - x_cv));
+    assert_true(events > 1000);
+    assert_true(res_cv < 2e-5);
+    assert_true(res_400 < 5e-3 && res_10 > 10.0 * res_400);
+    assert_true(fabs(x_400 - x_cv) < 15e-9 && fabs(x_10 - x_cv) > 10.0 * fabs(x_400 - x_cv));
+}
+
 static void bad_input_is_refused(void **state)
 {
     (void)state;
@@ -536,6 +583,7 @@ int main(void)
         cmocka_unit_test(energy_balances),
         cmocka_unit_test(fast_agrees_with_the_cvode_reference),
         cmocka_unit_test(disturbances_repeat_in_the_angle_domain),
+        cmocka_unit_test(random_steps_balance_and_fast_converges),
         cmocka_unit_test(step_does_not_allocate),
         cmocka_unit_test(bad_input_is_refused),
         cmocka_unit_test(waveform_tables_load),
