@@ -1,5 +1,6 @@
 # Hysteresis models shared by plant_sim and controller (docs/models.md): Bouc-Wen and its
-# inverse feedforward, PI / MPI and their inverses, the M(p) form, identification.
+# inverse feedforward, PI / MPI and their inverses, the M(p) form, identification; and
+# csv_columns.c, the CSV reader of pea_identify and of the stepper's waveform tables.
 find_package(NLopt REQUIRED)
 
 add_library(pea_hysteresis STATIC
