@@ -92,24 +92,30 @@ int stepper_config_check(const stepper_config_t *c, char *why, size_t why_bytes)
     };
     for (size_t i = 0; i < sizeof nonneg / sizeof nonneg[0]; i++)
         if (!(isfinite(nonneg[i].value) && nonneg[i].value >= 0.0)) {
-            snprintf(buf, sizeof buf, "[stepper] %s = %g must be finite and >= 0", nonneg[i].name, nonneg[i].value);
+            snprintf(buf, sizeof buf, "[stepper] %s = %g must be finite and >= 0", nonneg[i].name,
+                     nonneg[i].value);
             return fail_why(why, why_bytes, buf);
         }
     for (int g = 0; g < 2; g++)
         if (!(isfinite(c->length_mismatch_m[g]) && isfinite(c->tilt_rad[g]) && fabs(c->tilt_rad[g]) < 0.5)) {
-            snprintf(buf, sizeof buf, "[stepper] group%d_length_mismatch_m, group%d_tilt_rad = %g, %g: need finite "
-                     "values, |tilt| < 0.5 rad", g + 1, g + 1, c->length_mismatch_m[g], c->tilt_rad[g]);
+            snprintf(buf, sizeof buf,
+                     "[stepper] group%d_length_mismatch_m, group%d_tilt_rad = %g, %g: need finite "
+                     "values, |tilt| < 0.5 rad",
+                     g + 1, g + 1, c->length_mismatch_m[g], c->tilt_rad[g]);
             return fail_why(why, why_bytes, buf);
         }
-    if (!(isfinite(c->amplifier_min_V) && isfinite(c->amplifier_max_V) && c->amplifier_min_V < c->amplifier_max_V)) {
-        snprintf(buf, sizeof buf, "[stepper] amplifier_min_V = %g, amplifier_max_V = %g: need finite min < max",
+    if (!(isfinite(c->amplifier_min_V) && isfinite(c->amplifier_max_V) &&
+          c->amplifier_min_V < c->amplifier_max_V)) {
+        snprintf(buf, sizeof buf,
+                 "[stepper] amplifier_min_V = %g, amplifier_max_V = %g: need finite min < max",
                  c->amplifier_min_V, c->amplifier_max_V);
         return fail_why(why, why_bytes, buf);
     }
     if (c->mechanics != STEPPER_MECHANICS_FAST && c->mechanics != STEPPER_MECHANICS_CVODE)
         return fail_why(why, why_bytes, "[stepper] mechanics: not one of fast cvode");
     if (c->substeps_per_sample < 1 || c->substeps_per_sample > 1000) {
-        snprintf(buf, sizeof buf, "[stepper] substeps_per_sample = %d must be in [1, 1000]", c->substeps_per_sample);
+        snprintf(buf, sizeof buf, "[stepper] substeps_per_sample = %d must be in [1, 1000]",
+                 c->substeps_per_sample);
         return fail_why(why, why_bytes, buf);
     }
     return STEPPER_OK;
@@ -148,7 +154,8 @@ static const pea_ini_key_t stepper_keys[] = {
     K("group1_tilt_rad", PEA_INI_DOUBLE, tilt_rad[0]),
     K("group2_tilt_rad", PEA_INI_DOUBLE, tilt_rad[1]),
     PEA_INI_CHOICE_KEY("stepper", "mechanics", stepper_config_t, mechanics, stepper_mechanics_names),
-    PEA_INI_RANGE_KEY("stepper", "substeps_per_sample", PEA_INI_INT, stepper_config_t, substeps_per_sample, 1, 1000),
+    PEA_INI_RANGE_KEY("stepper", "substeps_per_sample", PEA_INI_INT, stepper_config_t, substeps_per_sample, 1,
+                      1000),
     K("relative_tolerance", PEA_INI_DOUBLE, relative_tolerance),
     K("absolute_tolerance_m", PEA_INI_DOUBLE, absolute_tolerance_m),
 };
@@ -168,18 +175,28 @@ void stepper_config_print(FILE *out, const stepper_config_t *cfg)
         const pea_ini_key_t *k = &stepper_keys[i];
         const char *field = base + k->offset;
         switch (k->type) {
-        case PEA_INI_DOUBLE: fprintf(out, "%s = %.17g\n", k->key, *(const double *)(const void *)field); break;
-        case PEA_INI_INT: fprintf(out, "%s = %d\n", k->key, *(const int *)(const void *)field); break;
-        case PEA_INI_BOOL: fprintf(out, "%s = %s\n", k->key, *(const bool *)(const void *)field ? "true" : "false"); break;
-        case PEA_INI_CHOICE: fprintf(out, "%s = %s\n", k->key, k->choices[*(const int *)(const void *)field]); break;
-        default: break; /* the table has no other types */
+        case PEA_INI_DOUBLE:
+            fprintf(out, "%s = %.17g\n", k->key, *(const double *)(const void *)field);
+            break;
+        case PEA_INI_INT:
+            fprintf(out, "%s = %d\n", k->key, *(const int *)(const void *)field);
+            break;
+        case PEA_INI_BOOL:
+            fprintf(out, "%s = %s\n", k->key, *(const bool *)(const void *)field ? "true" : "false");
+            break;
+        case PEA_INI_CHOICE:
+            fprintf(out, "%s = %s\n", k->key, k->choices[*(const int *)(const void *)field]);
+            break;
+        default:
+            break; /* the table has no other types */
         }
     }
 }
 
 int stepper_config_load(const char *path, stepper_config_t *cfg, char *why, size_t why_bytes)
 {
-    if (pea_ini_load(path, stepper_keys, sizeof stepper_keys / sizeof stepper_keys[0], cfg, why, why_bytes) != 0)
+    if (pea_ini_load(path, stepper_keys, sizeof stepper_keys / sizeof stepper_keys[0], cfg, why, why_bytes) !=
+        0)
         return -1;
     if (stepper_config_check(cfg, why, why_bytes) != STEPPER_OK) {
         char line[300];
@@ -224,7 +241,8 @@ double stepper_model_stored_J(const stepper_model_t *m, const double *y)
     stepper_kinematics_t k;
     stepper_model_kinematics(m, y, &k);
     const stepper_config_t *c = &m->cfg;
-    return 0.5 * (k.force_N[0] * k.force_N[0] + k.force_N[1] * k.force_N[1]) / c->tangential_stiffness_N_per_m +
+    return 0.5 * (k.force_N[0] * k.force_N[0] + k.force_N[1] * k.force_N[1]) /
+               c->tangential_stiffness_N_per_m +
            0.5 * k.guide_N * k.guide_N / c->guide_stiffness_N_per_m;
 }
 
@@ -241,7 +259,7 @@ stepper_contact_t stepper_model_contact_of(const stepper_kinematics_t *k, int g,
  * n = 1), the plays are updated exactly at the substep's end, and the mover by
  * semi-implicit Euler (velocity first, damping implicit). */
 typedef struct {
-    double decay;                   /* exp(-2 pi f_a dt) over one substep */
+    double decay; /* exp(-2 pi f_a dt) over one substep */
     double dt_s;
 } stepper_fast_t;
 
@@ -289,12 +307,14 @@ static int fast_step(void *self, stepper_model_t *m, int64_t k, int64_t *steps, 
         const double f_old[2] = {kin.force_N[0], kin.force_N[1]};
         const double xi_old[2] = {kin.xi_m[0], kin.xi_m[1]};
         const double f_total_N = kin.force_N[0] + kin.force_N[1] - kin.guide_N;
-        y[Y_V] = (y[Y_V] + dt * f_total_N / c->mover_mass_kg) / (1.0 + dt * c->guide_damping_N_s_per_m / c->mover_mass_kg);
+        y[Y_V] = (y[Y_V] + dt * f_total_N / c->mover_mass_kg) /
+                 (1.0 + dt * c->guide_damping_N_s_per_m / c->mover_mass_kg);
         y[Y_X] += dt * y[Y_V];
         stepper_model_kinematics(m, y, &kin);
         /* The plays at the substep's end: the slip a moves only as far as the bound needs. */
         for (int g = 0; g < 2; g++) {
-            double a = clamp_to(y[Y_A1 + g], kin.w_m[g] - kin.threshold_m[g], kin.w_m[g] + kin.threshold_m[g]);
+            double a =
+                clamp_to(y[Y_A1 + g], kin.w_m[g] - kin.threshold_m[g], kin.w_m[g] + kin.threshold_m[g]);
             double da = a - y[Y_A1 + g];
             y[Y_A1 + g] = a;
             kin.force_N[g] = c->tangential_stiffness_N_per_m * (kin.w_m[g] - a);
@@ -368,7 +388,8 @@ stepper_t *stepper_create(const stepper_config_t *cfg, char *why, size_t why_byt
     s->model.amplifier_rate_per_s = 2.0 * M_PI * cfg->amplifier_bandwidth_Hz;
     for (int g = 0; g < 2; g++)
         s->model.contact[g] = STEPPER_CONTACT_LIFTED;
-    s->integrator = cfg->mechanics == STEPPER_MECHANICS_CVODE ? &stepper_integrator_cvode : &stepper_integrator_fast;
+    s->integrator =
+        cfg->mechanics == STEPPER_MECHANICS_CVODE ? &stepper_integrator_cvode : &stepper_integrator_fast;
     s->integrator_state = s->integrator->create(&s->model, why, why_bytes);
     if (!s->integrator_state) {
         free(s);
@@ -399,8 +420,8 @@ int stepper_step(stepper_t *s, const double *u_V)
             s->state.clamped_commands++;
         s->model.target_V[i] = target;
     }
-    int rc = s->integrator->step(s->integrator_state, &s->model, s->state.sample_index, &s->state.solver_steps,
-                                 &s->state.events);
+    int rc = s->integrator->step(s->integrator_state, &s->model, s->state.sample_index,
+                                 &s->state.solver_steps, &s->state.events);
     if (rc != STEPPER_OK)
         return rc;
     s->state.sample_index++;

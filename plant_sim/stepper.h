@@ -38,9 +38,9 @@
 
 typedef enum {
     STEPPER_OK = 0,
-    STEPPER_E_CONFIG = -1,  /* invalid configuration (stepper_config_check) */
-    STEPPER_E_SOLVER = -3,  /* CVODE failed */
-    STEPPER_E_INPUT = -4,   /* a non-finite drive voltage: refused, nothing integrated */
+    STEPPER_E_CONFIG = -1, /* invalid configuration (stepper_config_check) */
+    STEPPER_E_SOLVER = -3, /* CVODE failed */
+    STEPPER_E_INPUT = -4,  /* a non-finite drive voltage: refused, nothing integrated */
 } stepper_error_t;
 
 /* The drive channels, in the order of the step's u_V[] and of a waveform table's columns. */
@@ -53,64 +53,64 @@ typedef enum {
 
 /* A contact's state. */
 typedef enum {
-    STEPPER_CONTACT_LIFTED = 0,  /* N = 0: no tangential force */
-    STEPPER_CONTACT_STICK = 1,   /* |F| < mu N: the tip moves with the mover */
-    STEPPER_CONTACT_SLIP = 2,    /* |F| = mu N, sliding */
+    STEPPER_CONTACT_LIFTED = 0, /* N = 0: no tangential force */
+    STEPPER_CONTACT_STICK = 1,  /* |F| < mu N: the tip moves with the mover */
+    STEPPER_CONTACT_SLIP = 2,   /* |F| = mu N, sliding */
 } stepper_contact_t;
 
 typedef struct {
     double sample_period_s;
     /* amplifiers, one per channel, the same for all four */
-    double amplifier_bandwidth_Hz;    /* first order, > 0 */
-    double amplifier_min_V;           /* u_i clamped to [min, max] */
+    double amplifier_bandwidth_Hz; /* first order, > 0 */
+    double amplifier_min_V;        /* u_i clamped to [min, max] */
     double amplifier_max_V;
     /* elements (Bouc-Wen, seed 000's form; d_m_per_V: stroke per volt of the element) */
-    bouc_wen_params_t clamp;          /* longitudinal elements, normal direction */
-    bouc_wen_params_t shear;          /* shear elements, tangential direction */
-    bool hysteresis_enabled;          /* false: h = 0 (linear elements) */
+    bouc_wen_params_t clamp; /* longitudinal elements, normal direction */
+    bouc_wen_params_t shear; /* shear elements, tangential direction */
+    bool hysteresis_enabled; /* false: h = 0 (linear elements) */
     /* contact between the shear tips and the mover */
-    double normal_stiffness_N_per_m;  /* k_n: clamp element and contact in series */
-    double contact_gap_m;             /* clamp extension at which the tips touch the mover */
+    double normal_stiffness_N_per_m;     /* k_n: clamp element and contact in series */
+    double contact_gap_m;                /* clamp extension at which the tips touch the mover */
     double tangential_stiffness_N_per_m; /* k_t: shear element and tip in series, per group */
-    double friction_coefficient;      /* mu [-], tip on mover */
+    double friction_coefficient;         /* mu [-], tip on mover */
     /* mover and guide */
     double mover_mass_kg;
-    double guide_damping_N_s_per_m;   /* b, viscous */
-    double guide_friction_N;          /* F_c, Coulomb */
-    double guide_stiffness_N_per_m;   /* k_G: presliding stiffness of the guide */
+    double guide_damping_N_s_per_m; /* b, viscous */
+    double guide_friction_N;        /* F_c, Coulomb */
+    double guide_stiffness_N_per_m; /* k_G: presliding stiffness of the guide */
     /* walking disturbances reproducible in alpha (seed 003): per group */
-    double length_mismatch_m[2];      /* added to zeta_g: one group clamps earlier and harder */
-    double tilt_rad[2];               /* misalignment: the tip moves tangentially by tilt zeta */
+    double length_mismatch_m[2]; /* added to zeta_g: one group clamps earlier and harder */
+    double tilt_rad[2];          /* misalignment: the tip moves tangentially by tilt zeta */
     /* solver */
     stepper_mechanics_t mechanics;
-    int substeps_per_sample;          /* FAST: 1..1000 */
-    double relative_tolerance;        /* CVODE rtol */
-    double absolute_tolerance_m;      /* CVODE: on the displacements; other states scaled from it */
+    int substeps_per_sample;     /* FAST: 1..1000 */
+    double relative_tolerance;   /* CVODE rtol */
+    double absolute_tolerance_m; /* CVODE: on the displacements; other states scaled from it */
 } stepper_config_t;
 
 /* The true state after the last step. */
 typedef struct {
     int64_t sample_index;
     double t_s;
-    double mover_m;                   /* x: the output */
+    double mover_m; /* x: the output */
     double mover_velocity_m_per_s;
     double amplifier_V[STEPPER_CHANNELS];
     double hysteresis_m[STEPPER_CHANNELS];
-    double clamp_extension_m[2];      /* zeta_g */
-    double shear_stroke_m[2];         /* xi_g */
-    double normal_force_N[2];         /* N_g */
-    double tangential_force_N[2];     /* F_g, on the mover */
-    double guide_force_N;             /* F_G + b x', against the mover */
+    double clamp_extension_m[2];  /* zeta_g */
+    double shear_stroke_m[2];     /* xi_g */
+    double normal_force_N[2];     /* N_g */
+    double tangential_force_N[2]; /* F_g, on the mover */
+    double guide_force_N;         /* F_G + b x', against the mover */
     stepper_contact_t contact[2];
     /* energy since create [J]: work_in = kinetic + stored + dissipated (docs/models.md) */
-    double work_in_J;                 /* sum of int F_g dxi_g: the shear elements' work */
+    double work_in_J; /* sum of int F_g dxi_g: the shear elements' work */
     double kinetic_J;
-    double stored_J;                  /* contact and guide springs */
-    double dissipated_slip_J;         /* sum of int F_g da_g */
-    double dissipated_guide_J;        /* int F_G da_G + int b x'^2 dt */
-    int64_t solver_steps;             /* substeps (FAST) or CVODE steps since create */
-    int64_t events;                   /* contact transitions located (CVODE) */
-    int64_t clamped_commands;         /* drive voltages outside the amplifier limits */
+    double stored_J;           /* contact and guide springs */
+    double dissipated_slip_J;  /* sum of int F_g da_g */
+    double dissipated_guide_J; /* int F_G da_G + int b x'^2 dt */
+    int64_t solver_steps;      /* substeps (FAST) or CVODE steps since create */
+    int64_t events;            /* contact transitions located (CVODE) */
+    int64_t clamped_commands;  /* drive voltages outside the amplifier limits */
 } stepper_state_t;
 
 /* Assumed parameters (docs/models.md says why each): a stepper walking ~3.4 um a cycle,
@@ -162,8 +162,8 @@ typedef struct {
  * Clamp voltages between clamp_low_V and clamp_high_V, shear between -S and +S. */
 typedef struct {
     double clamp_low_V, clamp_high_V;
-    double shear_amplitude_V;        /* S */
-    double transition_rad;           /* tau: the width of B and of D, in (0, pi) */
+    double shear_amplitude_V; /* S */
+    double transition_rad;    /* tau: the width of B and of D, in (0, pi) */
     int n_points;
 } stepper_waveform_shape_t;
 

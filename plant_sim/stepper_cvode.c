@@ -28,16 +28,15 @@ typedef struct {
     SUNLinearSolver solver;
     void *cvode;
     stepper_model_t *m;
-    double sign[2];                  /* slip direction of a slipping contact */
+    double sign[2]; /* slip direction of a slipping contact */
     bool guide_slip;
     double guide_sign;
-    long counted_steps;
 } stepper_cvode_t;
 
 typedef struct {
     double dva[STEPPER_CHANNELS], dh[STEPPER_CHANNELS];
     double dzeta[2], dxi[2], dw[2], dr[2];
-    double r_m[2];                   /* mu k_n (zeta - gap) / k_t, unclamped (negative when lifted) */
+    double r_m[2]; /* mu k_n (zeta - gap) / k_t, unclamped (negative when lifted) */
 } stepper_rates_t;
 
 static void rates(const stepper_model_t *m, const double *y, stepper_rates_t *r)
@@ -45,9 +44,11 @@ static void rates(const stepper_model_t *m, const double *y, stepper_rates_t *r)
     const stepper_config_t *c = &m->cfg;
     for (int i = 0; i < STEPPER_CHANNELS; i++) {
         r->dva[i] = m->amplifier_rate_per_s * (m->target_V[i] - y[Y_VA + i]);
-        r->dh[i] = c->hysteresis_enabled ? bouc_wen_rate(stepper_model_element(m, i), r->dva[i], y[Y_H + i]) : 0.0;
+        r->dh[i] =
+            c->hysteresis_enabled ? bouc_wen_rate(stepper_model_element(m, i), r->dva[i], y[Y_H + i]) : 0.0;
     }
-    const double r_per_zeta = c->friction_coefficient * c->normal_stiffness_N_per_m / c->tangential_stiffness_N_per_m;
+    const double r_per_zeta =
+        c->friction_coefficient * c->normal_stiffness_N_per_m / c->tangential_stiffness_N_per_m;
     stepper_kinematics_t k;
     stepper_model_kinematics(m, y, &k);
     for (int g = 0; g < 2; g++) {
@@ -80,9 +81,14 @@ static int stepper_rhs(sunrealtype t, N_Vector yv, N_Vector ydot, void *user)
     for (int g = 0; g < 2; g++) {
         double da;
         switch (m->contact[g]) {
-        case STEPPER_CONTACT_LIFTED: force_N[g] = 0.0, da = r.dw[g]; break;
-        case STEPPER_CONTACT_STICK: force_N[g] = k.force_N[g], da = 0.0; break;
-        default: force_N[g] = k.force_N[g], da = r.dw[g] - cv->sign[g] * r.dr[g];
+        case STEPPER_CONTACT_LIFTED:
+            force_N[g] = 0.0, da = r.dw[g];
+            break;
+        case STEPPER_CONTACT_STICK:
+            force_N[g] = k.force_N[g], da = 0.0;
+            break;
+        default:
+            force_N[g] = k.force_N[g], da = r.dw[g] - cv->sign[g] * r.dr[g];
         }
         dy[Y_A1 + g] = da;
         work_W += force_N[g] * r.dxi[g];
@@ -115,9 +121,14 @@ static int stepper_roots(sunrealtype t, N_Vector yv, sunrealtype *gout, void *us
         const double above_m = k.zeta_m[g] - c->contact_gap_m;
         gout[R_LIFT1 + g] = m->contact[g] == STEPPER_CONTACT_LIFTED ? -above_m : above_m;
         switch (m->contact[g]) {
-        case STEPPER_CONTACT_LIFTED: gout[R_MODE1 + g] = 1.0; break;
-        case STEPPER_CONTACT_STICK: gout[R_MODE1 + g] = r.r_m[g] - fabs(k.w_m[g] - y[Y_A1 + g]); break;
-        default: gout[R_MODE1 + g] = cv->sign[g] * (r.dw[g] - cv->sign[g] * r.dr[g]); /* slip rate */
+        case STEPPER_CONTACT_LIFTED:
+            gout[R_MODE1 + g] = 1.0;
+            break;
+        case STEPPER_CONTACT_STICK:
+            gout[R_MODE1 + g] = r.r_m[g] - fabs(k.w_m[g] - y[Y_A1 + g]);
+            break;
+        default:
+            gout[R_MODE1 + g] = cv->sign[g] * (r.dw[g] - cv->sign[g] * r.dr[g]); /* slip rate */
         }
     }
     const double r_guide_m = c->guide_friction_N / c->guide_stiffness_N_per_m;
@@ -157,12 +168,12 @@ static void settle_modes(stepper_cvode_t *cv, const int *fired)
         rates(m, y, &r);
         if (fired[R_LIFT1 + g]) {
             if (m->contact[g] == STEPPER_CONTACT_LIFTED) {
-                m->contact[g] = STEPPER_CONTACT_STICK;   /* touchdown: F = 0 */
+                m->contact[g] = STEPPER_CONTACT_STICK; /* touchdown: F = 0 */
                 y[Y_A1 + g] = k.w_m[g];
                 rates(m, y, &r);
                 enter_contact(cv, g, &r);
             } else {
-                m->contact[g] = STEPPER_CONTACT_LIFTED;  /* lift off */
+                m->contact[g] = STEPPER_CONTACT_LIFTED; /* lift off */
                 y[Y_A1 + g] = k.w_m[g];
             }
         } else if (fired[R_MODE1 + g]) {
@@ -172,8 +183,9 @@ static void settle_modes(stepper_cvode_t *cv, const int *fired)
             } else if (m->contact[g] == STEPPER_CONTACT_SLIP) {
                 m->contact[g] = STEPPER_CONTACT_STICK;
             }
-        } else if (m->contact[g] == STEPPER_CONTACT_SLIP && cv->sign[g] * (r.dw[g] - cv->sign[g] * r.dr[g]) < 0.0) {
-            m->contact[g] = STEPPER_CONTACT_STICK;      /* the drive changed: the slip stops */
+        } else if (m->contact[g] == STEPPER_CONTACT_SLIP &&
+                   cv->sign[g] * (r.dw[g] - cv->sign[g] * r.dr[g]) < 0.0) {
+            m->contact[g] = STEPPER_CONTACT_STICK; /* the drive changed: the slip stops */
         }
         if (m->contact[g] == STEPPER_CONTACT_SLIP)
             y[Y_A1 + g] = k.w_m[g] - cv->sign[g] * fmax(r.r_m[g], 0.0);
@@ -243,7 +255,8 @@ static void *cvode_create(stepper_model_t *m, char *why, size_t why_bytes)
     cv->cvode = CVodeCreate(CV_BDF, cv->sun);
     if (!cv->cvode || CVodeInit(cv->cvode, stepper_rhs, 0.0, cv->y) != CV_SUCCESS ||
         CVodeSVtolerances(cv->cvode, c->relative_tolerance, cv->abs_tol) != CV_SUCCESS ||
-        CVodeSetUserData(cv->cvode, cv) != CV_SUCCESS || CVodeSetMaxNumSteps(cv->cvode, 100000) != CV_SUCCESS ||
+        CVodeSetUserData(cv->cvode, cv) != CV_SUCCESS ||
+        CVodeSetMaxNumSteps(cv->cvode, 100000) != CV_SUCCESS ||
         CVodeRootInit(cv->cvode, N_ROOTS, stepper_roots) != CV_SUCCESS ||
         CVodeSetRootDirection(cv->cvode, dir) != CV_SUCCESS)
         goto fail;
@@ -265,7 +278,7 @@ static int cvode_step(void *self, stepper_model_t *m, int64_t k, int64_t *steps,
     const double t0_s = (double)k * m->cfg.sample_period_s;
     const double t1_s = (double)(k + 1) * m->cfg.sample_period_s;
     int none[N_ROOTS] = {0};
-    settle_modes(cv, none);          /* the new drive may stop a slip */
+    settle_modes(cv, none); /* the new drive may stop a slip */
     double t_s = t0_s;
     for (int n_events = 0;; n_events++) {
         if (n_events > EVENTS_PER_SAMPLE_MAX || CVodeReInit(cv->cvode, t_s, cv->y) != CV_SUCCESS ||

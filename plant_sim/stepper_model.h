@@ -21,30 +21,30 @@ enum {
     Y_A1,
     Y_A2,
     Y_AG,
-    Y_WORK,       /* sum int F_g dxi_g */
-    Y_SLIP,       /* sum int F_g da_g */
-    Y_GUIDE,      /* int F_G da_G + int b x'^2 dt */
+    Y_WORK,  /* sum int F_g dxi_g */
+    Y_SLIP,  /* sum int F_g da_g */
+    Y_GUIDE, /* int F_G da_G + int b x'^2 dt */
     Y_N
 };
 
 typedef struct {
     stepper_config_t cfg;
-    double amplifier_rate_per_s;         /* 2 pi f_a */
-    double target_V[STEPPER_CHANNELS];   /* sat(u): what the held drive asks for */
-    double y[Y_N];                       /* at the last sample instant */
-    stepper_contact_t contact[2];        /* the contacts' modes (set by both integrators) */
+    double amplifier_rate_per_s;       /* 2 pi f_a */
+    double target_V[STEPPER_CHANNELS]; /* sat(u): what the held drive asks for */
+    double y[Y_N];                     /* at the last sample instant */
+    stepper_contact_t contact[2];      /* the contacts' modes (set by both integrators) */
 } stepper_model_t;
 
 /* What follows from the state (no rates). */
 typedef struct {
-    double zeta_m[2];            /* clamp extension */
-    double xi_m[2];              /* shear tip free stroke */
+    double zeta_m[2]; /* clamp extension */
+    double xi_m[2];   /* shear tip free stroke */
     double normal_N[2];
-    double threshold_m[2];       /* r_g = mu N_g / k_t */
-    double w_m[2];               /* xi_g - x */
-    double force_N[2];           /* F_g = k_t (w_g - a_g) */
-    double slack_m[2];           /* r_g - |w_g - a_g|: > 0 stick, 0 on the slip bound */
-    double guide_N;              /* F_G = k_G (x - a_G), presliding spring only */
+    double threshold_m[2]; /* r_g = mu N_g / k_t */
+    double w_m[2];         /* xi_g - x */
+    double force_N[2];     /* F_g = k_t (w_g - a_g) */
+    double slack_m[2];     /* r_g - |w_g - a_g|: > 0 stick, 0 on the slip bound */
+    double guide_N;        /* F_G = k_G (x - a_G), presliding spring only */
 } stepper_kinematics_t;
 
 void stepper_model_kinematics(const stepper_model_t *m, const double *y, stepper_kinematics_t *k);

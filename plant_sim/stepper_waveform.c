@@ -55,14 +55,17 @@ static void group1(const stepper_waveform_shape_t *sh, double alpha, double *cla
     *shear_V = sh->shear_amplitude_V * s;
 }
 
-int stepper_waveform_seed003(const stepper_waveform_shape_t *sh, stepper_waveform_t *wf, char *why, size_t why_bytes)
+int stepper_waveform_seed003(const stepper_waveform_shape_t *sh, stepper_waveform_t *wf, char *why,
+                             size_t why_bytes)
 {
     if (!(isfinite(sh->clamp_low_V) && isfinite(sh->clamp_high_V) && sh->clamp_low_V < sh->clamp_high_V &&
           isfinite(sh->shear_amplitude_V) && sh->shear_amplitude_V > 0.0 && sh->transition_rad > 0.0 &&
           sh->transition_rad < M_PI && sh->n_points >= 8 && sh->n_points <= STEPPER_WAVEFORM_POINTS_MAX)) {
         if (why && why_bytes > 0)
-            snprintf(why, why_bytes, "waveform shape: need clamp_low_V < clamp_high_V, shear_amplitude_V > 0, "
-                     "0 < transition_rad < pi, 8 <= n_points <= %d", STEPPER_WAVEFORM_POINTS_MAX);
+            snprintf(why, why_bytes,
+                     "waveform shape: need clamp_low_V < clamp_high_V, shear_amplitude_V > 0, "
+                     "0 < transition_rad < pi, 8 <= n_points <= %d",
+                     STEPPER_WAVEFORM_POINTS_MAX);
         return STEPPER_E_CONFIG;
     }
     wf->n_points = sh->n_points;

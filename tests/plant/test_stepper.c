@@ -24,11 +24,12 @@ enum { SAMPLES_PER_CYCLE = 1000 }; /* 10 Hz cycles at 10 kHz */
  * F_c / k_t (docs/models.md derives both). */
 static double loop_extreme_m(const bouc_wen_params_t *p, double sweep_V)
 {
-    const double a = p->alpha * p->d_m_per_V, k1 = p->beta_per_V - p->gamma_per_V, k2 = p->beta_per_V + p->gamma_per_V;
+    const double a = p->alpha * p->d_m_per_V, k1 = p->beta_per_V - p->gamma_per_V,
+                 k2 = p->beta_per_V + p->gamma_per_V;
     double lo = 0.0, hi = a / k2;
     for (int i = 0; i < 200; i++) {
         double h = 0.5 * (lo + hi);
-        double s0 = log1p(h * k1 / a) / k1;            /* input span from -H to h = 0 */
+        double s0 = log1p(h * k1 / a) / k1; /* input span from -H to h = 0 */
         double end = a / k2 * (1.0 - exp(-k2 * (sweep_V - s0)));
         if (end > h)
             lo = h;
@@ -138,7 +139,7 @@ static void walks_at_the_closed_form_step_length(void **state)
                       stepper_mechanics_names[mech], fwd * 1e6, rev * 1e6, expect_m * 1e6,
                       fwd / expect_m - 1.0, -rev / expect_m - 1.0);
         assert_true(fabs(fwd / expect_m - 1.0) < 3e-5);
-        assert_true(fabs(-rev / expect_m - 1.0) < 3e-5);  /* reverses with the rate's sign */
+        assert_true(fabs(-rev / expect_m - 1.0) < 3e-5); /* reverses with the rate's sign */
     }
     free(r);
 }
@@ -156,7 +157,7 @@ static void step_length_follows_each_term(void **state)
         else if (variant == 1)
             r->cfg.guide_friction_N = 2.0, r->cfg.shear.d_m_per_V = 1.5e-8;
         else {
-            r->shape.shear_amplitude_V = 60.0;  /* a smaller loop: H depends on the sweep */
+            r->shape.shear_amplitude_V = 60.0; /* a smaller loop: H depends on the sweep */
             char why[200];
             assert_int_equal(stepper_waveform_seed003(&r->shape, &r->wf, why, sizeof why), 0);
         }
@@ -177,7 +178,7 @@ static void step_length_follows_each_term(void **state)
 static void stands_still_at_constant_angle(void **state)
 {
     (void)state;
-    const double holds_rad[] = {0.3 * M_PI, 0.85 * M_PI, 1.3 * M_PI, 1.9 * M_PI};  /* in A, B, C, D */
+    const double holds_rad[] = {0.3 * M_PI, 0.85 * M_PI, 1.3 * M_PI, 1.9 * M_PI}; /* in A, B, C, D */
     for (int mech = 0; mech < 2; mech++)
         for (size_t i = 0; i < sizeof holds_rad / sizeof holds_rad[0]; i++) {
             run_t *r = run_default((stepper_mechanics_t)mech);
@@ -186,7 +187,7 @@ static void stands_still_at_constant_angle(void **state)
             int n_walk = (int)((4.0 * M_PI + holds_rad[i]) / (2.0 * M_PI) * SAMPLES_PER_CYCLE);
             double alpha = drive(s, r, 0.0, 1.0, n_walk, NULL);
             r->cycles_per_s = 0.0;
-            drive(s, r, alpha, 1.0, 500, NULL);        /* 50 ms: the ring-down */
+            drive(s, r, alpha, 1.0, 500, NULL); /* 50 ms: the ring-down */
             double x0 = stepper_state(s)->mover_m;
             drive(s, r, alpha, 1.0, 2500, NULL);
             double moved = stepper_state(s)->mover_m - x0;
@@ -241,18 +242,19 @@ static void energy_balances(void **state)
     (void)state;
     for (int mech = 0; mech < 2; mech++) {
         run_t *r = run_default((stepper_mechanics_t)mech);
-        r->cfg.length_mismatch_m[1] = 0.2e-6;  /* slip at the handovers, not only stick */
+        r->cfg.length_mismatch_m[1] = 0.2e-6; /* slip at the handovers, not only stick */
         r->cfg.tilt_rad[0] = 0.2;
         stepper_t *s = make(r);
         /* the dissipation's increments over each sample: never negative (passive contacts) */
         double alpha = 0.0, worst = 0.0, slip_min = 0.0, guide_min = 0.0, excess_N = -HUGE_VAL;
-        double slip_before = stepper_state(s)->dissipated_slip_J, guide_before = stepper_state(s)->dissipated_guide_J;
+        double slip_before = stepper_state(s)->dissipated_slip_J,
+               guide_before = stepper_state(s)->dissipated_guide_J;
         int n_slip = 0;
         for (int k = 0; k < 4 * SAMPLES_PER_CYCLE; k++) {
             alpha = drive(s, r, alpha, 1.0, 1, NULL);
             const stepper_state_t *st = stepper_state(s);
-            double residual = st->work_in_J - (st->kinetic_J + st->stored_J + st->dissipated_slip_J +
-                                               st->dissipated_guide_J);
+            double residual = st->work_in_J -
+                              (st->kinetic_J + st->stored_J + st->dissipated_slip_J + st->dissipated_guide_J);
             worst = fmax(worst, fabs(residual) / st->work_in_J);
             for (int g = 0; g < 2; g++) { /* Coulomb's bound, and no force without contact */
                 double bound_N = r->cfg.friction_coefficient * st->normal_force_N[g];
@@ -266,10 +268,11 @@ static void energy_balances(void **state)
         }
         const stepper_state_t *st = stepper_state(s);
         print_message("%s: work in %.4e J = kinetic %.3e + stored %.3e + slip %.4e + guide %.4e; worst "
-                      "|residual| / work %.2e\n", stepper_mechanics_names[mech], st->work_in_J, st->kinetic_J,
-                      st->stored_J, st->dissipated_slip_J, st->dissipated_guide_J, worst);
-        print_message("%s: max |F_g| - mu N_g %.2e N over %d samples in slip\n", stepper_mechanics_names[mech],
-                      excess_N, n_slip);
+                      "|residual| / work %.2e\n",
+                      stepper_mechanics_names[mech], st->work_in_J, st->kinetic_J, st->stored_J,
+                      st->dissipated_slip_J, st->dissipated_guide_J, worst);
+        print_message("%s: max |F_g| - mu N_g %.2e N over %d samples in slip\n",
+                      stepper_mechanics_names[mech], excess_N, n_slip);
         /* fast: the play clamps exactly; cvode: within its root location and tolerances
          * (k_t absolute_tolerance_m = 1e-6 N) */
         assert_true(excess_N <= (mech == STEPPER_MECHANICS_CVODE ? 1e-8 : 1e-13));
@@ -314,7 +317,8 @@ static void fast_agrees_with_the_cvode_reference(void **state)
             drive(s, r, 0.0, 1.0, N, xs[mech]);
             if (mech == STEPPER_MECHANICS_CVODE)
                 print_message("cvode: %.1f steps a sample, %lld events located\n",
-                              (double)stepper_state(s)->solver_steps / N, (long long)stepper_state(s)->events);
+                              (double)stepper_state(s)->solver_steps / N,
+                              (long long)stepper_state(s)->events);
             stepper_destroy(s);
             free(r);
         }
@@ -365,8 +369,10 @@ static void disturbances_repeat_in_the_angle_domain(void **state)
         by_tilt = fmax(by_tilt, fabs((d1[k] - d1[0]) - (d0[k] - d0[0])));
         by_mismatch = fmax(by_mismatch, fabs((d2[k] - d2[0]) - (d0[k] - d0[0])));
     }
-    print_message("disturbance over a cycle from a 0.05 rad tilt: %.2f nm, from a 0.1 um length mismatch: %.2f nm; "
-                  "cycle to cycle %.1e, %.1e, %.1e m\n", by_tilt * 1e9, by_mismatch * 1e9, rep0, rep1, rep2);
+    print_message(
+        "disturbance over a cycle from a 0.05 rad tilt: %.2f nm, from a 0.1 um length mismatch: %.2f nm; "
+        "cycle to cycle %.1e, %.1e, %.1e m\n",
+        by_tilt * 1e9, by_mismatch * 1e9, rep0, rep1, rep2);
     assert_true(rep0 < 1e-12 && rep1 < 1e-12 && rep2 < 1e-12);
     assert_true(by_tilt > 10e-9 && by_mismatch > 10e-9);
 }
@@ -382,7 +388,7 @@ static void step_does_not_allocate(void **state)
         r->cfg.tilt_rad[0] = 0.2, r->cfg.length_mismatch_m[1] = 0.2e-6;
         long at_create = allocations;
         stepper_t *s = make(r);
-        assert_true(allocations > at_create);  /* the counter sees stepper_create's */
+        assert_true(allocations > at_create); /* the counter sees stepper_create's */
         long before = allocations;
         drive(s, r, 0.0, 1.0, SAMPLES_PER_CYCLE, NULL);
         assert_int_equal(allocations - before, 0);
@@ -408,13 +414,14 @@ static double random_drive(stepper_mechanics_t mechanics, int substeps, double *
     double u[STEPPER_CHANNELS] = {0};
     for (int k = 0; k < 5000; k++) {
         for (int i = 0; k % 7 == 0 && i < STEPPER_CHANNELS; i++) {
-            seed = seed * 6364136223846793005ULL + 1442695040888963407ULL;   /* Knuth's LCG */
+            seed = seed * 6364136223846793005ULL + 1442695040888963407ULL; /* Knuth's LCG */
             u[i] = -150.0 + 300.0 * (double)(seed >> 11) / 9007199254740992.0;
         }
         assert_int_equal(stepper_step(s, u), STEPPER_OK);
     }
     const stepper_state_t *st = stepper_state(s);
-    *residual = fabs(st->work_in_J - (st->kinetic_J + st->stored_J + st->dissipated_slip_J + st->dissipated_guide_J)) /
+    *residual = fabs(st->work_in_J -
+                     (st->kinetic_J + st->stored_J + st->dissipated_slip_J + st->dissipated_guide_J)) /
                 st->work_in_J;
     *events = st->events;
     double x = st->mover_m;
@@ -430,9 +437,10 @@ static void random_steps_balance_and_fast_converges(void **state)
     double x_cv = random_drive(STEPPER_MECHANICS_CVODE, 10, &res_cv, &events);
     double x_10 = random_drive(STEPPER_MECHANICS_FAST, 10, &res_10, &none);
     double x_400 = random_drive(STEPPER_MECHANICS_FAST, 400, &res_400, &none);
-    print_message("random full-range steps: cvode %lld events, |residual| / work %.2e; fast |residual| / work "
-                  "%.2e (10 substeps), %.2e (400); mover %.2f nm from cvode's (10), %.2f nm (400)\n",
-                  (long long)events, res_cv, res_10, res_400, 1e9 * fabs(x_10 - x_cv), 1e9 * fabs(x_400 - x_cv));
+    print_message(
+        "random full-range steps: cvode %lld events, |residual| / work %.2e; fast |residual| / work "
+        "%.2e (10 substeps), %.2e (400); mover %.2f nm from cvode's (10), %.2f nm (400)\n",
+        (long long)events, res_cv, res_10, res_400, 1e9 * fabs(x_10 - x_cv), 1e9 * fabs(x_400 - x_cv));
     assert_true(events > 1000);
     assert_true(res_cv < 2e-5);
     assert_true(res_400 < 5e-3 && res_10 > 10.0 * res_400);
@@ -482,8 +490,8 @@ static void waveform_tables_load(void **state)
     FILE *f = fdopen(fd, "w");
     fprintf(f, "# a user table\nalpha_rad,c1_V,c2_V,s1_V,s2_V\n");
     for (int j = 0; j < wf.n_points; j++)
-        fprintf(f, "%.17g,%.17g,%.17g,%.17g,%.17g\n", wf.alpha_rad[j], wf.u_V[0][j], wf.u_V[1][j], wf.u_V[2][j],
-                wf.u_V[3][j]);
+        fprintf(f, "%.17g,%.17g,%.17g,%.17g,%.17g\n", wf.alpha_rad[j], wf.u_V[0][j], wf.u_V[1][j],
+                wf.u_V[2][j], wf.u_V[3][j]);
     fclose(f);
     assert_int_equal(stepper_waveform_load(path, &back, why, sizeof why), 0);
     for (double a = -7.0; a < 14.0; a += 0.0137) {
@@ -516,7 +524,8 @@ static void preset_table_equals_the_shape(void **state)
     stepper_waveform_shape_default(&sh);
     char why[300] = "";
     assert_int_equal(stepper_waveform_seed003(&sh, &shape, why, sizeof why), 0);
-    if (stepper_waveform_load(PEA_SOURCE_DIR "/config/stepper/seed003_waveforms.csv", &file, why, sizeof why) != 0)
+    if (stepper_waveform_load(PEA_SOURCE_DIR "/config/stepper/seed003_waveforms.csv", &file, why,
+                              sizeof why) != 0)
         fail_msg("%s", why);
     assert_int_equal(file.n_points, shape.n_points);
     double worst = 0.0;
