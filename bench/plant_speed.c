@@ -78,8 +78,8 @@ static int run(const plant_config_t *cfg, bool closed_loop, int n, double *out_m
 }
 
 /* The stepper walking open loop (after a 20 ms ramp from 0 V, not timed) for n samples. */
-static int run_stepper(const stepper_config_t *cfg, const stepper_waveform_t *wf, int n, double *out_m, timing_t *t,
-                       int64_t *steps)
+static int run_stepper(const stepper_config_t *cfg, const stepper_waveform_t *wf, int n, double *out_m,
+                       timing_t *t, int64_t *steps)
 {
     char why[160];
     stepper_t *s = stepper_create(cfg, why, sizeof why);
@@ -148,14 +148,16 @@ static int stepper_rows(const timing_t *stack, int n)
            "real-time factor %.1fx (wall) %.1fx (CPU); %.2f substeps per sample; %.3f us CPU per sample\n",
            sim_s / tf.wall_s, sim_s / tf.cpu_s, (double)steps_fast / n, 1e6 * tf.cpu_s / n);
     printf("stepper in-process, mechanics = cvode (events located), same walk: real-time factor %.1fx (wall) "
-           "%.1fx (CPU); %.2f CVODE steps per sample; %.2f us CPU per sample\n", sim_s / tc.wall_s,
-           sim_s / tc.cpu_s, (double)steps_cvode / n, 1e6 * tc.cpu_s / n);
-    printf("  stepper fast / stack exact (closed loop, above): %.2fx the CPU per sample; max |fast - cvode| over "
-           "%.0f cycles %.3f nm (walked %.2f um)\n", tf.cpu_s / stack->cpu_s, sim_s * 10.0, 1e9 * diff,
-           1e6 * x[n - 1]);
-    printf("summary: stepper in-process, 10 kHz, walking open loop | %.0fx real time (fast mechanics, %.3f us/sample; "
-           "CVODE reference %.1fx; the stack's exact mode %.0fx, same run) | | \n", sim_s / tf.wall_s,
-           1e6 * tf.cpu_s / n, sim_s / tc.wall_s, sim_s / stack->wall_s);
+           "%.1fx (CPU); %.2f CVODE steps per sample; %.2f us CPU per sample\n",
+           sim_s / tc.wall_s, sim_s / tc.cpu_s, (double)steps_cvode / n, 1e6 * tc.cpu_s / n);
+    printf("  stepper fast / stack exact (closed loop, above): %.2fx the CPU per sample; max |fast - cvode| "
+           "over "
+           "%.0f cycles %.3f nm (walked %.2f um)\n",
+           tf.cpu_s / stack->cpu_s, sim_s * 10.0, 1e9 * diff, 1e6 * x[n - 1]);
+    printf("summary: stepper in-process, 10 kHz, walking open loop | %.0fx real time (fast mechanics, %.3f "
+           "us/sample; "
+           "CVODE reference %.1fx; the stack's exact mode %.0fx, same run) | | \n",
+           sim_s / tf.wall_s, 1e6 * tf.cpu_s / n, sim_s / tc.wall_s, sim_s / stack->wall_s);
     free(x);
     return 0;
 }
