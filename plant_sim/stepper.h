@@ -1,5 +1,5 @@
 /* stepper: the walking piezo stepper of seed 003 (docs/papers.md) as a plant model, the
- * equations in docs/models.md ("Walking piezo stepper").
+ * equations in docs/models.md ("The walking piezo stepper").
  *
  * Two groups g = 1, 2 of piezo elements push one mover. Each group has a longitudinal
  * (clamping) element, driven by c_g, and shear elements (lumped into one), driven by
@@ -120,8 +120,9 @@ void stepper_config_default(stepper_config_t *cfg);
 /* 0 when usable; otherwise STEPPER_E_CONFIG, with a one-line reason in why (may be NULL). */
 int stepper_config_check(const stepper_config_t *cfg, char *why, size_t why_bytes);
 
-/* Loads the [stepper] section of path over cfg (keys as the fields; docs/models.md).
- * 0 ok; -1 with "file:line: why" in why. */
+/* Loads the [stepper] section of path over cfg (keys as the fields; docs/models.md) and
+ * checks the result. 0 ok; -1 with "file:line: why" (a bad line) or "file: why"
+ * (stepper_config_check's reason) in why. */
 int stepper_config_load(const char *path, stepper_config_t *cfg, char *why, size_t why_bytes);
 
 /* The [stepper] key table (for a node's --help and parameter registry); the keys are the
@@ -139,8 +140,11 @@ typedef struct stepper stepper_t;
 stepper_t *stepper_create(const stepper_config_t *cfg, char *why, size_t why_bytes);
 void stepper_destroy(stepper_t *stepper);
 
-/* Integrates one sample with the drive voltages u_V[STEPPER_C1 .. STEPPER_S2] held. A NaN
- * or infinite voltage returns STEPPER_E_INPUT and integrates nothing. */
+/* Integrates one sample with the drive voltages u_V[STEPPER_C1 .. STEPPER_S2] held, each
+ * clamped to the amplifier limits (counted in clamped_commands). A NaN or infinite voltage
+ * returns STEPPER_E_INPUT and integrates nothing; STEPPER_E_SOLVER: CVODE failed (or more
+ * than 1000 contact transitions in one sample), the sample is not counted and the state
+ * is where the integration stopped. */
 int stepper_step(stepper_t *stepper, const double *u_V);
 
 const stepper_state_t *stepper_state(const stepper_t *stepper);

@@ -1,4 +1,4 @@
-/* The walking piezo stepper (plant_sim/stepper.h, docs/models.md "Walking piezo stepper")
+/* The walking piezo stepper (plant_sim/stepper.h, docs/models.md "The walking piezo stepper")
  * against what it must do: walk at the closed-form step length per cycle, reverse with
  * the angle rate's sign, stand still at a constant angle, show seed 003's phases A-D from
  * the waveforms, balance its energy, agree between the FAST mode and the event-located
