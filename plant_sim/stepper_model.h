@@ -1,5 +1,5 @@
 /* stepper_model: what the stepper's two integrators share (internal to pea_plant): the
- * state layout, the held inputs and the forces of docs/models.md ("Walking piezo
+ * state layout, the held inputs and the forces of docs/models.md ("The walking piezo
  * stepper"). stepper.c advances it in fixed substeps, stepper_cvode.c by CVODE with event
  * location. Nothing here allocates. */
 #ifndef PEA_STEPPER_MODEL_H
