@@ -1,4 +1,4 @@
-/* The stepper's configuration, its API and the FAST integrator (docs/models.md, "Walking
+/* The stepper's configuration, its API and the FAST integrator (docs/models.md, "The walking
  * piezo stepper"). */
 #include "stepper_model.h"
 
