@@ -10,6 +10,7 @@
 #include "pea_ini.h"
 
 const char *const stepper_mechanics_names[] = {"fast", "cvode", NULL};
+const char *const stepper_hysteresis_names[] = {"bouc-wen", "pi", NULL};
 
 void stepper_config_default(stepper_config_t *cfg)
 {
@@ -26,6 +27,10 @@ void stepper_config_default(stepper_config_t *cfg)
     bouc_wen_params_apa230l(&cfg->shear);
     cfg->shear.d_m_per_V = 1e-8;
     cfg->hysteresis_enabled = true;
+    cfg->shear_hysteresis = STEPPER_HYSTERESIS_BOUC_WEN;
+    pi_config_default(&cfg->shear_pi);
+    cfg->shear_pi.play_weight[0] = cfg->shear.d_m_per_V; /* one play of threshold 0: linear */
+    cfg->shear_pi_n_weights = cfg->shear_pi.n_play;
     cfg->normal_stiffness_N_per_m = 2e7;
     cfg->contact_gap_m = 0.5e-6;
     cfg->tangential_stiffness_N_per_m = 1e7;
@@ -61,6 +66,23 @@ int stepper_config_check(const stepper_config_t *c, char *why, size_t why_bytes)
         char line[240];
         snprintf(line, sizeof line, "[stepper] shear_*: %s", bw);
         return fail_why(why, why_bytes, line);
+    }
+    if (c->shear_hysteresis != STEPPER_HYSTERESIS_BOUC_WEN && c->shear_hysteresis != STEPPER_HYSTERESIS_PI)
+        return fail_why(why, why_bytes, "[stepper] shear_hysteresis: not one of bouc-wen pi");
+    if (c->shear_hysteresis == STEPPER_HYSTERESIS_PI) {
+        if (c->shear_pi_n_weights != c->shear_pi.n_play) {
+            snprintf(buf, sizeof buf,
+                     "[stepper] shear_play_weight_m_per_V has %d values, shear_play_threshold_V %d: need one "
+                     "weight per play",
+                     c->shear_pi_n_weights, c->shear_pi.n_play);
+            return fail_why(why, why_bytes, buf);
+        }
+        char pi_why[160] = "";
+        if (c->shear_pi.n_dead_zone != 0 || pi_config_check(&c->shear_pi, pi_why, sizeof pi_why) != PI_OK) {
+            snprintf(buf, sizeof buf, "[stepper] shear_play_*: %s",
+                     c->shear_pi.n_dead_zone != 0 ? "a plain PI, no dead zones" : pi_why);
+            return fail_why(why, why_bytes, buf);
+        }
     }
     struct {
         const char *name;
@@ -141,6 +163,12 @@ static const pea_ini_key_t stepper_keys[] = {
     K("shear_gamma_per_V", PEA_INI_DOUBLE, shear.gamma_per_V),
     K("shear_n", PEA_INI_DOUBLE, shear.n),
     K("shear_h_scale_m", PEA_INI_DOUBLE, shear.h_scale_m),
+    PEA_INI_CHOICE_KEY("stepper", "shear_hysteresis", stepper_config_t, shear_hysteresis,
+                       stepper_hysteresis_names),
+    PEA_INI_LIST_KEY("stepper", "shear_play_threshold_V", stepper_config_t, shear_pi.play_threshold,
+                     shear_pi.n_play),
+    PEA_INI_LIST_KEY("stepper", "shear_play_weight_m_per_V", stepper_config_t, shear_pi.play_weight,
+                     shear_pi_n_weights),
     K("normal_stiffness_N_per_m", PEA_INI_DOUBLE, normal_stiffness_N_per_m),
     K("contact_gap_m", PEA_INI_DOUBLE, contact_gap_m),
     K("tangential_stiffness_N_per_m", PEA_INI_DOUBLE, tangential_stiffness_N_per_m),
@@ -187,6 +215,15 @@ void stepper_config_print(FILE *out, const stepper_config_t *cfg)
         case PEA_INI_CHOICE:
             fprintf(out, "%s = %s\n", k->key, k->choices[*(const int *)(const void *)field]);
             break;
+        case PEA_INI_DOUBLE_LIST: {
+            const double *v = (const double *)(const void *)field;
+            const int n = *(const int *)(const void *)(base + k->count_offset);
+            fprintf(out, "%s =", k->key);
+            for (int j = 0; j < n; j++)
+                fprintf(out, "%s %.17g", j ? "," : "", v[j]);
+            fprintf(out, "\n");
+            break;
+        }
         default:
             break; /* the table has no other types */
         }
@@ -213,6 +250,30 @@ int stepper_config_load(const char *path, stepper_config_t *cfg, char *why, size
 const bouc_wen_params_t *stepper_model_element(const stepper_model_t *m, int channel)
 {
     return channel == STEPPER_C1 || channel == STEPPER_C2 ? &m->cfg.clamp : &m->cfg.shear;
+}
+
+double stepper_model_pi_free_m(const stepper_model_t *m, int g, double va_V, double *slope_m_per_V)
+{
+    /* One play per threshold from its state at the last commit (seed 001 eq. (1)): exact for
+     * an input that moved monotonically since; a play on its bound moves with the input. */
+    const pi_config_t *pi = &m->cfg.shear_pi;
+    double gamma_m = 0.0, slope = 0.0;
+    for (int i = 0; i < pi->n_play; i++) {
+        double y = play_step(pi->play_threshold[i], va_V, m->play_y[g][i]);
+        gamma_m += pi->play_weight[i] * y;
+        if (y < m->play_y[g][i] || y > m->play_y[g][i] || fabs(va_V - y) >= pi->play_threshold[i])
+            slope += pi->play_weight[i];
+    }
+    if (slope_m_per_V)
+        *slope_m_per_V = slope;
+    return gamma_m;
+}
+
+void stepper_model_pi_commit(stepper_model_t *m, int g, double va_V)
+{
+    const pi_config_t *pi = &m->cfg.shear_pi;
+    for (int i = 0; i < pi->n_play; i++)
+        m->play_y[g][i] = play_step(pi->play_threshold[i], va_V, m->play_y[g][i]);
 }
 
 void stepper_model_kinematics(const stepper_model_t *m, const double *y, stepper_kinematics_t *k)
@@ -300,8 +361,13 @@ static int fast_step(void *self, stepper_model_t *m, int64_t k, int64_t *steps, 
     for (int j = 0; j < c->substeps_per_sample; j++) {
         for (int i = 0; i < STEPPER_CHANNELS; i++) {
             double va = m->target_V[i] + (y[Y_VA + i] - m->target_V[i]) * f->decay;
-            if (c->hysteresis_enabled)
+            if (m->shear_pi && (i == STEPPER_S1 || i == STEPPER_S2)) {
+                const int g = i - STEPPER_S1;
+                y[Y_H + i] = c->shear.d_m_per_V * va - stepper_model_pi_free_m(m, g, va, NULL);
+                stepper_model_pi_commit(m, g, va);
+            } else if (c->hysteresis_enabled) {
                 y[Y_H + i] = bouc_wen_observe(stepper_model_element(m, i), y[Y_H + i], va - y[Y_VA + i]);
+            }
             y[Y_VA + i] = va;
         }
         const double f_old[2] = {kin.force_N[0], kin.force_N[1]};
@@ -388,6 +454,14 @@ stepper_t *stepper_create(const stepper_config_t *cfg, char *why, size_t why_byt
     s->model.amplifier_rate_per_s = 2.0 * M_PI * cfg->amplifier_bandwidth_Hz;
     for (int g = 0; g < 2; g++)
         s->model.contact[g] = STEPPER_CONTACT_LIFTED;
+    s->model.shear_pi = cfg->hysteresis_enabled && cfg->shear_hysteresis == STEPPER_HYSTERESIS_PI;
+    if (s->model.shear_pi)
+        for (int g = 0; g < 2; g++) { /* h = d va - Gamma at va = 0 */
+            for (int i = 0; i < cfg->shear_pi.n_play; i++)
+                s->model.play_y[g][i] = cfg->shear_pi.play_initial[i];
+            s->model.y[Y_H + STEPPER_S1 + g] = -stepper_model_pi_free_m(&s->model, g, 0.0, NULL);
+            stepper_model_pi_commit(&s->model, g, 0.0);
+        }
     s->integrator =
         cfg->mechanics == STEPPER_MECHANICS_CVODE ? &stepper_integrator_cvode : &stepper_integrator_fast;
     s->integrator_state = s->integrator->create(&s->model, why, why_bytes);

@@ -35,6 +35,7 @@
 
 #include "bouc_wen.h"
 #include "pea_ini.h"
+#include "prandtl_ishlinskii.h"
 
 typedef enum {
     STEPPER_OK = 0,
@@ -50,6 +51,14 @@ typedef enum {
     STEPPER_MECHANICS_FAST = 0,  /* substeps_per_sample fixed substeps (the default) */
     STEPPER_MECHANICS_CVODE = 1, /* CVODE with event location: the reference */
 } stepper_mechanics_t;
+
+/* The shear elements' hysteresis (the clamps' is always Bouc-Wen). */
+typedef enum {
+    STEPPER_HYSTERESIS_BOUC_WEN = 0, /* seed 000's form (shear) */
+    STEPPER_HYSTERESIS_PI = 1,       /* seed 003's Prandtl-Ishlinskii: free stroke Gamma[va] =
+                                        sum_i w_i H_ri[va] (shear_pi), h = d va - Gamma with d =
+                                        shear.d_m_per_V, so the equations stay the same */
+} stepper_hysteresis_t;
 
 /* A contact's state. */
 typedef enum {
@@ -68,6 +77,10 @@ typedef struct {
     bouc_wen_params_t clamp; /* longitudinal elements, normal direction */
     bouc_wen_params_t shear; /* shear elements, tangential direction */
     bool hysteresis_enabled; /* false: h = 0 (linear elements) */
+    stepper_hysteresis_t shear_hysteresis;
+    pi_config_t shear_pi;   /* PI: play thresholds [V], weights [m/V], no dead zones; the
+                               plays act on the continuous amplifier output */
+    int shear_pi_n_weights; /* read with the weights; must equal shear_pi.n_play */
     /* contact between the shear tips and the mover */
     double normal_stiffness_N_per_m;     /* k_n: clamp element and contact in series */
     double contact_gap_m;                /* clamp extension at which the tips touch the mover */
@@ -184,5 +197,6 @@ int stepper_waveform_check(const stepper_waveform_t *wf, char *why, size_t why_b
 void stepper_waveform_eval(const stepper_waveform_t *wf, double alpha_rad, double *u_V);
 
 extern const char *const stepper_mechanics_names[];
+extern const char *const stepper_hysteresis_names[];
 
 #endif

@@ -44,8 +44,15 @@ static void rates(const stepper_model_t *m, const double *y, stepper_rates_t *r)
     const stepper_config_t *c = &m->cfg;
     for (int i = 0; i < STEPPER_CHANNELS; i++) {
         r->dva[i] = m->amplifier_rate_per_s * (m->target_V[i] - y[Y_VA + i]);
-        r->dh[i] =
-            c->hysteresis_enabled ? bouc_wen_rate(stepper_model_element(m, i), r->dva[i], y[Y_H + i]) : 0.0;
+        if (m->shear_pi && (i == STEPPER_S1 || i == STEPPER_S2)) { /* h = d va - Gamma[va] */
+            double slope_m_per_V;
+            stepper_model_pi_free_m(m, i - STEPPER_S1, y[Y_VA + i], &slope_m_per_V);
+            r->dh[i] = (c->shear.d_m_per_V - slope_m_per_V) * r->dva[i];
+        } else {
+            r->dh[i] = c->hysteresis_enabled
+                           ? bouc_wen_rate(stepper_model_element(m, i), r->dva[i], y[Y_H + i])
+                           : 0.0;
+        }
     }
     const double r_per_zeta =
         c->friction_coefficient * c->normal_stiffness_N_per_m / c->tangential_stiffness_N_per_m;
@@ -301,6 +308,11 @@ static int cvode_step(void *self, stepper_model_t *m, int64_t k, int64_t *steps,
         ++*events;
         if (!(t_s < t1_s))
             break;
+    }
+    for (int g = 0; m->shear_pi && g < 2; g++) { /* the plays move to va at the sample instant */
+        const double va = m->y[Y_VA + STEPPER_S1 + g];
+        m->y[Y_H + STEPPER_S1 + g] = m->cfg.shear.d_m_per_V * va - stepper_model_pi_free_m(m, g, va, NULL);
+        stepper_model_pi_commit(m, g, va);
     }
     return STEPPER_OK;
 }

@@ -33,7 +33,18 @@ typedef struct {
     double target_V[STEPPER_CHANNELS]; /* sat(u): what the held drive asks for */
     double y[Y_N];                     /* at the last sample instant */
     stepper_contact_t contact[2];      /* the contacts' modes (set by both integrators) */
+    bool shear_pi;                     /* hysteresis on, shear model PI */
+    double play_y[2][PI_MAX_PLAYS];    /* the shear PI's play states (group 1, 2) at the last
+                                          commit: within a sample va is monotone, so Gamma is
+                                          algebraic in va from these */
 } stepper_model_t;
+
+/* The shear PI's free stroke Gamma[va] [m] of group g for an input that went monotonically
+ * from the last commit to va_V; slope_m_per_V (may be NULL): dGamma/dva. */
+double stepper_model_pi_free_m(const stepper_model_t *m, int g, double va_V, double *slope_m_per_V);
+
+/* Advances group g's plays to va_V (a sample instant, or a FAST substep's end). */
+void stepper_model_pi_commit(stepper_model_t *m, int g, double va_V);
 
 /* What follows from the state (no rates). */
 typedef struct {

@@ -39,11 +39,23 @@ static double loop_extreme_m(const bouc_wen_params_t *p, double sweep_V)
     return 0.5 * (lo + hi);
 }
 
+/* With a PI on the shear elements the free stroke is Gamma[va] itself; over a sweep of 2S
+ * on the periodic loop each play of threshold r moves by max(0, 2S - 2r). */
+static double pi_stroke_m(const pi_config_t *pi, double sweep_V)
+{
+    double stroke_m = 0.0;
+    for (int i = 0; i < pi->n_play; i++)
+        stroke_m += pi->play_weight[i] * fmax(0.0, sweep_V - 2.0 * pi->play_threshold[i]);
+    return stroke_m;
+}
+
 static double closed_form_step_m(const stepper_config_t *c, const stepper_waveform_shape_t *sh)
 {
     const double sweep_V = 2.0 * sh->shear_amplitude_V;
-    const double stroke_m = c->shear.d_m_per_V * sweep_V -
-                            (c->hysteresis_enabled ? 2.0 * loop_extreme_m(&c->shear, sweep_V) : 0.0);
+    const bool pi = c->hysteresis_enabled && c->shear_hysteresis == STEPPER_HYSTERESIS_PI;
+    const double stroke_m = pi ? pi_stroke_m(&c->shear_pi, sweep_V)
+                               : c->shear.d_m_per_V * sweep_V -
+                                     (c->hysteresis_enabled ? 2.0 * loop_extreme_m(&c->shear, sweep_V) : 0.0);
     return 2.0 * (stroke_m - c->guide_friction_N / c->tangential_stiffness_N_per_m);
 }
 
@@ -56,17 +68,27 @@ typedef struct {
     double cycles_per_s;
 } run_t;
 
-static run_t *run_default(stepper_mechanics_t mechanics)
+#define PI_PRESET PEA_SOURCE_DIR "/config/stepper/seed003_pi.ini"
+
+/* The defaults, or those with preset (a file of config/stepper, may be NULL) loaded over them. */
+static run_t *run_preset(stepper_mechanics_t mechanics, const char *preset)
 {
     run_t *r = calloc(1, sizeof *r);
     assert_non_null(r);
     stepper_config_default(&r->cfg);
+    char why[300];
+    if (preset && stepper_config_load(preset, &r->cfg, why, sizeof why) != 0)
+        fail_msg("%s", why);
     r->cfg.mechanics = mechanics;
     stepper_waveform_shape_default(&r->shape);
-    char why[200];
     assert_int_equal(stepper_waveform_seed003(&r->shape, &r->wf, why, sizeof why), 0);
     r->cycles_per_s = 10.0;
     return r;
+}
+
+static run_t *run_default(stepper_mechanics_t mechanics)
+{
+    return run_preset(mechanics, NULL);
 }
 
 /* A stepper brought from rest (0 V) to the waveform at alpha = 0 over 20 ms, raised-cosine
@@ -107,9 +129,9 @@ static double drive(stepper_t *s, const run_t *r, double alpha0, double dir, int
 }
 
 /* The mean step per cycle over cycles 3..6 (the first two settle the hysteresis loop). */
-static double measured_step_m(stepper_mechanics_t mechanics, double dir, double *x_out)
+static double measured_step_m(stepper_mechanics_t mechanics, const char *preset, double dir, double *x_out)
 {
-    run_t *r = run_default(mechanics);
+    run_t *r = run_preset(mechanics, preset);
     stepper_t *s = make(r);
     enum { N = 6 * SAMPLES_PER_CYCLE };
     double *x = x_out ? x_out : calloc(N, sizeof *x);
@@ -130,18 +152,22 @@ static double measured_step_m(stepper_mechanics_t mechanics, double dir, double 
 static void walks_at_the_closed_form_step_length(void **state)
 {
     (void)state;
-    run_t *r = run_default(STEPPER_MECHANICS_FAST);
-    const double expect_m = closed_form_step_m(&r->cfg, &r->shape);
-    for (int mech = 0; mech < 2; mech++) {
-        double fwd = measured_step_m((stepper_mechanics_t)mech, 1.0, NULL);
-        double rev = measured_step_m((stepper_mechanics_t)mech, -1.0, NULL);
-        print_message("%s: step %.6f um forward, %.6f um reverse, closed form %.6f um (rel. %.2e, %.2e)\n",
-                      stepper_mechanics_names[mech], fwd * 1e6, rev * 1e6, expect_m * 1e6,
-                      fwd / expect_m - 1.0, -rev / expect_m - 1.0);
-        assert_true(fabs(fwd / expect_m - 1.0) < 3e-5);
-        assert_true(fabs(-rev / expect_m - 1.0) < 3e-5); /* reverses with the rate's sign */
+    const char *presets[] = {NULL, PI_PRESET};
+    for (int p = 0; p < 2; p++) {
+        run_t *r = run_preset(STEPPER_MECHANICS_FAST, presets[p]);
+        const double expect_m = closed_form_step_m(&r->cfg, &r->shape);
+        for (int mech = 0; mech < 2; mech++) {
+            double fwd = measured_step_m((stepper_mechanics_t)mech, presets[p], 1.0, NULL);
+            double rev = measured_step_m((stepper_mechanics_t)mech, presets[p], -1.0, NULL);
+            print_message(
+                "%s, %s: step %.6f um forward, %.6f um reverse, closed form %.6f um (rel. %.2e, %.2e)\n",
+                p ? "shear PI" : "shear Bouc-Wen", stepper_mechanics_names[mech], fwd * 1e6, rev * 1e6,
+                expect_m * 1e6, fwd / expect_m - 1.0, -rev / expect_m - 1.0);
+            assert_true(fabs(fwd / expect_m - 1.0) < 3e-5);
+            assert_true(fabs(-rev / expect_m - 1.0) < 3e-5); /* reverses with the rate's sign */
+        }
+        free(r);
     }
-    free(r);
 }
 
 /* Without the guide's Coulomb load and without hysteresis the closed form is d 2S per
@@ -300,16 +326,18 @@ static void fast_agrees_with_the_cvode_reference(void **state)
         double tilt_rad, mismatch_m;
         int substeps;
         double cycles_per_s, bound_m;
+        const char *preset;
     } cases[] = {
-        {"aligned", 0.0, 0.0, 10, 10.0, 0.2e-9},
-        {"tilt + mismatch", 0.05, 0.1e-6, 10, 10.0, 2e-9},
-        {"tilt + mismatch, 80 substeps", 0.05, 0.1e-6, 80, 10.0, 0.1e-9},
-        {"aligned, 100 cycles/s (30 cycles)", 0.0, 0.0, 10, 100.0, 6e-9},
+        {"aligned", 0.0, 0.0, 10, 10.0, 0.2e-9, NULL},
+        {"tilt + mismatch", 0.05, 0.1e-6, 10, 10.0, 2e-9, NULL},
+        {"tilt + mismatch, 80 substeps", 0.05, 0.1e-6, 80, 10.0, 0.1e-9, NULL},
+        {"aligned, 100 cycles/s (30 cycles)", 0.0, 0.0, 10, 100.0, 6e-9, NULL},
+        {"shear PI, tilt + mismatch", 0.05, 0.1e-6, 10, 10.0, 2e-9, PI_PRESET},
     };
     for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
         double *xs[2] = {x_fast, x_cvode};
         for (int mech = 0; mech < 2; mech++) {
-            run_t *r = run_default((stepper_mechanics_t)mech);
+            run_t *r = run_preset((stepper_mechanics_t)mech, cases[c].preset);
             r->cfg.tilt_rad[0] = cases[c].tilt_rad, r->cfg.length_mismatch_m[1] = cases[c].mismatch_m;
             r->cfg.substeps_per_sample = cases[c].substeps;
             r->cycles_per_s = cases[c].cycles_per_s;
@@ -461,6 +489,13 @@ static void bad_input_is_refused(void **state)
     assert_null(stepper_create(&c, why, sizeof why));
     assert_non_null(strstr(why, "[stepper] shear_*: beta_per_V + gamma_per_V"));
     stepper_config_default(&c);
+    c.shear_hysteresis = STEPPER_HYSTERESIS_PI;
+    c.shear_pi.n_play = 2, c.shear_pi.play_threshold[1] = 10.0;
+    assert_null(stepper_create(&c, why, sizeof why));
+    assert_string_equal(why,
+                        "[stepper] shear_play_weight_m_per_V has 1 values, shear_play_threshold_V 2: need "
+                        "one weight per play");
+    stepper_config_default(&c);
     stepper_t *s = stepper_create(&c, why, sizeof why);
     assert_non_null(s);
     double u[STEPPER_CHANNELS] = {0.0, NAN, 0.0, 0.0};
@@ -565,7 +600,7 @@ static void preset_file_loads(void **state)
     assert_memory_equal(&c, &d, sizeof c);
     size_t n_keys = 0;
     stepper_config_keys(&n_keys);
-    assert_int_equal(n_keys, 33);
+    assert_int_equal(n_keys, 36);
     /* a bad value is refused with the file and the key named */
     f = fopen(path, "w");
     fprintf(f, "[stepper]\nfriction_coefficient = -1\n");
