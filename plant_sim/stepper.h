@@ -6,7 +6,8 @@
  * s_g. Four drive voltages u = [c1, c2, s1, s2], held over a sample (ZOH):
  *
  *   amplifiers   va_i' = 2 pi f_a (sat(u_i) - va_i)                    i = c1, c2, s1, s2
- *   hysteresis   h_i' = BW(va_i', h_i)        Bouc-Wen per element (seed 000's form, bouc_wen.h)
+ *   hysteresis   h_i' = BW(va_i', h_i)        Bouc-Wen per element (seed 000's form, bouc_wen.h);
+ *                shear elements optionally h = d_s va - Gamma[va], seed 003's PI (play_step)
  *   normal       zeta_g = d_c va_cg - h_cg + length_mismatch_g         clamp extension [m]
  *                N_g = k_n max(0, zeta_g - gap)                        normal force (lift off at 0)
  *   tangential   xi_g = d_s va_sg - h_sg + tilt_g zeta_g               shear tip free stroke [m]
