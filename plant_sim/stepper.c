@@ -252,16 +252,20 @@ const bouc_wen_params_t *stepper_model_element(const stepper_model_t *m, int cha
     return channel == STEPPER_C1 || channel == STEPPER_C2 ? &m->cfg.clamp : &m->cfg.shear;
 }
 
-double stepper_model_pi_free_m(const stepper_model_t *m, int g, double va_V, double *slope_m_per_V)
+double stepper_model_pi_free_m(const stepper_model_t *m, int g, double va_V, double rate_V_per_s,
+                               double *slope_m_per_V)
 {
     /* One play per threshold from its state at the last commit (seed 001 eq. (1)): exact for
-     * an input that moved monotonically since; a play on its bound moves with the input. */
+     * an input that moved monotonically since. A play moves with the input once dragged,
+     * or when it sits on its bound on the side the input is heading to. */
     const pi_config_t *pi = &m->cfg.shear_pi;
     double gamma_m = 0.0, slope = 0.0;
     for (int i = 0; i < pi->n_play; i++) {
-        double y = play_step(pi->play_threshold[i], va_V, m->play_y[g][i]);
+        const double y0 = m->play_y[g][i], r = pi->play_threshold[i];
+        const double y = play_step(r, va_V, y0);
         gamma_m += pi->play_weight[i] * y;
-        if (y < m->play_y[g][i] || y > m->play_y[g][i] || fabs(va_V - y) >= pi->play_threshold[i])
+        if (y < y0 || y > y0 || (rate_V_per_s > 0.0 && va_V - y >= r) ||
+            (rate_V_per_s < 0.0 && y - va_V >= r))
             slope += pi->play_weight[i];
     }
     if (slope_m_per_V)
@@ -282,7 +286,11 @@ void stepper_model_kinematics(const stepper_model_t *m, const double *y, stepper
     for (int g = 0; g < 2; g++) {
         const int ci = STEPPER_C1 + g, si = STEPPER_S1 + g;
         k->zeta_m[g] = c->clamp.d_m_per_V * y[Y_VA + ci] - y[Y_H + ci] + c->length_mismatch_m[g];
-        k->xi_m[g] = c->shear.d_m_per_V * y[Y_VA + si] - y[Y_H + si] + c->tilt_rad[g] * k->zeta_m[g];
+        /* A PI's free stroke is algebraic in va within a sample: taken from the plays, so
+         * both integrators see the same h whatever the state's copy holds. */
+        const double free_m = m->shear_pi ? stepper_model_pi_free_m(m, g, y[Y_VA + si], 0.0, NULL)
+                                          : c->shear.d_m_per_V * y[Y_VA + si] - y[Y_H + si];
+        k->xi_m[g] = free_m + c->tilt_rad[g] * k->zeta_m[g];
         k->normal_N[g] = c->normal_stiffness_N_per_m * fmax(0.0, k->zeta_m[g] - c->contact_gap_m);
         k->threshold_m[g] = c->friction_coefficient * k->normal_N[g] / c->tangential_stiffness_N_per_m;
         k->w_m[g] = k->xi_m[g] - y[Y_X];
@@ -363,7 +371,7 @@ static int fast_step(void *self, stepper_model_t *m, int64_t k, int64_t *steps, 
             double va = m->target_V[i] + (y[Y_VA + i] - m->target_V[i]) * f->decay;
             if (m->shear_pi && (i == STEPPER_S1 || i == STEPPER_S2)) {
                 const int g = i - STEPPER_S1;
-                y[Y_H + i] = c->shear.d_m_per_V * va - stepper_model_pi_free_m(m, g, va, NULL);
+                y[Y_H + i] = c->shear.d_m_per_V * va - stepper_model_pi_free_m(m, g, va, 0.0, NULL);
                 stepper_model_pi_commit(m, g, va);
             } else if (c->hysteresis_enabled) {
                 y[Y_H + i] = bouc_wen_observe(stepper_model_element(m, i), y[Y_H + i], va - y[Y_VA + i]);
@@ -459,7 +467,7 @@ stepper_t *stepper_create(const stepper_config_t *cfg, char *why, size_t why_byt
         for (int g = 0; g < 2; g++) { /* h = d va - Gamma at va = 0 */
             for (int i = 0; i < cfg->shear_pi.n_play; i++)
                 s->model.play_y[g][i] = cfg->shear_pi.play_initial[i];
-            s->model.y[Y_H + STEPPER_S1 + g] = -stepper_model_pi_free_m(&s->model, g, 0.0, NULL);
+            s->model.y[Y_H + STEPPER_S1 + g] = -stepper_model_pi_free_m(&s->model, g, 0.0, 0.0, NULL);
             stepper_model_pi_commit(&s->model, g, 0.0);
         }
     s->integrator =

@@ -46,7 +46,7 @@ static void rates(const stepper_model_t *m, const double *y, stepper_rates_t *r)
         r->dva[i] = m->amplifier_rate_per_s * (m->target_V[i] - y[Y_VA + i]);
         if (m->shear_pi && (i == STEPPER_S1 || i == STEPPER_S2)) { /* h = d va - Gamma[va] */
             double slope_m_per_V;
-            stepper_model_pi_free_m(m, i - STEPPER_S1, y[Y_VA + i], &slope_m_per_V);
+            stepper_model_pi_free_m(m, i - STEPPER_S1, y[Y_VA + i], r->dva[i], &slope_m_per_V);
             r->dh[i] = (c->shear.d_m_per_V - slope_m_per_V) * r->dva[i];
         } else {
             r->dh[i] = c->hysteresis_enabled
@@ -80,7 +80,8 @@ static int stepper_rhs(sunrealtype t, N_Vector yv, N_Vector ydot, void *user)
     rates(m, y, &r);
     for (int i = 0; i < STEPPER_CHANNELS; i++) {
         dy[Y_VA + i] = r.dva[i];
-        dy[Y_H + i] = r.dh[i];
+        /* a shear PI's h is algebraic (stepper_model_kinematics), its copy set at the sample's end */
+        dy[Y_H + i] = m->shear_pi && (i == STEPPER_S1 || i == STEPPER_S2) ? 0.0 : r.dh[i];
     }
     stepper_kinematics_t k;
     stepper_model_kinematics(m, y, &k);
@@ -311,9 +312,11 @@ static int cvode_step(void *self, stepper_model_t *m, int64_t k, int64_t *steps,
     }
     for (int g = 0; m->shear_pi && g < 2; g++) { /* the plays move to va at the sample instant */
         const double va = m->y[Y_VA + STEPPER_S1 + g];
-        m->y[Y_H + STEPPER_S1 + g] = m->cfg.shear.d_m_per_V * va - stepper_model_pi_free_m(m, g, va, NULL);
+        m->y[Y_H + STEPPER_S1 + g] =
+            m->cfg.shear.d_m_per_V * va - stepper_model_pi_free_m(m, g, va, 0.0, NULL);
         stepper_model_pi_commit(m, g, va);
     }
+    settle_modes(cv, none); /* a lifted or slipping play exactly where its mode puts it */
     return STEPPER_OK;
 }
 

@@ -40,8 +40,10 @@ typedef struct {
 } stepper_model_t;
 
 /* The shear PI's free stroke Gamma[va] [m] of group g for an input that went monotonically
- * from the last commit to va_V; slope_m_per_V (may be NULL): dGamma/dva. */
-double stepper_model_pi_free_m(const stepper_model_t *m, int g, double va_V, double *slope_m_per_V);
+ * from the last commit to va_V, heading on at rate_V_per_s (its sign decides whether a play
+ * on its bound moves); slope_m_per_V (may be NULL): dGamma/dva there. */
+double stepper_model_pi_free_m(const stepper_model_t *m, int g, double va_V, double rate_V_per_s,
+                               double *slope_m_per_V);
 
 /* Advances group g's plays to va_V (a sample instant, or a FAST substep's end). */
 void stepper_model_pi_commit(stepper_model_t *m, int g, double va_V);

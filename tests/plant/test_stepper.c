@@ -266,8 +266,10 @@ static void phases_emerge_from_the_waveforms(void **state)
 static void energy_balances(void **state)
 {
     (void)state;
-    for (int mech = 0; mech < 2; mech++) {
-        run_t *r = run_default((stepper_mechanics_t)mech);
+    for (int run = 0; run < 4; run++) {
+        const int mech = run % 2;
+        const char *preset = run < 2 ? NULL : PI_PRESET;
+        run_t *r = run_preset((stepper_mechanics_t)mech, preset);
         r->cfg.length_mismatch_m[1] = 0.2e-6; /* slip at the handovers, not only stick */
         r->cfg.tilt_rad[0] = 0.2;
         stepper_t *s = make(r);
@@ -293,15 +295,15 @@ static void energy_balances(void **state)
             slip_before = st->dissipated_slip_J, guide_before = st->dissipated_guide_J;
         }
         const stepper_state_t *st = stepper_state(s);
-        print_message("%s: work in %.4e J = kinetic %.3e + stored %.3e + slip %.4e + guide %.4e; worst "
+        print_message("%s%s: work in %.4e J = kinetic %.3e + stored %.3e + slip %.4e + guide %.4e; worst "
                       "|residual| / work %.2e\n",
-                      stepper_mechanics_names[mech], st->work_in_J, st->kinetic_J, st->stored_J,
-                      st->dissipated_slip_J, st->dissipated_guide_J, worst);
+                      stepper_mechanics_names[mech], preset ? " (shear PI)" : "", st->work_in_J,
+                      st->kinetic_J, st->stored_J, st->dissipated_slip_J, st->dissipated_guide_J, worst);
         print_message("%s: max |F_g| - mu N_g %.2e N over %d samples in slip\n",
                       stepper_mechanics_names[mech], excess_N, n_slip);
-        /* fast: the play clamps exactly; cvode: within its root location and tolerances
-         * (k_t absolute_tolerance_m = 1e-6 N) */
-        assert_true(excess_N <= (mech == STEPPER_MECHANICS_CVODE ? 1e-8 : 1e-13));
+        /* fast: the play clamps exactly; cvode: its slipping and lifted plays are put on
+         * their bounds at the sample instant (rounding only) */
+        assert_true(excess_N <= 1e-13);
         assert_true(n_slip > 0);
         assert_true(st->dissipated_slip_J > 0.01 * st->work_in_J); /* the case does slip */
         print_message("%s: smallest dissipation over a sample: slip %.2e J, guide %.2e J\n",
