@@ -6,6 +6,7 @@
  * pea_direct=0 (asking for its LCM handle changes nothing). The reference bytes are built here, independently of the code under
  * test, and compared byte for byte. */
 #include <arpa/inet.h>
+#include <limits.h>
 #include <netinet/in.h>
 #include <poll.h>
 #include <stdlib.h>
@@ -275,10 +276,17 @@ static long sleeps(void)
     return ru.ru_nvcsw;
 }
 
-/* busy_poll_us: a wait within the busy poll never sleeps (no voluntary context switch,
- * however loaded the machine: a preempted spin is not one), one longer than it sleeps
- * out the rest, and what comes during the spin is taken and dispatched; the plain
- * node sleeps; pea_node_poll does the same on any fd. A negative value is refused. */
+/* A spinning wait's path is deterministic: it sleeps every time or never. On a loaded
+ * machine the kernel can still block any thread for a moment (a page under migration
+ * or compaction; CI saw one voluntary switch in a 20 ms spin at load 15), so a wait that
+ * must not sleep is judged by the fewest switches of up to SPIN_TRIES tries: one that
+ * sleeps on its own path sleeps in all of them. */
+enum { SPIN_TRIES = 3 };
+
+/* busy_poll_us: a wait within the busy poll never sleeps (no voluntary context switch;
+ * a preempted spin is not one), one longer than it sleeps out the rest, and what comes
+ * during the spin is taken and dispatched; the plain node sleeps; pea_node_poll does
+ * the same on any fd. A negative value is refused. */
 static void busy_poll_spins_then_sleeps(void **state)
 {
     (void)state;
@@ -296,42 +304,57 @@ static void busy_poll_spins_then_sleeps(void **state)
         bool sleeps;
     } cases[] = {{spinning, 20000, false}, {spinning, 200000, true}, {sleeping, 20000, true}};
     for (int i = 0; i < 3; i++) {
-        const long sleeps0 = sleeps();
-        const int64_t t0_us = pea_monotonic_us();
-        assert_int_equal(pea_node_handle_timeout(cases[i].node, cases[i].wait_us), 0);
-        const int64_t waited_us = pea_monotonic_us() - t0_us;
-        const long slept = sleeps() - sleeps0;
-        print_message("wait of %lld us (busy poll %s): %lld us, %ld sleeps\n", (long long)cases[i].wait_us,
-                      cases[i].node == spinning ? "30 ms" : "none", (long long)waited_us, slept);
-        assert_true(waited_us >= cases[i].wait_us * 4 / 10);
+        long slept = LONG_MAX;
+        for (int try = 0; try < (cases[i].sleeps ? 1 : SPIN_TRIES) && slept != 0; try++) {
+            const long sleeps0 = sleeps();
+            const int64_t t0_us = pea_monotonic_us();
+            assert_int_equal(pea_node_handle_timeout(cases[i].node, cases[i].wait_us), 0);
+            const int64_t waited_us = pea_monotonic_us() - t0_us;
+            slept = sleeps() - sleeps0;
+            print_message("wait of %lld us (busy poll %s): %lld us, %ld sleeps\n", (long long)cases[i].wait_us,
+                          cases[i].node == spinning ? "30 ms" : "none", (long long)waited_us, slept);
+            assert_true(waited_us >= cases[i].wait_us * 4 / 10);
+        }
         assert_true(cases[i].sleeps ? slept >= 1 : slept == 0);
     }
     lcm_t *stock = lcm_create(PEA_TEST_URL);
     const uint8_t payload[3] = {7, 8, 9};
-    assert_int_equal(lcm_publish(stock, "DT_SENSOR", payload, sizeof payload), 0);
-    memset(&in, 0, sizeof in);
-    const long sleeps0 = sleeps();
-    assert_int_equal(pea_node_handle_timeout(spinning, 20000), 1);
-    assert_int_equal(sleeps() - sleeps0, 0);
-    assert_int_equal(in.count, 1);
-    assert_int_equal(in.size_bytes, sizeof payload);
-    assert_memory_equal(in.data, payload, sizeof payload);
+    long slept = LONG_MAX;
+    for (int try = 0; try < SPIN_TRIES && slept != 0; try++) {
+        assert_int_equal(lcm_publish(stock, "DT_SENSOR", payload, sizeof payload), 0);
+        memset(&in, 0, sizeof in);
+        const long sleeps0 = sleeps();
+        assert_int_equal(pea_node_handle_timeout(spinning, 20000), 1);
+        slept = sleeps() - sleeps0;
+        assert_int_equal(in.count, 1);
+        assert_int_equal(in.size_bytes, sizeof payload);
+        assert_memory_equal(in.data, payload, sizeof payload);
+    }
+    assert_int_equal(slept, 0);
     lcm_destroy(stock);
     /* pea_node_poll, for a loop that polls fds of its own (daq_bridge): the same. */
     int pipe_fd[2];
     assert_int_equal(pipe(pipe_fd), 0);
     struct pollfd pfd = {.fd = pipe_fd[0], .events = POLLIN};
+    slept = LONG_MAX;
+    for (int try = 0; try < SPIN_TRIES && slept != 0; try++) {
+        const long sleeps0 = sleeps();
+        assert_int_equal(pea_node_poll(spinning, &pfd, 1, 20000), 0);
+        slept = sleeps() - sleeps0;
+    }
+    assert_int_equal(slept, 0);
     long sleeps0_poll = sleeps();
-    assert_int_equal(pea_node_poll(spinning, &pfd, 1, 20000), 0);
-    assert_int_equal(sleeps() - sleeps0_poll, 0);
-    sleeps0_poll = sleeps();
     assert_int_equal(pea_node_poll(sleeping, &pfd, 1, 20000), 0);
     assert_true(sleeps() - sleeps0_poll >= 1);
     assert_int_equal(write(pipe_fd[1], "x", 1), 1);
-    sleeps0_poll = sleeps();
-    assert_int_equal(pea_node_poll(spinning, &pfd, 1, 20000), 1);
-    assert_true(pfd.revents & POLLIN);
-    assert_int_equal(sleeps() - sleeps0_poll, 0);
+    slept = LONG_MAX;
+    for (int try = 0; try < SPIN_TRIES && slept != 0; try++) {
+        const long sleeps0 = sleeps();
+        assert_int_equal(pea_node_poll(spinning, &pfd, 1, 20000), 1);
+        assert_true(pfd.revents & POLLIN);
+        slept = sleeps() - sleeps0;
+    }
+    assert_int_equal(slept, 0);
     close(pipe_fd[0]);
     close(pipe_fd[1]);
     pea_node_destroy(spinning);
