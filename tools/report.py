@@ -146,13 +146,18 @@ def job_url(url, port_base, i):
 
 
 # run_graph priorities, lowest first: a fit unblocks tracking runs, an identification run
-# unblocks fits; a tracking run unblocks nothing.
+# unblocks fits; a tracking run unblocks nothing. Runs of one kind: the longest first
+# (run_priority), so that no long run is left to the end to run alone.
 PRIORITY_FIT, PRIORITY_IDENT, PRIORITY_TRACK = 0, 1, 2
+
+
+def run_priority(kind, exp):
+    return (kind, -exp.duration_s)
 
 
 def run_graph(workers, tasks):
     """Runs (priority, fn) tasks on `workers` threads, the lowest priority first (then in
-    the order given); each fn returns the (priority, fn) tasks it unblocks. Returns when
+    the order given; a priority is anything that orders, e.g. a tuple); each fn returns the (priority, fn) tasks it unblocks. Returns when
     every task, and every task they unblocked, has run. An exception in a task ends the
     run with it, after the tasks already running have finished."""
     ready, lock, seq = [], threading.Condition(), itertools.count()
@@ -614,7 +619,7 @@ def main(argv=None):
         good_ident.add(e.path)
         keys = sorted({fit_key(t) for t in tracking if t.identify != "none" and t.identification == e.path})
         return [(PRIORITY_FIT, lambda k=k: do_fit(k)) for k in keys] + (
-            [(PRIORITY_TRACK, lambda t=t: do_track(t)) for t in tracking
+            [(run_priority(PRIORITY_TRACK, t), lambda t=t: do_track(t)) for t in tracking
              if t.identify == "none" and t.identification == e.path] if retarget else [])
 
     def do_fit(key):
@@ -626,7 +631,8 @@ def main(argv=None):
         except (RuntimeError, SystemExit) as err:
             runner.failures.append(f"identify {model} from {eid}: {err}")
             return []
-        return [(PRIORITY_TRACK, lambda t=t: do_track(t)) for t in tracking if t.identify != "none" and fit_key(t) == key]
+        return [(run_priority(PRIORITY_TRACK, t), lambda t=t: do_track(t)) for t in tracking
+                if t.identify != "none" and fit_key(t) == key]
 
     def do_track(e):
         extra, plant, reference = [fits[fit_key(e)][0]] if e.identify != "none" else [], None, e.reference
@@ -659,9 +665,10 @@ def main(argv=None):
                            "reference": reference, "actuator": retarget.label if retarget else None}
         return []
 
-    run_graph(args.jobs, [(PRIORITY_IDENT, lambda e=e: do_ident(e)) for e in idents]
-              + ([(PRIORITY_IDENT, lambda e=e: do_ident(e, on_preset=True)) for e in idents] if retarget else [])
-              + ([] if retarget else [(PRIORITY_TRACK, lambda e=e: do_track(e)) for e in tracking
+    run_graph(args.jobs, [(run_priority(PRIORITY_IDENT, e), lambda e=e: do_ident(e)) for e in idents]
+              + ([(run_priority(PRIORITY_IDENT, e), lambda e=e: do_ident(e, on_preset=True)) for e in idents]
+                 if retarget else [])
+              + ([] if retarget else [(run_priority(PRIORITY_TRACK, e), lambda e=e: do_track(e)) for e in tracking
                                        if e.identify == "none"]))
     for e in tracking:  # a run that never started because what it needed failed
         if e.name not in results and not any(f.startswith(e.name + ":") for f in runner.failures):
