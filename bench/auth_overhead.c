@@ -1,7 +1,7 @@
 /* auth_overhead: what authenticating a command costs, per message, in-process.
  *
  *   encode       pea_command_t_encode alone (the unsigned publish path's work)
- *   encode+sign  the same plus pea_auth_sign (keyed BLAKE2b-128 over channel + 53 bytes)
+ *   encode+sign  the same plus pea_auth_sign (keyed BLAKE2b-128 over channel + 110 bytes)
  *   verify       pea_auth_verify (MAC recomputed, constant-time compare)
  *   check        pea_auth_check (verify + the per-sender replay window), on fresh seqs
  *   reject       pea_auth_check of a forged message (bad MAC): what a flood costs
@@ -53,22 +53,22 @@ int main(int argc, char **argv)
         fprintf(stderr, "bench_auth_overhead: pea_auth_create failed\n");
         return 1;
     }
-    static uint8_t bufs[BATCH][128];
+    static uint8_t bufs[BATCH][256];
     int len = 0;
-    pea_command_t m = {.source_id = 2, .voltage_V = 42.0, .enable = 1, .auth_epoch = pea_auth_epoch(signer)};
+    pea_command_t m = {.source_id = 2, .n_voltages = 1, .voltage_V = {42.0}, .enable = 1, .auth_epoch = pea_auth_epoch(signer)};
     int64_t seq = 0;
     for (int b = 0; b < batches; b++) {
         double t0 = now_ns();
         for (int i = 0; i < BATCH; i++) {
             m.seq = seq + i;
             m.sample_index = seq + i;
-            len = pea_command_t_encode(bufs[i], 0, 128, &m);
+            len = pea_command_t_encode(bufs[i], 0, 256, &m);
         }
         double t1 = now_ns();
         for (int i = 0; i < BATCH; i++) {
             m.seq = seq + i;
             m.sample_index = seq + i;
-            len = pea_command_t_encode(bufs[i], 0, 128, &m);
+            len = pea_command_t_encode(bufs[i], 0, 256, &m);
             pea_auth_sign(signer, "PEA_COMMAND", bufs[i], len);
         }
         double t2 = now_ns();

@@ -328,7 +328,7 @@ def analyse(args, rig):
                 relay.setdefault(k, t_s)
         elif channel == "PEA_SENSOR":
             m = sensor_t.decode(data)
-            x = (m.position_m - spec["a_m"]) / spec["b_m"]
+            x = (m.position_m[0] - spec["a_m"]) / spec["b_m"]
             k = round(x)
             if 1 <= k <= len(frames) and abs(x - k) < 1e-3:
                 bridge.setdefault(k, t_s)

@@ -16,6 +16,7 @@
 #include <pea/pea_reference_t.h>
 #include <pea/pea_sensor_t.h>
 
+_Static_assert(CONTROLLER_CHANNELS_MAX == PEA_CHANNELS_MAX, "controller_node.h and pea_wire.h disagree on the channel count");
 enum { FAULT_NONE = 0, FAULT_SENSOR_SILENCE = 1, FAULT_NON_FINITE = 2, FAULT_SECOND_SENDER = 3 };
 enum { MODE_IDLE = 0 };
 /* A sample index more than this far from the expected one is not adopted (a forged or
@@ -46,6 +47,7 @@ void controller_node_config_default(controller_node_config_t *cfg)
     law->pid.u_max_V = 150.0;
     law->sample_period_s = 1e-4;
     cfg->sensor_timeout_periods = 10000; /* 1 s at 10 kHz */
+    cfg->channels = 1;
 }
 
 #define C_KEY(sec, name, type, field) PEA_INI_KEY(sec, name, type, controller_node_config_t, field)
@@ -67,6 +69,9 @@ static const pea_ini_key_t controller_keys[] = {
     C_KEY("controller", "u_max_V", PEA_INI_DOUBLE, law.pid.u_max_V),
     C_RANGE("controller", "sensor_timeout_periods", PEA_INI_INT, sensor_timeout_periods, 1, 1e8),
     C_RANGE("controller", "deadline_us", PEA_INI_DOUBLE, deadline_us, 0.0, 1e6 * PEA_SAMPLE_PERIOD_MAX_S),
+    C_RANGE("controller", "channels", PEA_INI_INT, channels, 1, CONTROLLER_CHANNELS_MAX),
+    C_RANGE("controller", "channel_time_offset_s", PEA_INI_DOUBLE, channel_time_offset_s, -PEA_DURATION_MAX_S,
+            PEA_DURATION_MAX_S),
     PEA_INI_CHOICE_KEY("feedforward", "model", controller_node_config_t, law.feedforward.model,
                        feedforward_model_names),
     C_KEY("feedforward", "params_file", PEA_INI_STRING, law.feedforward.params_file),
@@ -108,6 +113,8 @@ static const pea_tunable_t controller_tunables[] = {
     {"controller", "mode", PEA_TUNE_FIXED, "the law's parts (PID, feedforward, MPC) are built at start"},
     {"controller", "sample_period_s", PEA_TUNE_FIXED, "every node of the loop runs at one period: restart them all"},
     {"controller", "feedback_decimation", PEA_TUNE_FIXED, "the PID is discretised with N T at start"},
+    {"controller", "channels", PEA_TUNE_FIXED, "one law per channel is built at start; the rig's N is fixed"},
+    {"controller", "channel_time_offset_s", PEA_TUNE_FIXED, "r_i is a function of t: a new offset would jump it"},
     {"feedforward", "gain_m_per_V", PEA_TUNE_RUN,
      "model linear; in ff+fb bumpless (the PID's integrator takes over the step of u_ff), in ff u moves with it"},
     {"feedforward", "acceleration_gain_V_s2_per_m", PEA_TUNE_RUN,
@@ -148,12 +155,22 @@ int controller_node_config_load(const char *path, controller_node_config_t *cfg,
     return 0;
 }
 
+static int check_channels(const controller_node_config_t *cfg, char *why, size_t why_bytes)
+{
+    if (cfg->channels < 1 || cfg->channels > CONTROLLER_CHANNELS_MAX || !isfinite(cfg->channel_time_offset_s))
+        return snprintf(why, why_bytes, "[controller] channels must be 1..%d, channel_time_offset_s finite",
+                        CONTROLLER_CHANNELS_MAX), -1;
+    return 0;
+}
+
 int controller_node_config_check(const controller_node_config_t *cfg, char *why, size_t why_bytes)
 {
     if (cfg->sensor_timeout_periods < 1)
         return snprintf(why, why_bytes, "[controller] sensor_timeout_periods must be >= 1"), -1;
     if (!(cfg->deadline_us >= 0.0))
         return snprintf(why, why_bytes, "[controller] deadline_us must be >= 0"), -1;
+    if (check_channels(cfg, why, why_bytes) != 0)
+        return -1;
     control_law_t *probe = control_law_create(&cfg->law, why, why_bytes);
     if (!probe)
         return -1;
@@ -167,10 +184,12 @@ void controller_node_config_print(const controller_node_config_t *cfg, FILE *out
     fprintf(out,
             "[controller]\nmode = %s\nsample_period_s = %.9g\nfeedback_decimation = %d\n"
             "kp_V_per_m = %.9g\nki_V_per_m_s = %.9g\nkd_V_s_per_m = %.9g\nderivative_filter_s = %.9g\n"
-            "u_min_V = %.9g\nu_max_V = %.9g\nsensor_timeout_periods = %d\ndeadline_us = %.9g\n\n",
+            "u_min_V = %.9g\nu_max_V = %.9g\nsensor_timeout_periods = %d\ndeadline_us = %.9g\nchannels = %d\n"
+            "channel_time_offset_s = %.9g\n\n",
             control_mode_names[l->mode], l->sample_period_s, l->feedback_decimation, l->pid.kp_V_per_m,
             l->pid.ki_V_per_m_s, l->pid.kd_V_s_per_m, l->pid.derivative_filter_s, l->pid.u_min_V,
-            l->pid.u_max_V, cfg->sensor_timeout_periods, cfg->deadline_us);
+            l->pid.u_max_V, cfg->sensor_timeout_periods, cfg->deadline_us, cfg->channels,
+            cfg->channel_time_offset_s);
     fprintf(out,
             "[feedforward]\nmodel = %s\nparams_file = %s\ngain_m_per_V = %.9g\namplification = %.9g\n"
             "acceleration_gain_V_s2_per_m = %.9g\n\n",
@@ -204,7 +223,8 @@ typedef struct {
     pea_guard_t sensor_guard, event_guard, param_guard;
     pea_registry_t *registry;
     int64_t resync_next, resync_count; /* out-of-window samples in a row, and the next such */
-    control_law_t *law;
+    control_law_t *law[CONTROLLER_CHANNELS_MAX]; /* one per channel, n_channels of them */
+    int n_channels;
     int64_t last_index; /* -1: no sample of this run yet */
     pea_command_t last_command;
     int64_t last_sensor_us; /* monotonic */
@@ -215,14 +235,21 @@ typedef struct {
     double max_step_us;
     int32_t fault;
     bool paced;      /* the last sample said the loop is paced by simulated time (lockstep) */
-    bool period_bad; /* the plant's period is not this controller's: the run fails */
+    bool period_bad; /* the plant's period (or channel count) is not this controller's: the run fails */
     bool run_ended;
 } controller_t;
 
+static void destroy_laws(controller_t *c)
+{
+    for (int i = 0; i < CONTROLLER_CHANNELS_MAX; i++)
+        control_law_destroy(c->law[i]);
+}
+
 static void start_run(controller_t *c)
 {
-    if (control_law_reset(c->law) != 0)
-        pea_node_event(c->node, PEA_SEV_ERROR, "reset_failed", 0, "could not reset the control law");
+    for (int i = 0; i < c->n_channels; i++)
+        if (control_law_reset(c->law[i]) != 0)
+            pea_node_event(c->node, PEA_SEV_ERROR, "reset_failed", 0, "could not reset the control law");
     c->last_index = -1;
     c->gaps = c->repeats = c->stale = c->deadline_misses = 0;
     c->answered = c->at_min = c->at_max = c->fault_samples = 0;
@@ -276,13 +303,24 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
          * the main loop ends the run as failed (the guard told it: second_sender). */
         c->fault = FAULT_SECOND_SENDER;
         pea_node_set_state(c->node, PEA_STATE_FAULT);
-        c->last_command = (pea_command_t){.sample_index = s.sample_index, .voltage_V = control_law_safe_voltage(c->law),
+        c->last_command = (pea_command_t){.sample_index = s.sample_index, .n_voltages = (int8_t)c->n_channels,
                                           .enable = 0, .run_nonce = s.run_nonce};
+        for (int i = 0; i < c->n_channels; i++)
+            c->last_command.voltage_V[i] = control_law_safe_voltage(c->law[i]);
         PEA_AUTH_PUBLISH(c->node, c->auth, PEA_CH_COMMAND, pea_command_t, &c->last_command, s.utime);
         return;
     }
     if (c->period_bad)
         return; /* the run has failed; the main loop ends this node */
+    if (s.n_positions != c->n_channels) {
+        /* Another rig's sample: which position is which channel's is unknown. */
+        c->period_bad = true;
+        pea_node_event(c->node, PEA_SEV_FATAL, "channels_mismatch", s.sample_index,
+                       "sample %lld carries %d positions, but this controller has %d channels: set the same "
+                       "[controller] channels as the plant's (plant_sim [plant] channels, daq_bridge's DBC)",
+                       (long long)s.sample_index, (int)s.n_positions, c->n_channels);
+        return;
+    }
     if (s.sample_index == c->last_index) {
         /* The plant re-sent k: answer again, do not step the law twice. */
         c->repeats++;
@@ -324,16 +362,20 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
                        "continuing from its state before the silence",
                        (double)(c->last_sensor_us - c->silence_start_us) * 1e-6, (long long)s.sample_index);
     }
-    control_output_t out = {0};
+    control_output_t outs[CONTROLLER_CHANNELS_MAX] = {{0}};
+    const int n = c->n_channels;
     bool enable = c->fault == FAULT_NONE;
-    if (enable && control_law_step(c->law, s.sample_index, s.t_s, s.position_m, &out) != 0) {
-        pea_node_event(c->node, PEA_SEV_ERROR, "non_finite_sensor", s.sample_index,
-                       "sensor value %g is not finite: commanding stops", s.position_m);
-        c->fault = FAULT_NON_FINITE;
-        enable = false;
+    for (int i = 0; i < n && enable; i++) {
+        const double t_i_s = s.t_s + (double)i * c->cfg->channel_time_offset_s; /* law i's clock */
+        if (control_law_step(c->law[i], s.sample_index, t_i_s, s.position_m[i], &outs[i]) != 0) {
+            pea_node_event(c->node, PEA_SEV_ERROR, "non_finite_sensor", s.sample_index,
+                           "sensor value %g (channel %d) is not finite: commanding stops", s.position_m[i], i);
+            c->fault = FAULT_NON_FINITE;
+            enable = false;
+        }
     }
     if (enable) {
-        c->answered++;
+        c->answered += n;
         /* Clamped: the law's limit cut the command; with a PID, the command sits at a
          * bound while the error asks beyond it (its anti-windup limited it); without
          * one, it sits at u_max (a hysteresis inverse clamps inside itself). A
@@ -342,18 +384,25 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
         const control_mode_t mode = c->cfg->law.mode;
         const bool pid = mode == CONTROL_MODE_FB || mode == CONTROL_MODE_FF_FB;
         const double u_min = c->cfg->law.pid.u_min_V, u_max = c->cfg->law.pid.u_max_V;
-        c->at_min += out.saturated < 0 || (pid && out.u_V <= u_min && out.error_m < 0.0);
-        c->at_max += out.saturated > 0 || (out.u_V >= u_max && (!pid || out.error_m > 0.0));
+        for (int i = 0; i < n; i++) {
+            const control_output_t *o = &outs[i];
+            c->at_min += o->saturated < 0 || (pid && o->u_V <= u_min && o->error_m < 0.0);
+            c->at_max += o->saturated > 0 || (o->u_V >= u_max && (!pid || o->error_m > 0.0));
+        }
     } else {
-        c->fault_samples++;
-        double r_m = out.r_m, e_m = out.error_m;
-        memset(&out, 0, sizeof out);
-        out.r_m = r_m;
-        out.error_m = e_m;
-        out.u_V = control_law_safe_voltage(c->law);
+        c->fault_samples += n;
+        for (int i = 0; i < n; i++) {
+            double r_m = outs[i].r_m, e_m = outs[i].error_m;
+            memset(&outs[i], 0, sizeof outs[i]);
+            outs[i].r_m = r_m;
+            outs[i].error_m = e_m;
+            outs[i].u_V = control_law_safe_voltage(c->law[i]);
+        }
     }
-    c->last_command = (pea_command_t){.sample_index = s.sample_index, .voltage_V = out.u_V, .enable = enable,
+    c->last_command = (pea_command_t){.sample_index = s.sample_index, .n_voltages = (int8_t)n, .enable = enable,
                                       .run_nonce = s.run_nonce};
+    for (int i = 0; i < n; i++)
+        c->last_command.voltage_V[i] = outs[i].u_V;
     pea_node_batch_begin(c->node); /* command, reference and status: one system call */
     PEA_AUTH_PUBLISH(c->node, c->auth, PEA_CH_COMMAND, pea_command_t, &c->last_command, s.utime);
     int64_t t1_us = pea_monotonic_us();
@@ -365,24 +414,29 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
     /* The MPC's last solve (as the mpc_summary event counts them); -1: not an MPC. */
     mpc_info_t mi = {.status = -1};
     if (c->cfg->law.mode == CONTROL_MODE_MPC)
-        control_law_mpc_info(c->law, &mi);
-    pea_reference_t ref = {
-        .sample_index = s.sample_index, .position_m = out.r_m, .velocity_m_per_s = out.dr_m_per_s};
-    PEA_NODE_PUBLISH(c->node, PEA_CH_REFERENCE, pea_reference_t, &ref, s.utime);
+        control_law_mpc_info(c->law[0], &mi);
+    pea_reference_t ref = {.sample_index = s.sample_index, .n_positions = (int8_t)n};
     pea_controller_status_t st = {
         .sample_index = s.sample_index,
-        .u_ff_V = out.u_ff_V,
-        .u_fb_V = out.u_fb_V,
-        .u_V = out.u_V,
-        .error_m = out.error_m,
+        .n_voltages = (int8_t)n,
+        .n_positions = (int8_t)n,
         .step_time_us = step_us,
         .deadline_misses = c->deadline_misses,
         .sensor_gaps = c->gaps,
-        .mode = enable ? control_law_status_mode(c->law) : MODE_IDLE,
+        .mode = enable ? control_law_status_mode(c->law[0]) : MODE_IDLE,
         .fault = c->fault,
         .solver_iterations = mi.iterations,
         .solver_status = (int8_t)mi.status,
     };
+    for (int i = 0; i < n; i++) {
+        ref.position_m[i] = outs[i].r_m;
+        ref.velocity_m_per_s[i] = outs[i].dr_m_per_s;
+        st.u_ff_V[i] = outs[i].u_ff_V;
+        st.u_fb_V[i] = outs[i].u_fb_V;
+        st.u_V[i] = outs[i].u_V;
+        st.error_m[i] = outs[i].error_m;
+    }
+    PEA_NODE_PUBLISH(c->node, PEA_CH_REFERENCE, pea_reference_t, &ref, s.utime);
     PEA_NODE_PUBLISH(c->node, PEA_CH_CONTROLLER_STATUS, pea_controller_status_t, &st, s.utime);
     pea_node_batch_end(c->node);
 }
@@ -406,7 +460,7 @@ static void report_run(controller_t *c)
                          "model disagrees with the plant"
                        : "");
     mpc_info_t mi;
-    control_law_mpc_info(c->law, &mi);
+    control_law_mpc_info(c->law[0], &mi);
     if (c->cfg->law.mode == CONTROL_MODE_MPC)
         pea_node_event(c->node, PEA_SEV_INFO, "mpc_summary", c->last_index,
                        "MPC: %lld solves, %lld by ADMM, %lld at max_iterations; max step %.1f us; "
@@ -439,7 +493,11 @@ static int apply_param(void *user, const pea_ini_key_t *key, double value, char 
                  key->key);
         return PID_E_VALUE;
     }
-    const int rc = control_law_set_parameter(c->law, key->key, value);
+    /* Every copy takes it, or (a value one refuses) none beyond the first that refused:
+     * the copies are built alike, so one refuses what all refuse. */
+    int rc = 0;
+    for (int i = 0; i < c->n_channels && rc == 0; i++)
+        rc = control_law_set_parameter(c->law[i], key->key, value);
     if (rc == PID_E_UNKNOWN)
         snprintf(why, why_bytes, "[%s] %s is not used in mode %s", key->section, key->key,
                  control_mode_names[c->cfg->law.mode]);
@@ -505,10 +563,17 @@ int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *no
         .node = node, .auth = auth, .what = "param request (./hil param signs with ~/.config/pea-hil/command.key)",
         .reject_code = "param_rejected", .max_age_us = max_age_us});
     pea_node_set_auth(node, auth);
-    if (!(c.law = control_law_create(&cfg->law, why, sizeof why))) {
+    c.n_channels = cfg->channels;
+    if (check_channels(cfg, why, sizeof why) != 0) {
         pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
         return -1;
     }
+    for (int i = 0; i < c.n_channels; i++)
+        if (!(c.law[i] = control_law_create(&cfg->law, why, sizeof why))) {
+            pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
+            destroy_laws(&c);
+            return -1;
+        }
     size_t n_reference_keys = 0;
     const pea_ini_key_t *reference_keys = reference_config_keys(&n_reference_keys);
     const pea_registry_block_t blocks[] = {
@@ -520,7 +585,7 @@ int controller_node_run_auth(const controller_node_config_t *cfg, pea_node_t *no
                                        .n_tunables = sizeof controller_tunables / sizeof controller_tunables[0]},
               why, sizeof why))) {
         pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
-        control_law_destroy(c.law);
+        destroy_laws(&c);
         return -1;
     }
     pea_subscription_t *sensor_sub = pea_node_subscribe(node, PEA_CH_SENSOR, on_sensor, &c);
@@ -574,7 +639,7 @@ done:
         pea_node_unsubscribe(node, event_sub);
     if (param_sub)
         pea_node_unsubscribe(node, param_sub);
-    control_law_destroy(c.law);
+    destroy_laws(&c);
     pea_registry_destroy(c.registry);
     return rc;
 }

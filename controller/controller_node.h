@@ -22,7 +22,13 @@
  * PEA_SENSOR alive at once (pea_guard's single_sender: a second plant, a stray peer):
  * second_sender fatal event, the sample answered with enable 0 at the safe voltage,
  * the node exits with a fault. At run_complete a
- * saturation event counts the commands clamped at each bound (a warning above 1 %). */
+ * saturation event counts the commands clamped at each bound (a warning above 1 %).
+ *
+ * N channels ([controller] channels): N independent copies of the law, law i stepping
+ * with sensor position i and the time t + i channel_time_offset_s (its reference is
+ * shifted by that much), its command voltage i; the commands, references and status
+ * carry all N (the status's mode and MPC figures are channel 0's). A parameter change
+ * applies to every copy. Counts (saturation) are over channel samples. */
 #ifndef PEA_CONTROLLER_NODE_H
 #define PEA_CONTROLLER_NODE_H
 
@@ -42,7 +48,14 @@ typedef struct {
                             (lockstep has no deadline, and wall time would make
                             its status non-deterministic) */
     bool exit_after_run; /* exit 0 when the plant reports run_complete */
+    int channels;        /* [controller] channels N: one copy of the law per channel, law i
+                            on sensor channel i commanding actuator channel i (a sample
+                            with another n_positions: channels_mismatch, the run fails) */
+    double channel_time_offset_s; /* law i tracks r(t + i offset): 0.25 s on a 1 Hz sine
+                                     puts channel 1 a quarter period ahead (an XY circle) */
 } controller_node_config_t;
+
+#define CONTROLLER_CHANNELS_MAX 8 /* PEA_CHANNELS_MAX (pea_wire.h) */
 
 void controller_node_config_default(controller_node_config_t *cfg);
 /* Sections [controller], [feedforward], [mpc] and [reference]. Relative params_file,

@@ -13,6 +13,7 @@
 
 #include "metrics.h"
 #include "pea_parse.h"
+#include "pea_wire.h"
 #include "reference.h"
 
 static const char usage[] =
@@ -22,6 +23,8 @@ static const char usage[] =
     "PEA_REFERENCE samples by sample_index.\n"
     "\n"
     "  --channel-prefix P   channel prefix of the run (default PEA_)\n"
+    "  --sensor-channel I   the sensor channel (position_m[I] of PEA_SENSOR and\n"
+    "                       PEA_REFERENCE) of a run with several (default 0)\n"
     "  --from-s S           only samples at t >= S seconds (default 0)\n"
     "  --json               one JSON object instead of the table\n"
     "  --per-level FILE     also a per-level table for the staircase reference of FILE's\n"
@@ -145,6 +148,7 @@ int main(int argc, char **argv)
 {
     static const struct option options[] = {
         {"channel-prefix", required_argument, NULL, 'p'},
+        {"sensor-channel", required_argument, NULL, 'c'},
         {"from-s", required_argument, NULL, 'f'},
         {"json", no_argument, NULL, 'j'},
         {"per-level", required_argument, NULL, 'l'},
@@ -154,6 +158,7 @@ int main(int argc, char **argv)
         {NULL, 0, NULL, 0},
     };
     const char *prefix = "PEA_";
+    int64_t channel = 0;
     double from_s = 0.0;
     bool json = false;
     const char *per_level = NULL;
@@ -164,6 +169,13 @@ int main(int argc, char **argv)
         switch (opt) {
         case 'p':
             prefix = optarg;
+            break;
+        case 'c':
+            if (pea_parse_int64(optarg, &channel) != 0 || channel < 0 || channel >= PEA_CHANNELS_MAX) {
+                fprintf(stderr, "pea_metrics: --sensor-channel: expected a channel 0..%d, got '%s'\n",
+                        PEA_CHANNELS_MAX - 1, optarg);
+                return 2;
+            }
             break;
         case 'f':
             if (pea_parse_double(optarg, &from_s) != 0) {
@@ -224,10 +236,10 @@ int main(int argc, char **argv)
         if (is_sensor) {
             pea_sensor_t m;
             if (pea_sensor_t_decode(ev->data, 0, ev->datalen, &m) < 0 || m.sample_index < 0 ||
-                grow(&s, m.sample_index) != 0)
+                m.n_positions <= channel || grow(&s, m.sample_index) != 0)
                 undecodable++;
             else {
-                s.y_m[m.sample_index] = m.position_m;
+                s.y_m[m.sample_index] = m.position_m[channel];
                 s.t_s[m.sample_index] = m.t_s;
                 s.have[m.sample_index] |= 1;
                 max_index = m.sample_index > max_index ? m.sample_index : max_index;
@@ -235,10 +247,10 @@ int main(int argc, char **argv)
         } else if (is_reference) {
             pea_reference_t m;
             if (pea_reference_t_decode(ev->data, 0, ev->datalen, &m) < 0 || m.sample_index < 0 ||
-                grow(&s, m.sample_index) != 0)
+                m.n_positions <= channel || grow(&s, m.sample_index) != 0)
                 undecodable++;
             else {
-                s.r_m[m.sample_index] = m.position_m;
+                s.r_m[m.sample_index] = m.position_m[channel];
                 s.have[m.sample_index] |= 2;
                 max_index = m.sample_index > max_index ? m.sample_index : max_index;
             }

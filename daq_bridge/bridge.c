@@ -328,7 +328,8 @@ static void on_sample(bridge_t *b, const struct canfd_frame *f, int64_t rx_utime
         .utime = rx_utime_us,
         .sample_index = b->sample_index,
         .t_s = (double)b->sample_index * b->sample_period_s,
-        .position_m = s.displacement_m,
+        .n_positions = 1,
+        .position_m = {s.displacement_m},
         .status = status,
     };
     b->out.sensor(b->out.ctx, &msg);

@@ -108,8 +108,12 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *us
         }
         return;
     }
+    if (ok && cmd.n_voltages != 1) {
+        pea_node_count_malformed(app->node); /* another rig's command: not this bridge's one channel */
+        return;
+    }
     if (ok)
-        bridge_on_command(app->bridge, cmd.voltage_V, cmd.enable != 0);
+        bridge_on_command(app->bridge, cmd.voltage_V[0], cmd.enable != 0);
 }
 
 static void on_param(const lcm_recv_buf_t *rbuf, const char *channel, void *user)

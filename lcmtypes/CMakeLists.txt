@@ -54,12 +54,14 @@ add_custom_command(
 # written before stay readable (tools/loop_log.py). pea_v1 (legacy/v1): before run
 # binding and signed samples, events and heartbeats; pea_v2 (legacy/v2): before
 # heartbeats carried the malformed-datagram counters and the logger's status was signed;
-# pea_v3 (legacy/v3): the bridge status before its CANopen counters.
+# pea_v3 (legacy/v3): the bridge status before its CANopen counters; pea_v4 (legacy/v4):
+# the loop's messages when they carried one voltage and one position (before channels).
 set(PEA_LEGACY_v1 sensor_t command_t event_t heartbeat_t)
 set(PEA_LEGACY_v2 heartbeat_t logger_status_t)
 set(PEA_LEGACY_v3 bridge_status_t)
+set(PEA_LEGACY_v4 sensor_t command_t reference_t plant_truth_t controller_status_t)
 set(legacy_python "")
-foreach(gen v1 v2 v3)
+foreach(gen v1 v2 v3 v4)
   set(legacy_files "")
   set(gen_python "")
   foreach(type IN LISTS PEA_LEGACY_${gen})
@@ -98,6 +100,7 @@ add_custom_target(pea_lcmtypes_python ALL DEPENDS ${python_sources} ${legacy_pyt
 # the interpreter-neutral lib/python3/dist-packages/pea (add it to PYTHONPATH).
 install(FILES ${c_headers} pea_wire.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/pea)
 install(DIRECTORY ${PROJECT_BINARY_DIR}/python/pea ${PROJECT_BINARY_DIR}/python/pea_v1 ${PROJECT_BINARY_DIR}/python/pea_v2
+  ${PROJECT_BINARY_DIR}/python/pea_v3 ${PROJECT_BINARY_DIR}/python/pea_v4
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/python3/dist-packages)
 if(Java_FOUND)
   install(FILES ${PEA_TYPES_JAR} DESTINATION ${CMAKE_INSTALL_DATADIR}/java)

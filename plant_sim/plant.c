@@ -69,6 +69,7 @@ void plant_config_default(plant_config_t *cfg)
     cfg->stability_limit_detection = false;    /* measured: no change in steps or error here */
     cfg->solver_restart = PLANT_RESTART_ON_CHANGE;
     cfg->initial_step_from_previous = false;   /* measured: more steps than CVODE's own estimate */
+    cfg->channels = 1;
 }
 
 static int fail_why(char *why, size_t why_bytes, const char *text)
@@ -110,6 +111,8 @@ int plant_config_check(const plant_config_t *c, char *why, size_t why_bytes)
         if (c->mpi.dead_zone_first)
             return fail_why(why, why_bytes, "[mpi]: the plant takes the forward model (plays, then dead zones)");
     }
+    if (c->channels < 1 || c->channels > PLANT_CHANNELS_MAX)
+        return fail_why(why, why_bytes, "[plant] channels must be 1..8");
     if ((int)c->mechanics < 0 || (int)c->mechanics > PLANT_MECHANICS_CVODE)
         return fail_why(why, why_bytes, "[solver] mechanics: exact or cvode");
     if (c->exact_nodes < 2 || c->exact_nodes > PLANT_EXACT_NODES_MAX)

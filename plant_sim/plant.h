@@ -143,9 +143,15 @@ typedef struct {
     plant_restart_t solver_restart;
     bool initial_step_from_previous; /* after a restart, start with the first step that
                                         the previous restart took (CVodeSetInitStep) */
+    /* channels: plant_sim runs this many independent copies of this actuator, channel i
+     * with noise_seed + i (N actuator and M = N sensor channels, command_t / sensor_t);
+     * plant_create builds one and ignores it. 1..PLANT_CHANNELS_MAX. */
+    int channels;
 } plant_config_t;
 
 /* The true state after the last step. */
+#define PLANT_CHANNELS_MAX 8         /* PEA_CHANNELS_MAX of the messages (pea_wire.h) */
+
 typedef struct {
     int64_t sample_index;            /* k: the state is at t = k T */
     double t_s;

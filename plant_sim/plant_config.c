@@ -12,6 +12,7 @@ typedef plant_config_ini_t plant_ini_t;
 static const pea_ini_key_t plant_keys[] = {
     PEA_INI_RANGE_KEY("plant", "sample_period_s", PEA_INI_DOUBLE, plant_ini_t, plant.sample_period_s,
                       PEA_SAMPLE_PERIOD_MIN_S, PEA_SAMPLE_PERIOD_MAX_S),
+    PEA_INI_RANGE_KEY("plant", "channels", PEA_INI_INT, plant_ini_t, plant.channels, 1, PLANT_CHANNELS_MAX),
     K("amplifier", "gain", PEA_INI_DOUBLE, amplifier_gain),
     K("amplifier", "bandwidth_Hz", PEA_INI_DOUBLE, amplifier_bandwidth_Hz),
     K("amplifier", "min_V", PEA_INI_DOUBLE, amplifier_min_V),
@@ -103,7 +104,7 @@ static void print_list(FILE *out, const char *key, int n, const double *v)
 
 void plant_config_print(FILE *out, const plant_config_t *c)
 {
-    fprintf(out, "[plant]\nsample_period_s = %.9g\n", c->sample_period_s);
+    fprintf(out, "[plant]\nsample_period_s = %.9g\nchannels = %d\n", c->sample_period_s, c->channels);
     fprintf(out, "[amplifier]\ngain = %.9g\nbandwidth_Hz = %.9g\nmin_V = %.9g\nmax_V = %.9g\n",
             c->amplifier_gain, c->amplifier_bandwidth_Hz, c->amplifier_min_V, c->amplifier_max_V);
     fprintf(out, "[hysteresis]\nmodel = %s\nd_m_per_V = %.9g\nalpha = %.9g\nbeta_per_V = %.9g\n"

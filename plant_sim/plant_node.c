@@ -111,6 +111,8 @@ typedef struct {
     pea_auth_t *auth;                /* NULL: unsigned commands accepted */
     int64_t run_nonce;               /* this run's: commands must answer with it */
     pea_guard_t guard;               /* MAC, run and second-commander check (pea_guard.h) */
+    int n_channels;                  /* N: a command must carry exactly this many voltages */
+    int64_t wrong_channels;          /* commands refused: another n_voltages */
 } command_inbox_t;
 
 /* Lockstep pacing by the logger (plant_node.h): its PEA_LOGGER_STATUS says how many of
@@ -170,6 +172,15 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel, void *us
     if (pea_guard_check(&in->guard, channel, rbuf->data, (int)rbuf->data_size, in->awaited_index) !=
         PEA_GUARD_ACCEPT)
         return;
+    if (msg.n_voltages != in->n_channels) {
+        /* A controller for another rig: none of its voltages is known to be this plant's. */
+        if (in->wrong_channels++ == 0)
+            pea_node_event(in->node, PEA_SEV_ERROR, "command_channels", msg.sample_index,
+                           "command with %d voltages refused: this plant has %d actuator channels ([plant] "
+                           "channels; the controller's [controller] channels must match)",
+                           (int)msg.n_voltages, in->n_channels);
+        return;
+    }
     if (msg.sample_index != in->awaited_index || in->have_command) {
         in->stale_commands++;
         return;
@@ -189,31 +200,37 @@ static bool peers_ready(pea_node_t *node, const char *wait_for)
     return true;
 }
 
-static int publish_sample(pea_node_t *node, const plant_state_t *st, const command_inbox_t *in, int64_t utime,
-                          int32_t status)
+/* The sample of every channel: st[i] is channel i's state (n of them, all at one k). */
+static int publish_sample(pea_node_t *node, const plant_state_t *const *st, int n, const command_inbox_t *in,
+                          int64_t utime, int32_t status)
 {
     const pea_guard_stats_t *as = &in->guard.stats;
     pea_sensor_t sensor = {
-        .sample_index = st->sample_index,
-        .t_s = st->t_s,
-        .position_m = st->measured_m,
+        .sample_index = st[0]->sample_index,
+        .t_s = st[0]->t_s,
+        .n_positions = (int8_t)n,
         .status = status,
         .run_nonce = in->run_nonce,
     };
     pea_plant_truth_t truth = {
-        .sample_index = st->sample_index,
-        .t_s = st->t_s,
-        .amplifier_V = st->amplifier_V,
-        .stack_m = st->stack_m,
-        .stack_velocity_m_per_s = st->stack_velocity_m_per_s,
-        .hysteresis_m = st->hysteresis_m,
-        .position_m = st->position_m,
-        .solver_steps = st->solver_steps,
+        .sample_index = st[0]->sample_index,
+        .t_s = st[0]->t_s,
+        .n_voltages = (int8_t)n,
+        .n_positions = (int8_t)n,
         .auth_required = in->auth != NULL,
         .auth_unsigned = as->unsigned_rejected,
         .auth_bad_mac = as->bad_mac,
         .auth_replayed = as->replayed + as->wrong_run,
     };
+    for (int i = 0; i < n; i++) {
+        sensor.position_m[i] = st[i]->measured_m;
+        truth.amplifier_V[i] = st[i]->amplifier_V;
+        truth.stack_m[i] = st[i]->stack_m;
+        truth.stack_velocity_m_per_s[i] = st[i]->stack_velocity_m_per_s;
+        truth.hysteresis_m[i] = st[i]->hysteresis_m;
+        truth.position_m[i] = st[i]->position_m;
+        truth.solver_steps += st[i]->solver_steps;
+    }
     /* The sensor sample first (the controller waits for it), both in one system call. */
     pea_node_batch_begin(node);
     int rc = PEA_AUTH_PUBLISH(node, in->auth, PEA_CH_SENSOR, pea_sensor_t, &sensor, utime);
@@ -228,19 +245,33 @@ typedef struct {
     const plant_node_config_t *cfg;
     const plant_config_t *plant_cfg;
     pea_node_t *node;
-    plant_t *plant;                  /* the built-in model, or */
-    plant_fmu_t *fmu;                /* the FMU of [fmu] file */
+    int n_channels;                  /* [plant] channels: independent copies of the actuator */
+    plant_t *plant[PLANT_CHANNELS_MAX]; /* the built-in model per channel, or */
+    plant_fmu_t *fmu;                /* the FMU of [fmu] file (one channel) */
     command_inbox_t inbox;
     plant_node_stats_t stats;
-    double last_valid_V;             /* last finite command, before clamping */
+    double last_valid_V[PLANT_CHANNELS_MAX]; /* last finite command of each channel, before clamping */
     double safe_V;                   /* the command that drives the amplifier to 0 V */
+    const plant_state_t *states[PLANT_CHANNELS_MAX]; /* each channel's, for publish_sample */
     logger_pace_t pace;
     pea_registry_t *registry;        /* its parameters: listed, none tunable */
 } loop_t;
 
-static const plant_state_t *loop_state(const loop_t *L)
+_Static_assert(PLANT_CHANNELS_MAX == PEA_CHANNELS_MAX, "plant.h and pea_wire.h disagree on the channel count");
+
+/* Channel i's state; channel 0 carries the loop's time and sample index. */
+static const plant_state_t *channel_state(const loop_t *L, int i)
 {
-    return L->fmu ? plant_fmu_state(L->fmu) : plant_state(L->plant);
+    return L->fmu ? plant_fmu_state(L->fmu) : plant_state(L->plant[i]);
+}
+
+static const plant_state_t *loop_state(const loop_t *L) { return channel_state(L, 0); }
+
+static int publish_loop_sample(loop_t *L, int64_t utime, int32_t status)
+{
+    for (int i = 0; i < L->n_channels; i++)
+        L->states[i] = channel_state(L, i);
+    return publish_sample(L->node, L->states, L->n_channels, &L->inbox, utime, status);
 }
 
 /* PEA_PARAM: the list on request; a set is answered with the reason it is refused
@@ -300,40 +331,49 @@ static int wait_for_logger(loop_t *L, int64_t k, volatile sig_atomic_t *stop)
     return 0;
 }
 
-/* The command to integrate with, from the inbox: disabled -> safe, NaN -> refused. */
-static double take_command(loop_t *L, int64_t k, bool *valid)
+/* The commands to integrate with, from the inbox, into u_V[channel]: disabled -> safe,
+ * NaN -> refused (that channel holds its last valid one). valid: every channel's was. */
+static void take_command(loop_t *L, int64_t k, double *u_V, bool *valid)
 {
     const pea_command_t *c = &L->inbox.command;
-    double u_V = c->enable ? c->voltage_V : L->safe_V;
-    *valid = isfinite(u_V);
-    if (!*valid) {
-        if (L->stats.refused_commands++ == 0)
-            pea_node_event(L->node, PEA_SEV_ERROR, "command_refused", k,
-                           "non-finite command refused; holding %.3f V", L->last_valid_V);
-        return L->last_valid_V;
+    *valid = true;
+    for (int i = 0; i < L->n_channels; i++) {
+        u_V[i] = c->enable ? c->voltage_V[i] : L->safe_V;
+        if (!isfinite(u_V[i])) {
+            *valid = false;
+            if (L->stats.refused_commands++ == 0)
+                pea_node_event(L->node, PEA_SEV_ERROR, "command_refused", k,
+                               "non-finite command refused (channel %d); holding %.3f V", i, L->last_valid_V[i]);
+            u_V[i] = L->last_valid_V[i];
+            continue;
+        }
+        double asked = L->plant_cfg->amplifier_gain * u_V[i];
+        if ((asked < L->plant_cfg->amplifier_min_V || asked > L->plant_cfg->amplifier_max_V) &&
+            channel_state(L, i)->clamped_commands == 0)
+            pea_node_event(L->node, PEA_SEV_WARNING, "command_clamped", k,
+                           "command %.3f V (channel %d) outside the amplifier range [%g, %g] V: clamped (counted)",
+                           u_V[i], i, L->plant_cfg->amplifier_min_V, L->plant_cfg->amplifier_max_V);
+        L->last_valid_V[i] = u_V[i];
     }
-    double asked = L->plant_cfg->amplifier_gain * u_V;
-    if ((asked < L->plant_cfg->amplifier_min_V || asked > L->plant_cfg->amplifier_max_V) &&
-        loop_state(L)->clamped_commands == 0)
-        pea_node_event(L->node, PEA_SEV_WARNING, "command_clamped", k,
-                       "command %.3f V outside the amplifier range [%g, %g] V: clamped (counted)",
-                       u_V, L->plant_cfg->amplifier_min_V, L->plant_cfg->amplifier_max_V);
-    L->last_valid_V = u_V;
-    return u_V;
 }
 
-static int step_plant(loop_t *L, double u_V, int64_t k)
+/* Steps every channel with its u_V[channel]. */
+static int step_plant(loop_t *L, const double *u_V, int64_t k)
 {
-    const double asked_V = L->plant_cfg->amplifier_gain * u_V;
-    L->stats.clamped_low += asked_V < L->plant_cfg->amplifier_min_V;
-    L->stats.clamped_high += asked_V > L->plant_cfg->amplifier_max_V;
-    if (L->fmu ? plant_fmu_step(L->fmu, u_V) != PLANT_OK : plant_step(L->plant, u_V) != PLANT_OK) {
-        if (L->fmu)
-            pea_node_event(L->node, PEA_SEV_FATAL, "fmu_step_failed", k, "the FMU's doStep failed at sample %lld: %s",
-                           (long long)k, plant_fmu_message(L->fmu)[0] ? plant_fmu_message(L->fmu) : "no message");
-        else
-            pea_node_event(L->node, PEA_SEV_FATAL, "solver_failed", k, "CVODE failed at sample %lld", (long long)k);
-        return -1;
+    for (int i = 0; i < L->n_channels; i++) {
+        const double asked_V = L->plant_cfg->amplifier_gain * u_V[i];
+        L->stats.clamped_low += asked_V < L->plant_cfg->amplifier_min_V;
+        L->stats.clamped_high += asked_V > L->plant_cfg->amplifier_max_V;
+        if (L->fmu ? plant_fmu_step(L->fmu, u_V[i]) != PLANT_OK : plant_step(L->plant[i], u_V[i]) != PLANT_OK) {
+            if (L->fmu)
+                pea_node_event(L->node, PEA_SEV_FATAL, "fmu_step_failed", k,
+                               "the FMU's doStep failed at sample %lld: %s", (long long)k,
+                               plant_fmu_message(L->fmu)[0] ? plant_fmu_message(L->fmu) : "no message");
+            else
+                pea_node_event(L->node, PEA_SEV_FATAL, "solver_failed", k, "CVODE failed at sample %lld (channel %d)",
+                               (long long)k, i);
+            return -1;
+        }
     }
     L->stats.samples++;
     return 0;
@@ -353,7 +393,7 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         int64_t utime = llround(loop_state(L)->t_s * 1e6); /* simulated: deterministic */
         if (wait_for_logger(L, k, stop) != 0)
             return 1;
-        if (publish_sample(L->node, loop_state(L), &L->inbox, utime, PLANT_STATUS_PACED) != 0)
+        if (publish_loop_sample(L, utime, PLANT_STATUS_PACED) != 0)
             return -1;
         L->pace.published++;
         int tries = 0;
@@ -371,7 +411,7 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
                     return -1;
                 }
                 L->stats.resends++;
-                if (publish_sample(L->node, loop_state(L), &L->inbox, utime, PLANT_STATUS_PACED) != 0)
+                if (publish_loop_sample(L, utime, PLANT_STATUS_PACED) != 0)
                     return -1;
                 L->pace.published++;
                 sent_us = pea_monotonic_us();
@@ -381,7 +421,11 @@ static int run_lockstep(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
                 return -1;
         }
         bool valid;
-        if (commander_lost(L) || step_plant(L, take_command(L, k, &valid), k) != 0)
+        double u_V[PLANT_CHANNELS_MAX];
+        if (commander_lost(L))
+            return -1;
+        take_command(L, k, u_V, &valid);
+        if (step_plant(L, u_V, k) != 0)
             return -1;
         pea_node_heartbeat_tick(L->node, 1000000);
         pea_registry_tick(L->registry, L->node, L->inbox.auth);
@@ -462,7 +506,7 @@ static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         int32_t status = (late ? PLANT_STATUS_LATE : 0) | (timed_out ? PLANT_STATUS_COMMAND_TIMEOUT : 0);
         L->inbox.awaited_index = k;
         L->inbox.have_command = false;
-        if (publish_sample(L->node, loop_state(L), &L->inbox, pea_wall_us(), status) != 0)
+        if (publish_loop_sample(L, pea_wall_us(), status) != 0)
             return -1;
         /* The command window closes at the next deadline, but stays open at least half
          * a period after publishing: a plant that is itself behind (an overrun) must
@@ -474,12 +518,13 @@ static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
                 return -1;
         if (commander_lost(L))
             return -1;
-        double u_V = L->last_valid_V;        /* late or timed out: hold, unless zero below */
+        double u_V[PLANT_CHANNELS_MAX];      /* late or timed out: hold, unless zero below */
+        memcpy(u_V, L->last_valid_V, sizeof u_V);
         late = !L->inbox.have_command;
         now_us = pea_monotonic_us();
         bool valid = false;
         if (!late) {
-            u_V = take_command(L, k, &valid);
+            take_command(L, k, u_V, &valid);
             if (valid) {
                 samples_without_command = 0;
                 if (timed_out) {
@@ -505,7 +550,8 @@ static int run_realtime(loop_t *L, int64_t n_samples, volatile sig_atomic_t *sto
         if (timed_out) {
             L->stats.timeout_samples++;
             if (cfg->command_timeout_action == PLANT_TIMEOUT_ZERO)
-                u_V = L->safe_V;
+                for (int i = 0; i < L->n_channels; i++)
+                    u_V[i] = L->safe_V;
         }
         if (step_plant(L, u_V, k) != 0)
             return -1;
@@ -552,17 +598,33 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
         pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1, "%s", why);
         return -1;
     }
-    if (cfg->fmu.file[0])
-        L.fmu = plant_fmu_create(&cfg->fmu, plant_cfg, why, sizeof why);
-    else
-        L.plant = plant_create(plant_cfg, why, sizeof why);
-    if (!L.plant && !L.fmu) {
+    L.n_channels = L.inbox.n_channels = plant_cfg->channels;
+    if (L.n_channels < 1 || L.n_channels > PLANT_CHANNELS_MAX || (cfg->fmu.file[0] && L.n_channels != 1)) {
+        pea_node_event(node, PEA_SEV_FATAL, "bad_config", -1,
+                       "[plant] channels = %d: 1..%d, and 1 with an [fmu] file (the FMU is one actuator)",
+                       L.n_channels, PLANT_CHANNELS_MAX);
+        return -1;
+    }
+    bool created = true;
+    if (cfg->fmu.file[0]) {
+        created = (L.fmu = plant_fmu_create(&cfg->fmu, plant_cfg, why, sizeof why)) != NULL;
+    } else {
+        for (int i = 0; i < L.n_channels && created; i++) {
+            plant_config_t channel_cfg = *plant_cfg;
+            channel_cfg.noise_seed = plant_cfg->noise_seed + (uint64_t)i; /* independent noise per channel */
+            created = (L.plant[i] = plant_create(&channel_cfg, why, sizeof why)) != NULL;
+        }
+    }
+    if (!created) {
         pea_node_event(node, PEA_SEV_FATAL, "plant_create_failed", -1, "%s failed: %s",
                        cfg->fmu.file[0] ? "loading the FMU" : "plant_create", why);
+        for (int i = 0; i < L.n_channels; i++)
+            plant_destroy(L.plant[i]);
         return -1;
     }
     L.safe_V = fmin(fmax(0.0, plant_cfg->amplifier_min_V), plant_cfg->amplifier_max_V) / plant_cfg->amplifier_gain;
-    L.last_valid_V = loop_state(&L)->command_V;
+    for (int i = 0; i < L.n_channels; i++)
+        L.last_valid_V[i] = channel_state(&L, i)->command_V;
     size_t n_run_keys = 0, n_plant_keys = 0;
     const pea_ini_key_t *run_keys_table = plant_node_config_keys(&n_run_keys);
     const pea_ini_key_t *plant_keys_table = plant_config_keys(&n_plant_keys);
@@ -622,11 +684,20 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
     if (loop_rc > 0)
         goto stopped;
     /* The final state, answered by nobody. */
-    publish_sample(node, loop_state(&L), &L.inbox, cfg->mode == PLANT_MODE_REALTIME ? pea_wall_us()
-                                  : llround(loop_state(&L)->t_s * 1e6), 0);
+    publish_loop_sample(&L, cfg->mode == PLANT_MODE_REALTIME ? pea_wall_us() : llround(loop_state(&L)->t_s * 1e6), 0);
     plant_solver_stats_t ss = {.steps = loop_state(&L)->solver_steps}; /* an FMU: its doSteps */
-    if (L.plant)
-        plant_solver_stats(L.plant, &ss);
+    int64_t clamped_commands = L.fmu ? loop_state(&L)->clamped_commands : 0;
+    for (int i = 0; i < L.n_channels && L.plant[i]; i++) {
+        plant_solver_stats_t cs;
+        plant_solver_stats(L.plant[i], &cs);
+        if (i == 0) {
+            ss = cs;
+        } else {
+            ss.steps += cs.steps;
+            ss.restarts += cs.restarts;
+        }
+        clamped_commands += channel_state(&L, i)->clamped_commands;
+    }
     char auth_text[240] = "commands unsigned (no key)";
     const pea_guard_stats_t *as = &L.inbox.guard.stats;
     if (auth)
@@ -653,7 +724,7 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
                    "samples, %lld overruns, %lld stalls of its own, %lld command timeouts (%lld samples); %s",
                    (long long)n_samples, (long long)ss.steps,
                    (double)ss.steps / (double)(n_samples > 0 ? n_samples : 1), (long long)ss.restarts,
-                   (long long)loop_state(&L)->clamped_commands, (long long)L.stats.refused_commands,
+                   (long long)clamped_commands, (long long)L.stats.refused_commands,
                    (long long)L.stats.stale_commands, (long long)L.stats.resends,
                    (long long)L.stats.logger_waits, (long long)L.stats.late_samples, (long long)L.stats.overruns,
                    (long long)L.stats.stalls, (long long)L.stats.command_timeouts, (long long)L.stats.timeout_samples, auth_text);
@@ -680,7 +751,8 @@ done:
                                          .replayed = gs->replayed + gs->wrong_run,
                                          .too_many_senders = gs->too_many_senders};
     }
-    plant_destroy(L.plant);
+    for (int i = 0; i < L.n_channels; i++)
+        plant_destroy(L.plant[i]);
     plant_fmu_destroy(L.fmu);
     return rc;
 }

@@ -36,7 +36,7 @@ def error(ax, run, title):
 def hysteresis(ax, run, title):
     if run.truth:
         ks = sorted(run.truth)
-        ax.plot([run.truth[k].amplifier_V for k in ks], [run.truth[k].position_m * 1e6 for k in ks])
+        ax.plot([run.truth[k].amplifier_V[0] for k in ks], [run.truth[k].position_m[0] * 1e6 for k in ks])
         ax.set(xlabel="amplifier output [V]", ylabel="displacement [um]", title="hysteresis loop (true plant)")
         return None
     ks = run.common("u", "y")

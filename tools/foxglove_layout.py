@@ -31,14 +31,14 @@ def layout():
         return fl.SplitContainer(direction="column", items=[fl.SplitItem(content=p) for p in panels])
 
     left = column(
-        plot("reference vs position", [("PEA_REFERENCE.position_m", "r [m]"), ("PEA_SENSOR.position_m", "y [m]")],
+        plot("reference vs position", [("PEA_REFERENCE.position_m[0]", "r [m]"), ("PEA_SENSOR.position_m[0]", "y [m]")],
              y_label="m"),
-        plot("tracking error", [("PEA_CONTROLLER_STATUS.error_m", "r - y [m]")], y_label="m"),
-        plot("command", [("PEA_CONTROLLER_STATUS.u_ff_V", "u_ff [V]"), ("PEA_CONTROLLER_STATUS.u_fb_V", "u_fb [V]"),
-                         ("PEA_CONTROLLER_STATUS.u_V", "u [V]")], y_label="V"))
+        plot("tracking error", [("PEA_CONTROLLER_STATUS.error_m[0]", "r - y [m]")], y_label="m"),
+        plot("command", [("PEA_CONTROLLER_STATUS.u_ff_V[0]", "u_ff [V]"), ("PEA_CONTROLLER_STATUS.u_fb_V[0]", "u_fb [V]"),
+                         ("PEA_CONTROLLER_STATUS.u_V[0]", "u [V]")], y_label="V"))
     right = column(
-        plot("hysteresis loop", [("PEA_TRUTH.position_m", "position [m]")],
-             x=("PEA_TRUTH.amplifier_V", "amplifier [V]"), y_label="m"),
+        plot("hysteresis loop", [("PEA_TRUTH.position_m[0]", "position [m]")],
+             x=("PEA_TRUTH.amplifier_V[0]", "amplifier [V]"), y_label="m"),
         plot("control step time", [("PEA_CONTROLLER_STATUS.step_time_us", "step [us]")], y_label="us"),
         fl.SplitContainer(direction="row", items=[
             fl.SplitItem(content=fl.ParametersPanel(title="parameters")),

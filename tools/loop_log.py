@@ -2,10 +2,12 @@
 types, package pea), so every tool and test reads a log the same way:
 
     run = loop_log.read(path)          # prefix "PEA_" by default
-    run.y[k], run.t[k]                 # PEA_SENSOR position_m, t_s, by sample_index k
-    run.r[k]                           # PEA_REFERENCE position_m
-    run.u[k], run.command[k]           # PEA_COMMAND voltage_V, the whole message (enable)
+    run.y[k], run.t[k]                 # PEA_SENSOR position_m of channel 0, t_s, by sample_index k
+    run.r[k]                           # PEA_REFERENCE position_m of channel 0
+    run.u[k], run.command[k]           # PEA_COMMAND voltage_V of channel 0, the whole message (enable)
+    run.ys[k], run.rs[k], run.us[k]    # the same, every channel: tuples of M, M and N values
     run.status[k], run.truth[k]        # PEA_CONTROLLER_STATUS, PEA_TRUTH messages
+    run.n_positions, run.n_voltages    # M and N of the run's samples and commands (None: none)
     run.sensor_recv_us                 # the logger's receive times of PEA_SENSOR, in log order
     run.events                         # PEA_EVENT messages, in log order
     run.acks                           # PEA_PARAM acknowledgements by request_id
@@ -32,6 +34,11 @@ prints its lines and exits non-zero on a failure):
                                        # v.failures, v.warnings: one-line texts; v.saturation:
                                        # the per-node summary of samples clamped at each bound
 
+Every message of a loop channel reads in one shape, whichever generation wrote it: its
+channel fields are lists of its n_positions (M) or n_voltages (N) values (sensor_t.
+position_m, command_t.voltage_V, controller_status_t.u_V, plant_truth_t.amplifier_V ...),
+a log from before channels (lcmtypes/legacy) giving lists of one, n_* = 1 (as_channels).
+
 A file that is empty or holds no LCM event raises LogError (its message names the file
 and what is wrong: tools print it and exit 2, through exit_code). So does a log that
 LCM's reader stops in before its end (a killed logger, a copy cut short, an event LCM
@@ -51,6 +58,45 @@ import lcm
 TYPES = {"SENSOR": "sensor_t", "REFERENCE": "reference_t", "COMMAND": "command_t",
          "CONTROLLER_STATUS": "controller_status_t", "TRUTH": "plant_truth_t", "EVENT": "event_t",
          "PARAM": "param_t", "LOGGER_STATUS": "logger_status_t"}
+
+
+# The channel fields of each loop type and the count field each is sized by (lcmtypes:
+# fixed arrays of PEA_CHANNELS_MAX, the first n of them used).
+CHANNEL_FIELDS = {
+    "sensor_t": {"position_m": "n_positions"},
+    "command_t": {"voltage_V": "n_voltages"},
+    "reference_t": {"position_m": "n_positions", "velocity_m_per_s": "n_positions"},
+    "plant_truth_t": {"amplifier_V": "n_voltages", "stack_m": "n_voltages", "stack_velocity_m_per_s": "n_voltages",
+                      "hysteresis_m": "n_voltages", "position_m": "n_positions"},
+    "controller_status_t": {"u_ff_V": "n_voltages", "u_fb_V": "n_voltages", "u_V": "n_voltages",
+                            "error_m": "n_positions"},
+}
+
+
+class _Legacy:
+    """A message of an older generation, in today's shape (as_channels)."""
+
+    def __init__(self, m, channel_fields):
+        for f in m.__slots__:
+            v = getattr(m, f)
+            setattr(self, f, [v] if f in channel_fields else v)
+        for count in set(channel_fields.values()):
+            setattr(self, count, 1)
+        self.__slots__ = list(m.__slots__) + sorted(set(channel_fields.values()))
+
+
+def as_channels(m):
+    """m with its channel fields as lists of its n values: a decoded message of today's types
+    has them trimmed to n (its slots beyond n are 0); one from before channels (one voltage,
+    one position) becomes an object of the same fields holding lists of one. Other types: m."""
+    channel_fields = CHANNEL_FIELDS.get(type(m).__name__)
+    if channel_fields is None:
+        return m
+    if not hasattr(m, next(iter(channel_fields.values()))):
+        return _Legacy(m, channel_fields)
+    for f, count in channel_fields.items():
+        setattr(m, f, list(getattr(m, f))[:max(0, getattr(m, count))])
+    return m
 
 
 class LogError(RuntimeError):
@@ -117,6 +163,8 @@ def add_accept_torn_argument(ap):
 class Run:
     def __init__(self):
         self.y, self.t, self.r, self.u, self.command, self.status, self.truth = {}, {}, {}, {}, {}, {}, {}
+        self.ys, self.rs, self.us = {}, {}, {}   # every channel's, tuples
+        self.n_positions = self.n_voltages = None
         self.sensor_status, self.logger_status = {}, None  # sensor status bits by k; the logger's last status
         self.logger_status_unsigned = 0   # read with a key: statuses not signed with it (forged), not used
         self.sensor_recv_us, self.events, self.acks = [], [], {}
@@ -130,14 +178,19 @@ class Run:
         """One decoded message of channel prefix + `name`; other types on it are ignored."""
         if TYPES.get(name) != type(m).__name__:
             return
-        if name == "SENSOR":
-            self.y[m.sample_index], self.t[m.sample_index] = m.position_m, m.t_s
-            self.sensor_status[m.sample_index] = m.status
+        m = as_channels(m)
+        if name == "SENSOR" and m.position_m:
+            k = m.sample_index
+            self.ys[k], self.t[k], self.n_positions = tuple(m.position_m), m.t_s, m.n_positions
+            self.y[k] = m.position_m[0]
+            self.sensor_status[k] = m.status
             self.sensor_recv_us.append(recv_us)
-        elif name == "REFERENCE":
-            self.r[m.sample_index] = m.position_m
-        elif name == "COMMAND":
-            self.u[m.sample_index], self.command[m.sample_index] = m.voltage_V, m
+        elif name == "REFERENCE" and m.position_m:
+            self.rs[m.sample_index] = tuple(m.position_m)
+            self.r[m.sample_index] = m.position_m[0]
+        elif name == "COMMAND" and m.voltage_V:
+            self.us[m.sample_index], self.n_voltages = tuple(m.voltage_V), m.n_voltages
+            self.u[m.sample_index], self.command[m.sample_index] = m.voltage_V[0], m
         elif name == "CONTROLLER_STATUS":
             self.status[m.sample_index] = m
         elif name == "TRUTH":
@@ -173,7 +226,7 @@ def read(paths, prefix="PEA_", on_warning=warn, accept_torn=False, channels=None
     # A log written before a type changed: its earlier definitions (lcmtypes/legacy),
     # the newest generation first.
     old = collections.defaultdict(list)
-    for package in ("pea_v2", "pea_v1"):
+    for package in ("pea_v4", "pea_v2", "pea_v1"):
         try:
             module = __import__(package)
         except ImportError:

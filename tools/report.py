@@ -232,7 +232,7 @@ def read_log(path, prefix="PEA_"):
     st = run.status
     return {"t": np.array([run.t[k] for k in ks]), "r": np.array([run.r[k] for k in ks]),
             "y": np.array([run.y[k] for k in ks]), "u": np.array([run.u[k] for k in ks]),
-            "u_ff": np.array([st[k].u_ff_V if k in st else np.nan for k in ks]),
+            "u_ff": np.array([st[k].u_ff_V[0] if k in st else np.nan for k in ks]),
             "step_us": np.array([st[k].step_time_us if k in st else np.nan for k in ks])}
 
 

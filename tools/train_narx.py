@@ -67,10 +67,10 @@ def series_from_log(path, prefix="PEA_", accept_torn=False):
     for ev in log:
         if ev.channel == prefix + "COMMAND":
             m = pea.command_t.decode(ev.data)
-            u.setdefault(m.sample_index, m.voltage_V if m.enable else None)
+            u.setdefault(m.sample_index, m.voltage_V[0] if m.enable else None)
         elif ev.channel == prefix + "SENSOR":
             m = pea.sensor_t.decode(ev.data)
-            y[m.sample_index], t[m.sample_index] = m.position_m, m.t_s
+            y[m.sample_index], t[m.sample_index] = m.position_m[0], m.t_s
     ks = [k for k in sorted(y) if u.get(k) is not None]
     if len(ks) < 10:
         raise SystemExit(f"train_narx: only {len(ks)} (sensor, command) pairs in {path}")

@@ -20,7 +20,8 @@ def command():
     m.seq = 42
     m.source_id = 2
     m.sample_index = 9
-    m.voltage_V = 75.5
+    m.n_voltages = 2
+    m.voltage_V[:2] = [75.5, -1.25]   # two channels: the arrays' slots are signed too
     m.enable = True
     m.run_nonce = 0x0123456789ABCDEF
     m.auth_epoch = 1700000000000000

@@ -39,7 +39,7 @@ static void publishes_with_seq_and_source(void **state)
     received_t r = {0};
     pea_sensor_t_subscribe(pea_node_lcm(node), "RIG2_SENSOR", on_sensor, &r);
     for (int i = 0; i < 3; i++) {
-        pea_sensor_t m = {.sample_index = i, .position_m = 1e-6 * i};
+        pea_sensor_t m = {.sample_index = i, .n_positions = 1, .position_m = {1e-6 * i}};
         assert_int_equal(PEA_NODE_PUBLISH(node, PEA_CH_SENSOR, pea_sensor_t, &m, 1000 + i), 0);
         assert_int_equal(m.seq, i);
         assert_int_equal(m.source_id, 42);

@@ -10,7 +10,7 @@ static int received;
 static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, const pea_sensor_t *msg, void *user)
 {
     (void)rbuf; (void)channel; (void)user;
-    received = msg->position_m > 1.49e-6 && msg->position_m < 1.51e-6 && msg->seq == 0 && msg->source_id == 77;
+    received = msg->position_m[0] > 1.49e-6 && msg->position_m[0] < 1.51e-6 && msg->seq == 0 && msg->source_id == 77;
 }
 
 int main(void)
@@ -24,7 +24,7 @@ int main(void)
     if (!node)
         return 1;
     pea_sensor_t_subscribe(pea_node_lcm(node), pea_node_channel(node, PEA_CH_SENSOR), on_sensor, NULL);
-    pea_sensor_t msg = {.sample_index = 0, .position_m = 1.5e-6};
+    pea_sensor_t msg = {.sample_index = 0, .n_positions = 1, .position_m = {1.5e-6}};
     PEA_NODE_PUBLISH(node, PEA_CH_SENSOR, pea_sensor_t, &msg, 0);
     lcm_handle(pea_node_lcm(node));
     pea_node_destroy(node);

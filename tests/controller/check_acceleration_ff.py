@@ -253,10 +253,10 @@ def main():
         if i:
             s1, si = results[0]["run"].status, res["run"].status
             w = 2.0 * math.pi * ref["f_Hz"]
-            dev = [abs(si[k].u_ff_V - s1[k].u_ff_V - k_runs[i] * 0.5 * (ref["max_m"] - ref["min_m"]) * w * w
+            dev = [abs(si[k].u_ff_V[0] - s1[k].u_ff_V[0] - k_runs[i] * 0.5 * (ref["max_m"] - ref["min_m"]) * w * w
                        * math.cos(w * res["run"].t[k]))
                    for k in sorted(si) if k in s1 and k in res["run"].t
-                   and all(u_lim[0] < s.u_ff_V < u_lim[1] for s in (s1[k], si[k]))]
+                   and all(u_lim[0] < s.u_ff_V[0] < u_lim[1] for s in (s1[k], si[k]))]
             check(len(dev) > 0.9 * res["n"] and max(dev) < 1e-9,
                   f"run {i + 1}: u_ff - u_ff(run 1) = k_fa r'' on {len(dev)} samples, max deviation "
                   f"{max(dev) if dev else float('nan'):.2e} V")

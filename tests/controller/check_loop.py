@@ -48,15 +48,15 @@ def main():
     if args.rmse_um is not None:
         check(rmse <= args.rmse_um, f"RMSE {rmse:.4f} <= {args.rmse_um} um")
     s = [st[k] for k in sorted(st)]
-    check(len(s) >= n and all(abs(m.u_ff_V + m.u_fb_V - m.u_V) < 1e-9 for m in s), "status: u_ff + u_fb = u, every sample")
+    check(len(s) >= n and all(abs(m.u_ff_V[0] + m.u_fb_V[0] - m.u_V[0]) < 1e-9 for m in s), "status: u_ff + u_fb = u, every sample")
     if args.mode is not None:
         check(all(m.mode == args.mode for m in s), f"status mode {args.mode} on every sample")
     if args.multirate:
         N = args.multirate
-        fb_changes = [k for k in range(1, len(s)) if abs(s[k].u_fb_V - s[k - 1].u_fb_V) > 1e-12]
-        ff_changes_between = [k for k in range(1, len(s)) if k % N and abs(s[k].u_ff_V - s[k - 1].u_ff_V) > 1e-12]
+        fb_changes = [k for k in range(1, len(s)) if abs(s[k].u_fb_V[0] - s[k - 1].u_fb_V[0]) > 1e-12]
+        ff_changes_between = [k for k in range(1, len(s)) if k % N and abs(s[k].u_ff_V[0] - s[k - 1].u_ff_V[0]) > 1e-12]
         # between slow instants u_fb changes only where the sum is clamped (u_fb = u - u_ff)
-        unclamped_off = [k for k in fb_changes if k % N and 0.0 < s[k].u_V < 150.0 and 0.0 < s[k - 1].u_V < 150.0]
+        unclamped_off = [k for k in fb_changes if k % N and 0.0 < s[k].u_V[0] < 150.0 and 0.0 < s[k - 1].u_V[0] < 150.0]
         check(not unclamped_off and len(fb_changes) > 10, f"feedback changes only every {N}th sample "
               f"({len(fb_changes)} changes, {len(unclamped_off)} off the slow grid)")
         check(len(ff_changes_between) > len(s) // 2, "feedforward changes at the fast rate")

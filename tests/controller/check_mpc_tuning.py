@@ -94,7 +94,7 @@ def main():
     for ev in lcm.EventLog(log, "r"):
         if ev.channel == "PEA_COMMAND":
             m = pea.command_t.decode(ev.data)
-            u.append(m.voltage_V)
+            u.append(m.voltage_V[0])
             index.append(m.sample_index)
         elif ev.channel == "PEA_PARAM":
             m = pea.param_t.decode(ev.data)

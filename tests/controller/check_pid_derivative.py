@@ -117,14 +117,14 @@ def main():
         return 1
     s = [st[k] for k in ks]
     check(all(m.mode == 1 for m in s), "status mode 1 (feedback) on every sample")
-    e_log = np.array([m.error_m for m in s])
+    e_log = np.array([m.error_m[0] for m in s])
     e_ry = np.array([r[k] - y[k] for k in ks])
     check(np.array_equal(e_log, e_ry), f"status error_m = r - y on every sample "
           f"(max difference {float(np.max(np.abs(e_log - e_ry))):.3g} m)")
 
     # ---- the law, sample by sample ----
-    u_ff = np.array([m.u_ff_V for m in s])
-    u_fb_log = np.array([m.u_fb_V for m in s])
+    u_ff = np.array([m.u_ff_V[0] for m in s])
+    u_fb_log = np.array([m.u_fb_V[0] for m in s])
     u_fb, d_V, saturated = recompute_pid(e_log, u_ff, **model)
     dev = np.abs(u_fb - u_fb_log)
     scale = np.maximum(np.abs(u_fb_log), 1.0)

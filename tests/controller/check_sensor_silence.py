@@ -46,7 +46,7 @@ def main():
 
         def send(k):
             s = pea.sensor_t()
-            s.utime, s.seq, s.source_id, s.sample_index, s.t_s, s.position_m, s.status = k * 100, k, 1, k, k * 1e-4, 0.0, 0
+            s.utime, s.seq, s.source_id, s.sample_index, s.t_s, s.n_positions, s.status = k * 100, k, 1, k, k * 1e-4, 1, 0
             lc.publish("PEA_SENSOR", s.encode())
             t_wait = time.monotonic() + 2
             while k not in got["commands"] and time.monotonic() < t_wait:

@@ -153,7 +153,7 @@ def main():
         return vals[-max(5, len(vals) // 3):] if len(vals) >= 5 else []
 
     if args.check == "loop":
-        ref = {m.sample_index: m.position_m for _, m in msgs["PEA_REFERENCE"]}
+        ref = {m.sample_index: m.position_m[0] for _, m in msgs["PEA_REFERENCE"]}
         loop = [m for t, m in msgs["PEA_SENSOR"] if ph["loop_start"] <= t < ph["kill"]]
         answered = [m for m in loop if m.sample_index in ref and m.t_s >= args.settle_s]
         expected = (ph["kill"] - ph["loop_start"] - args.settle_s) / T
@@ -163,9 +163,9 @@ def main():
         # A VM the host stalls makes the emulator catch up with a burst of samples (flagged
         # late) the controller cannot answer in time: the bounds are judged on the samples
         # the emulator produced on time; their share is required, not excused.
-        on_time = [abs(ref[m.sample_index] - m.position_m) for m in answered if not m.status & 2]
+        on_time = [abs(ref[m.sample_index] - m.position_m[0]) for m in answered if not m.status & 2]
         late_k = [m for m in loop if m.status & 2]
-        errs = [abs(ref[m.sample_index] - m.position_m) for m in answered]
+        errs = [abs(ref[m.sample_index] - m.position_m[0]) for m in answered]
         rms = lambda e: 1e6 * math.sqrt(sum(x * x for x in e) / len(e)) if e else math.nan
         print(f"loop: all answered samples rms |e| {rms(errs):.2f} um, max {1e6 * max(errs):.2f} um; "
               f"{len(late_k)} samples flagged late by the emulator; {len(on_time)} on time: rms |e| "
@@ -193,7 +193,7 @@ def main():
         first = samples[0]["Counter"]
         by_counter = {}
         for m in sensor:
-            by_counter.setdefault((m.sample_index + first) & 0xFFFF, []).append(m.position_m)
+            by_counter.setdefault((m.sample_index + first) & 0xFFFF, []).append(m.position_m[0])
         checked = 0
         for s in samples[:-1]:
             got = by_counter.get(s["Counter"])
@@ -247,7 +247,7 @@ def main():
         # straight to safe passes only across a stall long enough to have ramped it.
         # The value held is the last command's (clamped), which a frame sent just after it
         # was logged may not carry yet (a loaded VM: the bridge read it after that tick).
-        v_cmd = min(max(cmds[-1][1].voltage_V, min_V), max_V)
+        v_cmd = min(max(cmds[-1][1].voltage_V[0], min_V), max_V)
         quantum = max(d.get_message_by_name("SETPOINT").get_signal_by_name("Voltage").scale
                       for d in (db, fd_db) if d is not None)  # the frame carries it to the DBC's scale
         held = [i for i, (t, s) in enumerate(after) if t < safe[0] and abs(s["Voltage"] - v_cmd) <= quantum / 2 + 1e-9]
@@ -326,7 +326,7 @@ def main():
               f"(40 V commands reached the bus at 25 V, {len(tail)} frames)")
 
     elif args.check == "inject":
-        if not any(abs(m.position_m - 0.123456789) < 1e-12 for t, m in msgs["PEA_SENSOR"] if t >= ph["inject_sample"]):
+        if not any(abs(m.position_m[0] - 0.123456789) < 1e-12 for t, m in msgs["PEA_SENSOR"] if t >= ph["inject_sample"]):
             fail("the SAMPLE frame 110#15CD5B07D2040000 from cansend did not reach PEA_SENSOR as 0.123456789 m")
         print("inject: cansend 110#15CD5B07D2040000 reached PEA_SENSOR as 0.123456789 m")
         st = [m for t, m in msgs["PEA_BRIDGE_STATUS"] if t >= ph["inject_errors"]]
@@ -366,7 +366,7 @@ def main():
         samples = [s for t, n, s in classic if n == "SAMPLE"]
         if len(samples) < 0.5 * expected:
             fail(f"only {len(samples)} classic SAMPLE frames in {c1 - c0:.1f} s (about {expected:.0f} expected)")
-        published = {round(m.position_m, 12) for t, m in msgs["PEA_SENSOR"] if c0 <= t <= c1 + 0.3}
+        published = {round(m.position_m[0], 12) for t, m in msgs["PEA_SENSOR"] if c0 <= t <= c1 + 0.3}
         matched = sum(1 for s in samples if round(s["Displacement"], 12) in published)
         if matched < 0.9 * len(samples):
             fail(f"only {matched} of {len(samples)} classic SAMPLE frames reached PEA_SENSOR with cantools' value")
@@ -475,7 +475,7 @@ def main():
         if t_arm < ph["rearm_request"]:
             fail("the restarted daq_bridge armed before it was asked to")
         # Until the arm request (the ack may reach the logger after the first armed frame).
-        cmds = [t for t, m in msgs["PEA_COMMAND"] if tr < t < ph["rearm_request"] and abs(m.voltage_V - 60.0) < 1e-9]
+        cmds = [t for t, m in msgs["PEA_COMMAND"] if tr < t < ph["rearm_request"] and abs(m.voltage_V[0] - 60.0) < 1e-9]
         disarmed = [(t, s) for t, s in setpoints if tr < t < ph["rearm_request"]]
         if len(cmds) < 50 or len(disarmed) < 10:
             fail(f"between restart and re-arm: {len(cmds)} 60 V commands, {len(disarmed)} SETPOINT frames (too few)")

@@ -105,7 +105,7 @@ def main():
         if ev.channel == "PEA_SENSOR":
             sensors.append(sensor_t.decode(ev.data))
         elif ev.channel == "PEA_COMMAND":
-            commands.append((ev.timestamp * 1e-6, command_t.decode(ev.data).voltage_V))
+            commands.append((ev.timestamp * 1e-6, command_t.decode(ev.data).voltage_V[0]))
         elif ev.channel == "PEA_BRIDGE_STATUS":
             statuses.append(bridge_status_t.decode(ev.data))
         elif ev.channel == "PEA_EVENT":
@@ -153,7 +153,7 @@ def main():
 
     # Every SAMPLE frame candump caught (under VM load it misses some; the logger does
     # not) is a PEA_SENSOR position the bridge published, through the mapping.
-    published = sorted(x.position_m for x in sensors)
+    published = sorted(x.position_m[0] for x in sensors)
     caught = [s[sa_sig] * g_x + o_x for t, msg, s in frames if msg.name == sa_msg]
     missing = [x for x in caught if not published or
                min(abs(x - published[i]) for i in (max(0, bisect.bisect_left(published, x) - 1),

@@ -116,7 +116,7 @@ static void samples_to_sensor_messages(void **state)
     assert_int_equal(x->fake.sensor[2].sample_index, 4);
     assert_int_equal(bridge_sample_gaps(x->b), 2);
     assert_near(x->fake.sensor[2].t_s, 4 * 1e-3, 1e-15);
-    assert_near(x->fake.sensor[2].position_m, 12e-6, 1e-15);
+    assert_near(x->fake.sensor[2].position_m[0], 12e-6, 1e-15);
     assert_int_equal(x->fake.sensor[0].utime, 1700000000000000 + 65534);
 }
 
@@ -234,7 +234,7 @@ static void drain_empties_socket_in_batches(void **state)
     assert_int_equal(k->fake.n_sensor_total, 150);
     assert_int_equal(k->fake.last_sensor.sample_index, 152);
     assert_int_equal(k->fake.last_sensor.utime, 1700000000000000 + 1000 * 149);
-    assert_near(k->fake.last_sensor.position_m, 149e-9, 1e-15);
+    assert_near(k->fake.last_sensor.position_m[0], 149e-9, 1e-15);
     pea_bridge_status_t st;
     bridge_status(b, &st);
     assert_int_equal(st.sample_gaps, 3);
@@ -316,7 +316,7 @@ static void fd_frames_both_ways(void **state)
                             .data = {0x15, 0xCD, 0x5B, 0x07, 0xD2, 0x04, 0, 0}};
     bridge_on_frame(b, &f, 1700000000000000);
     assert_int_equal(fake.n_sensor, 1);
-    assert_near(fake.sensor[0].position_m, 0.123456789, 1e-15);
+    assert_near(fake.sensor[0].position_m[0], 0.123456789, 1e-15);
     /* The same bytes in a classic frame: not a sample of this bus. */
     struct canfd_frame c = {.can_id = 0x110, .len = 8, .data = {0x15, 0xCD, 0x5B, 0x07, 0xD3, 0x04, 0, 0}};
     bridge_on_frame(b, &c, 1700000000001000);

@@ -201,7 +201,7 @@ def main():
         m.seq = seq_no
         m.source_id = 5
         m.sample_index = 0
-        m.voltage_V = v
+        m.n_voltages, m.voltage_V[0] = 1, v
         m.enable = enable
         m.auth_epoch = epoch if ep is None else ep
         m.run_nonce = run_nonce[0]
@@ -332,7 +332,7 @@ def main():
             s = sensor_t.decode(data)
             with lock:
                 state["sensor_k"] = s.sample_index
-                state["sensor_values"].append(s.position_m)
+                state["sensor_values"].append(s.position_m[0])
                 del state["sensor_values"][:-50]
 
         def on_param(ch, data):

@@ -34,7 +34,8 @@ VOLTAGE_OFFSET = 8 + 8 + 8 + 4 + 8   # fingerprint, utime, seq, source_id, sampl
 def command(k, utime, seq, source, voltage, epoch, nonce):
     m = pea.command_t()
     m.utime, m.seq, m.source_id = utime, seq, source
-    m.sample_index, m.voltage_V, m.enable, m.auth_epoch, m.run_nonce = k, voltage, True, epoch, nonce
+    m.sample_index, m.voltage_V[0], m.enable, m.auth_epoch, m.run_nonce = k, voltage, True, epoch, nonce
+    m.n_voltages = 1
     return m.encode()
 
 
@@ -69,8 +70,8 @@ def legit(args, lc, ch):
     def on_truth(channel, data):
         t = pea.plant_truth_t.decode(data)
         state["samples"] += 1
-        state["max_amp_V"] = max(state["max_amp_V"], t.amplifier_V)
-        state["last_amp_V"] = t.amplifier_V
+        state["max_amp_V"] = max(state["max_amp_V"], t.amplifier_V[0])
+        state["last_amp_V"] = t.amplifier_V[0]
         state["truth"] = {"auth_required": t.auth_required, "auth_unsigned": t.auth_unsigned,
                           "auth_bad_mac": t.auth_bad_mac, "auth_replayed": t.auth_replayed,
                           "sample_index": t.sample_index}
@@ -107,7 +108,7 @@ def attacker(args, lc, ch):
 
     def on_command(channel, data):
         m = pea.command_t.decode(data)
-        if m.source_id == args.source_id and m.voltage_V != args.voltage:
+        if m.source_id == args.source_id and m.voltage_V[0] != args.voltage:
             captured.append(bytes(data))
             del captured[:-100]
 

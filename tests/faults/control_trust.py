@@ -156,7 +156,7 @@ def read_log(path):
 def forged_sensor(seq, utime):
     s = pea.sensor_t()
     s.utime, s.seq, s.source_id = utime, seq, 1
-    s.sample_index, s.t_s, s.position_m = FORGED_INDEX, FORGED_INDEX * 1e-4, 1e-3
+    s.sample_index, s.t_s, s.position_m[0], s.n_positions = FORGED_INDEX, FORGED_INDEX * 1e-4, 1e-3, 1
     return s.encode()
 
 
@@ -439,7 +439,7 @@ def rogue_sample(k, seq, key, epoch):
     (key) in one session begun at epoch."""
     s = pea.sensor_t()
     s.utime, s.seq, s.source_id = int(k * 100), seq, 1
-    s.sample_index, s.t_s, s.position_m, s.status = k, k * 1e-4, 50e-6, 8
+    s.sample_index, s.t_s, s.position_m[0], s.n_positions, s.status = k, k * 1e-4, 50e-6, 1, 8
     if key is None:
         return s.encode()
     s.auth_epoch = epoch
@@ -476,9 +476,9 @@ def case_second_sensor(args, url):
               f"controller: fatal second_sender event ({ev.text if ev else None})")
         check(ev is not None and 2 <= rogue_before <= 3,
               f"detected at the rogue's sample {rogue_before} of {sent} sent (sample {ev.sample_index if ev else None})")
-        check(len(after) >= 1 and all(not m.enable and m.voltage_V == 0.0 for m in after),
+        check(len(after) >= 1 and all(not m.enable and m.voltage_V[0] == 0.0 for m in after),
               f"the controller's commands from the detection on: {len(after)}, all enable 0 at 0 V "
-              f"({[(m.sample_index, m.enable, m.voltage_V) for m in after][:4]})")
+              f"({[(m.sample_index, m.enable, m.voltage_V[0]) for m in after][:4]})")
         check(crc == 3, f"controller: exit {crc} (3: the run failed)")
         check(prc == 3 and "lockstep_timeout" in perr, f"plant_sim: exit {prc}, the run failed: "
               f"{first_line(perr, 'lockstep_timeout') or perr[-300:]}")

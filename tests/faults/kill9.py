@@ -45,7 +45,7 @@ class Watch:
         self.events, self.truth, self.status, self.sensor_status, self.commands = [], [], [], [], []
         self.lc.subscribe("PEA_EVENT", self._event)
         self.lc.subscribe("PEA_TRUTH", lambda c, d: self.truth.append(
-            (time.monotonic(), pea.plant_truth_t.decode(d).amplifier_V)))
+            (time.monotonic(), pea.plant_truth_t.decode(d).amplifier_V[0])))
         self.lc.subscribe("PEA_CONTROLLER_STATUS", lambda c, d: self.status.append(
             (time.monotonic(), pea.controller_status_t.decode(d).fault)))
         self.lc.subscribe("PEA_SENSOR", lambda c, d: self.sensor_status.append(pea.sensor_t.decode(d).status))

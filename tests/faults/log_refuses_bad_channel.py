@@ -38,7 +38,7 @@ def reference(k, utime):
     import pea
     m = pea.reference_t()
     m.utime, m.seq, m.source_id, m.sample_index = utime, k, 2, k
-    m.position_m = 1e-6 * (k % 100)
+    m.n_positions, m.position_m[0] = 1, 1e-6 * (k % 100)
     return m
 
 

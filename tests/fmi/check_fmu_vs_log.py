@@ -75,19 +75,18 @@ def main():
     for k in range(n + 1):
         got = fmu.getReal(refs)
         for s, g in zip(STATES, got):
-            d = abs(g - getattr(truth[k], s))
+            d = abs(g - getattr(truth[k], s)[0])
             if d > worst[s][0] or d != d:
                 worst[s] = (d, k)
         if k == n:
             break
-        fmu.setReal([vr["u_V"]], [commands[k].voltage_V])
+        fmu.setReal([vr["u_V"]], [commands[k].voltage_V[0]])
         fmu.doStep(currentCommunicationPoint=k * T, communicationStepSize=T)
     fmu.terminate()
     fmu.freeInstance()
 
     failed = False
-    span = max(getattr(truth[k], "position_m") for k in range(n + 1)) - min(
-        getattr(truth[k], "position_m") for k in range(n + 1))
+    span = max(truth[k].position_m[0] for k in range(n + 1)) - min(truth[k].position_m[0] for k in range(n + 1))
     print(f"{n} samples of {T:g} s, position span {span * 1e6:.1f} um")
     for s in STATES:
         d, k = worst[s]

@@ -19,11 +19,11 @@ def write(target, name, data):
 
 
 def messages():
-    s = pea.sensor_t(); s.seq, s.source_id, s.sample_index, s.t_s, s.position_m = 3, 1, 3, 3e-4, 2.1e-5
-    c = pea.command_t(); c.seq, c.source_id, c.sample_index, c.voltage_V, c.enable = 3, 2, 3, 42.0, True
-    r = pea.reference_t(); r.sample_index, r.position_m = 3, 2e-5
-    t = pea.plant_truth_t(); t.sample_index, t.amplifier_V = 3, 41.9
-    cs = pea.controller_status_t(); cs.u_V, cs.mode = 42.0, 1
+    s = pea.sensor_t(); s.seq, s.source_id, s.sample_index, s.t_s, s.n_positions, s.position_m[0] = 3, 1, 3, 3e-4, 1, 2.1e-5
+    c = pea.command_t(); c.seq, c.source_id, c.sample_index, c.n_voltages, c.voltage_V[0], c.enable = 3, 2, 3, 1, 42.0, True
+    r = pea.reference_t(); r.sample_index, r.n_positions, r.position_m[0] = 3, 1, 2e-5
+    t = pea.plant_truth_t(); t.sample_index, t.n_voltages, t.amplifier_V[0] = 3, 1, 41.9
+    cs = pea.controller_status_t(); cs.n_voltages, cs.u_V[0], cs.mode = 1, 42.0, 1
     b = pea.bridge_status_t(); b.can_state, b.setpoint_V = 2, 10.0
     h = pea.heartbeat_t(); h.node, h.state = "plant_sim", 2
     p = pea.param_t(); p.target_node, p.name, p.value = "controller", "kp_V_per_m", 3.3e4
@@ -61,7 +61,7 @@ def main():
     key, t0 = bytes(range(32)), 1700000000000000
     recs = []
     for seq in range(3):
-        c = pea.command_t(); c.utime, c.seq, c.source_id, c.voltage_V, c.auth_epoch = t0, seq, 2, 10.0 + seq, 7
+        c = pea.command_t(); c.utime, c.seq, c.source_id, c.n_voltages, c.voltage_V[0], c.auth_epoch = t0, seq, 2, 1, 10.0 + seq, 7
         recs.append((2, pea_param.sign(key, "PEA_COMMAND", c.encode())))
     recs.append((0, recs[1][1]))
     recs.append((0, recs[2][1][:40] + bytes([recs[2][1][40] ^ 1]) + recs[2][1][41:]))

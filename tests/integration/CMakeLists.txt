@@ -53,6 +53,19 @@ port(4)
 add_test(NAME lockstep_is_deterministic COMMAND ${py} ${here}/check_determinism.py
   --build ${PROJECT_BINARY_DIR} --out ${out} --ports ${port_a} ${test_port})
 set_tests_properties(lockstep_is_deterministic PROPERTIES LABELS integration TIMEOUT 300)
+# N channels end to end: two 3-channel runs identical, channel 0 = the single-channel run
+# bit for bit, every channel's reference and tracking, the EventLog's channels, and a
+# controller of another channel count refused (channels_mismatch).
+port(11)
+set(port_a ${test_port})
+port(12)
+set(port_b ${test_port})
+port(13)
+set(port_c ${test_port})
+port(14)
+add_test(NAME lockstep_channels_end_to_end COMMAND ${py} ${here}/check_channels.py
+  --build ${PROJECT_BINARY_DIR} --out ${out} --ports ${port_a} ${port_b} ${port_c} ${test_port} --channels 3)
+set_tests_properties(lockstep_channels_end_to_end PROPERTIES LABELS integration TIMEOUT 300)
 
 # Command-line behaviour a user meets first: help, bad values, bad files.
 # cli_test(name exit_code regex command...): the exit code and the message, both.

@@ -88,7 +88,7 @@ def main():
         low = args.case == "remanence"
         bound_V, key = (U_MIN_V, "u_min_V") if low else (U_MAX_V, "u_max_V")
         at = [k for k in ks if run.command[k].enable and
-              (run.command[k].voltage_V <= bound_V if low else run.command[k].voltage_V >= bound_V)]
+              (run.command[k].voltage_V[0] <= bound_V if low else run.command[k].voltage_V[0] >= bound_V)]
         share = len(at) / len(ks) if ks else 0.0
         print(f"     counted from the log: {len(at)} of {len(ks)} commands at {bound_V} V ({100 * share:.1f} %)")
         check(share > loop_log.SATURATION_FAIL_SHARE, "the run really sat at the bound beyond the share")

@@ -152,7 +152,7 @@ def main():
               + f"; {len(stalled)} of {len(judged)} samples within {w} s of them judged apart")
         check(len(episodes) <= 1, f"at most one command-timeout episode (a machine stall), got {len(episodes)}")
         judged = [k for k in judged if k not in stalled]
-    errors = [abs(reference[k].position_m - sensor[k].position_m) for k in judged]
+    errors = [abs(reference[k].position_m[0] - sensor[k].position_m[0]) for k in judged]
     worst_um = max(errors) * 1e6 if errors else math.inf
     check(worst_um <= args.max_error_um,
           f"max |r - y| after {args.settle_s} s = {worst_um:.3f} um (bound {args.max_error_um} um)")

@@ -86,7 +86,7 @@ static void every_type_round_trips(void **state)
 {
     (void)state;
     uint8_t buf[256];
-    pea_sensor_t s = {.seq = 4, .sample_index = 4, .position_m = 1e-6};
+    pea_sensor_t s = {.seq = 4, .sample_index = 4, .n_positions = 1, .position_m = {1e-6}};
     int n = pea_sensor_t_encode(buf, 0, sizeof buf, &s);
     assert_true(pea_wire_is(buf, n, __pea_sensor_t_get_hash()));
     assert_int_equal(pea_wire_check(buf, n - 1), -1);

@@ -77,7 +77,7 @@ def sensor(seq, source_id, utime, k=None, position_m=0.0):
     m.utime, m.seq, m.source_id = utime, seq, source_id
     m.sample_index = seq if k is None else k
     m.t_s = m.sample_index * 1e-4
-    m.position_m = position_m
+    m.n_positions, m.position_m[0] = 1, position_m
     return m
 
 

@@ -139,10 +139,10 @@ def main():
             if not flagged or any(not (s.status & STATUS_TIMEOUT) for s in flagged[:-1]):
                 fail.append("sensor samples after the timeout do not carry status bit 4")
             last = max(truth)
-            va_then, va_end = truth[k].amplifier_V, truth[last].amplifier_V
+            va_then, va_end = truth[k].amplifier_V[0], truth[last].amplifier_V[0]
             print(f"amplifier {va_then:.4f} V at the timeout, {va_end:.4f} V at the end (sample {last})")
             if args.case == "hold":
-                if not (va_then > 1.0 and abs(va_end - truth[k + 50].amplifier_V) < 1e-6 * va_then
+                if not (va_then > 1.0 and abs(va_end - truth[k + 50].amplifier_V[0]) < 1e-6 * va_then
                         and abs(va_end - va_then) < 0.05 * va_then):
                     fail.append("the amplifier did not hold the last command")
             elif not (va_then > 1.0 and abs(va_end) < 1e-3):

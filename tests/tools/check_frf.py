@@ -62,7 +62,7 @@ def main():
     check(logger.wait_ready(lc), "logger ready")
     for k in range(len(u)):
         cmd = pea.command_t()
-        cmd.seq, cmd.source_id, cmd.sample_index, cmd.voltage_V, cmd.enable = k, 2, k, float(u[k]), True
+        cmd.seq, cmd.source_id, cmd.sample_index, cmd.voltage_V[0], cmd.n_voltages, cmd.enable = k, 2, k, float(u[k]), 1, True
         lc.publish("PEA_COMMAND", cmd.encode())
         sen = t.sensor(k, 1, 1000 + k, k, float(y[k]))
         sen.t_s = k / FS

@@ -165,7 +165,7 @@ def check_rpdo(r):
     """Every RPDO while armed is a voltage the controller commanded, through the gain; the
     peer applied what was on the bus."""
     t0, t1 = loop_window(r)
-    commands = [(t, c.voltage_V) for t, c in r.lcm()["command"]]
+    commands = [(t, c.voltage_V[0]) for t, c in r.lcm()["command"]]
     step = 1.0 / GAIN
     rpdos = [(t, int16(d) / GAIN) for t, cid, d in r.between(t0, t1, 0x200 + AO)]
     matched, held, slewed, bad, prev = 0, 0, 0, [], 0.0   # armed at the safe 0 V
@@ -199,7 +199,7 @@ def check_rpdo(r):
 def check_tpdo(r):
     """Every TPDO is a PEA_SENSOR position (raw x gain); each SYNC got its TPDO."""
     t0, t1 = loop_window(r)
-    published = sorted(s.position_m for t, s in r.lcm()["sensor"])
+    published = sorted(s.position_m[0] for t, s in r.lcm()["sensor"])
     tpdos = [int16(d) * GAIN_M for t, cid, d in r.between(t0, t1, 0x180 + AI)]
     missing = [x for x in tpdos if not published or min(
         abs(x - published[i]) for i in (max(0, bisect.bisect_left(published, x) - 1),

@@ -92,7 +92,7 @@ def main():
             commands.append((t, command_t.decode(ev.data)))
         elif ev.channel == "PEA_REFERENCE":
             r = reference_t.decode(ev.data)
-            ref[r.sample_index] = r.position_m
+            ref[r.sample_index] = r.position_m[0]
         elif ev.channel == "PEA_EVENT":
             events.append((t, event_t.decode(ev.data)))
         elif ev.channel == "PEA_BRIDGE_STATUS":
@@ -118,7 +118,7 @@ def main():
         gaps = [(a, b) for a, b in zip(idx, idx[1:]) if b != a + 1]
         fail(f"PEA_SENSOR sample indices not contiguous from 0: {len(gaps)} gaps, e.g. {gaps[:3]}")
     tpdo = [int16(d) * x_gain_m + x_offset_m for t, i, d in frames if i == 0x180 + ai]
-    published = [s.position_m for s in sensors]
+    published = [s.position_m[0] for s in sensors]
     # The bridge stops after its last SYNC: that one's TPDO may be on the wire, unpublished.
     off = [k for k, (x, y) in enumerate(zip(tpdo, published)) if abs(x - y) > 1e-12]
     if off or not 0 <= len(tpdo) - len(published) <= 1:
@@ -178,12 +178,12 @@ def main():
     for t, r in rpdo_armed:
         volts = (r - sp_offset) / sp_gain
         near = [k for k in range(j, len(commands)) if t - 0.5 <= commands[k][0] <= t + 0.05]
-        k = next((k for k in near if abs(commands[k][1].voltage_V - volts) * sp_gain <= 0.5), None)
+        k = next((k for k in near if abs(commands[k][1].voltage_V[0] - volts) * sp_gain <= 0.5), None)
         if k is not None:
             j, exact = k + 1, exact + 1
         elif r == prev:
             repeats += 1
-        elif any(min(prev, c) < r < max(prev, c) for c in (commands[k][1].voltage_V * sp_gain + sp_offset
+        elif any(min(prev, c) < r < max(prev, c) for c in (commands[k][1].voltage_V[0] * sp_gain + sp_offset
                                                           for k in near)):
             steps += 1
         else:
@@ -195,7 +195,7 @@ def main():
              f"gain {sp_gain}, offset {sp_offset}: {exact} a command, {repeats} the one before, {steps} a step toward "
              f"a command (at most 15 %), {len(strays)} none of these, e.g. (s after arming, raw, V) {strays[:4]}")
 
-    errs = [abs(ref[s.sample_index] - s.position_m) for s in sensors
+    errs = [abs(ref[s.sample_index] - s.position_m[0]) for s in sensors
             if s.sample_index in ref and s.t_s >= args.settle_s]
     # Commands logged more than a period after their sample: the controller's process
     # held up in the VM (a 1 s stall costs the 0.1 Hz sine's 63 um/s over that second).
