@@ -415,11 +415,18 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
     mpc_info_t mi = {.status = -1};
     if (c->cfg->law.mode == CONTROL_MODE_MPC)
         control_law_mpc_info(c->law[0], &mi);
-    pea_reference_t ref = {.sample_index = s.sample_index, .n_positions = (int8_t)n};
+    double r_m[CONTROLLER_CHANNELS_MAX], dr_m_per_s[CONTROLLER_CHANNELS_MAX], u_ff_V[CONTROLLER_CHANNELS_MAX],
+        u_fb_V[CONTROLLER_CHANNELS_MAX], u_V[CONTROLLER_CHANNELS_MAX], error_m[CONTROLLER_CHANNELS_MAX];
+    pea_reference_t ref = {.sample_index = s.sample_index, .n_positions = (int8_t)n, .position_m = r_m,
+                           .velocity_m_per_s = dr_m_per_s};
     pea_controller_status_t st = {
         .sample_index = s.sample_index,
         .n_voltages = (int8_t)n,
+        .u_ff_V = u_ff_V,
+        .u_fb_V = u_fb_V,
+        .u_V = u_V,
         .n_positions = (int8_t)n,
+        .error_m = error_m,
         .step_time_us = step_us,
         .deadline_misses = c->deadline_misses,
         .sensor_gaps = c->gaps,
@@ -429,12 +436,12 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
         .solver_status = (int8_t)mi.status,
     };
     for (int i = 0; i < n; i++) {
-        ref.position_m[i] = outs[i].r_m;
-        ref.velocity_m_per_s[i] = outs[i].dr_m_per_s;
-        st.u_ff_V[i] = outs[i].u_ff_V;
-        st.u_fb_V[i] = outs[i].u_fb_V;
-        st.u_V[i] = outs[i].u_V;
-        st.error_m[i] = outs[i].error_m;
+        r_m[i] = outs[i].r_m;
+        dr_m_per_s[i] = outs[i].dr_m_per_s;
+        u_ff_V[i] = outs[i].u_ff_V;
+        u_fb_V[i] = outs[i].u_fb_V;
+        u_V[i] = outs[i].u_V;
+        error_m[i] = outs[i].error_m;
     }
     PEA_NODE_PUBLISH(c->node, PEA_CH_REFERENCE, pea_reference_t, &ref, s.utime);
     PEA_NODE_PUBLISH(c->node, PEA_CH_CONTROLLER_STATUS, pea_controller_status_t, &st, s.utime);

@@ -245,14 +245,18 @@ int main(int argc, char **argv)
                 max_index = m.sample_index > max_index ? m.sample_index : max_index;
             }
         } else if (is_reference) {
-            pea_reference_t m;
-            if (pea_reference_t_decode(ev->data, 0, ev->datalen, &m) < 0 || m.sample_index < 0 ||
-                m.n_positions <= channel || grow(&s, m.sample_index) != 0)
+            pea_reference_t m; /* its arrays are the run's size: checked, allocated, freed */
+            if (PEA_WIRE_DECODE(pea_reference_t, ev->data, ev->datalen, &m) < 0) {
                 undecodable++;
-            else {
-                s.r_m[m.sample_index] = m.position_m[channel];
-                s.have[m.sample_index] |= 2;
-                max_index = m.sample_index > max_index ? m.sample_index : max_index;
+            } else {
+                if (m.sample_index < 0 || m.n_positions <= channel || grow(&s, m.sample_index) != 0) {
+                    undecodable++;
+                } else {
+                    s.r_m[m.sample_index] = m.position_m[channel];
+                    s.have[m.sample_index] |= 2;
+                    max_index = m.sample_index > max_index ? m.sample_index : max_index;
+                }
+                pea_reference_t_decode_cleanup(&m);
             }
         }
         lcm_eventlog_free_event(ev);

@@ -10,9 +10,11 @@
 
 #include <stdint.h>
 
-/* The size of the channel arrays of command_t, sensor_t, reference_t, plant_truth_t and
- * controller_status_t (the .lcm files; the generated schema asserts it): a rig uses
- * N <= 8 actuator channels (n_voltages) and M <= 8 sensor channels (n_positions). */
+/* A rig uses N <= 8 actuator channels (n_voltages) and M <= 8 sensor channels
+ * (n_positions). command_t and sensor_t, decoded in the nodes' loops, hold them in
+ * fixed arrays of this size (the generated schema asserts it), so decoding never
+ * allocates; reference_t, plant_truth_t and controller_status_t, decoded only by tools,
+ * in arrays of exactly N or M. */
 #define PEA_CHANNELS_MAX 8
 
 typedef enum { PEA_WIRE_I8, PEA_WIRE_I16, PEA_WIRE_I32, PEA_WIRE_I64, PEA_WIRE_F32, PEA_WIRE_F64,

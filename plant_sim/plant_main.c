@@ -57,6 +57,8 @@ static const char usage[] =
 static const char usage_keys[] =
     "Config keys besides the command line ([run] takes the same as above: mode,\n"
     "command_timeout_s, command_timeout_action, realtime_priority, lock_memory):\n"
+    "  [plant]     channels (N, 1..8: independent copies of this actuator, channel i\n"
+    "              with noise_seed + i; N voltages per command, N positions per sample)\n"
     "  [amplifier] gain (V/V), bandwidth_Hz (first order; 0 ideal), min_V, max_V\n"
     "              (output saturation; commands beyond are clamped and counted)\n"
     "  [hysteresis] model (none|bouc-wen|mpi), d_m_per_V, alpha, beta_per_V, gamma_per_V, n,\n"

@@ -212,11 +212,18 @@ static int publish_sample(pea_node_t *node, const plant_state_t *const *st, int 
         .status = status,
         .run_nonce = in->run_nonce,
     };
+    double amplifier_V[PLANT_CHANNELS_MAX], stack_m[PLANT_CHANNELS_MAX], stack_velocity_m_per_s[PLANT_CHANNELS_MAX],
+        hysteresis_m[PLANT_CHANNELS_MAX], position_m[PLANT_CHANNELS_MAX];
     pea_plant_truth_t truth = {
         .sample_index = st[0]->sample_index,
         .t_s = st[0]->t_s,
         .n_voltages = (int8_t)n,
+        .amplifier_V = amplifier_V,
+        .stack_m = stack_m,
+        .stack_velocity_m_per_s = stack_velocity_m_per_s,
+        .hysteresis_m = hysteresis_m,
         .n_positions = (int8_t)n,
+        .position_m = position_m,
         .auth_required = in->auth != NULL,
         .auth_unsigned = as->unsigned_rejected,
         .auth_bad_mac = as->bad_mac,
@@ -224,11 +231,11 @@ static int publish_sample(pea_node_t *node, const plant_state_t *const *st, int 
     };
     for (int i = 0; i < n; i++) {
         sensor.position_m[i] = st[i]->measured_m;
-        truth.amplifier_V[i] = st[i]->amplifier_V;
-        truth.stack_m[i] = st[i]->stack_m;
-        truth.stack_velocity_m_per_s[i] = st[i]->stack_velocity_m_per_s;
-        truth.hysteresis_m[i] = st[i]->hysteresis_m;
-        truth.position_m[i] = st[i]->position_m;
+        amplifier_V[i] = st[i]->amplifier_V;
+        stack_m[i] = st[i]->stack_m;
+        stack_velocity_m_per_s[i] = st[i]->stack_velocity_m_per_s;
+        hysteresis_m[i] = st[i]->hysteresis_m;
+        position_m[i] = st[i]->position_m;
         truth.solver_steps += st[i]->solver_steps;
     }
     /* The sensor sample first (the controller waits for it), both in one system call. */

@@ -5,7 +5,8 @@ with JSON schemas for Foxglove and PlotJuggler, Parquet for pandas and polars, M
 for MATLAB) and into plots (tracking, tracking error, hysteresis loop, loop timing:
 tools/export_plots.py), printing each file it writes. The logs are read by
 tools/loop_log.py; every message whose fingerprint is one of the generated pea types
-(package `pea` on PYTHONPATH, e.g. build/python) is decoded, with every field, in
+(package `pea` on PYTHONPATH, e.g. build/python, or of the earlier definitions in
+lcmtypes/legacy: pea_v1 .. pea_v4, so logs written before a type changed) is decoded, with every field, in
 its own type; other messages are counted and skipped. Progress goes to stderr: each
 part of a rotated run, and every 10 % of a long log.
 
@@ -98,7 +99,7 @@ def main(argv=None):
     outputs = [(fmt, args.out or export_formats.DEFAULT_OUT[fmt].format(stem=stem)) for fmt in args.format]
     if args.csv:
         outputs.append(("csv", args.csv))
-    types = export_formats.pea_schema.pea_types()
+    types = export_formats.pea_schema.pea_types_all_generations()
     progress = Progress(args.progress_min_events)
     if args.merge:
         # Every log is checked before anything is read (loop_log.events): a bad one, nothing written.

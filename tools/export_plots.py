@@ -3,7 +3,7 @@ tracking error, hysteresis loop, loop timing. tools/export_log.py writes each as
 of its own (write_all); tools/plot_run.py puts the first three on one page. Each draw
 function returns why it drew nothing when the run lacks the channels it needs; without
 PEA_TRUTH (real hardware) the hysteresis loop is the command voltage against the
-measured position."""
+measured position. A run of several channels draws each channel (r0, y0, r1, y1 ...)."""
 import os
 
 import matplotlib
@@ -14,35 +14,49 @@ import matplotlib.pyplot as plt  # noqa: E402
 NO_PAIRS = "no paired SENSOR and REFERENCE samples"
 
 
+def _channels(n):
+    """The channel indices of n and their label suffix: "" for a single channel."""
+    return [(i, str(i) if n > 1 else "") for i in range(n)]
+
+
 def tracking(ax, run, title):
-    ks = run.common("y", "r")
+    ks = run.common("ys", "rs")
     if not ks:
         return NO_PAIRS
     t = [run.t[k] for k in ks]
-    ax.plot(t, [run.r[k] * 1e6 for k in ks], label="reference r")
-    ax.plot(t, [run.y[k] * 1e6 for k in ks], "--", label="measured y")
+    for i, c in _channels(min(len(run.ys[ks[0]]), len(run.rs[ks[0]]))):
+        ax.plot(t, [run.rs[k][i] * 1e6 for k in ks], label=f"reference r{c}")
+        ax.plot(t, [run.ys[k][i] * 1e6 for k in ks], "--", label=f"measured y{c}")
     ax.set(xlabel="t [s]", ylabel="displacement [um]", title=title or "tracking")
     ax.legend()
 
 
 def error(ax, run, title):
-    ks = run.common("y", "r")
+    ks = run.common("ys", "rs")
     if not ks:
         return NO_PAIRS
-    ax.plot([run.t[k] for k in ks], [(run.r[k] - run.y[k]) * 1e6 for k in ks])
+    channels = _channels(min(len(run.ys[ks[0]]), len(run.rs[ks[0]])))
+    for i, c in channels:
+        ax.plot([run.t[k] for k in ks], [(run.rs[k][i] - run.ys[k][i]) * 1e6 for k in ks], label=f"r{c} - y{c}")
     ax.set(xlabel="t [s]", ylabel="error r - y [um]", title="tracking error")
+    if len(channels) > 1:
+        ax.legend()
 
 
 def hysteresis(ax, run, title):
     if run.truth:
         ks = sorted(run.truth)
-        ax.plot([run.truth[k].amplifier_V[0] for k in ks], [run.truth[k].position_m[0] * 1e6 for k in ks])
+        first = run.truth[ks[0]]
+        for i, c in _channels(min(len(first.amplifier_V), len(first.position_m))):
+            ax.plot([run.truth[k].amplifier_V[i] for k in ks], [run.truth[k].position_m[i] * 1e6 for k in ks],
+                    label=f"channel {c}" if c else None)
         ax.set(xlabel="amplifier output [V]", ylabel="displacement [um]", title="hysteresis loop (true plant)")
         return None
-    ks = run.common("u", "y")
+    ks = run.common("us", "ys")
     if not ks:
         return "neither TRUTH nor paired COMMAND and SENSOR samples"
-    ax.plot([run.u[k] for k in ks], [run.y[k] * 1e6 for k in ks])
+    for i, c in _channels(min(len(run.us[ks[0]]), len(run.ys[ks[0]]))):
+        ax.plot([run.us[k][i] for k in ks], [run.ys[k][i] * 1e6 for k in ks], label=f"channel {c}" if c else None)
     ax.set(xlabel="commanded voltage [V]", ylabel="measured displacement [um]",
            title="hysteresis loop (command against measurement)")
 

@@ -36,6 +36,23 @@ def pea_types(package="pea"):
     return types
 
 
+# The packages of the types' earlier definitions (lcmtypes/legacy), oldest first.
+LEGACY_PACKAGES = ("pea_v1", "pea_v2", "pea_v3", "pea_v4")
+
+
+def pea_types_all_generations():
+    """pea_types() of today's package and of every legacy one found: logs written before a
+    type changed decode in the type they were written with (its fingerprint is its own)."""
+    types = {}
+    for package in LEGACY_PACKAGES:
+        try:
+            types.update(pea_types(package))
+        except ImportError:
+            continue
+    types.update(pea_types())
+    return types
+
+
 def type_name(cls):
     """'pea.sensor_t': the package and the struct name, as lcm-gen names them."""
     return f"{cls.__module__.split('.')[0]}.{cls.__name__}"

@@ -21,9 +21,11 @@ def write(target, name, data):
 def messages():
     s = pea.sensor_t(); s.seq, s.source_id, s.sample_index, s.t_s, s.n_positions, s.position_m[0] = 3, 1, 3, 3e-4, 1, 2.1e-5
     c = pea.command_t(); c.seq, c.source_id, c.sample_index, c.n_voltages, c.voltage_V[0], c.enable = 3, 2, 3, 1, 42.0, True
-    r = pea.reference_t(); r.sample_index, r.n_positions, r.position_m[0] = 3, 1, 2e-5
-    t = pea.plant_truth_t(); t.sample_index, t.n_voltages, t.amplifier_V[0] = 3, 1, 41.9
-    cs = pea.controller_status_t(); cs.n_voltages, cs.u_V[0], cs.mode = 1, 42.0, 1
+    r = pea.reference_t(); r.sample_index, r.n_positions, r.position_m, r.velocity_m_per_s = 3, 1, [2e-5], [0.0]
+    t = pea.plant_truth_t(); t.sample_index, t.n_voltages, t.amplifier_V, t.n_positions, t.position_m = 3, 1, [41.9], 1, [2e-5]
+    t.stack_m, t.stack_velocity_m_per_s, t.hysteresis_m = [1e-6], [0.0], [0.0]
+    cs = pea.controller_status_t(); cs.n_voltages, cs.u_ff_V, cs.u_fb_V, cs.u_V, cs.mode = 1, [0.0], [42.0], [42.0], 1
+    cs.n_positions, cs.error_m = 1, [1e-7]
     b = pea.bridge_status_t(); b.can_state, b.setpoint_V = 2, 10.0
     h = pea.heartbeat_t(); h.node, h.state = "plant_sim", 2
     p = pea.param_t(); p.target_node, p.name, p.value = "controller", "kp_V_per_m", 3.3e4

@@ -6,8 +6,9 @@ Python EventLog of tools/loop_log.py):
 - two runs of the N-channel experiment give identical payloads on the loop channels
   (check_determinism.payloads: SENSOR, COMMAND, REFERENCE, TRUTH byte for byte but for
   seq and run_nonce, CONTROLLER_STATUS but for seq and step_time_us)
-- every sample, command, reference, truth and status carries N values, the slots from
-  N on 0, and the Run of loop_log reads N of them (ys, us, rs, n_positions, n_voltages)
+- every sample, command, reference, truth and status carries N values (sensor_t and
+  command_t in their fixed arrays of 8, the slots from N on 0; the others in arrays of
+  N), and the Run of loop_log reads N of them (ys, us, rs, n_positions, n_voltages)
 - channel 0 of the N-channel run is the single-channel run of the same experiment,
   bit for bit (its positions and commands): channels are independent copies, and
   channel 0 is what the single-channel default computes
@@ -15,6 +16,8 @@ Python EventLog of tools/loop_log.py):
   closed form r(t) = 20 um + 100 um (1 - cos(2 pi 1 Hz t)) here; each channel tracks
   it, max |e| after --settle-s below --max-error-um
 - the run is judged complete (loop_log.judge: no failure)
+- pea_metrics --sensor-channel i gives channel i's RMSE and max |e| as numpy does from
+  the decoded log; ./hil export's CSV holds every channel; plot_run.py draws the run
 - a controller of one channel on a plant of N fails the run with channels_mismatch
 
 usage: check_channels.py --build B --out DIR --ports P1 P2 P3 P4 [--channels N]"""
@@ -92,11 +95,12 @@ def main():
             decoded[name].append(counts[name][0].decode(ev.data))
     for name, (_, fields) in counts.items():
         msgs = decoded[name]
+        size = MAX_CHANNELS if name in ("SENSOR", "COMMAND") else n
         wrong = [m.sample_index for m in msgs
-                 if any(getattr(m, c) != n or len(getattr(m, f)) != MAX_CHANNELS or any(getattr(m, f)[n:])
+                 if any(getattr(m, c) != n or len(getattr(m, f)) != size or any(getattr(m, f)[n:])
                         for f, c in fields.items())]
-        check(msgs and not wrong, f"{name}: all {len(msgs)} messages carry {n} channels, the slots from {n} on 0 "
-              f"(wrong: {wrong[:3]})")
+        check(msgs and not wrong, f"{name}: all {len(msgs)} messages carry {n} channels in arrays of {size}"
+              f"{f', the slots from {n} on 0' if size > n else ''} (wrong: {wrong[:3]})")
 
     run_n = loop_log.read(log_a)
     run_1 = loop_log.read(single)
@@ -130,6 +134,39 @@ def main():
         check(spread_um > 100.0, f"channels move apart as their references do: max |y1 - y0| {spread_um:.1f} um > 100 um")
     v = loop_log.judge(run_n)
     check(not v.failures, f"judged complete ({v.failures[:2]})")
+
+    import json
+    import numpy as np
+    refs = {m.sample_index: m for m in decoded["REFERENCE"]}
+    paired = sorted(k for k in sensors if k in refs)
+    for i in range(n):
+        e = np.array([refs[k].position_m[i] - sensors[k].position_m[i] for k in paired])
+        out = subprocess.run([os.path.join(args.build, "controller", "pea_metrics"), "--json", "--sensor-channel",
+                              str(i), log_a], capture_output=True, text=True)
+        got = json.loads(out.stdout) if out.returncode == 0 else {}
+        rmse, max_e = float(np.sqrt(np.mean(e * e))), float(np.max(np.abs(e)))
+        check(out.returncode == 0 and got.get("samples") == len(paired)
+              and abs(got["rmse_m"] - rmse) <= 1e-8 * rmse and abs(got["max_abs_error_m"] - max_e) <= 1e-8 * max_e,
+              f"pea_metrics --sensor-channel {i}: RMSE {got.get('rmse_m', float('nan')) * 1e6:.6f} um, max |e| "
+              f"{got.get('max_abs_error_m', float('nan')) * 1e6:.6f} um = numpy's {rmse * 1e6:.6f}, {max_e * 1e6:.6f} um "
+              f"(exit {out.returncode})")
+    tools = os.path.join(HERE, "..", "..", "tools")
+    csv_dir = os.path.join(args.out, f"channels-{n}-csv")
+    out = subprocess.run([sys.executable, os.path.join(tools, "export_log.py"), log_a, "--format", "csv", "-o", csv_dir],
+                         capture_output=True, text=True)
+    import csv
+    rows = list(csv.DictReader(open(os.path.join(csv_dir, "PEA_SENSOR.csv")))) if out.returncode == 0 else []
+    exported = {int(r["sample_index"]): json.loads(r["position_m"]) for r in rows}
+    check(out.returncode == 0 and len(exported) == len(sensors)
+          and all(exported[k] == list(m.position_m) for k, m in sensors.items()),
+          f"export CSV: {len(exported)} PEA_SENSOR rows, every channel's position as logged (exit {out.returncode})")
+    png = os.path.join(args.out, f"channels-{n}.png")
+    if os.path.exists(png):
+        os.remove(png)
+    out = subprocess.run([sys.executable, os.path.join(tools, "plot_run.py"), log_a, "-o", png],
+                         capture_output=True, text=True)
+    check(out.returncode == 0 and os.path.getsize(png) > 10000 if os.path.exists(png) else False,
+          f"plot_run.py: exit {out.returncode}, {png} written {out.stderr.strip()[-200:]}")
 
     rcm, log_m = run("mismatch", args.ports[3], (), [plant_only])
     codes = [e.code for e in loop_log.read(log_m, channels=("EVENT",)).events if e.severity >= 3]

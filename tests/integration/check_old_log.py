@@ -100,7 +100,19 @@ def check_v4(path):
                      (not warnings and not run.undecodable, f"nothing undecodable ({warnings})")):
         print(("ok   " if ok else "FAIL ") + what)
         fails += not ok
-    return fails
+    # ./hil export decodes them in the types they were written with (pea_v4).
+    import csv
+    import subprocess
+    out_dir = os.path.splitext(path)[0] + "-csv"
+    tools = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools")
+    done = subprocess.run([sys.executable, os.path.join(tools, "export_log.py"), path, "--format", "csv", "-o", out_dir],
+                          capture_output=True, text=True)
+    rows = list(csv.DictReader(open(os.path.join(out_dir, "PEA_SENSOR.csv")))) if done.returncode == 0 else []
+    ok = done.returncode == 0 and len(rows) == N and float(rows[-1]["position_m"]) == 1e-6 * last \
+        and "skipped" not in done.stdout
+    print(("ok   " if ok else "FAIL ") + f"export of the single-channel log: {len(rows)} of {N} PEA_SENSOR rows, "
+          f"nothing skipped (exit {done.returncode}; {done.stdout.strip()[-120:]})")
+    return fails + (not ok)
 
 
 if __name__ == "__main__":

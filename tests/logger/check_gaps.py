@@ -33,14 +33,13 @@ def run_messages(k):
     y = 100e-6 * math.sin(2 * math.pi * 50 * (k - 3) * 1e-3)
     u = 50.0 + 0.5e6 * r
     utime = 1_000_000 + k * 100
-    ref = pea.reference_t(); ref.n_positions, ref.position_m[0], ref.velocity_m_per_s[0] = 1, r, 0.1 * k
+    ref = pea.reference_t(); ref.n_positions, ref.position_m, ref.velocity_m_per_s = 1, [r], [0.1 * k]
     cmd = pea.command_t(); cmd.n_voltages, cmd.voltage_V[0], cmd.enable = 1, u, k % 2 == 0
-    tru = pea.plant_truth_t(); tru.t_s, tru.amplifier_V[0], tru.position_m[0] = k * T, u, y * 1.01
-    tru.n_voltages = tru.n_positions = 1
-    tru.stack_m[0], tru.hysteresis_m[0], tru.solver_steps = y * 0.5, -y * 0.1, 3 * k
-    st = pea.controller_status_t(); st.u_ff_V[0], st.u_fb_V[0], st.u_V[0] = u * 0.9, u * 0.1, u
-    st.n_voltages = st.n_positions = 1
-    st.error_m[0], st.step_time_us, st.mode, st.fault = r - y, 10.0 + k % 7, 3, 0
+    tru = pea.plant_truth_t(); tru.t_s, tru.n_voltages, tru.amplifier_V = k * T, 1, [u]
+    tru.n_positions, tru.position_m = 1, [y * 1.01]
+    tru.stack_m, tru.stack_velocity_m_per_s, tru.hysteresis_m, tru.solver_steps = [y * 0.5], [0.0], [-y * 0.1], 3 * k
+    st = pea.controller_status_t(); st.n_voltages, st.u_ff_V, st.u_fb_V, st.u_V = 1, [u * 0.9], [u * 0.1], [u]
+    st.n_positions, st.error_m, st.step_time_us, st.mode, st.fault = 1, [r - y], 10.0 + k % 7, 3, 0
     sen = t.sensor(k, 1, utime, k, y)
     out = [("PEA_SENSOR", 1, sen)]
     for ch, src, m in (("PEA_REFERENCE", 2, ref), ("PEA_COMMAND", 2, cmd), ("PEA_TRUTH", 1, tru),

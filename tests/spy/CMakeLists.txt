@@ -15,4 +15,9 @@ if(PEA_TYPES_JAR)
   add_test(NAME spy_decodes_c_nodes COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/spy_decodes_c_nodes.sh
     ${PROJECT_BINARY_DIR} ${lcm_classpath}:${PEA_TYPES_JAR}:${CMAKE_CURRENT_BINARY_DIR} ${spy_port})
   set_tests_properties(spy_decodes_c_nodes PROPERTIES LABELS "integration;spy" TIMEOUT 120)
+  # The same with 4 channels (a stepper's drive count), channel i's reference 0.1 s ahead.
+  math(EXPR spy_port "${PEA_TEST_PORT_BASE} + 41")
+  add_test(NAME spy_decodes_4_channels COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/spy_decodes_c_nodes.sh
+    ${PROJECT_BINARY_DIR} ${lcm_classpath}:${PEA_TYPES_JAR}:${CMAKE_CURRENT_BINARY_DIR} ${spy_port} 4 0.1)
+  set_tests_properties(spy_decodes_4_channels PROPERTIES LABELS "integration;spy" TIMEOUT 120)
 endif()

@@ -37,10 +37,11 @@ TARGET_BYTES = 900_000   # > 3 parts of 0.25 MiB
 
 def message(cls, i, rng):
     """Message i of cls: scalar fields cycle through EDGE (shifted per field), a
-    random value every third message; array lengths 0..5 (their size field set)."""
+    random value every third message; array lengths 0..5 (their size field set), fixed-size
+    arrays (the channel arrays of sensor_t and command_t) of their size."""
     m = cls()
     slots = list(zip(cls.__slots__, cls.__typenames__, cls.__dimensions__))
-    sizes = {dims[0]: rng.randrange(0, 6) for _, _, dims in slots if dims}
+    sizes = {dims[0]: rng.randrange(0, 6) for _, _, dims in slots if dims and isinstance(dims[0], str)}
     for j, (name, typename, dims) in enumerate(slots):
         edge = EDGE[typename]
 
@@ -53,7 +54,7 @@ def message(cls, i, rng):
         if name in sizes:
             setattr(m, name, sizes[name])
         elif dims:
-            setattr(m, name, [value(n) for n in range(sizes[dims[0]])])
+            setattr(m, name, [value(n) for n in range(dims[0] if isinstance(dims[0], int) else sizes[dims[0]])])
         else:
             setattr(m, name, value(0))
     if "seq" in cls.__slots__:
