@@ -719,10 +719,11 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
                  (long long)as->wrong_run);
     L.stats.stale_commands = L.inbox.stale_commands;
     const int64_t clamped = L.stats.clamped_low + L.stats.clamped_high;
-    pea_node_event(node, (double)clamped > 0.01 * (double)n_samples ? PEA_SEV_WARNING : PEA_SEV_INFO, "saturation",
-                   n_samples,
+    const int64_t channel_samples = n_samples * L.n_channels; /* the clamps count per channel */
+    pea_node_event(node, (double)clamped > 0.01 * (double)channel_samples ? PEA_SEV_WARNING : PEA_SEV_INFO,
+                   "saturation", n_samples,
                    "%lld of %lld samples clamped: %lld at the lower bound (amplifier_min_V %g V), %lld at the "
-                   "upper bound (amplifier_max_V %g V)", (long long)clamped, (long long)n_samples,
+                   "upper bound (amplifier_max_V %g V)", (long long)clamped, (long long)channel_samples,
                    (long long)L.stats.clamped_low, plant_cfg->amplifier_min_V, (long long)L.stats.clamped_high,
                    plant_cfg->amplifier_max_V);
     pea_node_event(node, PEA_SEV_INFO, "run_complete", n_samples,

@@ -30,7 +30,14 @@
  * Commands: NaN/Inf refused (the last valid one is held), outside the amplifier
  * limits clamped; both counted and reported by an event on the first occurrence and
  * in run_complete; a saturation event before run_complete counts the samples clamped
- * at each bound. Lockstep samples carry status bit 8 (paced: no wall-clock deadline). */
+ * at each bound. Lockstep samples carry status bit 8 (paced: no wall-clock deadline).
+ *
+ * Channels ([plant] channels = N, plant_config.h): N independent copies of the actuator
+ * (channel i with noise_seed + i, built at start), one command of N voltages stepping
+ * all of them, one sample and one truth of all N; a command with another n_voltages is
+ * refused (a command_channels error event, the first time). Refusals, clamps and
+ * timeouts act per channel (each holds its own last valid command); the saturation
+ * event counts channel samples. With an [fmu] file N must be 1. */
 #ifndef PEA_PLANT_NODE_H
 #define PEA_PLANT_NODE_H
 
@@ -95,7 +102,7 @@ typedef struct {
     int64_t stale_commands;          /* for another sample, or duplicates */
     int64_t resends;                 /* lockstep re-sends */
     int64_t logger_waits;            /* lockstep: waits (up to 10 ms each) for the logger to catch up */
-    int64_t clamped_low, clamped_high; /* samples whose command was below / above the amplifier range */
+    int64_t clamped_low, clamped_high; /* channel samples whose command was below / above the amplifier range */
 } plant_node_stats_t;
 
 /* Runs to completion. 0 when the run completed, 1 when stopped by a signal

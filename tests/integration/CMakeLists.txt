@@ -87,6 +87,10 @@ cli_test(cli_plant_invalid_value 2 "bad_value.ini:[0-9]+: invalid plant configur
   $<TARGET_FILE:plant_sim> --config ${here}/bad_value.ini)
 cli_test(cli_logger_unwritable 3 "logger: cannot (create|open)"
   $<TARGET_FILE:logger> -o /proc/no/such/dir/x.lcmlog)
+cli_test(cli_plant_bad_channels 2 "bad_channels.ini:3: \\[plant\\] channels: 9 is out of range: must be in \\[1, 8\\]"
+  $<TARGET_FILE:plant_sim> --config ${here}/bad_channels.ini)
+cli_test(cli_controller_bad_channels 2 "bad_channels.ini:6: \\[controller\\] channels: 0 is out of range: must be in \\[1, 8\\]"
+  $<TARGET_FILE:controller> --config ${here}/bad_channels.ini)
 include(${here}/cli_input.cmake)
 # --cpu pins the running node (the kernel's own view of it, /proc/PID/status).
 port(6)
