@@ -28,7 +28,7 @@ import pea
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
 from pea_param import load_key, sign  # noqa: E402  (hashlib's BLAKE2b, as ./hil param signs)
 
-VOLTAGE_OFFSET = 8 + 8 + 8 + 4 + 8   # fingerprint, utime, seq, source_id, sample_index
+VOLTAGE_OFFSET = 8 + 8 + 8 + 4 + 8 + 1   # fingerprint, utime, seq, source_id, sample_index, n_voltages: voltage_V[0]
 
 
 def command(k, utime, seq, source, voltage, epoch, nonce):
