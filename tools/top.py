@@ -18,9 +18,11 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import lcm_url  # noqa: E402
+import loop_log  # noqa: E402
 import pea_schema  # noqa: E402
 
-SKIP_FIELDS = ("utime", "seq", "source_id", "auth_epoch", "mac_0", "mac_1")
+SKIP_FIELDS = ("utime", "seq", "source_id", "auth_epoch", "mac_0", "mac_1",
+               "n_voltages", "n_positions")   # the channel counts: the lists below show them
 LAST_FIELDS = 4
 QUEUE_CAPACITY = 100_000
 
@@ -63,12 +65,18 @@ class Top:
             m = ch.cls.decode(ch.last)
         except Exception:  # noqa: BLE001  (a corrupt payload is shown as such)
             return "does not decode"
+        m = loop_log.as_channels(m)   # channel fields: the used values only
         shown = []
         for name in ch.cls.__slots__:
             if name in SKIP_FIELDS:
                 continue
             v = getattr(m, name)
-            shown.append(f"{name}={v:.6g}" if isinstance(v, float) else f"{name}={v!r}"[:40])
+            if isinstance(v, list) and len(v) == 1 and isinstance(v[0], float):
+                v = v[0]                 # one channel: shown as the value
+            if isinstance(v, list) and v and all(isinstance(x, float) for x in v):
+                shown.append(f"{name}=[{', '.join(f'{x:.6g}' for x in v)}]"[:60])
+            else:
+                shown.append(f"{name}={v:.6g}" if isinstance(v, float) else f"{name}={v!r}"[:40])
             if len(shown) == LAST_FIELDS:
                 break
         return " ".join(shown)

@@ -38,7 +38,7 @@ def reference(k, utime):
     import pea
     m = pea.reference_t()
     m.utime, m.seq, m.source_id, m.sample_index = utime, k, 2, k
-    m.n_positions, m.position_m[0] = 1, 1e-6 * (k % 100)
+    m.n_positions, m.position_m, m.velocity_m_per_s = 1, [1e-6 * (k % 100)], [0.0]
     return m
 
 

@@ -141,8 +141,10 @@ def layout_paths(node):
 
 def path_known(path, advertised):
     topic, _, field = path.partition(".")
+    field, index = re.fullmatch(r"(\w*)(\[\d+\])?", field).groups()   # position_m[0]: channel 0 of an array
     ch = advertised.get(topic)
-    return ch is not None and (not field or field in json.loads(ch["schema"]).get("properties", {}))
+    prop = json.loads(ch["schema"]).get("properties", {}).get(field) if ch is not None else None
+    return ch is not None and (not field or (prop is not None and (index is None or prop.get("type") == "array")))
 
 
 def logged(parts):
