@@ -317,7 +317,7 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
         c->period_bad = true;
         pea_node_event(c->node, PEA_SEV_FATAL, "channels_mismatch", s.sample_index,
                        "sample %lld carries %d positions, but this controller has %d channels: set the same "
-                       "[controller] channels as the plant's (plant_sim [plant] channels, daq_bridge's DBC)",
+                       "[controller] channels as the plant's (plant_sim [plant] channels; daq_bridge has 1)",
                        (long long)s.sample_index, (int)s.n_positions, c->n_channels);
         return;
     }
