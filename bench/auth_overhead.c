@@ -55,7 +55,8 @@ int main(int argc, char **argv)
     }
     static uint8_t bufs[BATCH][256];
     int len = 0;
-    pea_command_t m = {.source_id = 2, .n_voltages = 1, .voltage_V = {42.0}, .enable = 1, .auth_epoch = pea_auth_epoch(signer)};
+    pea_command_t m = {.source_id = 2, .n_voltages = 1, .voltage_V = {42.0}, .enable = 1,
+                       .auth_epoch = pea_auth_epoch(signer)};
     int64_t seq = 0;
     for (int b = 0; b < batches; b++) {
         double t0 = now_ns();

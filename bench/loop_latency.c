@@ -213,7 +213,8 @@ static int lcm_round_trip(const char *controller, const char *url, double *rtt_u
     int got = 0;
     const double start_us = now_us();
     for (int64_t k = 0; k < n + 100; k++) {
-        pea_sensor_t s = {.sample_index = k, .t_s = (double)k * 1e-4, .n_positions = 1, .position_m = {20e-6}};
+        pea_sensor_t s = {.sample_index = k, .t_s = (double)k * 1e-4, .n_positions = 1,
+                          .position_m = {20e-6}};
         in.awaited = k;
         in.answered = 0;
         pace(start_us, k, p->period_us);

@@ -16,7 +16,8 @@
 #include <pea/pea_reference_t.h>
 #include <pea/pea_sensor_t.h>
 
-_Static_assert(CONTROLLER_CHANNELS_MAX == PEA_CHANNELS_MAX, "controller_node.h and pea_wire.h disagree on the channel count");
+_Static_assert(CONTROLLER_CHANNELS_MAX == PEA_CHANNELS_MAX,
+               "controller_node.h and pea_wire.h disagree on the channel count");
 enum { FAULT_NONE = 0, FAULT_SENSOR_SILENCE = 1, FAULT_NON_FINITE = 2, FAULT_SECOND_SENDER = 3 };
 enum { MODE_IDLE = 0 };
 /* A sample index more than this far from the expected one is not adopted (a forged or
@@ -114,7 +115,8 @@ static const pea_tunable_t controller_tunables[] = {
     {"controller", "sample_period_s", PEA_TUNE_FIXED, "every node of the loop runs at one period: restart them all"},
     {"controller", "feedback_decimation", PEA_TUNE_FIXED, "the PID is discretised with N T at start"},
     {"controller", "channels", PEA_TUNE_FIXED, "one law per channel is built at start; the rig's N is fixed"},
-    {"controller", "channel_time_offset_s", PEA_TUNE_FIXED, "r_i is a function of t: a new offset would jump it"},
+    {"controller", "channel_time_offset_s", PEA_TUNE_FIXED,
+     "r_i is a function of t: a new offset would jump it"},
     {"feedforward", "gain_m_per_V", PEA_TUNE_RUN,
      "model linear; in ff+fb bumpless (the PID's integrator takes over the step of u_ff), in ff u moves with it"},
     {"feedforward", "acceleration_gain_V_s2_per_m", PEA_TUNE_RUN,
@@ -369,7 +371,8 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
         const double t_i_s = s.t_s + (double)i * c->cfg->channel_time_offset_s; /* law i's clock */
         if (control_law_step(c->law[i], s.sample_index, t_i_s, s.position_m[i], &outs[i]) != 0) {
             pea_node_event(c->node, PEA_SEV_ERROR, "non_finite_sensor", s.sample_index,
-                           "sensor value %g (channel %d) is not finite: commanding stops", s.position_m[i], i);
+                           "sensor value %g (channel %d) is not finite: commanding stops", s.position_m[i],
+                           i);
             c->fault = FAULT_NON_FINITE;
             enable = false;
         }
@@ -399,8 +402,8 @@ static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, void *use
             outs[i].u_V = control_law_safe_voltage(c->law[i]);
         }
     }
-    c->last_command = (pea_command_t){.sample_index = s.sample_index, .n_voltages = (int8_t)n, .enable = enable,
-                                      .run_nonce = s.run_nonce};
+    c->last_command = (pea_command_t){.sample_index = s.sample_index, .n_voltages = (int8_t)n,
+                                      .enable = enable, .run_nonce = s.run_nonce};
     for (int i = 0; i < n; i++)
         c->last_command.voltage_V[i] = outs[i].u_V;
     pea_node_batch_begin(c->node); /* command, reference and status: one system call */

@@ -212,8 +212,9 @@ static int publish_sample(pea_node_t *node, const plant_state_t *const *st, int 
         .status = status,
         .run_nonce = in->run_nonce,
     };
-    double amplifier_V[PLANT_CHANNELS_MAX], stack_m[PLANT_CHANNELS_MAX], stack_velocity_m_per_s[PLANT_CHANNELS_MAX],
-        hysteresis_m[PLANT_CHANNELS_MAX], position_m[PLANT_CHANNELS_MAX];
+    double amplifier_V[PLANT_CHANNELS_MAX], stack_m[PLANT_CHANNELS_MAX];
+    double stack_velocity_m_per_s[PLANT_CHANNELS_MAX], hysteresis_m[PLANT_CHANNELS_MAX];
+    double position_m[PLANT_CHANNELS_MAX];
     pea_plant_truth_t truth = {
         .sample_index = st[0]->sample_index,
         .t_s = st[0]->t_s,
@@ -264,7 +265,8 @@ typedef struct {
     pea_registry_t *registry;        /* its parameters: listed, none tunable */
 } loop_t;
 
-_Static_assert(PLANT_CHANNELS_MAX == PEA_CHANNELS_MAX, "plant.h and pea_wire.h disagree on the channel count");
+_Static_assert(PLANT_CHANNELS_MAX == PEA_CHANNELS_MAX,
+               "plant.h and pea_wire.h disagree on the channel count");
 
 /* Channel i's state; channel 0 carries the loop's time and sample index. */
 static const plant_state_t *channel_state(const loop_t *L, int i)
@@ -350,7 +352,8 @@ static void take_command(loop_t *L, int64_t k, double *u_V, bool *valid)
             *valid = false;
             if (L->stats.refused_commands++ == 0)
                 pea_node_event(L->node, PEA_SEV_ERROR, "command_refused", k,
-                               "non-finite command refused (channel %d); holding %.3f V", i, L->last_valid_V[i]);
+                               "non-finite command refused (channel %d); holding %.3f V", i,
+                               L->last_valid_V[i]);
             u_V[i] = L->last_valid_V[i];
             continue;
         }
@@ -358,7 +361,8 @@ static void take_command(loop_t *L, int64_t k, double *u_V, bool *valid)
         if ((asked < L->plant_cfg->amplifier_min_V || asked > L->plant_cfg->amplifier_max_V) &&
             channel_state(L, i)->clamped_commands == 0)
             pea_node_event(L->node, PEA_SEV_WARNING, "command_clamped", k,
-                           "command %.3f V (channel %d) outside the amplifier range [%g, %g] V: clamped (counted)",
+                           "command %.3f V (channel %d) outside the amplifier range [%g, %g] V: clamped "
+                           "(counted)",
                            u_V[i], i, L->plant_cfg->amplifier_min_V, L->plant_cfg->amplifier_max_V);
         L->last_valid_V[i] = u_V[i];
     }
@@ -371,14 +375,15 @@ static int step_plant(loop_t *L, const double *u_V, int64_t k)
         const double asked_V = L->plant_cfg->amplifier_gain * u_V[i];
         L->stats.clamped_low += asked_V < L->plant_cfg->amplifier_min_V;
         L->stats.clamped_high += asked_V > L->plant_cfg->amplifier_max_V;
-        if (L->fmu ? plant_fmu_step(L->fmu, u_V[i]) != PLANT_OK : plant_step(L->plant[i], u_V[i]) != PLANT_OK) {
+        const int step_rc = L->fmu ? plant_fmu_step(L->fmu, u_V[i]) : plant_step(L->plant[i], u_V[i]);
+        if (step_rc != PLANT_OK) {
             if (L->fmu)
                 pea_node_event(L->node, PEA_SEV_FATAL, "fmu_step_failed", k,
                                "the FMU's doStep failed at sample %lld: %s", (long long)k,
                                plant_fmu_message(L->fmu)[0] ? plant_fmu_message(L->fmu) : "no message");
             else
-                pea_node_event(L->node, PEA_SEV_FATAL, "solver_failed", k, "CVODE failed at sample %lld (channel %d)",
-                               (long long)k, i);
+                pea_node_event(L->node, PEA_SEV_FATAL, "solver_failed", k,
+                               "CVODE failed at sample %lld (channel %d)", (long long)k, i);
             return -1;
         }
     }
@@ -691,7 +696,8 @@ int plant_node_run_auth(const plant_node_config_t *cfg, const plant_config_t *pl
     if (loop_rc > 0)
         goto stopped;
     /* The final state, answered by nobody. */
-    publish_loop_sample(&L, cfg->mode == PLANT_MODE_REALTIME ? pea_wall_us() : llround(loop_state(&L)->t_s * 1e6), 0);
+    publish_loop_sample(&L, cfg->mode == PLANT_MODE_REALTIME ? pea_wall_us() : llround(loop_state(&L)->t_s * 1e6),
+                        0);
     plant_solver_stats_t ss = {.steps = loop_state(&L)->solver_steps}; /* an FMU: its doSteps */
     int64_t clamped_commands = L.fmu ? loop_state(&L)->clamped_commands : 0;
     for (int i = 0; i < L.n_channels && L.plant[i]; i++) {

@@ -102,7 +102,8 @@ typedef struct {
     int64_t stale_commands;          /* for another sample, or duplicates */
     int64_t resends;                 /* lockstep re-sends */
     int64_t logger_waits;            /* lockstep: waits (up to 10 ms each) for the logger to catch up */
-    int64_t clamped_low, clamped_high; /* channel samples whose command was below / above the amplifier range */
+    int64_t clamped_low, clamped_high; /* channel samples whose command was below / above the amplifier
+                                          range */
 } plant_node_stats_t;
 
 /* Runs to completion. 0 when the run completed, 1 when stopped by a signal

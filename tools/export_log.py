@@ -5,9 +5,9 @@ with JSON schemas for Foxglove and PlotJuggler, Parquet for pandas and polars, M
 for MATLAB) and into plots (tracking, tracking error, hysteresis loop, loop timing:
 tools/export_plots.py), printing each file it writes. The logs are read by
 tools/loop_log.py; every message whose fingerprint is one of the generated pea types
-(package `pea` on PYTHONPATH, e.g. build/python, or of the earlier definitions in
-lcmtypes/legacy: pea_v1 .. pea_v4, so logs written before a type changed) is decoded, with every field, in
-its own type; other messages are counted and skipped. Progress goes to stderr: each
+(package `pea` on PYTHONPATH, e.g. build/python, or the earlier definitions of
+lcmtypes/legacy, pea_v1 .. pea_v4: logs written before a type changed) is decoded,
+with every field, in its own type; other messages are counted and skipped. Progress goes to stderr: each
 part of a rotated run, and every 10 % of a long log.
 
 Exit status: 0 written (a log torn in the middle of an event is exported up to the

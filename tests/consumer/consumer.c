@@ -10,7 +10,8 @@ static int received;
 static void on_sensor(const lcm_recv_buf_t *rbuf, const char *channel, const pea_sensor_t *msg, void *user)
 {
     (void)rbuf; (void)channel; (void)user;
-    received = msg->position_m[0] > 1.49e-6 && msg->position_m[0] < 1.51e-6 && msg->seq == 0 && msg->source_id == 77;
+    received = msg->position_m[0] > 1.49e-6 && msg->position_m[0] < 1.51e-6 && msg->seq == 0 &&
+               msg->source_id == 77;
 }
 
 int main(void)
