@@ -165,7 +165,7 @@ def run_graph(workers, tasks):
 
     def push(items):
         for prio, fn in items:
-            heapq.heappush(ready, (prio, next(seq), fn))
+            heapq.heappush(ready, (prio if isinstance(prio, tuple) else (prio,), next(seq), fn))
             state["pending"] += 1
         lock.notify_all()
 
@@ -179,14 +179,12 @@ def run_graph(workers, tasks):
                 _, _, fn = heapq.heappop(ready)
             try:
                 more = fn() or []
+                with lock:
+                    push(more)
             except BaseException as err:  # noqa: BLE001 - handed to the caller below
                 with lock:
                     state["error"] = state["error"] or err
-                    state["pending"] -= 1
-                    lock.notify_all()
-                return
             with lock:
-                push(more)
                 state["pending"] -= 1
                 lock.notify_all()
 

@@ -58,6 +58,15 @@ check(len(ran) == 200 and len(set(ran)) == 200, f"two workers ran each of 200 ch
 check(peak[0] <= 2, f"never more than 2 at a time (peak {peak[0]})")
 
 
+# Priorities of both shapes in one graph (the report's: a fit's bare 0, a run's (kind,
+# -duration)): the longer of two tracking runs first, a fit before both.
+order = []
+report.run_graph(1, [((report.PRIORITY_TRACK, -1.0), task("short")), ((report.PRIORITY_TRACK, -9.0), task("long")),
+                     (report.PRIORITY_FIT, task("fit"))])
+check(order == ["fit", "long", "short"], f"a bare and a tuple priority order together: fit long short "
+                                         f"(ran {' '.join(order)})")
+
+
 def boom():
     raise RuntimeError("fit exploded")
 
