@@ -362,10 +362,15 @@ def main():
             fail(f"{len(wrong)} frames of the CAN FD stages are not FD with BRS, e.g. {wrong[:3]}")
         if not all(m.is_fd for m in fd_db.messages) or any(m.is_fd for m in db.messages):
             fail("cantools does not read pea_fd.dbc as CAN FD (VFrameFormat) and pea.dbc as classic")
-        expected = (c1 - c0) * float(can["sample_rate_Hz"])
+        # The rate from the emulator's first SAMPLE frame: its start-up (seconds in a loaded
+        # TCG VM) is not the bus's rate.
+        sample_t = [t for t, n, _ in classic if n == "SAMPLE"]
+        t_first = min(sample_t) if sample_t else c1
+        expected = (c1 - t_first) * float(can["sample_rate_Hz"])
         samples = [s for t, n, s in classic if n == "SAMPLE"]
-        if len(samples) < 0.5 * expected:
-            fail(f"only {len(samples)} classic SAMPLE frames in {c1 - c0:.1f} s (about {expected:.0f} expected)")
+        if not samples or len(samples) < 0.5 * expected:
+            fail(f"only {len(samples)} classic SAMPLE frames in the {c1 - t_first:.1f} s from the first "
+                 f"(about {expected:.0f} expected)")
         published = {round(m.position_m[0], 12) for t, m in msgs["PEA_SENSOR"] if c0 <= t <= c1 + 0.3}
         matched = sum(1 for s in samples if round(s["Displacement"], 12) in published)
         if matched < 0.9 * len(samples):

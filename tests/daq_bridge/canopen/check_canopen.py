@@ -143,8 +143,12 @@ def check_nmt(r):
     if [n for _, _, n in end] != [AO, AI]:
         fail(f"at run1's stop: NMT pre-operational frames for {[n for _, _, n in end]}, want [{AO}, {AI}]")
     t_end = end[0][0]
-    last_rpdo = [(t, int16(d)) for t, cid, d in r.between(t_stop, t_end, 0x200 + AO)]
-    syncs_after = [t for t, cid, d in r.between(last_rpdo[-1][0] if last_rpdo else t_stop, t_end, 0x080)]
+    # The ramp to safe starts at the fault (the third party's NMT stop), which this script
+    # marks only when it reads it in the bridge's log: on a loaded machine the ramp can be
+    # over before t_stop. The last RPDO before the pre-operational frame, since the fault.
+    t_fault = r.phases["t_nmt_stop"]
+    last_rpdo = [(t, int16(d)) for t, cid, d in r.between(t_fault, t_end, 0x200 + AO)]
+    syncs_after = [t for t, cid, d in r.between(last_rpdo[-1][0] if last_rpdo else t_fault, t_end, 0x080)]
     if not last_rpdo or last_rpdo[-1][1] != 0 or not syncs_after:
         fail(f"before the NMT pre-operational: last RPDO {last_rpdo[-1:] or 'none'} (want raw 0 = safe 0 V) "
              f"followed by {len(syncs_after)} SYNC (want >= 1: the AO applies it)")
