@@ -24,7 +24,7 @@ debian_packages=(
 # FMI headers fmi/ builds with, and the FMU checks of tests/fmi).
 python_packages=(lcm==1.5.3 numpy matplotlib cantools==45.1.0 canopen==2.4.1
   mcap==1.6.0 pyarrow==26.0.1 scipy==1.17.1 foxglove-sdk==0.30.3 websockets==17.4
-  fmpy==0.3.32)
+  fmpy==0.3.32 jax==0.10.2 jaxlib==0.10.2 optax==0.2.9)
 
 step() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 fail() { printf '\033[31m[setup] FAILED:\033[0m %s\n' "$*" >&2; exit 1; }

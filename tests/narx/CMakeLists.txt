@@ -33,6 +33,7 @@ function(narx_test name)
   pea_warnings(${name})
 endfunction()
 narx_test(test_narx)
+narx_test(test_lstm_narx)
 narx_test(test_mpc_narx pea_plant)
 
 add_test(NAME test_narx COMMAND test_narx ${out}/np6.txt ${out}/np6_pred.csv ${out}/np1.txt ${out}/np1_pred.csv
@@ -40,6 +41,17 @@ add_test(NAME test_narx COMMAND test_narx ${out}/np6.txt ${out}/np6_pred.csv ${o
 add_test(NAME test_mpc_narx COMMAND test_mpc_narx ${out}/np6.txt ${out}/np1.txt
   ${PROJECT_SOURCE_DIR}/config/actuators/pk4fyc2.ini)
 set_tests_properties(test_narx test_mpc_narx PROPERTIES LABELS unit TIMEOUT 60 FIXTURES_REQUIRED narx_nets)
+
+# Seed 004's network (dense + LSTM, inputs voltage and displacement derivative) trained with
+# JAX by tools/train_lstm_narx.py, small for CI (dense 16,16 + LSTM 8; the report trains
+# the paper's 200,200 + 100), then the C inference checked against JAX's forward pass.
+add_test(NAME lstm_narx_train COMMAND ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/train_lstm_narx.py
+  --csv ${out}/sim.csv -o ${out}/lstm.txt --dense 16,16 --lstm 8 --epochs 100 --window 50 --warmup 20
+  --batch 4 --learning-rate 5e-3 --eval-every 10 --predictions ${out}/lstm_pred.csv --curve ${out}/lstm_curve.csv)
+set_tests_properties(lstm_narx_train PROPERTIES LABELS "unit;setup" TIMEOUT 180
+  FIXTURES_REQUIRED narx_sim FIXTURES_SETUP lstm_net)
+add_test(NAME test_lstm_narx COMMAND test_lstm_narx ${out}/lstm.txt ${out}/lstm_pred.csv WORKING_DIRECTORY ${out})
+set_tests_properties(test_lstm_narx PROPERTIES LABELS unit TIMEOUT 60 FIXTURES_REQUIRED lstm_net)
 
 # The controller node with [mpc] narx_file in a lockstep loop on plant_sim (PK4FYC2 at
 # 1 kHz; tools/run_loop.py), its decisions and tracking checked by check_narx_loop.py
