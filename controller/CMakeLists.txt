@@ -5,7 +5,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 # The MPC's Eigen part as its own object library, so the no-allocation test can build
 # the same source with EIGEN_RUNTIME_NO_MALLOC (tests/controller).
 add_library(pea_control STATIC pid.c reference.c metrics.c feedforward.c linear_model.c control_law.c mpc.cpp narx.c mpc_narx.c
-  lstm_narx.cpp)
+  lstm_narx.cpp mpc_lstm.c)
 target_include_directories(pea_control PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pea_control PUBLIC pea_hysteresis pea_util ${MATH_LIBRARY} PRIVATE Eigen3::Eigen)
 pea_warnings(pea_control)

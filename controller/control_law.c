@@ -42,6 +42,8 @@ struct control_law {
     linear_model_t model;
     narx_t *narx;         /* with mpc_narx: the NARX MPC (narx_file) instead of mpc */
     mpc_narx_t *mpc_narx;
+    lstm_narx_t *lstm;    /* with mpc_lstm: the LSTM NARX MPC (lstm_file) */
+    mpc_lstm_t *mpc_lstm;
     bool narx_fresh;      /* history filled from the first measurement of a run */
     double u_fb_held_V;
     int saturated_held;
@@ -59,6 +61,8 @@ void control_law_destroy(control_law_t *law)
     mpc_destroy(law->mpc);
     mpc_narx_destroy(law->mpc_narx); /* before the model it borrows */
     narx_destroy(law->narx);
+    mpc_lstm_destroy(law->mpc_lstm);
+    lstm_narx_destroy(law->lstm);
     free(law);
 }
 
@@ -68,11 +72,26 @@ static bool needs_feedforward(const control_law_config_t *c)
            (c->mode == CONTROL_MODE_MPC && c->mpc.hysteresis_inverse);
 }
 
-/* [mpc] narx_file: the weights and the NARX MPC on them. 0 ok, -1 with why. */
+/* The NARX MPC's last step, of either network. */
+static void narx_mpc_info(const control_law_t *law, mpc_narx_info_t *ni)
+{
+    if (law->mpc_lstm)
+        mpc_lstm_info(law->mpc_lstm, ni);
+    else
+        mpc_narx_info(law->mpc_narx, ni);
+}
+
+/* [mpc] narx_file or lstm_file: the network and the NARX MPC on it. 0 ok, -1 with why. */
 static int create_narx_mpc(control_law_t *law, char *why, size_t why_bytes)
 {
     const control_law_mpc_config_t *m = &law->cfg.mpc;
-    if (m->control_horizon != 1) {
+    const bool lstm = m->lstm_file[0] != '\0';
+    const char *key = lstm ? "lstm_file" : "narx_file", *file = lstm ? m->lstm_file : m->narx_file;
+    if (lstm && m->narx_file[0] != '\0') {
+        snprintf(why, why_bytes, "[mpc] narx_file and lstm_file: set one prediction model");
+        return -1;
+    }
+    if (!lstm && m->control_horizon != 1) {
         snprintf(why, why_bytes,
                  "[mpc] narx_file needs control_horizon = 1 (the NARX MPC searches one move, seed 004), "
                  "not %d", m->control_horizon);
@@ -80,34 +99,53 @@ static int create_narx_mpc(control_law_t *law, char *why, size_t why_bytes)
     }
     if (m->model_file[0] != '\0' || m->hysteresis_inverse) {
         snprintf(why, why_bytes,
-                 "[mpc] narx_file is the whole prediction model: leave model_file unset and "
-                 "hysteresis_inverse false");
+                 "[mpc] %s is the whole prediction model: leave model_file unset and "
+                 "hysteresis_inverse false", key);
         return -1;
     }
     if (!(m->driver_gain > 0.0 && isfinite(m->driver_gain))) {
         snprintf(why, why_bytes, "[mpc] driver_gain must be > 0");
         return -1;
     }
-    narx_config_t nc;
-    narx_config_default(&nc);
-    snprintf(nc.weights_file, sizeof nc.weights_file, "%s", m->narx_file);
     char inner[400] = "";
-    if (!(law->narx = narx_create(&nc, inner, sizeof inner))) {
-        snprintf(why, why_bytes, "[mpc] narx_file: %s", inner);
-        return -1;
+    double trained_Ts = 0.0;
+    if (lstm) {
+        lstm_narx_config_t lc;
+        lstm_narx_config_default(&lc);
+        snprintf(lc.weights_file, sizeof lc.weights_file, "%s", m->lstm_file);
+        if (!(law->lstm = lstm_narx_create(&lc, inner, sizeof inner))) {
+            snprintf(why, why_bytes, "[mpc] lstm_file: %s", inner);
+            return -1;
+        }
+        lstm_narx_info_t li;
+        lstm_narx_get_info(law->lstm, &li);
+        trained_Ts = li.sample_period_s;
+    } else {
+        narx_config_t nc;
+        narx_config_default(&nc);
+        snprintf(nc.weights_file, sizeof nc.weights_file, "%s", m->narx_file);
+        if (!(law->narx = narx_create(&nc, inner, sizeof inner))) {
+            snprintf(why, why_bytes, "[mpc] narx_file: %s", inner);
+            return -1;
+        }
+        narx_info_t ni;
+        narx_get_info(law->narx, &ni);
+        trained_Ts = ni.sample_period_s;
     }
-    narx_info_t ni;
-    narx_get_info(law->narx, &ni);
     const double Ts = law->cfg.pid.sample_period_s;
-    if (fabs(ni.sample_period_s - Ts) > 1e-9 * Ts) {
+    if (fabs(trained_Ts - Ts) > 1e-9 * Ts) {
         snprintf(why, why_bytes,
-                 "[mpc] narx_file '%s' was trained at %g s, but the MPC runs every %g s "
+                 "[mpc] %s '%s' was trained at %g s, but the MPC runs every %g s "
                  "(sample_period_s * feedback_decimation)",
-                 m->narx_file, ni.sample_period_s, Ts);
+                 key, file, trained_Ts, Ts);
         return -1;
     }
+    mpc_lstm_config_t lmc;
+    mpc_lstm_config_default(&lmc);
     mpc_narx_config_t mc;
     mpc_narx_config_default(&mc);
+    if (lstm)
+        mc = lmc.base; /* its own search defaults */
     mc.prediction_horizon = m->prediction_horizon;
     mc.output_weight = m->output_weight;
     mc.slack_weight = m->slack_weight;
@@ -123,7 +161,14 @@ static int create_narx_mpc(control_law_t *law, char *why, size_t why_bytes)
     }
     mc.max_move = m->max_move > 0.0 ? m->max_move : HUGE_VAL;
     mc.disturbance = m->disturbance;
-    if (!(law->mpc_narx = mpc_narx_create(&mc, law->narx, inner, sizeof inner))) {
+    if (lstm) {
+        lmc.base = mc;
+        lmc.control_horizon = m->control_horizon;
+        if (!(law->mpc_lstm = mpc_lstm_create(&lmc, law->lstm, inner, sizeof inner))) {
+            snprintf(why, why_bytes, "[mpc] with lstm_file '%s': %s", m->lstm_file, inner);
+            return -1;
+        }
+    } else if (!(law->mpc_narx = mpc_narx_create(&mc, law->narx, inner, sizeof inner))) {
         snprintf(why, why_bytes, "[mpc] with narx_file '%s': %s", m->narx_file, inner);
         return -1;
     }
@@ -171,7 +216,7 @@ control_law_t *control_law_create(const control_law_config_t *cfg, char *why, si
         if (!(law->ff = feedforward_create(f, why, why_bytes)))
             goto fail;
     }
-    if (c->mode == CONTROL_MODE_MPC && c->mpc.narx_file[0] != '\0') {
+    if (c->mode == CONTROL_MODE_MPC && (c->mpc.narx_file[0] != '\0' || c->mpc.lstm_file[0] != '\0')) {
         if (create_narx_mpc(law, why, why_bytes) != 0)
             goto fail;
     } else if (c->mode == CONTROL_MODE_MPC) {
@@ -287,20 +332,24 @@ int control_law_step(control_law_t *law, int64_t k, double t_s, double y_m, cont
         out->u_V = clamp(u_ff + law->u_fb_held_V, c->pid.u_min_V, c->pid.u_max_V, &out->saturated);
         break;
     case CONTROL_MODE_MPC:
-        if (slow && law->mpc_narx) {
+        if (slow && (law->mpc_narx || law->mpc_lstm)) {
             const int np = c->mpc.prediction_horizon;
             const double Ts = c->pid.sample_period_s;
             for (int i = 0; i < np; i++)
                 law->preview_m[i] = reference_sample(law->reference, t_s + (double)(i + 1) * Ts).r_m;
             if (law->narx_fresh) {
-                mpc_narx_reset(law->mpc_narx, y_m, mpc_start_input(law));
+                if (law->mpc_lstm)
+                    mpc_lstm_reset(law->mpc_lstm, y_m, mpc_start_input(law));
+                else
+                    mpc_narx_reset(law->mpc_narx, y_m, mpc_start_input(law));
                 law->narx_fresh = false;
             }
             double v = 0.0;
-            if (mpc_narx_step(law->mpc_narx, y_m, law->preview_m, &v) != MPC_NARX_OK)
+            if ((law->mpc_lstm ? mpc_lstm_step(law->mpc_lstm, y_m, law->preview_m, &v)
+                               : mpc_narx_step(law->mpc_narx, y_m, law->preview_m, &v)) != MPC_NARX_OK)
                 return -1;
             mpc_narx_info_t ni;
-            mpc_narx_info(law->mpc_narx, &ni);
+            narx_mpc_info(law, &ni);
             out->mpc_iterations = ni.evaluations;
             law->u_fb_held_V = c->mpc.driver_gain * v;
         } else if (slow) {
@@ -413,9 +462,9 @@ void control_law_mpc_info(const control_law_t *law, mpc_info_t *info)
     memset(info, 0, sizeof *info);
     if (law->mpc) {
         mpc_info(law->mpc, info);
-    } else if (law->mpc_narx) {
+    } else if (law->mpc_narx || law->mpc_lstm) {
         mpc_narx_info_t ni;
-        mpc_narx_info(law->mpc_narx, &ni);
+        narx_mpc_info(law, &ni);
         info->status = MPC_SOLVED;
         info->iterations = ni.evaluations;
         info->slack = ni.slack;
@@ -426,10 +475,10 @@ void control_law_mpc_info(const control_law_t *law, mpc_info_t *info)
 
 int control_law_mpc_narx_info(const control_law_t *law, mpc_narx_info_t *info)
 {
-    if (!law->mpc_narx) {
+    if (!law->mpc_narx && !law->mpc_lstm) {
         memset(info, 0, sizeof *info);
         return -1;
     }
-    mpc_narx_info(law->mpc_narx, info);
+    narx_mpc_info(law, info);
     return 0;
 }

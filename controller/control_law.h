@@ -25,6 +25,7 @@
 
 #include "feedforward.h"
 #include "mpc.h"
+#include "mpc_lstm.h"
 #include "mpc_narx.h"
 #include "pid.h"
 #include "reference.h"
@@ -52,6 +53,9 @@ typedef struct {
                                           actuator voltage [V] to y [m]; set: the NARX MPC
                                           (needs control_horizon 1, no model_file, no
                                           hysteresis_inverse); empty: the linear model MPC */
+    char lstm_file[512];               /* seed 004's LSTM NARX weights (tools/train_lstm_narx.py);
+                                          set: the NARX MPC over it (mpc_lstm.h, any
+                                          control_horizon), instead of narx_file */
     double max_move;                   /* NARX MPC trust region |v(k) - v(k-1)| [driver V] > 0;
                                           0 (default): none */
     int disturbance;                   /* NARX MPC: mpc_narx_disturbance_t (default output) */

@@ -88,6 +88,7 @@ static const pea_ini_key_t controller_keys[] = {
     C_KEY("mpc", "hysteresis_inverse", PEA_INI_BOOL, law.mpc.hysteresis_inverse),
     C_KEY("mpc", "max_iterations", PEA_INI_INT, law.mpc.max_iterations),
     C_KEY("mpc", "narx_file", PEA_INI_STRING, law.mpc.narx_file),
+    C_KEY("mpc", "lstm_file", PEA_INI_STRING, law.mpc.lstm_file),
     C_KEY("mpc", "max_move", PEA_INI_DOUBLE, law.mpc.max_move),
     PEA_INI_CHOICE_KEY("mpc", "disturbance", controller_node_config_t, law.mpc.disturbance,
                        mpc_narx_disturbance_names),
@@ -131,10 +132,11 @@ static const pea_tunable_t controller_tunables[] = {
 
 int controller_node_config_load(const char *path, controller_node_config_t *cfg, char *why, size_t why_bytes)
 {
-    char ff[512], model[512], narx[512], csv[512];
+    char ff[512], model[512], narx[512], lstm[512], csv[512];
     snprintf(ff, sizeof ff, "%s", cfg->law.feedforward.params_file);
     snprintf(model, sizeof model, "%s", cfg->law.mpc.model_file);
     snprintf(narx, sizeof narx, "%s", cfg->law.mpc.narx_file);
+    snprintf(lstm, sizeof lstm, "%s", cfg->law.mpc.lstm_file);
     snprintf(csv, sizeof csv, "%s", cfg->law.reference.csv_path);
     if (pea_ini_load(path, controller_keys, sizeof controller_keys / sizeof controller_keys[0], cfg, why,
                      why_bytes) != 0 ||
@@ -143,6 +145,7 @@ int controller_node_config_load(const char *path, controller_node_config_t *cfg,
     if (pea_ini_resolve_path(cfg->law.feedforward.params_file, sizeof cfg->law.feedforward.params_file, ff, path) ||
         pea_ini_resolve_path(cfg->law.mpc.model_file, sizeof cfg->law.mpc.model_file, model, path) ||
         pea_ini_resolve_path(cfg->law.mpc.narx_file, sizeof cfg->law.mpc.narx_file, narx, path) ||
+        pea_ini_resolve_path(cfg->law.mpc.lstm_file, sizeof cfg->law.mpc.lstm_file, lstm, path) ||
         pea_ini_resolve_path(cfg->law.reference.csv_path, sizeof cfg->law.reference.csv_path, csv, path))
         return snprintf(why, why_bytes, "%s: a path is too long", path), -1;
     return 0;
@@ -182,10 +185,10 @@ void controller_node_config_print(const controller_node_config_t *cfg, FILE *out
             "[mpc]\nmodel_file = %s\nprediction_horizon = %d\ncontrol_horizon = %d\noutput_weight = %.9g\n"
             "move_weight = %.9g\nslack_weight = %.9g\ninput_min = %.9g\ninput_max = %.9g\n"
             "driver_gain = %.9g\noutput_min_m = %.9g\noutput_max_m = %.9g\nhysteresis_inverse = %s\n"
-            "max_iterations = %d\nnarx_file = %s\nmax_move = %.9g\ndisturbance = %s\n\n",
+            "max_iterations = %d\nnarx_file = %s\nlstm_file = %s\nmax_move = %.9g\ndisturbance = %s\n\n",
             m->model_file, m->prediction_horizon, m->control_horizon, m->output_weight, m->move_weight,
             m->slack_weight, m->input_min, m->input_max, m->driver_gain, m->output_min_m, m->output_max_m,
-            m->hysteresis_inverse ? "true" : "false", m->max_iterations, m->narx_file, m->max_move,
+            m->hysteresis_inverse ? "true" : "false", m->max_iterations, m->narx_file, m->lstm_file, m->max_move,
             mpc_narx_disturbance_names[m->disturbance]);
     const reference_config_t *r = &l->reference;
     fprintf(out,
@@ -434,8 +437,8 @@ static void on_event(const lcm_recv_buf_t *rbuf, const char *channel, const pea_
 static int apply_param(void *user, const pea_ini_key_t *key, double value, char *why, size_t why_bytes)
 {
     controller_t *c = user;
-    if (!strcmp(key->section, "mpc") && c->cfg->law.mpc.narx_file[0]) {
-        snprintf(why, why_bytes, "[mpc] %s: the NARX MPC (narx_file) takes its weights and bounds at start",
+    if (!strcmp(key->section, "mpc") && (c->cfg->law.mpc.narx_file[0] || c->cfg->law.mpc.lstm_file[0])) {
+        snprintf(why, why_bytes, "[mpc] %s: the NARX MPC (narx_file, lstm_file) takes its weights and bounds at start",
                  key->key);
         return PID_E_VALUE;
     }

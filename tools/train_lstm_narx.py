@@ -129,6 +129,61 @@ def write_weights(path, p, norm, Ts, note):
         f.write(f"lstm_b {vec(p['lstm_b'])}\nout_W {vec(p['out_W'])}\nout_b {float(p['out_b']):.17g}\n")
 
 
+def read_weights(path):
+    """(params in float64, Normaliser-like, Ts) from a weights file (for the tests' numpy checks)."""
+    toks = []
+    with open(path) as f:
+        for line in f:
+            toks += line.split("#", 1)[0].split()
+    it = iter(toks)
+
+    def key(k):
+        t = next(it)
+        if t != k:
+            raise ValueError(f"{path}: expected {k}, found {t}")
+
+    def nums(n):
+        return np.array([float(next(it)) for _ in range(n)])
+
+    key("lstm_narx")
+    if int(nums(1)[0]) != FORMAT_VERSION:
+        raise ValueError(f"{path}: unknown version")
+    key("sample_period_s"); Ts = float(nums(1)[0])
+    key("dense_layers"); D = int(nums(1)[0])
+    key("dense_sizes"); sizes = [int(v) for v in nums(D)]
+    key("lstm_units"); H = int(nums(1)[0])
+    norm = Normaliser.__new__(Normaliser)
+    key("input_mean"); norm.in_mean = nums(2)
+    key("input_scale"); norm.in_scale = nums(2)
+    key("output_mean"); norm.out_mean = float(nums(1)[0])
+    key("output_scale"); norm.out_scale = float(nums(1)[0])
+    p, prev = {"dense": []}, 2
+    for i, n in enumerate(sizes):
+        key("W"); key(str(i + 1)); W = nums(n * prev).reshape(n, prev)
+        key("b"); key(str(i + 1)); p["dense"].append((W, nums(n)))
+        prev = n
+    key("lstm_W"); p["lstm_W"] = nums(4 * H * prev).reshape(4 * H, prev)
+    key("lstm_U"); p["lstm_U"] = nums(4 * H * H).reshape(4 * H, H)
+    key("lstm_b"); p["lstm_b"] = nums(4 * H)
+    key("out_W"); p["out_W"] = nums(H)
+    key("out_b"); p["out_b"] = float(nums(1)[0])
+    return p, norm, Ts
+
+
+def numpy_step(p, norm, Ts, h, c, u_V, y_m, y_prev_m):
+    """One sample in numpy for a batch (h, c: (B, H); u, y, y_prev: (B,)) -> (h, c, y(k+1))."""
+    X = np.stack([u_V, (y_m - y_prev_m) / Ts], axis=-1)
+    a = (X - norm.in_mean) / norm.in_scale
+    for W, b in p["dense"]:
+        a = np.tanh(a @ W.T + b)
+    g = a @ p["lstm_W"].T + h @ p["lstm_U"].T + p["lstm_b"]
+    i, f, gg, o = np.split(g, 4, axis=-1)
+    sig = lambda z: 1.0 / (1.0 + np.exp(-z))  # noqa: E731
+    c = sig(f) * c + sig(i) * np.tanh(gg)
+    h = sig(o) * np.tanh(c)
+    return h, c, y_m + norm.out_mean + norm.out_scale * (h @ p["out_W"] + p["out_b"])
+
+
 def n_parameters(p):
     return int(sum(np.size(W) + np.size(b) for W, b in p["dense"]) +
                sum(np.size(p[k]) for k in ("lstm_W", "lstm_U", "lstm_b", "out_W", "out_b")))

@@ -65,3 +65,23 @@ add_test(NAME narx_controller_loop COMMAND env PYTHONPATH=${PROJECT_BINARY_DIR}/
   --plant-config ${PROJECT_SOURCE_DIR}/config/actuators/pk4fyc2.ini --weights ${out}/np6.txt
   --duration-s 3 --settle-s 1)
 set_tests_properties(narx_controller_loop PROPERTIES LABELS integration TIMEOUT 120 FIXTURES_REQUIRED narx_nets)
+
+# The controller with [mpc] lstm_file (mpc_lstm.h) in the same lockstep loop: seed 004's
+# Np 6, Nc 1, its decisions checked against a numpy grid of the cost (check_lstm_loop.py),
+# and Nc 3 (tracking and trust region only). Ports PEA_TEST_PORT_BASE + 191, 192.
+file(WRITE ${out}/use_lstm.ini "[mpc]\nlstm_file = lstm.txt\n")
+file(WRITE ${out}/use_lstm_nc3.ini "[mpc]\nlstm_file = lstm.txt\ncontrol_horizon = 3\n")
+foreach(nc 1 3)
+  math(EXPR lstm_loop_port "${PEA_TEST_PORT_BASE} + 190 + (${nc} + 1) / 2")
+  set(override use_lstm.ini)
+  if(nc EQUAL 3)
+    set(override use_lstm_nc3.ini)
+  endif()
+  add_test(NAME lstm_controller_loop_nc${nc} COMMAND env PYTHONPATH=${PROJECT_BINARY_DIR}/python ${PEA_PYTHON}
+    ${here}/check_lstm_loop.py --build ${PROJECT_BINARY_DIR} --log ${out}/lstm_loop_nc${nc}.lcmlog
+    --port ${lstm_loop_port} --config ${here}/narx_loop.ini --config ${out}/${override}
+    --plant-config ${PROJECT_SOURCE_DIR}/config/actuators/pk4fyc2.ini --weights ${out}/lstm.txt
+    --control-horizon ${nc} --duration-s 3 --settle-s 1)
+  set_tests_properties(lstm_controller_loop_nc${nc} PROPERTIES LABELS integration TIMEOUT 120
+    FIXTURES_REQUIRED lstm_net)
+endforeach()
