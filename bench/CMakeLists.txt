@@ -67,3 +67,9 @@ pea_warnings(bench_narx_mpc)
 add_executable(bench_fmu_plant fmu_plant.c)
 target_link_libraries(bench_fmu_plant PRIVATE pea_fmu_import pea_plant pea_control)
 pea_warnings(bench_fmu_plant)
+
+# The MPC over seed 004's LSTM NARX network (controller/mpc_lstm): step time against the
+# 1 ms sample period, Np 6 with Nc 1 and 3, for seed 004's network size and smaller ones.
+add_executable(bench_lstm_mpc lstm_mpc.c)
+target_link_libraries(bench_lstm_mpc PRIVATE pea_plant pea_control)
+pea_warnings(bench_lstm_mpc)

@@ -48,7 +48,7 @@ import lcm_url  # noqa: E402
 import report_tables  # noqa: E402  (the papers' tables and orderings)
 import report_plots  # noqa: E402
 
-IDENTIFY_MODELS = ("none", "linear", "bouc-wen", "pi", "mpi", "memory-pi", "arx", "narx")
+IDENTIFY_MODELS = ("none", "linear", "bouc-wen", "pi", "mpi", "memory-pi", "arx", "narx", "lstm")
 # The [experiment] keys this tool reads: any other is a typo, refused with its line.
 EXPERIMENT_KEYS = {"kind", "seed", "table", "row", "column", "actuator", "plant", "identification", "identify",
                    "identify_options", "duration_s", "metrics_from_s", "worse_because"} | {
@@ -272,6 +272,22 @@ def identify(exp_id, model, options, log, out_dir, build):
         return override, (f"NARX MLP {'-'.join(str(n) for n in s['sizes'])} ({s['parameters']} parameters, "
                           f"{s['epochs']} epochs, split {'/'.join(str(n) for n in s['split'])} rows); held-out "
                           f"test y(k+1) RMSE {s['test_rmse_um']:.4f} um, max {s['test_max_um']:.4f} um")
+    if model == "lstm":
+        weights, summary = stem + ".txt", stem + ".summary.json"
+        cmd = [sys.executable, os.path.join(ROOT, "tools", "train_lstm_narx.py"), "--log", log, "-o", weights,
+               "--summary", summary, "--curve", stem + ".curve.csv"] + options
+        p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        with open(stem + ".train.log", "w") as f:
+            f.write(p.stdout)
+        if p.returncode != 0:
+            raise RuntimeError(f"train_lstm_narx failed ({p.returncode}): {p.stdout[-400:]}")
+        with open(override, "w") as f:
+            f.write(f"[mpc]\nlstm_file = {weights}\n")
+        s = json.load(open(summary))
+        return override, (f"LSTM NARX dense {','.join(str(n) for n in s['dense'])} + LSTM {s['lstm_units']} "
+                          f"({s['parameters']} parameters, JAX {s['jax_version']}, {s['epochs']} epochs in "
+                          f"{s['train_s']:.0f} s, best {s['best_epoch']}, split {'/'.join(str(n) for n in s['split'])} "
+                          f"rows); held-out test y(k+1) RMSE {s['test_rmse_um']:.4f} um, max {s['test_max_um']:.4f} um")
     csv = stem + ".csv"
     np.savetxt(csv, np.column_stack([t, u, y]), delimiter=",", header="t_s,u_V,y_m", comments="", fmt="%.12g")
     cmd = [os.path.join(build, "hysteresis", "pea_identify"), "--model", model, "--csv", csv, "--out",
@@ -405,9 +421,9 @@ def main(argv=None):
         m = metrics(args.build, log, e.metrics_from_s * args.duration_scale, data)
         if not m["numpy_agrees"]:
             runner.failures.append(f"{e.name}: pea_metrics and numpy disagree on the same log")
-        if e.identify == "narx":
-            stem = os.path.join(logs, f"{os.path.splitext(os.path.basename(e.identification))[0]}.narx")
-            m["narx"] = json.load(open(stem + ".summary.json"))
+        if e.identify in ("narx", "lstm"):
+            stem = os.path.join(logs, f"{os.path.splitext(os.path.basename(e.identification))[0]}.{e.identify}")
+            m[e.identify] = json.load(open(stem + ".summary.json"))
         sel = data["t"] >= e.metrics_from_s * args.duration_scale - 1e-9
         m["step_median_us"] = float(np.nanmedian(data["step_us"][sel]))
         m["step_p99_us"] = float(np.nanpercentile(data["step_us"][sel], 99))
