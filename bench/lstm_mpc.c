@@ -61,12 +61,12 @@ static int write_random_net(const char *path, const int *dense, int n_dense, int
     FILE *f = fopen(path, "w");
     if (!f)
         return -1;
-    fprintf(f, "lstm_narx 1\nsample_period_s 0.001\ndense_layers %d\ndense_sizes", n_dense);
+    fprintf(f, "lstm_narx 1\nsample_period_s 0.001\ninputs 3\ndense_layers %d\ndense_sizes", n_dense);
     for (int l = 0; l < n_dense; l++)
         fprintf(f, " %d", dense[l]);
     /* the inputs' scales of the identification data: 0-150 V, ~ +-40 um/s .. 4 mm/s */
-    fprintf(f, "\nlstm_units %d\ninput_mean 75 0\ninput_scale 43 4e-3\noutput_mean 0\noutput_scale 4e-8\n", units);
-    int prev = 2;
+    fprintf(f, "\nlstm_units %d\ninput_mean 75 0 20e-6\ninput_scale 43 4e-3 11e-6\noutput_mean 0\noutput_scale 4e-8\n", units);
+    int prev = 3;
     for (int l = 0; l < n_dense; l++) {
         fprintf(f, "W %d\n", l + 1);
         write_values(f, (long)dense[l] * prev, 1.0 / sqrt(prev));

@@ -23,7 +23,7 @@ using Vec = Eigen::VectorXd;
 using StateMap = Eigen::Map<Mat, 0, Eigen::OuterStride<>>;
 
 constexpr int kFormatVersion = 1;
-constexpr int kInputs = 2; // u [V], dy/dt [m/s]
+constexpr int kMaxInputs = 3; // u [V], dy/dt [m/s], y [m]
 
 double sigmoid(double x)
 {
@@ -34,14 +34,15 @@ double sigmoid(double x)
 
 struct lstm_narx {
     lstm_narx_info_t info;
-    double in_mean[kInputs], in_scale[kInputs];
+    int inputs;
+    double in_mean[kMaxInputs], in_scale[kMaxInputs];
     double out_mean, out_scale;
     Mat W[LSTM_NARX_MAX_DENSE];
     Vec b[LSTM_NARX_MAX_DENSE];
     Mat lstm_W, lstm_U;
     Vec lstm_b, out_W;
     double out_b;
-    Mat x;                          // normalised inputs, kInputs x max_batch
+    Mat x;                          // normalised inputs, inputs x max_batch
     Mat act[LSTM_NARX_MAX_DENSE];   // dense activations, n_l x max_batch
     Mat gates;                      // 4 H x max_batch
 };
@@ -149,25 +150,28 @@ bool load(lstm_narx *n, const char *path, std::string *why)
     lstm_narx_info_t &in = n->info;
     int version = 0;
     r.key("lstm_narx") && r.integer(&version, kFormatVersion, kFormatVersion, "the format version") &&
-        r.key("sample_period_s") && r.num(&in.sample_period_s) && r.key("dense_layers") &&
+        r.key("sample_period_s") && r.num(&in.sample_period_s) && r.key("inputs") &&
+        r.integer(&n->inputs, 2, kMaxInputs, "inputs") && r.key("dense_layers") &&
         r.integer(&in.dense_layers, 0, LSTM_NARX_MAX_DENSE, "dense_layers") && r.key("dense_sizes");
     for (int l = 0; l < in.dense_layers; l++)
         r.integer(&in.dense_sizes[l], 1, LSTM_NARX_MAX_WIDTH, "a dense size");
     r.key("lstm_units") && r.integer(&in.lstm_units, 1, LSTM_NARX_MAX_WIDTH, "lstm_units") &&
-        r.key("input_mean") && r.values(n->in_mean, kInputs) && r.key("input_scale") &&
-        r.values(n->in_scale, kInputs) && r.key("output_mean") && r.num(&n->out_mean) &&
+        r.key("input_mean") && r.values(n->in_mean, n->inputs) && r.key("input_scale") &&
+        r.values(n->in_scale, n->inputs) && r.key("output_mean") && r.num(&n->out_mean) &&
         r.key("output_scale") && r.num(&n->out_scale);
     if (!r.error.empty()) {
         *why = r.error;
         return false;
     }
-    if (!(in.sample_period_s > 0.0) || !(n->in_scale[0] > 0.0) || !(n->in_scale[1] > 0.0) ||
-        !(n->out_scale > 0.0)) {
+    bool scales = n->out_scale > 0.0;
+    for (int i = 0; i < n->inputs; i++)
+        scales = scales && n->in_scale[i] > 0.0;
+    if (!(in.sample_period_s > 0.0) || !scales) {
         *why = "sample_period_s, input_scale and output_scale must be > 0";
         return false;
     }
     const int H = in.lstm_units;
-    int prev = kInputs;
+    int prev = n->inputs;
     long params = 0;
     for (int l = 0; l < in.dense_layers; l++) {
         const std::string idx = std::to_string(l + 1);
@@ -190,6 +194,7 @@ bool load(lstm_narx *n, const char *path, std::string *why)
     }
     in.parameters = params + 4L * H * (prev + H + 1) + H + 1;
     in.state_size = 2 * H;
+    in.inputs = n->inputs;
     return true;
 }
 
@@ -226,7 +231,7 @@ lstm_narx_t *lstm_narx_create(const lstm_narx_config_t *cfg, char *why, size_t w
             goto fail;
         }
         n->info.max_batch = cfg->max_batch;
-        n->x.resize(kInputs, cfg->max_batch);
+        n->x.resize(n->inputs, cfg->max_batch);
         for (int l = 0; l < n->info.dense_layers; l++)
             n->act[l].resize(n->info.dense_sizes[l], cfg->max_batch);
         n->gates.resize(4 * n->info.lstm_units, cfg->max_batch);
@@ -263,6 +268,8 @@ int lstm_narx_step(lstm_narx_t *n, double *state, int batch, const double *u_V, 
             return LSTM_NARX_E_INPUT;
         n->x(0, j) = (u_V[j] - n->in_mean[0]) / n->in_scale[0];
         n->x(1, j) = (dy - n->in_mean[1]) / n->in_scale[1];
+        if (n->inputs == 3)
+            n->x(2, j) = (y_m[j] - n->in_mean[2]) / n->in_scale[2];
     }
     StateMap h(state, H, batch, Eigen::OuterStride<>(2 * H));
     StateMap c(state + H, H, batch, Eigen::OuterStride<>(2 * H));

@@ -5,6 +5,8 @@
  * One sample k (series-parallel, seed 004 Fig. 3, when y are measurements; parallel when
  * they are the network's own predictions, as the MPC's horizon uses them):
  *   x    = ([u(k), (y(k) - y(k-1)) / Ts] - input_mean) / input_scale   [V], [m/s]
+ *          (inputs 3: [u(k), (y(k) - y(k-1)) / Ts, y(k)], y(k) [m] too: the measured
+ *          displacement the increment is added to, which seed 004's two inputs leave out)
  *   a_1  = tanh(W_1 x + b_1), .. a_D = tanh(W_D a_{D-1} + b_D)          (D dense layers)
  *   [i; f; g; o] = W a_D + U h + b                                      (4 H rows)
  *   c'   = sigmoid(f) c + sigmoid(i) tanh(g),  h' = sigmoid(o) tanh(c')
@@ -18,9 +20,9 @@
  * in one call.
  *
  * Weights file (text, '#' comments, doubles with 17 significant digits): "lstm_narx 1",
- * then sample_period_s, dense_layers D, dense_sizes n_1 .. n_D, lstm_units H,
- * input_mean (2), input_scale (2), output_mean, output_scale, then for l = 1..D
- * "W l" (n_l x n_{l-1} values, row-major, n_0 = 2) and "b l" (n_l), then "lstm_W"
+ * then sample_period_s, inputs N (2 or 3), dense_layers D, dense_sizes n_1 .. n_D,
+ * lstm_units H, input_mean (N), input_scale (N), output_mean, output_scale, then for
+ * l = 1..D "W l" (n_l x n_{l-1} values, row-major, n_0 = N) and "b l" (n_l), then "lstm_W"
  * (4H x n_D), "lstm_U" (4H x H), "lstm_b" (4H), gate order i, f, g, o, then "out_W" (H)
  * and "out_b" (1).
  *
@@ -52,6 +54,7 @@ typedef struct {
 
 typedef struct {
     double sample_period_s; /* Ts the network was trained at */
+    int inputs;             /* 2: u, dy/dt (seed 004); 3: and y */
     int dense_layers;       /* D */
     int dense_sizes[LSTM_NARX_MAX_DENSE];
     int lstm_units;         /* H */

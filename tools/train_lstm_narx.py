@@ -47,20 +47,23 @@ def import_jax():
 
 # ---- data -------------------------------------------------------------------------
 
-def rows(u, y, Ts):
-    """Raw inputs X (n, 2) = [u(k), (y(k) - y(k-1)) / Ts], y(k), y(k-1) and the target
-    y(k+1), for k = 1 .. len(y) - 2."""
+INPUTS = {"u,dy": 2, "u,dy,y": 3}
+
+
+def rows(u, y, Ts, n_inputs=2):
+    """Raw inputs X (n, n_inputs) = [u(k), (y(k) - y(k-1)) / Ts (, y(k))], y(k), y(k-1) and
+    the target y(k+1), for k = 1 .. len(y) - 2."""
     k = np.arange(1, len(y) - 1)
-    X = np.stack([u[k], (y[k] - y[k - 1]) / Ts], axis=1)
-    return X, y[k], y[k - 1], y[k + 1]
+    cols = [u[k], (y[k] - y[k - 1]) / Ts] + ([y[k]] if n_inputs == 3 else [])
+    return np.stack(cols, axis=1), y[k], y[k - 1], y[k + 1]
 
 
 # ---- the network ------------------------------------------------------------------
 
-def init_params(sizes, units, rng):
+def init_params(sizes, units, rng, n_inputs=2):
     """Dense: normal(0, 1/fan_in); LSTM: uniform(+-1/sqrt(H)), forget-gate bias 1."""
     p = {"dense": []}
-    prev = 2
+    prev = n_inputs
     for n in sizes:
         p["dense"].append((rng.normal(0.0, math.sqrt(1.0 / prev), (n, prev)), np.zeros(n)))
         prev = n
@@ -77,7 +80,7 @@ def init_params(sizes, units, rng):
 
 def make_model(jax, jnp):
     def cell(p, carry, z):
-        """One sample for a batch: z (B, 2) normalised inputs -> normalised increment (B,)."""
+        """One sample for a batch: z (B, n_inputs) normalised inputs -> normalised increment (B,)."""
         h, c = carry
         a = z
         for W, b in p["dense"]:
@@ -89,7 +92,7 @@ def make_model(jax, jnp):
         return (h, c), h @ p["out_W"] + p["out_b"]
 
     def run(p, Z):
-        """Z (T, B, 2) from rest -> outputs (T, B)."""
+        """Z (T, B, n_inputs) from rest -> outputs (T, B)."""
         B = Z.shape[1]
         H = p["lstm_U"].shape[1]
         zero = jnp.zeros((B, H), dtype=Z.dtype)
@@ -117,7 +120,7 @@ def write_weights(path, p, norm, Ts, note):
 
     with open(path, "w") as f:
         f.write(f"# LSTM NARX weights for controller/lstm_narx.cpp, written by tools/train_lstm_narx.py\n# {note}\n")
-        f.write(f"lstm_narx {FORMAT_VERSION}\nsample_period_s {Ts:.17g}\ndense_layers {len(p['dense'])}\n"
+        f.write(f"lstm_narx {FORMAT_VERSION}\nsample_period_s {Ts:.17g}\ninputs {len(norm.in_mean)}\ndense_layers {len(p['dense'])}\n"
                 f"dense_sizes {' '.join(str(W.shape[0]) for W, _ in p['dense'])}\n"
                 f"lstm_units {p['lstm_U'].shape[1]}\n")
         f.write(f"input_mean {vec(norm.in_mean)}\ninput_scale {vec(norm.in_scale)}\n"
@@ -149,15 +152,16 @@ def read_weights(path):
     if int(nums(1)[0]) != FORMAT_VERSION:
         raise ValueError(f"{path}: unknown version")
     key("sample_period_s"); Ts = float(nums(1)[0])
+    key("inputs"); n_in = int(nums(1)[0])
     key("dense_layers"); D = int(nums(1)[0])
     key("dense_sizes"); sizes = [int(v) for v in nums(D)]
     key("lstm_units"); H = int(nums(1)[0])
     norm = Normaliser.__new__(Normaliser)
-    key("input_mean"); norm.in_mean = nums(2)
-    key("input_scale"); norm.in_scale = nums(2)
+    key("input_mean"); norm.in_mean = nums(n_in)
+    key("input_scale"); norm.in_scale = nums(n_in)
     key("output_mean"); norm.out_mean = float(nums(1)[0])
     key("output_scale"); norm.out_scale = float(nums(1)[0])
-    p, prev = {"dense": []}, 2
+    p, prev = {"dense": []}, n_in
     for i, n in enumerate(sizes):
         key("W"); key(str(i + 1)); W = nums(n * prev).reshape(n, prev)
         key("b"); key(str(i + 1)); p["dense"].append((W, nums(n)))
@@ -172,7 +176,8 @@ def read_weights(path):
 
 def numpy_step(p, norm, Ts, h, c, u_V, y_m, y_prev_m):
     """One sample in numpy for a batch (h, c: (B, H); u, y, y_prev: (B,)) -> (h, c, y(k+1))."""
-    X = np.stack([u_V, (y_m - y_prev_m) / Ts], axis=-1)
+    cols = [u_V, (y_m - y_prev_m) / Ts] + ([y_m] if len(norm.in_mean) == 3 else [])
+    X = np.stack(cols, axis=-1)
     a = (X - norm.in_mean) / norm.in_scale
     for W, b in p["dense"]:
         a = np.tanh(a @ W.T + b)
@@ -204,6 +209,9 @@ def main(argv=None):
     ap.add_argument("--from-s", type=float, default=0.0, help="drop samples before this time")
     ap.add_argument("-o", "--out", required=True, help="weights file to write")
     ap.add_argument("--dense", default="200,200", help="fully connected widths (seed 004: 200,200)")
+    ap.add_argument("--inputs", choices=sorted(INPUTS), default="u,dy",
+                    help="u,dy: seed 004's voltage and displacement derivative (default); u,dy,y: and y(k), "
+                         "the measured displacement the increment is added to")
     ap.add_argument("--lstm", type=int, default=100, help="LSTM units (seed 004: 100)")
     ap.add_argument("--epochs", type=int, default=200, help="at most (early stopping ends sooner)")
     ap.add_argument("--window", type=int, default=250, help="samples per training window, after the warm-up")
@@ -227,7 +235,8 @@ def main(argv=None):
         u, y, Ts = train_narx.series_from_csv(args.csv)
     first = int(round(args.from_s / Ts))
     u, y = u[first:], y[first:]
-    X, yk, yprev, ynext = rows(u, y, Ts)
+    n_in = INPUTS[args.inputs]
+    X, yk, yprev, ynext = rows(u, y, Ts, n_in)
     tr, va, te = train_narx.split_70_20_10(len(X))
     sizes = [int(s) for s in args.dense.split(",") if s.strip()]
     if args.window < 1 or args.warmup < 0 or args.batch < 1 or args.lstm < 1 or any(s < 1 for s in sizes):
@@ -239,7 +248,7 @@ def main(argv=None):
     Z = ((X - norm.in_mean) / norm.in_scale)
     T = ((ynext - yk) - norm.out_mean) / norm.out_scale
     rng = np.random.default_rng(args.seed)
-    p64 = init_params(sizes, args.lstm, rng)
+    p64 = init_params(sizes, args.lstm, rng, n_in)
     params = jax.tree_util.tree_map(lambda a: jnp.asarray(a, jnp.float32), p64)
     n_par = n_parameters(p64)
     run = make_model(jax, jnp)
@@ -270,7 +279,7 @@ def main(argv=None):
 
     Z32, T32 = Z.astype(np.float32), T.astype(np.float32)
     print(f"train_lstm_narx: {len(u)} samples at {1 / Ts:g} Hz ({len(u) * Ts:g} s), {len(X)} rows split "
-          f"70/20/10; dense {args.dense} + LSTM {args.lstm} ({n_par} parameters); JAX {jax.__version__} "
+          f"70/20/10; inputs {args.inputs}, dense {args.dense} + LSTM {args.lstm} ({n_par} parameters); JAX {jax.__version__} "
           f"(import {t_import:.2f} s)", flush=True)
     best = (math.inf, params, 0)
     curve, waited = [], 0
@@ -329,7 +338,7 @@ def main(argv=None):
         with open(args.summary, "w") as f:
             json.dump({"samples": len(u), "sample_period_s": Ts, "rows": len(X),
                        "split": [tr.stop - tr.start, va.stop - va.start, te.stop - te.start],
-                       "dense": sizes, "lstm_units": args.lstm, "parameters": n_par,
+                       "inputs": args.inputs, "dense": sizes, "lstm_units": args.lstm, "parameters": n_par,
                        "epochs": epoch, "best_epoch": best[2], "train_s": train_s, "jax_import_s": t_import,
                        "jax_version": jax.__version__,
                        "test_rmse_um": r1, "test_max_um": m1,

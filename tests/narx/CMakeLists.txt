@@ -34,6 +34,7 @@ function(narx_test name)
 endfunction()
 narx_test(test_narx)
 narx_test(test_lstm_narx)
+narx_test(test_mpc_lstm)
 narx_test(test_mpc_narx pea_plant)
 
 add_test(NAME test_narx COMMAND test_narx ${out}/np6.txt ${out}/np6_pred.csv ${out}/np1.txt ${out}/np1_pred.csv
@@ -45,13 +46,20 @@ set_tests_properties(test_narx test_mpc_narx PROPERTIES LABELS unit TIMEOUT 60 F
 # Seed 004's network (dense + LSTM, inputs voltage and displacement derivative) trained with
 # JAX by tools/train_lstm_narx.py, small for CI (dense 16,16 + LSTM 8; the report trains
 # the paper's 200,200 + 100), then the C inference checked against JAX's forward pass.
-add_test(NAME lstm_narx_train COMMAND ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/train_lstm_narx.py
-  --csv ${out}/sim.csv -o ${out}/lstm.txt --dense 16,16 --lstm 8 --epochs 100 --window 50 --warmup 20
-  --batch 4 --learning-rate 5e-3 --eval-every 10 --predictions ${out}/lstm_pred.csv --curve ${out}/lstm_curve.csv)
-set_tests_properties(lstm_narx_train PROPERTIES LABELS "unit;setup" TIMEOUT 180
+# Both input sets: seed 004's u, dy (lstm.txt) and u, dy, y (lstm_y.txt).
+set(lstm_train ${PEA_PYTHON} ${PROJECT_SOURCE_DIR}/tools/train_lstm_narx.py --csv ${out}/sim.csv
+  --dense 16,16 --lstm 8 --epochs 100 --window 50 --warmup 20 --batch 4 --learning-rate 5e-3 --eval-every 10)
+add_test(NAME lstm_narx_train COMMAND ${lstm_train} -o ${out}/lstm.txt --predictions ${out}/lstm_pred.csv
+  --curve ${out}/lstm_curve.csv)
+add_test(NAME lstm_narx_train_y COMMAND ${lstm_train} --inputs u,dy,y -o ${out}/lstm_y.txt
+  --predictions ${out}/lstm_y_pred.csv --curve ${out}/lstm_y_curve.csv)
+set_tests_properties(lstm_narx_train lstm_narx_train_y PROPERTIES LABELS "unit;setup" TIMEOUT 180
   FIXTURES_REQUIRED narx_sim FIXTURES_SETUP lstm_net)
 add_test(NAME test_lstm_narx COMMAND test_lstm_narx ${out}/lstm.txt ${out}/lstm_pred.csv WORKING_DIRECTORY ${out})
-set_tests_properties(test_lstm_narx PROPERTIES LABELS unit TIMEOUT 60 FIXTURES_REQUIRED lstm_net)
+add_test(NAME test_lstm_narx_y COMMAND test_lstm_narx ${out}/lstm_y.txt ${out}/lstm_y_pred.csv
+  WORKING_DIRECTORY ${out})
+add_test(NAME test_mpc_lstm COMMAND test_mpc_lstm ${out}/lstm_y.txt)
+set_tests_properties(test_lstm_narx test_lstm_narx_y test_mpc_lstm PROPERTIES LABELS unit TIMEOUT 60 FIXTURES_REQUIRED lstm_net)
 
 # The controller node with [mpc] narx_file in a lockstep loop on plant_sim (PK4FYC2 at
 # 1 kHz; tools/run_loop.py), its decisions and tracking checked by check_narx_loop.py
@@ -68,9 +76,9 @@ set_tests_properties(narx_controller_loop PROPERTIES LABELS integration TIMEOUT 
 
 # The controller with [mpc] lstm_file (mpc_lstm.h) in the same lockstep loop: seed 004's
 # Np 6, Nc 1, its decisions checked against a numpy grid of the cost (check_lstm_loop.py),
-# and Nc 3 (tracking and trust region only). Ports PEA_TEST_PORT_BASE + 191, 192.
-file(WRITE ${out}/use_lstm.ini "[mpc]\nlstm_file = lstm.txt\n")
-file(WRITE ${out}/use_lstm_nc3.ini "[mpc]\nlstm_file = lstm.txt\ncontrol_horizon = 3\n")
+# and Nc 3 (tracking and trust region only), on the u, dy, y network. Ports PEA_TEST_PORT_BASE + 191, 192.
+file(WRITE ${out}/use_lstm.ini "[mpc]\nlstm_file = lstm_y.txt\n")
+file(WRITE ${out}/use_lstm_nc3.ini "[mpc]\nlstm_file = lstm_y.txt\ncontrol_horizon = 3\n")
 foreach(nc 1 3)
   math(EXPR lstm_loop_port "${PEA_TEST_PORT_BASE} + 190 + (${nc} + 1) / 2")
   set(override use_lstm.ini)
@@ -80,7 +88,7 @@ foreach(nc 1 3)
   add_test(NAME lstm_controller_loop_nc${nc} COMMAND env PYTHONPATH=${PROJECT_BINARY_DIR}/python ${PEA_PYTHON}
     ${here}/check_lstm_loop.py --build ${PROJECT_BINARY_DIR} --log ${out}/lstm_loop_nc${nc}.lcmlog
     --port ${lstm_loop_port} --config ${here}/narx_loop.ini --config ${out}/${override}
-    --plant-config ${PROJECT_SOURCE_DIR}/config/actuators/pk4fyc2.ini --weights ${out}/lstm.txt
+    --plant-config ${PROJECT_SOURCE_DIR}/config/actuators/pk4fyc2.ini --weights ${out}/lstm_y.txt
     --control-horizon ${nc} --duration-s 3 --settle-s 1)
   set_tests_properties(lstm_controller_loop_nc${nc} PROPERTIES LABELS integration TIMEOUT 120
     FIXTURES_REQUIRED lstm_net)

@@ -159,15 +159,16 @@ static void test_malformed_refused(void **st)
         const char *text, *reason;
     } cases[] = {
         {"narx 1\n", "expected 'lstm_narx'"},
+        {"lstm_narx 1\nsample_period_s 1e-3\ninputs 4\n", "inputs must be"},
         {"lstm_narx 2\n", "format version"},
-        {"lstm_narx 1\nsample_period_s 1e-3\ndense_layers 9\n", "dense_layers"},
-        {"lstm_narx 1\nsample_period_s 1e-3\ndense_layers 0\ndense_sizes\nlstm_units 1\n"
+        {"lstm_narx 1\nsample_period_s 1e-3\ninputs 2\ndense_layers 9\n", "dense_layers"},
+        {"lstm_narx 1\nsample_period_s 1e-3\ninputs 2\ndense_layers 0\ndense_sizes\nlstm_units 1\n"
          "input_mean 0 0\ninput_scale 1 0\noutput_mean 0\noutput_scale 1\n",
          "must be > 0"},
-        {"lstm_narx 1\nsample_period_s 1e-3\ndense_layers 0\ndense_sizes\nlstm_units 1\n"
+        {"lstm_narx 1\nsample_period_s 1e-3\ninputs 2\ndense_layers 0\ndense_sizes\nlstm_units 1\n"
          "input_mean 0 0\ninput_scale 1 1\noutput_mean 0\noutput_scale 1\nlstm_W 1 2 3 4 5 6 7\n",
          "file ends early"},
-        {"lstm_narx 1\nsample_period_s 1e-3\ndense_layers 0\ndense_sizes\nlstm_units 1\n"
+        {"lstm_narx 1\nsample_period_s 1e-3\ninputs 2\ndense_layers 0\ndense_sizes\nlstm_units 1\n"
          "input_mean 0 0\ninput_scale 1 1\noutput_mean 0\noutput_scale 1\nlstm_W 1 2 3 4 5 6 7 nan\n",
          "not a finite number"},
     };
