@@ -8,7 +8,7 @@
  *
  *   bench_lstm_mpc --plant INI [--net D1,D2:H ...] [--nc N ...] [--weights FILE]
  *                  [--samples N] [--budget-us US]
- * Defaults: --net 200,200:100 (seed 004) --net 64,64:32 --net 16,16:8, --nc 1 --nc 3,
+ * Defaults: --net 200,200:100 (seed 004), 64,64:32, 32,32:16, 16,16:8, --nc 1 --nc 3,
  * 3000 samples, budget 1000 us. Prints per case the median, p99 and max step time, the
  * rollouts per step, and a "summary:" line per case for ./hil bench. */
 #include <math.h>
@@ -174,7 +174,7 @@ static int usage(const char *argv0)
             "usage: %s --plant INI [--net D1,D2:H ...] [--nc N ...] [--weights FILE] [--samples N]\n"
             "          [--budget-us US]\n"
             "  --net      dense widths and LSTM units of a random network (repeatable; default\n"
-            "             200,200:100 (seed 004), 64,64:32, 16,16:8)\n"
+            "             200,200:100 (seed 004), 64,64:32, 32,32:16, 16,16:8)\n"
             "  --nc       control horizons (repeatable; default 1 (seed 004) and 3)\n"
             "  --weights  a trained weights file (tools/train_lstm_narx.py) instead of random ones\n"
             "  --samples  MPC steps per case (default 3000); --budget-us the target (default 1000)\n",
@@ -215,6 +215,7 @@ int main(int argc, char **argv)
     if (!n_nets) {
         nets[n_nets++] = "200,200:100";
         nets[n_nets++] = "64,64:32";
+        nets[n_nets++] = "32,32:16";
         nets[n_nets++] = "16,16:8";
     }
     if (!n_ncs) {

@@ -146,6 +146,9 @@ def main():
         ([f"{build}/bench/bench_loop_latency", f"{build}/controller/controller", "20000", "27210"], None),
         ([f"{build}/bench/bench_rt_jitter", "10"], None),
         ([f"{build}/bench/bench_controller_step"], parse_controller_step),
+        # Seed 004's LSTM NARX MPC against Ts = 1 ms: its size and smaller ones, Nc 1 and 3.
+        ([f"{build}/bench/bench_lstm_mpc", "--plant", os.path.join(here, "..", "config", "actuators", "pk4fyc2.ini"),
+          "--samples", "500"], None),
         ([sys.executable, f"{here}/logger_rate.py", "--build", build], parse_logger_rate),
         ([f"{build}/bench/bench_auth_overhead"], parse_auth),
         ([f"{build}/bench/bench_bridge_emulator_speed"], None),

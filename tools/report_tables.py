@@ -233,36 +233,47 @@ class Report:
     def seed004(self):
         t = Table("Seed 004, Table 7 - error comparison between MPC and PID with different source signals "
                   "(PK4FYC2, 1 kHz)",
-                  ["Reference", "MPC paper", "MPC ours (ARX)", "NARX MPC ours", "PID paper", "PID ours",
-                   "Difference paper", "Difference ours (ARX)"],
-                  "(the paper's MPC predicts with its NARX/LSTM network; ours twice: a linear ARX model, and "
-                  "the NARX network trained here (tools/train_narx.py); Difference = (PID - MPC) / MPC, as the "
+                  ["Reference", "MPC paper", "MPC ours (ARX)", "NARX MPC ours", "LSTM MPC ours", "LSTM / ARX",
+                   "PID paper", "PID ours", "Difference paper", "Difference ours (ARX)"],
+                  "(the paper's MPC predicts with its NARX/LSTM network; ours three times: a linear ARX model, "
+                  "the NARX MLP trained here (tools/train_narx.py), and seed 004's dense + LSTM network trained "
+                  "with JAX (tools/train_lstm_narx.py); LSTM / ARX = ratio of the two MPCs' indicators, <= 1: the "
+                  "LSTM MPC is at least as good; Difference = (PID - MPC) / MPC, as the "
                   "paper's; IAE, IAE MEAN in um s, RMSE in um, RRMSE in %)")
-        narx_runs = []
+        narx_runs, lstm_runs = [], []
         for ind, rows in SEED004_T7.items():
-            t.add(f"[{ind}, {T7_UNIT[ind]}]", "", "", "", "", "", "", "")
+            t.add(f"[{ind}, {T7_UNIT[ind]}]", "", "", "", "", "", "", "", "", "")
             key, scale = T7_KEY[ind]
             for ref, (p_mpc, p_pid) in zip(SEED004_T7_REFS, rows):
                 rm = self.get("004", ref, "7", "MPC")
                 rn = self.get("004", ref, "7", "NARX MPC")
+                rl = self.get("004", ref, "7", "LSTM MPC")
                 rp = self.get("004", ref, "7", "PID")
                 self.fit(rm)
                 self.fit(rn)
+                self.fit(rl)
                 om = rm["m"][key] * scale if rm else None
                 on = rn["m"][key] * scale if rn else None
+                ol = rl["m"][key] * scale if rl else None
                 op = rp["m"][key] * scale if rp else None
                 dp = (p_pid - p_mpc) / p_mpc * 100
                 do = f"{(op - om) / om * 100:.1f}%" if om and op else "-"
                 t.add(ref, f(p_mpc), self.ours("004", f"{ref} MPC", om, p_mpc, ind, rm),
-                      self.ours("004", f"{ref} NARX MPC", on, p_mpc, ind, rn) if rn else "(not run)", f(p_pid),
+                      self.ours("004", f"{ref} NARX MPC", on, p_mpc, ind, rn) if rn else "(not run)",
+                      self.ours("004", f"{ref} LSTM MPC", ol, p_mpc, ind, rl) if rl else "(not run)",
+                      f"{ol / om:.2f}" if ol is not None and om else "-", f(p_pid),
                       self.ours("004", f"{ref} PID", op, p_pid, ind, rp), f"{dp:.1f}%", do)
                 if om is not None and op is not None:
                     self.order(f"seed 004, Table 7, {ref}, {ind}: MPC {f(om)} < PID {f(op)}", om < op)
                 if rn and ind == "IAE":
                     narx_runs.append((ref, rm, rn))
+                if rl and ind == "IAE":
+                    lstm_runs.append((ref, rm, rl))
         self.tables.append(t)
         if narx_runs:
             self.seed004_narx(narx_runs)
+        if lstm_runs:
+            self.seed004_lstm(lstm_runs)
         t6 = Table("Seed 004, Table 6 - MPC tracking sinusoids away from the training frequency "
                    "(PID: ours only, the paper has none)",
                    ["Reference", "max err paper", "max err MPC ours", "max err PID ours", "RMSE paper",
@@ -338,6 +349,34 @@ def _seed004_narx(self, runs):
 
 
 Report.seed004_narx = _seed004_narx
+
+
+def _seed004_lstm(self, runs):
+    """Seed 004's dense + LSTM network (JAX) on held-out data beside the paper's, and the
+    LSTM MPC's step time on Table 7's runs."""
+    s = runs[0][2]["m"].get("lstm")
+    t = Table("Seed 004 - the LSTM NARX model (tools/train_lstm_narx.py, JAX): one-step prediction on held-out "
+              "data (the last tenth of its identification log, 70/20/10 split) and the MPC step time",
+              ["", "paper", "ours"],
+              "(um; series-parallel from rest over the whole log; step time: the controller's status "
+              "step_time_us, median / p99 over each lockstep run on a shared machine, against Ts = 1 ms)")
+    if s:
+        t.add("network", "2 x 200 FC + LSTM 100", f"{' + '.join(str(n) for n in s['dense'])} FC + LSTM "
+              f"{s['lstm_units']} ({s['parameters']} parameters), inputs {s['inputs']}")
+        t.add("rows train / validation / test", "70/20/10 of 20 s", "/".join(str(n) for n in s["split"]))
+        t.add("training", "SGDM, 400 epochs", f"JAX {s['jax_version']}, Adam, {s['epochs']} epochs "
+              f"(best {s['best_epoch']}, early stopping on validation), {s['train_s']:.0f} s")
+        t.add("prediction RMSE y(k+1)", f(SEED004_NARX_RMSE_UM),
+              self.ours("004", "LSTM prediction", s["test_rmse_um"], SEED004_NARX_RMSE_UM, "RMSE um", runs[0][2]))
+        t.add("prediction max abs(e) y(k+1)", f(SEED004_NARX_MAX_UM),
+              self.ours("004", "LSTM prediction", s["test_max_um"], SEED004_NARX_MAX_UM, "max um", runs[0][2]))
+    for ref, _, rl in runs:
+        t.add(f"step time {ref}: LSTM MPC", "-",
+              f"{rl['m']['step_median_us']:.0f} / {rl['m']['step_p99_us']:.0f} us")
+    self.tables.append(t)
+
+
+Report.seed004_lstm = _seed004_lstm
 
 
 def render(results, ident_data):
