@@ -207,7 +207,9 @@ def main(argv=None):
     ap.add_argument("--prefix", default="PEA_", help="channel prefix of --log")
     ap.add_argument("--accept-torn", action="store_true", help="use a torn --log up to the tear")
     ap.add_argument("--from-s", type=float, default=0.0, help="drop samples before this time")
-    ap.add_argument("-o", "--out", required=True, help="weights file to write")
+    ap.add_argument("-o", "--out", help="weights file to write (required unless --evaluate)")
+    ap.add_argument("--evaluate", metavar="WEIGHTS", help="no training: the errors (and --predictions) of this "
+                                                          "weights file on the log, by JAX's forward pass")
     ap.add_argument("--dense", default="200,200", help="fully connected widths (seed 004: 200,200)")
     ap.add_argument("--inputs", choices=sorted(INPUTS), default="u,dy",
                     help="u,dy: seed 004's voltage and displacement derivative (default); u,dy,y: and y(k), "
@@ -225,6 +227,8 @@ def main(argv=None):
     ap.add_argument("--predictions", help="CSV of every sample: part, inputs, JAX float64 prediction")
     ap.add_argument("--summary", help="JSON of the split, network, timing and errors (tools/report.py)")
     args = ap.parse_args(argv)
+    if not args.out and not args.evaluate:
+        ap.error("-o/--out is required (unless --evaluate)")
 
     t_import = time.perf_counter()
     jax, jnp, optax = import_jax()
@@ -236,19 +240,26 @@ def main(argv=None):
     first = int(round(args.from_s / Ts))
     u, y = u[first:], y[first:]
     n_in = INPUTS[args.inputs]
+    if args.evaluate:
+        p_eval, norm_eval, _ = read_weights(args.evaluate)
+        n_in = len(norm_eval.in_mean)
+        args.inputs = next(k for k, v in INPUTS.items() if v == n_in)
     X, yk, yprev, ynext = rows(u, y, Ts, n_in)
     tr, va, te = train_narx.split_70_20_10(len(X))
     sizes = [int(s) for s in args.dense.split(",") if s.strip()]
+    if args.evaluate:
+        sizes, args.lstm = [W.shape[0] for W, _ in p_eval["dense"]], p_eval["lstm_U"].shape[1]
+        args.dense = ",".join(str(n) for n in sizes)
     if args.window < 1 or args.warmup < 0 or args.batch < 1 or args.lstm < 1 or any(s < 1 for s in sizes):
         raise SystemExit("train_lstm_narx: --window, --batch, --lstm and --dense sizes must be >= 1")
     span = args.warmup + args.window
     if tr.stop - tr.start < span + args.window:
         raise SystemExit(f"train_lstm_narx: {tr.stop} training samples, fewer than two windows of {span}")
-    norm = Normaliser(X[tr], (ynext - yk)[tr])
+    norm = norm_eval if args.evaluate else Normaliser(X[tr], (ynext - yk)[tr])
     Z = ((X - norm.in_mean) / norm.in_scale)
     T = ((ynext - yk) - norm.out_mean) / norm.out_scale
     rng = np.random.default_rng(args.seed)
-    p64 = init_params(sizes, args.lstm, rng, n_in)
+    p64 = p_eval if args.evaluate else init_params(sizes, args.lstm, rng, n_in)
     params = jax.tree_util.tree_map(lambda a: jnp.asarray(a, jnp.float32), p64)
     n_par = n_parameters(p64)
     run = make_model(jax, jnp)
@@ -285,7 +296,7 @@ def main(argv=None):
     curve, waited = [], 0
     t0 = time.perf_counter()
     epoch = 0
-    for epoch in range(1, args.epochs + 1):
+    for epoch in range(1, 0 if args.evaluate else args.epochs + 1):
         shift = int(rng.integers(0, args.window))
         starts = np.arange(tr.start + shift, tr.stop - span + 1, args.window)
         rng.shuffle(starts)
@@ -317,9 +328,10 @@ def main(argv=None):
     print(f"train_lstm_narx: {epoch} epochs in {train_s:.1f} s, best validation at epoch {best[2]}; "
           f"test ({te.stop - te.start} rows): y(k+1) RMSE {r1:.4g} um, max {m1:.4g} um "
           f"(seed 004: RMSE 0.0289, max 0.178 um)")
-    write_weights(args.out, params, norm, Ts,
-                  f"dense {args.dense} + LSTM {args.lstm}, test RMSE y(k+1) {r1:.4g} um, max {m1:.4g} um; "
-                  f"from {args.log or args.csv}")
+    if args.out:
+        write_weights(args.out, params, norm, Ts,
+                      f"dense {args.dense} + LSTM {args.lstm}, test RMSE y(k+1) {r1:.4g} um, max {m1:.4g} um; "
+                      f"from {args.log or args.csv}")
     if args.curve:
         with open(args.curve, "w") as f:
             f.write("epoch,training_loss,validation_rmse_um\n")
@@ -343,7 +355,8 @@ def main(argv=None):
                        "jax_version": jax.__version__,
                        "test_rmse_um": r1, "test_max_um": m1,
                        "validation_rmse_um": res["validation"][0], "train_rmse_um": res["train"][0]}, f, indent=1)
-    print(f"train_lstm_narx: wrote {args.out}")
+    if args.out:
+        print(f"train_lstm_narx: wrote {args.out}")
     return 0
 
 
