@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "control_law.h"
 #include "mpc_lstm.h"
 #include "pea_test.h"
 
@@ -172,6 +173,44 @@ static void test_refused(void **state)
     lstm_narx_destroy(net);
 }
 
+/* control_law's [mpc] lstm_file: taken with Nc 3, refused beside narx_file or at another Ts. */
+static void test_control_law_lstm_file(void **state)
+{
+    (void)state;
+    control_law_config_t c;
+    control_law_config_default(&c);
+    c.mode = CONTROL_MODE_MPC;
+    c.sample_period_s = 1e-3;
+    c.pid.u_min_V = 0.0;
+    c.pid.u_max_V = 150.0;
+    c.reference.kind = REFERENCE_TRIANGLE;
+    c.reference.min_m = 2e-6;
+    c.reference.max_m = 30e-6;
+    c.reference.frequency_Hz = 0.5;
+    c.mpc.control_horizon = 3;
+    c.mpc.max_move = 1.0;
+    snprintf(c.mpc.lstm_file, sizeof c.mpc.lstm_file, "%s", weights_path);
+    char why[512] = "";
+    control_law_t *law = control_law_create(&c, why, sizeof why);
+    if (!law)
+        fail_msg("control_law_create with lstm_file: %s", why);
+    control_output_t out;
+    for (long k = 0; k < 20; k++)
+        assert_int_equal(control_law_step(law, k, (double)k * 1e-3, 2e-6, &out), 0);
+    mpc_narx_info_t info;
+    assert_int_equal(control_law_mpc_narx_info(law, &info), 0);
+    assert_true(info.steps == 20 && info.evaluations > 1);
+    control_law_destroy(law);
+
+    snprintf(c.mpc.narx_file, sizeof c.mpc.narx_file, "%s", weights_path);
+    assert_null(control_law_create(&c, why, sizeof why));
+    assert_non_null(strstr(why, "set one prediction model"));
+    c.mpc.narx_file[0] = '\0';
+    c.sample_period_s = 2e-3;
+    assert_null(control_law_create(&c, why, sizeof why));
+    assert_non_null(strstr(why, "was trained at"));
+}
+
 int main(int argc, char **argv)
 {
     if (argc != 2) {
@@ -183,6 +222,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_nc1_minimises_its_cost),
         cmocka_unit_test(test_nc3_never_worse_than_its_start),
         cmocka_unit_test(test_refused),
+        cmocka_unit_test(test_control_law_lstm_file),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
