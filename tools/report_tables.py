@@ -234,34 +234,38 @@ class Report:
         t = Table("Seed 004, Table 7 - error comparison between MPC and PID with different source signals "
                   "(PK4FYC2, 1 kHz)",
                   ["Reference", "MPC paper", "MPC ours (ARX)", "NARX MPC ours", "LSTM MPC ours", "LSTM / ARX",
-                   "PID paper", "PID ours", "Difference paper", "Difference ours (ARX)"],
+                   "LSTM MPC Nc 3 ours", "PID paper", "PID ours", "Difference paper", "Difference ours (ARX)"],
                   "(the paper's MPC predicts with its NARX/LSTM network; ours three times: a linear ARX model, "
                   "the NARX MLP trained here (tools/train_narx.py), and seed 004's dense + LSTM network trained "
-                  "with JAX (tools/train_lstm_narx.py); LSTM / ARX = ratio of the two MPCs' indicators, <= 1: the "
-                  "LSTM MPC is at least as good; Difference = (PID - MPC) / MPC, as the "
+                  "with JAX (tools/train_lstm_narx.py), at seed 004's Nc 1 and at Nc 3; LSTM / ARX = ratio of the two "
+                  "MPCs' indicators at Nc 1, <= 1: the LSTM MPC is at least as good; Difference = (PID - MPC) / MPC, as the "
                   "paper's; IAE, IAE MEAN in um s, RMSE in um, RRMSE in %)")
         narx_runs, lstm_runs = [], []
         for ind, rows in SEED004_T7.items():
-            t.add(f"[{ind}, {T7_UNIT[ind]}]", "", "", "", "", "", "", "", "", "")
+            t.add(f"[{ind}, {T7_UNIT[ind]}]", "", "", "", "", "", "", "", "", "", "")
             key, scale = T7_KEY[ind]
             for ref, (p_mpc, p_pid) in zip(SEED004_T7_REFS, rows):
                 rm = self.get("004", ref, "7", "MPC")
                 rn = self.get("004", ref, "7", "NARX MPC")
                 rl = self.get("004", ref, "7", "LSTM MPC")
+                r3 = self.get("004", ref, "7", "LSTM MPC Nc 3")
                 rp = self.get("004", ref, "7", "PID")
                 self.fit(rm)
                 self.fit(rn)
                 self.fit(rl)
+                self.fit(r3)
                 om = rm["m"][key] * scale if rm else None
                 on = rn["m"][key] * scale if rn else None
                 ol = rl["m"][key] * scale if rl else None
+                o3 = r3["m"][key] * scale if r3 else None
                 op = rp["m"][key] * scale if rp else None
                 dp = (p_pid - p_mpc) / p_mpc * 100
                 do = f"{(op - om) / om * 100:.1f}%" if om and op else "-"
                 t.add(ref, f(p_mpc), self.ours("004", f"{ref} MPC", om, p_mpc, ind, rm),
                       self.ours("004", f"{ref} NARX MPC", on, p_mpc, ind, rn) if rn else "(not run)",
                       self.ours("004", f"{ref} LSTM MPC", ol, p_mpc, ind, rl) if rl else "(not run)",
-                      f"{ol / om:.2f}" if ol is not None and om else "-", f(p_pid),
+                      f"{ol / om:.2f}" if ol is not None and om else "-",
+                      self.ours("004", f"{ref} LSTM MPC Nc 3", o3, p_mpc, ind, r3) if r3 else "(not run)", f(p_pid),
                       self.ours("004", f"{ref} PID", op, p_pid, ind, rp), f"{dp:.1f}%", do)
                 if om is not None and op is not None:
                     self.order(f"seed 004, Table 7, {ref}, {ind}: MPC {f(om)} < PID {f(op)}", om < op)
