@@ -64,3 +64,14 @@ set_tests_properties(plant_cli_help_documents_options plant_cli_bad_mode plant_c
 
 # Timing-sensitive (real-time pacing, kill -9 timing): run alone, not beside other tests.
 set_tests_properties(plant_realtime_run plant_realtime_hold plant_realtime_zero PROPERTIES RUN_SERIAL TRUE)
+
+# The walking piezo stepper of seed 003 (plant_sim/stepper.h): closed-form step length,
+# reversal, standstill, phases A-D, energy balance, FAST against the event-located CVODE.
+plant_unit_test(test_stepper)
+target_compile_definitions(test_stepper PRIVATE PEA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_options(test_stepper PRIVATE -Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc) # counted around stepper_step
+# The preset waveform table is docs/models.md's shape evaluated in numpy (test_stepper checks
+# that the C preset equals the file).
+add_test(NAME plant_stepper_waveforms_csv COMMAND ${PEA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/stepper_waveforms.py
+  --check ${PROJECT_SOURCE_DIR}/config/stepper/seed003_waveforms.csv)
+set_tests_properties(plant_stepper_waveforms_csv PROPERTIES LABELS unit)
