@@ -459,34 +459,29 @@ def identify(exp_id, model, options, log, out_dir, build):
             f.write(f"[mpc]\nmodel_file = {stem}.ini\n")
         return override, (f"ARX(1,1) a = {a[0]:.5f}, b = {b[0] * 1e6:.5f} um/V (static gain "
                           f"{b[0] / (1 - a[0]) * 1e6:.4f} um/V), one-step RMSE {rmse * 1e9:.2f} nm")
-    if model == "narx":
+    if model in ("narx", "lstm"):
+        # A network trained on the log by its trainer, which writes the weights and a summary.
+        trainer, mpc_key = {"narx": ("train_narx.py", "narx_file"), "lstm": ("train_lstm_narx.py", "lstm_file")}[model]
         weights, summary = stem + ".txt", stem + ".summary.json"
-        cmd = [sys.executable, os.path.join(ROOT, "tools", "train_narx.py"), "--log", log, "-o", weights,
-               "--summary", summary, "--curve", stem + ".curve.csv", "--print-every", "0"] + options
-        p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        if p.returncode != 0:
-            raise RuntimeError(f"train_narx failed ({p.returncode}): {p.stdout[-400:]}")
-        with open(override, "w") as f:
-            f.write(f"[mpc]\nnarx_file = {weights}\n")
-        s = json.load(open(summary))
-        return override, (f"NARX MLP {'-'.join(str(n) for n in s['sizes'])} ({s['parameters']} parameters, "
-                          f"{s['epochs']} epochs, split {'/'.join(str(n) for n in s['split'])} rows); held-out "
-                          f"test y(k+1) RMSE {s['test_rmse_um']:.4f} um, max {s['test_max_um']:.4f} um")
-    if model == "lstm":
-        weights, summary = stem + ".txt", stem + ".summary.json"
-        cmd = [sys.executable, os.path.join(ROOT, "tools", "train_lstm_narx.py"), "--log", log, "-o", weights,
-               "--summary", summary, "--curve", stem + ".curve.csv"] + options
+        cmd = [sys.executable, os.path.join(ROOT, "tools", trainer), "--log", log, "-o", weights,
+               "--summary", summary, "--curve", stem + ".curve.csv"] + (
+            ["--print-every", "0"] if model == "narx" else []) + options
         p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         with open(stem + ".train.log", "w") as f:
             f.write(p.stdout)
         if p.returncode != 0:
-            raise RuntimeError(f"train_lstm_narx failed ({p.returncode}): {p.stdout[-400:]}")
+            raise RuntimeError(f"{trainer} failed ({p.returncode}): {p.stdout[-400:]}")
         with open(override, "w") as f:
-            f.write(f"[mpc]\nlstm_file = {weights}\n")
+            f.write(f"[mpc]\n{mpc_key} = {weights}\n")
         s = json.load(open(summary))
+        split = "/".join(str(n) for n in s["split"])
+        if model == "narx":
+            return override, (f"NARX MLP {'-'.join(str(n) for n in s['sizes'])} ({s['parameters']} parameters, "
+                              f"{s['epochs']} epochs, split {split} rows); held-out "
+                              f"test y(k+1) RMSE {s['test_rmse_um']:.4f} um, max {s['test_max_um']:.4f} um")
         return override, (f"LSTM NARX dense {','.join(str(n) for n in s['dense'])} + LSTM {s['lstm_units']} "
                           f"({s['parameters']} parameters, JAX {s['jax_version']}, {s['epochs']} epochs in "
-                          f"{s['train_s']:.0f} s, best {s['best_epoch']}, split {'/'.join(str(n) for n in s['split'])} "
+                          f"{s['train_s']:.0f} s, best {s['best_epoch']}, split {split} "
                           f"rows); held-out test y(k+1) RMSE {s['test_rmse_um']:.4f} um, max {s['test_max_um']:.4f} um")
     csv = stem + ".csv"
     np.savetxt(csv, np.column_stack([t, u, y]), delimiter=",", header="t_s,u_V,y_m", comments="", fmt="%.12g")

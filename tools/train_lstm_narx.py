@@ -134,19 +134,8 @@ def write_weights(path, p, norm, Ts, note):
 
 def read_weights(path):
     """(params in float64, Normaliser-like, Ts) from a weights file (for the tests' numpy checks)."""
-    toks = []
-    with open(path) as f:
-        for line in f:
-            toks += line.split("#", 1)[0].split()
-    it = iter(toks)
-
-    def key(k):
-        t = next(it)
-        if t != k:
-            raise ValueError(f"{path}: expected {k}, found {t}")
-
-    def nums(n):
-        return np.array([float(next(it)) for _ in range(n)])
+    tok = train_narx.WeightTokens(path)
+    key, nums = tok.key, tok.nums
 
     key("lstm_narx")
     if int(nums(1)[0]) != FORMAT_VERSION:

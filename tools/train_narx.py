@@ -201,21 +201,33 @@ def write_weights(net, path, note):
             f.write(f"b {i + 1} {vec(b)}\n")
 
 
+class WeightTokens:
+    """The whitespace-separated tokens of a weights file ('#' comments dropped), read in
+    order: key(k) takes one that must be k, nums(n) the next n as numbers (an array)."""
+
+    def __init__(self, path):
+        self.path, toks = path, []
+        with open(path) as f:
+            for line in f:
+                toks += line.split("#", 1)[0].split()
+        self.it = iter(toks)
+
+    def key(self, k):
+        t = next(self.it)
+        if t != k:
+            raise ValueError(f"{self.path}: expected {k}, found {t}")
+
+    def nums(self, n):
+        return np.array([float(next(self.it)) for _ in range(n)])
+
+    def num(self):
+        return float(next(self.it))
+
+
 def read_weights(path):
     """The network a weights file holds (for tools/narx_compare.py and the tests)."""
-    toks = []
-    with open(path) as f:
-        for line in f:
-            toks += line.split("#", 1)[0].split()
-    it = iter(toks)
-
-    def key(k):
-        t = next(it)
-        if t != k:
-            raise ValueError(f"{path}: expected {k}, found {t}")
-
-    def num():
-        return float(next(it))
+    tok = WeightTokens(path)
+    key, num = tok.key, tok.num
 
     key("narx")
     if int(num()) != FORMAT_VERSION:
