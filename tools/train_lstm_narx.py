@@ -115,8 +115,7 @@ def to_numpy64(p):
 
 
 def write_weights(path, p, norm, Ts, note):
-    def vec(v):
-        return " ".join(f"{x:.17g}" for x in np.ravel(v))
+    vec = train_narx.vec
 
     with open(path, "w") as f:
         f.write(f"# LSTM NARX weights for controller/lstm_narx.cpp, written by tools/train_lstm_narx.py\n# {note}\n")

@@ -181,11 +181,13 @@ class Narx:
         self.b = [p.copy() for p in ps[n:]]
 
 
+def vec(v):
+    """Numbers as a weights file writes them: space-separated, 17 digits (float64 round trip)."""
+    return " ".join(f"{x:.17g}" for x in np.ravel(v))
+
+
 def write_weights(net, path, note):
     L = net.layout
-
-    def vec(v):
-        return " ".join(f"{x:.17g}" for x in np.ravel(v))
 
     with open(path, "w") as f:
         f.write(f"# NARX weights for controller/narx.c, written by tools/train_narx.py\n# {note}\n")
